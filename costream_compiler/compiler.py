@@ -1,0 +1,114 @@
+"""``compile_task``: task file -> frozen plan (pure and deterministic).
+
+Same inputs (task, scene, templates, profiles, calibration, compiler version) give the
+same plan, byte for byte: no timestamps, no absolute paths, no timings in the plan.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from costream_compiler import __version__
+from costream_compiler.frames import FrameResolver
+from costream_compiler.loader import LoadedTask, load_task
+from costream_compiler.plan import PLAN_SCHEMA_VERSION, seal
+from costream_compiler.profiles import (
+    calibration_sha256,
+    controller_profiles,
+    file_sha256,
+    guard_profiles,
+    load_calibration,
+    profile_source_files,
+)
+from costream_compiler.stage_compiler import HeldObject, StageContext, compile_stage
+
+
+def _scene_json(lt: LoadedTask) -> dict[str, Any]:
+    """The Scene Summary with every pose normalised to ``{pos, quat_wxyz}``."""
+    scene = lt.task.scene
+    res = FrameResolver(scene)
+
+    def pose(p):  # type: ignore[no-untyped-def]
+        return p.to_se3().as_dict()
+
+    objects = []
+    for o in scene.objects:
+        d = o.model_dump(by_alias=True, exclude_none=True)
+        d["pose"] = pose(o.pose)
+        d["grasps"] = [{"id": g.id, "pose": pose(g.pose)} for g in o.grasps]
+        d["affordances"] = [
+            {**a.model_dump(exclude_none=True), "pose": pose(a.pose)} for a in o.affordances]
+        objects.append(d)
+    return {
+        "objects": objects,
+        "frames": [{"id": f.id, "T_W_frame": res.pose(f.id).as_dict()} for f in scene.frames],
+        "predicates": [p.model_dump() for p in scene.predicates],
+        "robot": scene.robot.model_dump(),
+    }
+
+
+def compile_loaded(lt: LoadedTask) -> dict[str, Any]:
+    from costream_compiler.kinematics import panda_tcp_pose
+
+    task = lt.task
+    cal = load_calibration(task.platform)
+    ctrl_lib, guard_lib = controller_profiles(), guard_profiles()
+    res = FrameResolver(task.scene)
+    robot = task.scene.robot
+    held = None
+    if robot.held_object:
+        obj = res.objects[robot.held_object]
+        if not obj.grasps:
+            from costream_compiler.errors import Diagnostic, InputError
+
+            raise InputError(Diagnostic(
+                f"held object '{obj.id}' has no grasp frame to say how it is held",
+                lt.scene_location("robot", "held_object"), code="schema"))
+        g = obj.grasps[0]
+        held = HeldObject(obj.id, g.id, g.pose.to_se3())
+    ctx = StageContext(panda_tcp_pose(np.array(robot.q)), held, None, None)
+    stages = []
+    task_dir = lt.task_path.resolve().parent
+    for k, st in enumerate(task.stages):
+        def locate(*path, _k=k):  # type: ignore[no-untyped-def]
+            return lt.stage_location(_k, *path)
+
+        packet, ctx = compile_stage(
+            k, st, ctx, res, cal, ctrl_lib[st.execution.controller_profile],
+            guard_lib[st.guards.profile], locate, task_dir)
+        stages.append(packet)
+    sources = dict(sorted(lt.sources.items()))
+    for name, path in profile_source_files(task.platform).items():
+        sources[name] = file_sha256(path)
+    plan = {
+        "schema_version": PLAN_SCHEMA_VERSION,
+        "compiler_version": __version__,
+        "platform": {
+            "id": task.platform,
+            "calibration_sha256": calibration_sha256(task.platform),
+            "control_rate_hz": cal.hardware.control_rate_hz,
+            "limits": {
+                "joint_torque_nm": cal.hardware.joint_torque_limit_nm,
+                "joint_torque_rate_nmps": cal.hardware.joint_torque_rate_limit_nmps,
+                "joint_position_min_rad": cal.hardware.joint_position_min_rad,
+                "joint_position_max_rad": cal.hardware.joint_position_max_rad,
+                "joint_velocity_radps": cal.hardware.joint_velocity_limit_radps,
+                "safety_margin": cal.safety_margin,
+            },
+            "gripper": dict(cal.gripper),
+            "tcp_offset_m": cal.hardware.tcp_offset_m,
+        },
+        "instruction": task.instruction,
+        "sources": sources,
+        "scene": _scene_json(lt),
+        "stages": stages,
+    }
+    return seal(plan)
+
+
+def compile_task(path: Path) -> dict[str, Any]:
+    """Load, validate, ground, resolve and freeze ``path``. Raises InputError on bad input."""
+    return compile_loaded(load_task(Path(path)))

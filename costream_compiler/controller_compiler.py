@@ -1,0 +1,178 @@
+"""The controller compiler: (S^k, C^k) + platform calibration -> numeric control packet U^k.
+
+Paper, Appendix "Controller compilation":
+``U^k = (T_cmd(t), ξ_cmd(t), K, D, A, B, G, R)``. This module produces everything but the
+pose stream (the composer forms ``T_cmd`` at run time from the anchor, the sampled motion
+and the residual):
+
+* ``K`` per axis of the composition frame from the controller profile's levels;
+* ``D = 2 ζ sqrt(K)`` (critical for ζ = 1) unless the calibration overrides it;
+* ``A`` the per-axis admittance selection (the profile's compliant axes, when its mode is
+  admittance), with admittance mass/damping/stiffness, correction bounds and force target;
+* ``B`` force, torque, residual translation/rotation and timeout bounds;
+* ``G`` guards with numeric thresholds, ``R`` recovery rules with retry budgets.
+
+Every number comes from the calibration; the stage only picks IDs and levels.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from costream_compiler.profiles import Calibration, ControllerProfile, GuardProfile
+from costream_compiler.schema.common import AXES, axis_mask, expand_axes
+from costream_compiler.schema.stage import StageBase
+
+ROT_AXES = ("rx", "ry", "rz")
+
+
+def _stiffness(profile: ControllerProfile, cal: Calibration) -> list[float]:
+    out = []
+    for a in AXES:
+        table = cal.stiffness["rotation_nmprad" if a in ROT_AXES else "translation_npm"]
+        out.append(float(table[profile.stiffness[a]]))
+    return out
+
+
+def compile_controller(stage: StageBase, profile: ControllerProfile, cal: Calibration) -> dict:
+    K = _stiffness(profile, cal)
+    D = [2.0 * cal.damping_ratio * math.sqrt(k) for k in K]
+    compliant = set(profile.compliant_axes)
+    adm_axes = [profile.mode == "admittance" and a in compliant for a in AXES]
+    adm = cal.admittance
+    force_target = [0.0] * 6
+    for a, lvl in profile.force_target.items():
+        # A force target pushes along the progress/normal axis, into the surface.
+        force_target[AXES.index(a)] = float(cal.force_target_n[lvl])
+    return {
+        "profile": stage.execution.controller_profile,
+        "mode": profile.mode,
+        "frame": stage.composition.frame,
+        "stiffness": K,
+        "damping": D,
+        "compliant_axes": [a in compliant for a in AXES],
+        "admittance_axes": adm_axes,
+        "admittance": {
+            "mass": [adm["mass"]["rotation_kgm2" if a in ROT_AXES else "translation_kg"]
+                     for a in AXES],
+            "damping": [adm["damping"]["rotation_nmsprad" if a in ROT_AXES else
+                                       "translation_nspm"] for a in AXES],
+            "stiffness": [adm["stiffness"]["rotation_nmprad" if a in ROT_AXES else
+                                           "translation_npm"] for a in AXES],
+            "max_correction": [adm["max_correction"]["rotation_rad" if a in ROT_AXES else
+                                                     "translation_m"] for a in AXES],
+        },
+        "force_target": force_target,
+        "error_clip": {"translation_m": cal.error_clip.translation_m,
+                       "rotation_rad": cal.error_clip.rotation_rad},
+        "nullspace_stiffness": cal.nullspace_stiffness_nmprad,
+        "nullspace_posture_q": list(cal.home_q),
+    }
+
+
+def compile_bounds(stage: StageBase, guard: GuardProfile | None, cal: Calibration,
+                   controller_profile: str, nominal_duration_s: float) -> dict:
+    if guard is None or controller_profile == "free_space" and guard.force_limit == "low":
+        force = cal.free_space_force_limit_n
+    else:
+        force = cal.force_limit_n[guard.force_limit]
+    torque = cal.torque_limit_nm[guard.torque_limit] if guard else max(cal.torque_limit_nm.values())
+    npt = cal.no_progress_timeout_s[guard.no_progress_timeout] if guard else None
+    rb = cal.residual_bounds[stage.composition.residual_bounds]
+    st = cal.stage_timeout
+    return {
+        "force_n": float(force),
+        "torque_nm": float(torque),
+        "residual_translation_m": rb.translation_m,
+        "residual_rotation_rad": rb.rotation_rad,
+        "timeout_s": round(st["factor"] * nominal_duration_s + st["extra_s"], 6),
+        "no_progress_timeout_s": npt,
+        "no_progress_min_advance_m": cal.no_progress_min_advance_m,
+    }
+
+
+def compile_guards(stage: StageBase, bounds: dict, cal: Calibration, depth_m: float | None
+                   ) -> dict:
+    """Guards with numeric thresholds. ``depth_m``: progress needed for ``depth_reached``."""
+    success = []
+    for s in stage.guards.success:
+        g: dict[str, Any] = {"type": s}
+        if s == "contact_made":
+            g["force_n"] = cal.contact_force_threshold_n
+        elif s == "depth_reached":
+            g["depth_m"] = depth_m
+            g["tolerance_m"] = 0.002
+        elif s == "object_in_gripper":
+            g["min_width_m"] = cal.gripper["holding_min_width_m"]
+        elif s == "released":
+            g["min_width_m"] = cal.gripper["open_width_m"] * 0.5
+        elif s == "force_reached":
+            g["force_n"] = cal.force_target_n["medium"]
+        success.append(g)
+    failure = []
+    for f in stage.guards.failure:
+        g = {"type": f}
+        if f == "excess_force":
+            g["force_n"] = bounds["force_n"]
+        elif f == "excess_torque":
+            g["torque_nm"] = bounds["torque_nm"]
+        elif f == "no_progress":
+            g["timeout_s"] = bounds["no_progress_timeout_s"]
+            g["min_advance_m"] = bounds["no_progress_min_advance_m"]
+        elif f == "slip":
+            g["translation_m"] = cal.slip_threshold.translation_m
+            g["rotation_rad"] = cal.slip_threshold.rotation_rad
+        elif f == "joint_limit":
+            g["margin_rad"] = cal.joint_limit_margin_rad
+        elif f == "timeout":
+            g["timeout_s"] = bounds["timeout_s"]
+        elif f == "grasp_lost":
+            g["min_width_m"] = cal.gripper["holding_min_width_m"]
+        failure.append(g)
+    # Safety guards every stage has, whatever the spec lists (not optional in the runtime).
+    present = {g["type"] for g in failure}
+    if "timeout" not in present:
+        failure.append({"type": "timeout", "timeout_s": bounds["timeout_s"], "implicit": True})
+    if "joint_limit" not in present:
+        failure.append({"type": "joint_limit", "margin_rad": cal.joint_limit_margin_rad,
+                        "implicit": True})
+    return {"success": success, "failure": failure}
+
+
+def compile_recovery(stage: StageBase, guard: GuardProfile | None, cal: Calibration) -> list:
+    retries = cal.retries[guard.retries] if guard else 0
+    out = []
+    for r in stage.recovery:
+        rule: dict[str, Any] = {"on": r.on, "action": r.action}
+        if r.action == "back_off_retry":
+            rule["max_retries"] = retries
+            rule["back_off_m"] = cal.back_off_m
+        elif r.action == "reground":
+            rule["max_retries"] = retries
+        out.append(rule)
+    return out
+
+
+def compile_composition(stage: StageBase, cal: Calibration) -> dict:
+    c = stage.composition
+    return {
+        "frame": c.frame,
+        "motion_axes": axis_mask(c.ownership.motion),
+        "residual_axes": axis_mask(c.ownership.residual),
+        "force_axes": axis_mask(c.ownership.force),
+        "owned": {"motion": list(expand_axes(c.ownership.motion)),
+                  "residual": list(expand_axes(c.ownership.residual)),
+                  "force": list(expand_axes(c.ownership.force))},
+        "fallback": c.fallback.model_dump(),
+        "staleness_s": dict(cal.staleness_s),
+    }
+
+
+def compile_gripper(stage: StageBase, cal: Calibration) -> dict:
+    g = cal.gripper
+    if stage.gripper == "close":
+        return {"command": "close", "width_m": 0.0, "force_n": g["grasp_force_n"]}
+    if stage.gripper == "open":
+        return {"command": "open", "width_m": g["open_width_m"], "force_n": g["release_force_n"]}
+    return {"command": "keep"}

@@ -1,0 +1,174 @@
+"""Load a task file into a :class:`ResolvedTask`, with every input check located.
+
+Steps: safe YAML (positions kept) → ``TaskFile`` schema → read the scene file (a path
+relative to the task's folder, which it may not leave) → expand a stage template →
+``ResolvedTask`` schema → cross-reference checks (duplicate names, unknown objects,
+parts or frames, frame cycles, held object).
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from pydantic import RootModel
+
+from costream_compiler.errors import Diagnostic, InputError
+from costream_compiler.frames import FrameResolver
+from costream_compiler.schema.scene import Scene
+from costream_compiler.schema.stage import Stage
+from costream_compiler.schema.task import ResolvedTask, TaskFile
+from costream_compiler.validation import validate_model
+from costream_compiler.yaml_loader import (
+    LoadedYaml,
+    load_yaml_file,
+    load_yaml_text,
+    read_text_checked,
+)
+
+
+class _StageList(RootModel[list[Stage]]):
+    pass
+
+
+@dataclass
+class LoadedTask:
+    """A validated task plus where each part came from (for errors and provenance)."""
+
+    task: ResolvedTask
+    task_path: Path
+    task_yaml: LoadedYaml
+    scene_yaml: LoadedYaml
+    scene_prefix: tuple[str | int, ...]
+    stages_yaml: LoadedYaml
+    stages_prefix: tuple[str | int, ...]
+    sources: dict[str, str] = field(default_factory=dict)  # name -> sha256
+
+    def stage_location(self, index: int, *path: str | int):  # type: ignore[no-untyped-def]
+        return self.stages_yaml.location((*self.stages_prefix, index, *path))
+
+    def scene_location(self, *path: str | int):  # type: ignore[no-untyped-def]
+        return self.scene_yaml.location((*self.scene_prefix, *path))
+
+
+def _sha(text: str) -> str:
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def load_task(path: Path) -> LoadedTask:
+    """Load, validate and cross-check a task file. Raises InputError (exit code 2)."""
+    path = Path(path)
+    display = str(path)
+    text = read_text_checked(path, display)
+    task_yaml = load_yaml_text(text, display)
+    if not isinstance(task_yaml.data, dict):
+        raise InputError(Diagnostic("a task file must be a YAML mapping",
+                                    task_yaml.location(()), code="schema"))
+    tf = validate_model(TaskFile, task_yaml)
+    sources = {path.name: _sha(text)}
+
+    # --- scene: inline or a file in the task's folder ---------------------------------
+    if isinstance(tf.scene, str):
+        task_dir = path.resolve().parent
+        scene_path = (task_dir / tf.scene).resolve()
+        if not scene_path.is_relative_to(task_dir):
+            raise InputError(Diagnostic(
+                f"scene path '{tf.scene}' leaves the task's folder {task_dir}",
+                task_yaml.location(("scene",)),
+                expected="a path inside the task's folder", code="path-escape"))
+        scene_display = str(path.parent / tf.scene)
+        if not scene_path.is_file():
+            raise InputError(Diagnostic(f"scene file '{tf.scene}' not found",
+                                        task_yaml.location(("scene",)), code="missing-file"))
+        scene_yaml = load_yaml_file(scene_path, scene_display)
+        scene = validate_model(Scene, scene_yaml)
+        sources[str(scene_path.relative_to(task_dir))] = file_sha(scene_path)
+        scene_prefix: tuple[str | int, ...] = ()
+    else:
+        scene_yaml, scene_prefix, scene = task_yaml, ("scene",), tf.scene
+
+    # --- stages: written out or expanded from a template ------------------------------
+    if tf.template is not None:
+        from costream_compiler.templates import expand_template
+
+        stages_yaml, template_sources = expand_template(
+            tf.template, scene, task_yaml.location(("template",)))
+        sources.update(template_sources)
+        stages_prefix: tuple[str | int, ...] = ()
+        stages_data = stages_yaml.data
+    else:
+        stages_yaml, stages_prefix = task_yaml, ("stages",)
+        stages_data = task_yaml.data["stages"]
+
+    if tf.template is not None:
+        stages = validate_model(_StageList, stages_yaml, stages_prefix).root
+    else:
+        stages = tf.stages or []
+    task = ResolvedTask(instruction=tf.instruction, platform=tf.platform, scene=scene,
+                        stages=stages, lint=tf.lint)
+    loaded = LoadedTask(task, path, task_yaml, scene_yaml, scene_prefix, stages_yaml,
+                        stages_prefix, sources)
+    diags = cross_check(loaded)
+    if diags:
+        raise InputError(diags)
+    return loaded
+
+
+def file_sha(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def cross_check(lt: LoadedTask) -> list[Diagnostic]:
+    """References and names the schema alone cannot check."""
+    scene, diags = lt.task.scene, []
+    seen: dict[str, int] = {}
+    for i, o in enumerate(scene.objects):
+        if o.id in seen:
+            diags.append(Diagnostic(f"duplicate object id '{o.id}' (first at objects[{seen[o.id]}])",
+                                    lt.scene_location("objects", i, "id"), code="duplicate"))
+        seen[o.id] = i
+    for i, f in enumerate(scene.frames):
+        if f.id in seen or f.id in ("world", "tcp"):
+            diags.append(Diagnostic(f"frame id '{f.id}' is already used", lt.scene_location(
+                "frames", i, "id"), code="duplicate"))
+        seen[f.id] = i
+    res = FrameResolver(scene)
+    for i, f in enumerate(scene.frames):
+        d = res.check(f.parent, lt.scene_location("frames", i, "parent"))
+        if d:
+            diags.append(d)
+    cyc = res.find_cycle() if not diags else None
+    if cyc:
+        i = [f.id for f in scene.frames].index(cyc[0])
+        diags.append(Diagnostic("frame cycle: " + " -> ".join(cyc), lt.scene_location(
+            "frames", i, "parent"), code="frame-cycle"))
+    for i, p in enumerate(scene.predicates):
+        for j, a in enumerate(p.args):
+            if a not in res.objects and a not in res.frames and a != "robot":
+                diags.append(Diagnostic(f"predicate argument '{a}' is not an object", lt.scene_location(
+                    "predicates", i, "args", j), choices=sorted(res.objects), code="unknown-ref"))
+    if scene.robot.held_object and scene.robot.held_object not in res.objects:
+        diags.append(Diagnostic(f"held object '{scene.robot.held_object}' is not in the scene",
+                                lt.scene_location("robot", "held_object"),
+                                choices=sorted(res.objects), code="unknown-ref"))
+    names: dict[str, int] = {}
+    for k, st in enumerate(lt.task.stages):
+        if st.name in names:
+            diags.append(Diagnostic(
+                f"duplicate stage name '{st.name}' (first at stages[{names[st.name]}])",
+                lt.stage_location(k, "name"), code="duplicate"))
+        names[st.name] = k
+        refs: list[tuple[str, tuple[str | int, ...], bool]] = []
+        if st.target is not None:  # type: ignore[attr-defined]
+            refs.append((st.target, ("target",), False))  # type: ignore[attr-defined]
+        if st.frames.task_frame:
+            refs.append((st.frames.task_frame, ("frames", "task_frame"), False))
+        refs.append((st.frames.tool, ("frames", "tool"), True))
+        for j, term in enumerate(st.objective.residuals):
+            refs.append((term.target, ("objective", "residuals", j, "target"), False))
+        for ref, sub, allow_tcp in refs:
+            d = res.check(ref, lt.stage_location(k, *sub), allow_tcp=allow_tcp)
+            if d:
+                diags.append(d)
+    return diags

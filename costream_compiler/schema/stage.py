@@ -1,0 +1,330 @@
+"""Stage Specification S^k = (Φ, F, E, G, R) and Composition Specification C^k = (F, O, B, H).
+
+The paper's Sec. "Stage Compilation": a stage configures built-in behavior templates and
+controller profiles, never free-form code, gains or thresholds. The only numbers a stage
+may carry are geometry (metres, ``_m``) and residual weights; every gain, threshold, speed
+and timeout comes from the platform calibration through profile IDs and symbolic levels.
+
+Stages are a discriminated union on ``kind``; each kind requires the fields it needs
+(``STAGE_KINDS`` below is the one table saying which).
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal
+
+from pydantic import Field, create_model, model_validator
+
+from costream_compiler.schema.common import (
+    AxisName,
+    AxisRef,
+    ControllerProfileId,
+    Finite,
+    FrameRef,
+    GuardProfileId,
+    Identifier,
+    NonNegFloat,
+    PositiveFloat,
+    SpeedLevel,
+    StrictModel,
+    Vec3,
+)
+
+# ---------------------------------------------------------------------------------------
+# Φ: relational objective (residual terms for the grounding solver)
+# ---------------------------------------------------------------------------------------
+
+Weight = Annotated[float, Field(ge=0.0, le=1e6, allow_inf_nan=False)]
+
+
+class FrameAlignTerm(StrictModel):
+    """The anchor equals the target frame (position and orientation)."""
+
+    type: Literal["frame_align"]
+    target: FrameRef
+    weight: Weight = 1.0
+
+
+class PointAlignTerm(StrictModel):
+    """A keypoint fixed in the task frame lands on a keypoint fixed on the target (m²)."""
+
+    type: Literal["point_align"]
+    point_I: Vec3 = Field(default_factory=lambda: [0.0, 0.0, 0.0])
+    target: FrameRef
+    point_target: Vec3 = Field(default_factory=lambda: [0.0, 0.0, 0.0])
+    weight: Weight = 1.0
+
+
+class AxisAlignTerm(StrictModel):
+    """An axis of the task frame aligns with an axis of the target (dimensionless)."""
+
+    type: Literal["axis_align"]
+    axis_I: Literal["x", "y", "z"] = "z"
+    target: FrameRef
+    target_axis: Literal["x", "y", "z"] = "z"
+    sign_aware: bool = True
+    weight: Weight = 1.0
+
+
+class OrientationAlignTerm(StrictModel):
+    """The task frame's orientation equals the target's; ``free_axis`` leaves one rotation free."""
+
+    type: Literal["orientation_align"]
+    target: FrameRef
+    free_axis: Literal["x", "y", "z"] | None = None
+    weight: Weight = 1.0
+
+
+class StandoffTerm(StrictModel):
+    """A task-frame keypoint held ``distance_m`` from a target point along a target axis."""
+
+    type: Literal["standoff"]
+    point_I: Vec3 = Field(default_factory=lambda: [0.0, 0.0, 0.0])
+    target: FrameRef
+    point_target: Vec3 = Field(default_factory=lambda: [0.0, 0.0, 0.0])
+    axis: Literal["x", "y", "z", "-x", "-y", "-z"] = "-z"
+    distance_m: Finite
+    weight: Weight = 1.0
+
+
+class PointOnPlaneTerm(StrictModel):
+    """A task-frame keypoint lies on the target's x-y plane (its z is the plane normal)."""
+
+    type: Literal["point_on_plane"]
+    point_I: Vec3 = Field(default_factory=lambda: [0.0, 0.0, 0.0])
+    target: FrameRef
+    weight: Weight = 1.0
+
+
+ObjectiveTerm = Annotated[
+    FrameAlignTerm | PointAlignTerm | AxisAlignTerm | OrientationAlignTerm | StandoffTerm
+    | PointOnPlaneTerm,
+    Field(discriminator="type"),
+]
+
+Relation = Literal[
+    "reach", "grasp", "lift", "carry", "align", "insert_into", "press_on", "place_on",
+    "wipe_over", "release", "retreat_from", "go_home",
+]
+
+
+class Objective(StrictModel):
+    """Φ^k: the relation to achieve and (optionally) the residual terms that ground it.
+
+    Without ``residuals`` the anchor is the stage's task frame itself (exact, no solve).
+    """
+
+    relation: Relation
+    residuals: list[ObjectiveTerm] = Field(default_factory=list)
+    tolerance: Literal["tight", "medium", "loose"] = "tight"
+
+
+# ---------------------------------------------------------------------------------------
+# F: frames and grounding sources
+# ---------------------------------------------------------------------------------------
+
+GroundingSource = Literal["calibrated_fixture", "template", "estimated", "keypoints",
+                          "current_pose"]
+
+
+class StageFrames(StrictModel):
+    """F^k: the task frame I, the tool frame moved onto it, and where I's pose comes from.
+
+    ``task_frame`` defaults to the stage target; ``current_pose`` grounding anchors I at
+    the TCP pose the stage starts from (lift, retreat). ``tool`` is the frame the nominal
+    motion drives onto the task frame: ``tcp`` or a part of the held object.
+    """
+
+    task_frame: FrameRef | None = None
+    tool: FrameRef = "tcp"
+    grounding: GroundingSource = "calibrated_fixture"
+
+
+# ---------------------------------------------------------------------------------------
+# E: execution template
+# ---------------------------------------------------------------------------------------
+
+TemplateName = Literal[
+    "min_jerk_to", "guarded_descent", "insertion", "press_and_hold", "lift", "transfer",
+    "coverage", "release_retreat", "hold", "keypoint_track",
+]
+SearchPattern = Literal["none", "spiral", "wiggle"]
+DwellLevel = Literal["short", "medium", "long"]
+
+
+class ExecutionParams(StrictModel):
+    """Geometric parameters of a template (metres). Timing comes from the calibration."""
+
+    standoff_m: NonNegFloat | None = None
+    overshoot_m: NonNegFloat | None = None
+    depth_m: NonNegFloat | None = None
+    height_m: NonNegFloat | None = None
+    clearance_m: NonNegFloat | None = None
+    retreat_m: NonNegFloat | None = None
+    press_depth_m: NonNegFloat | None = None
+    region_m: Annotated[list[PositiveFloat], Field(min_length=2, max_length=2)] | None = None
+    lane_spacing_m: PositiveFloat | None = None
+    search: SearchPattern = "none"
+    pattern: Literal["zigzag", "spiral"] = "zigzag"
+    dwell: DwellLevel | None = None
+    track_file: Annotated[str, Field(min_length=1, max_length=256)] | None = None
+
+
+class Execution(StrictModel):
+    """E^k: which built-in motion template runs, under which controller profile, how fast."""
+
+    template: TemplateName
+    controller_profile: ControllerProfileId
+    speed: SpeedLevel = "medium"
+    params: ExecutionParams = Field(default_factory=ExecutionParams)
+
+
+# ---------------------------------------------------------------------------------------
+# G and R: guards and recovery
+# ---------------------------------------------------------------------------------------
+
+SuccessPredicate = Literal[
+    "motion_done", "contact_made", "depth_reached", "object_in_gripper", "released",
+    "force_reached",
+]
+FailureGuard = Literal[
+    "excess_force", "excess_torque", "no_progress", "slip", "joint_limit", "timeout",
+    "lost_track", "grasp_lost",
+]
+RecoveryAction = Literal["back_off_retry", "reground", "safe_stop"]
+
+
+class Guards(StrictModel):
+    """G^k: the guard profile (numbers) and which predicates end the stage."""
+
+    profile: GuardProfileId
+    success: Annotated[list[SuccessPredicate], Field(min_length=1)] = Field(
+        default_factory=lambda: ["motion_done"]
+    )
+    failure: list[FailureGuard] = Field(default_factory=lambda: ["timeout"])
+
+
+class RecoveryRule(StrictModel):
+    """R^k: what to do when a failure guard fires. Retry counts come from the calibration."""
+
+    on: FailureGuard
+    action: RecoveryAction
+
+
+# ---------------------------------------------------------------------------------------
+# C^k: composition
+# ---------------------------------------------------------------------------------------
+
+CompositionFrame = Literal["task", "tool", "world"]
+
+
+class Ownership(StrictModel):
+    """O^k: which behavior owns which axis of the composition frame.
+
+    ``motion``: the predictive behavior's nominal motion; ``residual``: the reactive
+    behavior's tactile residual (admitted only here); ``force``: the force loop.
+    """
+
+    motion: list[AxisRef] = Field(default_factory=lambda: ["all"])
+    residual: list[AxisRef] = Field(default_factory=list)
+    force: list[AxisRef] = Field(default_factory=list)
+
+
+class Fallback(StrictModel):
+    """H^k: what the composer does when a component is missing or stale."""
+
+    anchor: Literal["hold_last", "safe_stop"] = "hold_last"
+    motion: Literal["hold_pose", "safe_stop"] = "hold_pose"
+    residual: Literal["zero", "hold_last"] = "zero"
+
+
+class Composition(StrictModel):
+    """C^k = (composition frame, axis ownership, residual bounds, fallback)."""
+
+    frame: CompositionFrame = "task"
+    ownership: Ownership = Field(default_factory=Ownership)
+    residual_bounds: Literal["none", "tight", "medium", "loose"] = "none"
+    fallback: Fallback = Field(default_factory=Fallback)
+
+
+GripperAction = Literal["keep", "open", "close"]
+
+
+# ---------------------------------------------------------------------------------------
+# Stage kinds
+# ---------------------------------------------------------------------------------------
+
+
+class StageBase(StrictModel):
+    """Fields every stage has. Subclasses fix ``kind`` and which fields are required."""
+
+    name: Identifier
+    description: str = ""
+    objective: Objective
+    frames: StageFrames = Field(default_factory=StageFrames)
+    execution: Execution
+    guards: Guards
+    recovery: list[RecoveryRule] = Field(default_factory=list)
+    composition: Composition = Field(default_factory=Composition)
+    gripper: GripperAction = "keep"
+
+    @model_validator(mode="after")
+    def _kind_rules(self) -> StageBase:
+        rules = STAGE_KINDS[self.kind]  # type: ignore[attr-defined]
+        if self.execution.template not in rules["templates"]:
+            raise ValueError(
+                f"stage kind '{self.kind}' cannot use template '{self.execution.template}'; "  # type: ignore[attr-defined]
+                f"valid: {', '.join(rules['templates'])}"
+            )
+        if rules.get("gripper") and self.gripper not in (rules["gripper"], "keep"):
+            raise ValueError(
+                f"stage kind '{self.kind}' cannot command gripper '{self.gripper}'"  # type: ignore[attr-defined]
+            )
+        return self
+
+
+#: Per kind: is a ``target`` required, is a held-object ``tool`` frame needed, allowed templates.
+STAGE_KINDS: dict[str, dict[str, Any]] = {
+    "move_free": {"target": True, "templates": ("min_jerk_to", "transfer", "keypoint_track")},
+    "pre_grasp": {"target": True, "templates": ("min_jerk_to", "transfer")},
+    "grasp": {"target": True, "templates": ("guarded_descent", "min_jerk_to", "hold"),
+              "gripper": "close"},
+    "lift": {"target": False, "templates": ("lift",)},
+    "transfer": {"target": True, "templates": ("transfer", "min_jerk_to", "keypoint_track")},
+    "approach": {"target": True,
+                 "templates": ("min_jerk_to", "guarded_descent", "keypoint_track")},
+    "insert": {"target": True, "templates": ("insertion", "keypoint_track")},
+    "press": {"target": True, "templates": ("press_and_hold", "guarded_descent")},
+    "place": {"target": True, "templates": ("guarded_descent", "min_jerk_to")},
+    "wipe": {"target": True, "templates": ("coverage",)},
+    "release": {"target": False, "templates": ("release_retreat", "hold"), "gripper": "open"},
+    "retreat": {"target": False, "templates": ("release_retreat", "min_jerk_to", "lift")},
+    "home": {"target": False, "templates": ("min_jerk_to",)},
+}
+StageKind = Literal[
+    "move_free", "pre_grasp", "grasp", "lift", "transfer", "approach", "insert", "press",
+    "place", "wipe", "release", "retreat", "home",
+]
+CONTACT_KINDS = ("grasp", "approach", "insert", "press", "place", "wipe")
+
+
+def _make_stage_model(kind: str) -> type[StageBase]:
+    rules = STAGE_KINDS[kind]
+    fields: dict[str, Any] = {"kind": (Literal[kind], ...)}  # type: ignore[valid-type]
+    fields["target"] = (FrameRef, ...) if rules["target"] else (FrameRef | None, None)
+    camel = "".join(p.capitalize() for p in kind.split("_")) + "Stage"
+    return create_model(camel, __base__=StageBase, __doc__=f"A '{kind}' stage.", **fields)
+
+
+STAGE_MODELS: dict[str, type[StageBase]] = {k: _make_stage_model(k) for k in STAGE_KINDS}
+
+Stage = Annotated[
+    STAGE_MODELS["move_free"] | STAGE_MODELS["pre_grasp"] | STAGE_MODELS["grasp"]
+    | STAGE_MODELS["lift"] | STAGE_MODELS["transfer"] | STAGE_MODELS["approach"]
+    | STAGE_MODELS["insert"] | STAGE_MODELS["press"] | STAGE_MODELS["place"]
+    | STAGE_MODELS["wipe"] | STAGE_MODELS["release"] | STAGE_MODELS["retreat"]
+    | STAGE_MODELS["home"],
+    Field(discriminator="kind"),
+]
+
+__all__ = ["STAGE_KINDS", "AxisName", "Stage", "StageBase", "Weight", "PositiveFloat"]

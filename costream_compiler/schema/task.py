@@ -1,0 +1,55 @@
+"""The task file: instruction, platform, scene (inline or a path), stages or a template."""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal
+
+from pydantic import Field, model_validator
+
+from costream_compiler.schema.common import Identifier, StrictModel
+from costream_compiler.schema.scene import Scene
+from costream_compiler.schema.stage import Stage
+
+PlatformId = Literal["franka_panda"]
+
+
+class TemplateCall(StrictModel):
+    """Expand a stage template from ``templates/`` instead of writing stages out."""
+
+    name: Identifier
+    params: dict[str, Any] = Field(default_factory=dict)
+
+
+class LintConfig(StrictModel):
+    """Per-file lint suppressions (rule IDs, e.g. ``CS106``)."""
+
+    ignore: list[Annotated[str, Field(pattern=r"^CS\d{3}$")]] = Field(default_factory=list)
+
+
+class TaskFile(StrictModel):
+    """One task: what to do, on which platform, in which scene, as which stages."""
+
+    instruction: Annotated[str, Field(min_length=1, max_length=2000)]
+    platform: PlatformId
+    scene: Scene | Annotated[str, Field(min_length=1, max_length=256)]
+    stages: list[Stage] | None = None
+    template: TemplateCall | None = None
+    lint: LintConfig = Field(default_factory=LintConfig)
+
+    @model_validator(mode="after")
+    def _stages_or_template(self) -> TaskFile:
+        if (self.stages is None) == (self.template is None):
+            raise ValueError("give exactly one of 'stages' or 'template'")
+        if self.stages is not None and not self.stages:
+            raise ValueError("'stages' is empty; a task needs at least one stage")
+        return self
+
+
+class ResolvedTask(StrictModel):
+    """A task after the scene file is read and any template expanded (what compiles)."""
+
+    instruction: str
+    platform: PlatformId
+    scene: Scene
+    stages: Annotated[list[Stage], Field(min_length=1)]
+    lint: LintConfig = Field(default_factory=LintConfig)

@@ -1,0 +1,34 @@
+# Controller-profile library (paper, Appendix "Controller and guard profiles", Table 3).
+# Each profile fixes the control mode and a symbolic stiffness / compliance pattern per
+# axis of the stage's composition frame (z = progress / surface normal, x-y lateral).
+# Levels (low / medium / high) become numbers only through a platform calibration
+# (profiles/platforms/<platform>.yaml); nothing here is numeric.
+free_space:
+  description: Track the nominal motion stiffly in free space; loose contact gates.
+  mode: impedance
+  compliant_axes: []
+  stiffness: {x: high, y: high, z: high, rx: high, ry: high, rz: high}
+guarded_approach:
+  description: Move toward contact with a softer progress axis, gated on contact.
+  mode: impedance
+  compliant_axes: [z]
+  stiffness: {x: high, y: high, z: medium, rx: high, ry: high, rz: high}
+compliant_insertion:
+  description: >-
+    Low lateral and roll/pitch stiffness so the part self-centres in a chamfer;
+    medium progress stiffness; admittance bounds the contact force.
+  mode: admittance
+  compliant_axes: [x, y, rx, ry]
+  stiffness: {x: low, y: low, z: medium, rx: low, ry: low, rz: high}
+high_force_press:
+  description: Force-controlled normal axis with low normal stiffness, for latching.
+  mode: admittance
+  compliant_axes: [z]
+  stiffness: {x: high, y: high, z: low, rx: high, ry: high, rz: high}
+  force_target: {z: high}
+surface_wiping:
+  description: Force-controlled surface normal, free tangential motion along the pattern.
+  mode: admittance
+  compliant_axes: [z]
+  stiffness: {x: medium, y: medium, z: low, rx: medium, ry: medium, rz: high}
+  force_target: {z: medium}

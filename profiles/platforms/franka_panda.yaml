@@ -1,0 +1,96 @@
+# Calibration of the Franka Emika Panda (FER) with the Franka Hand.
+# Maps every symbolic level of profiles/controller_profiles.yaml and
+# profiles/guard_profiles.yaml to numbers, within `hardware` limits times `safety_margin`.
+# The compiler refuses a calibration whose numbers exceed the margin-scaled hardware limits.
+platform: franka_panda
+version: 1
+safety_margin: 0.8   # fraction of a hardware limit any compiled number may use
+
+hardware:
+  # Franka docs, control_parameters.rst ("Limits for Panda"), libfranka 0.9+:
+  control_rate_hz: 1000
+  joint_torque_limit_nm: [87, 87, 87, 87, 12, 12, 12]
+  joint_torque_rate_limit_nmps: 1000          # 1 Nm per 1 ms tick
+  joint_velocity_limit_radps: [2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61]
+  joint_position_min_rad: [-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973]
+  joint_position_max_rad: [2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973]
+  cartesian_velocity_limit_mps: 1.7
+  cartesian_acceleration_limit_mps2: 13.0
+  cartesian_angular_velocity_limit_radps: 2.5
+  cartesian_angular_acceleration_limit_radps2: 25.0
+  # Franka Hand datasheet: 0-80 mm stroke, 70 N continuous grasp force.
+  gripper_max_width_m: 0.08
+  gripper_continuous_force_n: 70
+  # Kinematics: Franka's published modified-DH (Craig) table; TCP of the Franka Hand.
+  dh_a_m: [0.0, 0.0, 0.0, 0.0825, -0.0825, 0.0, 0.088]
+  dh_d_m: [0.333, 0.0, 0.316, 0.0, 0.384, 0.0, 0.0]
+  dh_alpha_rad: [0.0, -1.5707963267948966, 1.5707963267948966, 1.5707963267948966,
+                 -1.5707963267948966, 1.5707963267948966, 1.5707963267948966]
+  flange_d_m: 0.107
+  tcp_offset_m: 0.1034
+
+# Cartesian stiffness per level. Ranges seen in practice (DESIGN §5): franka_ros example
+# 200 N/m / 20 Nm/rad, franky 500 / 50, SERL insertion 2000 / 150, libfranka 3000 / 300.
+# Rotational compliance near 10 Nm/rad is what lets a tilted peg self-align.
+stiffness:
+  translation_npm: {low: 300.0, medium: 1000.0, high: 2000.0}
+  rotation_nmprad: {low: 12.0, medium: 40.0, high: 120.0}
+damping_ratio: 1.0          # D = 2 ζ sqrt(K) per axis (critical) unless overridden
+nullspace_stiffness_nmprad: 10.0
+# Pose error clip as in SERL's impedance controller (0.01 m / 0.05 rad).
+error_clip:
+  translation_m: 0.01
+  rotation_rad: 0.05
+
+# Position-based admittance outer loop (per compliant axis): M a + D v + K x = F - F_target
+admittance:
+  mass: {translation_kg: 2.0, rotation_kgm2: 0.02}
+  damping: {translation_nspm: 400.0, rotation_nmsprad: 2.0}
+  stiffness: {translation_npm: 300.0, rotation_nmprad: 5.0}
+  max_correction: {translation_m: 0.004, rotation_rad: 0.06}
+
+force_target_n: {low: 5.0, medium: 10.0, high: 25.0}
+
+# Guard thresholds. Collision thresholds in Franka's examples are 20 N / 20 Nm.
+force_limit_n: {low: 10.0, medium: 25.0, high: 50.0, medium_band: 20.0}
+torque_limit_nm: {low: 1.0, medium_low: 2.0, medium: 3.0}
+no_progress_timeout_s: {short: 2.0, medium: 4.0, long: 8.0, disabled: null}
+no_progress_min_advance_m: 0.0005
+retries: {few: 1, some: 2, many: 3}
+back_off_m: 0.01
+free_space_force_limit_n: 40.0       # free_space stages: loose contact gate
+contact_force_threshold_n: 3.0       # "contact made"
+slip_threshold: {translation_m: 0.003, rotation_rad: 0.09}
+joint_limit_margin_rad: 0.05
+stage_timeout: {factor: 2.0, extra_s: 4.0}   # timeout = factor * nominal duration + extra
+
+# Tactile residual bounds per level (translation m, rotation rad) and the calibrated maxima.
+residual_bounds:
+  none: {translation_m: 0.0, rotation_rad: 0.0}
+  tight: {translation_m: 0.002, rotation_rad: 0.035}
+  medium: {translation_m: 0.005, rotation_rad: 0.09}
+  loose: {translation_m: 0.01, rotation_rad: 0.17}
+residual_limit: {translation_m: 0.01, rotation_rad: 0.2}
+staleness_s: {anchor: 1.0e9, motion: 0.05, residual: 0.2}   # residual stream is 25 Hz
+
+# Speeds per level (well under the Cartesian limits); approach contact at <= 20-50 mm/s.
+speed:
+  slow: {v_mps: 0.02, a_mps2: 0.2, w_radps: 0.2, alpha_radps2: 1.0}
+  medium: {v_mps: 0.08, a_mps2: 0.4, w_radps: 0.5, alpha_radps2: 2.0}
+  fast: {v_mps: 0.2, a_mps2: 0.8, w_radps: 1.0, alpha_radps2: 4.0}
+dwell_s: {short: 0.3, medium: 0.8, long: 1.5}
+overshoot_m: 0.01            # guarded descents continue this far past the nominal contact
+search:
+  spiral_radius_m: 0.0015
+  spiral_pitch_m: 0.0005
+  wiggle_amplitude_rad: 0.03
+
+gripper:
+  open_width_m: 0.08
+  grasp_force_n: 60.0          # below the 70 N continuous rating
+  release_force_n: 20.0
+  holding_min_width_m: 0.001   # narrower than this means the hand closed on nothing
+
+home_q: [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]
+motion_resolution:
+  max_interp_error_m: 5.0e-5

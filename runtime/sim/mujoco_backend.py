@@ -1,0 +1,252 @@
+"""The MuJoCo Franka Panda backend: the :class:`~costream_runtime.backend.Backend` in simulation.
+
+Each :meth:`MujocoBackend.apply` clamps the command to the actuator ranges, sets the controls
+and calls ``mujoco.mj_step`` once (dt = 1 ms). The sensed torques of the following
+:meth:`MujocoBackend.read` are computed from that step's quantities (all evaluated by the
+step's ``mj_forward`` at the state it started from):
+
+    tau_J   = qfrc_actuator[arm]                                      (+ noise)
+    tau_ext = (M(q) qacc + qfrc_bias − qfrc_passive − qfrc_actuator)[arm]   (+ noise)
+
+i.e. the external generalized force is recovered by inverse dynamics of the robot's own
+motion (``mujoco.mj_mulM`` with ``data.qacc`` and the bias forces ``C dq + g``), like
+Franka's model-based ``tau_ext_hat_filtered``; contact forces themselves (``efc_force``,
+``mj_contactForce``) are never read. It equals ``J^T F_ext`` for the wrench ``F_ext`` the
+world applies to the robot, with a one-tick lag. Gaussian noise of ``torque_noise_std_Nm``
+from a generator seeded with ``seed`` is added to both, so the same scene and seed give
+identical trajectories.
+
+The gripper is a force-limited position servo on the opening width (``panda_gripper``): the
+command's ``gripper_force_n`` (clipped to 0..70 N; <= 0 selects ``default_gripper_force_n``)
+sets the actuator's force range for the tick.
+
+Methods whose names start with ``true_`` or that say *object* (``true_object_pose``,
+``true_T_pad_object``, ``object_in_contact_with_fingers``, ``apply_object_wrench``) are
+simulation-only ground truth and perturbations, for the success judge and tests; controllers
+must not use them.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+from costream_runtime.backend import Command, RobotState
+from costream_runtime.sim.world_builder import SceneError, build_world
+
+from costream_compiler.se3 import SE3
+
+GRIPPER_MAX_FORCE_N: float = 70.0
+GRIPPER_MAX_WIDTH_M: float = 0.08
+
+
+class MujocoBackend:
+    """A simulated Franka Panda + Hand in the world of a Scene Summary.
+
+    Args:
+        scene: the plan's ``scene`` dict (objects, ``robot.q``, ``robot.gripper_width``,
+            ``robot.held_object``: null, an object id, or ``{"object": id, "grasp": id}``).
+        seed: seed of the sensor-noise generator.
+        torque_noise_std_Nm: standard deviation of the noise on ``tau_J`` and ``tau_ext``.
+        base_dir: folder that relative mesh paths in the scene are resolved against.
+        default_gripper_force_n: force limit used when a command gives no force.
+    """
+
+    def __init__(
+        self,
+        scene: Mapping[str, Any],
+        seed: int = 0,
+        torque_noise_std_Nm: float = 0.05,
+        base_dir: str | Path = ".",
+        default_gripper_force_n: float = 20.0,
+    ) -> None:
+        self.scene = scene
+        self.model, self.info = build_world(scene, base_dir)
+        if self.info.robot is None:
+            raise SceneError("the world has no robot")
+        self.data = mujoco.MjData(self.model)
+        self.dt_s = float(self.model.opt.timestep)
+        self._rng = np.random.default_rng(seed)
+        self._noise_std = float(torque_noise_std_Nm)
+        self._default_force_n = float(default_gripper_force_n)
+        r = self.info.robot
+        self._arm_q, self._arm_v = r.arm_qposadr, r.arm_dofadr
+        self._fin_q, self._fin_v = r.finger_qposadr, r.finger_dofadr
+        self._arm_act = r.arm_actuator_ids
+        self._grip_act = r.gripper_actuator_id
+        self._ctrl_lo = self.model.actuator_ctrlrange[self._arm_act, 0].copy()
+        self._ctrl_hi = self.model.actuator_ctrlrange[self._arm_act, 1].copy()
+        self._Mqacc = np.zeros(self.model.nv)
+        self._wrenches: dict[int, tuple[np.ndarray, float]] = {}
+        self._renderer: mujoco.Renderer | None = None
+
+        robot = scene.get("robot", {}) or {}
+        q0 = np.asarray(robot.get("q", [0, -0.785, 0, -2.356, 0, 1.571, 0.785]), dtype=float)
+        if q0.shape != (7,):
+            raise SceneError(f"scene.robot.q: expected 7 joint angles, got {q0.shape}")
+        width = float(np.clip(robot.get("gripper_width", GRIPPER_MAX_WIDTH_M), 0, 0.08))
+        d = self.data
+        d.qpos[self._arm_q] = q0
+        d.qpos[self._fin_q] = width / 2
+        d.ctrl[self._grip_act] = width
+        self._set_gripper_force(self._default_force_n)
+        held = robot.get("held_object")
+        if held is not None:
+            self._place_held(held)
+            d.ctrl[self._grip_act] = 0.0
+            self._set_gripper_force(GRIPPER_MAX_FORCE_N)
+        mujoco.mj_forward(self.model, d)
+        self._tau_J, self._tau_ext = self._sense()
+
+    # ---- Backend protocol --------------------------------------------------------------
+    def read(self) -> RobotState:
+        """State at the current time (torques sensed over the last step)."""
+        d = self.data
+        return RobotState(
+            t_s=float(d.time),
+            q=d.qpos[self._arm_q].copy(),
+            dq=d.qvel[self._arm_v].copy(),
+            tau_J=self._tau_J.copy(),
+            tau_ext=self._tau_ext.copy(),
+            gripper_width_m=float(d.qpos[self._fin_q].sum()),
+            gripper_force_n=float(max(0.0, -d.actuator_force[self._grip_act])),
+        )
+
+    def apply(self, cmd: Command) -> None:
+        """Clamp ``cmd`` to the actuator ranges, apply it and step once (``dt_s``)."""
+        tau = np.asarray(cmd.tau_Nm, dtype=float).reshape(-1)
+        if tau.shape != (7,) or not np.all(np.isfinite(tau)):
+            raise ValueError(f"Command.tau_Nm must be 7 finite torques, got {cmd.tau_Nm!r}")
+        if not (np.isfinite(cmd.gripper_width_m) and np.isfinite(cmd.gripper_force_n)):
+            raise ValueError("Command gripper width and force must be finite")
+        d = self.data
+        d.ctrl[self._arm_act] = np.clip(tau, self._ctrl_lo, self._ctrl_hi)
+        d.ctrl[self._grip_act] = float(np.clip(cmd.gripper_width_m, 0.0, GRIPPER_MAX_WIDTH_M))
+        force = float(np.clip(cmd.gripper_force_n, 0.0, GRIPPER_MAX_FORCE_N))
+        self._set_gripper_force(force if force > 0 else self._default_force_n)
+        d.xfrc_applied[:] = 0.0
+        for body, (wrench, t_end) in list(self._wrenches.items()):
+            if d.time < t_end - 1e-12:
+                d.xfrc_applied[body] = wrench
+            else:
+                del self._wrenches[body]
+        mujoco.mj_step(self.model, d)
+        self._tau_J, self._tau_ext = self._sense()
+
+    # ---- internals ---------------------------------------------------------------------
+    def _set_gripper_force(self, force_n: float) -> None:
+        self.model.actuator_forcerange[self._grip_act] = (-force_n, force_n)
+
+    def _sense(self) -> tuple[np.ndarray, np.ndarray]:
+        m, d = self.model, self.data
+        mujoco.mj_mulM(m, d, self._Mqacc, d.qacc)
+        v = self._arm_v
+        tau_act = d.qfrc_actuator[v].copy()
+        tau_ext = self._Mqacc[v] + d.qfrc_bias[v] - d.qfrc_passive[v] - tau_act
+        if self._noise_std > 0:
+            noise = self._rng.normal(0.0, self._noise_std, size=14)
+            tau_act += noise[:7]
+            tau_ext += noise[7:]
+        return tau_act, tau_ext
+
+    def _object(self, object_id: str) -> int:
+        try:
+            return self.info.object_body_id[object_id]
+        except KeyError:
+            raise KeyError(
+                f"no object {object_id!r}; objects: {sorted(self.info.object_body_id)}"
+            ) from None
+
+    def _place_held(self, held: Any) -> None:
+        oid = held if isinstance(held, str) else held.get("object", held.get("id"))
+        grasp_id = None if isinstance(held, str) else held.get("grasp")
+        obj = next((o for o in self.scene.get("objects", []) if o.get("id") == oid), None)
+        if obj is None or self.info.object_qposadr.get(oid) is None:
+            raise SceneError(f"scene.robot.held_object: {oid!r} is not a free object")
+        grasps = obj.get("grasps", [])
+        grasp = next((g for g in grasps if grasp_id in (None, g.get("id"))), None)
+        if grasp is None:
+            raise SceneError(f"scene.robot.held_object: object {oid!r} has no grasp {grasp_id!r}")
+        T_obj_tcp = SE3.from_dict(grasp["pose"])
+        mujoco.mj_kinematics(self.model, self.data)
+        T_W_obj = self._site_pose(self.info.robot.tcp_site_id) @ T_obj_tcp.inverse()
+        a = self.info.object_qposadr[oid]
+        self.data.qpos[a : a + 3] = T_W_obj.translation
+        self.data.qpos[a + 3 : a + 7] = T_W_obj.quat_wxyz
+
+    def _site_pose(self, site_id: int) -> SE3:
+        d = self.data
+        return SE3(d.site_xmat[site_id].reshape(3, 3), d.site_xpos[site_id])
+
+    # ---- simulation-only ground truth (never for controllers) ---------------------------
+    def true_object_pose(self, object_id: str) -> SE3:
+        """Ground-truth pose ``T_W_obj`` of an object's body (sim only)."""
+        b = self._object(object_id)
+        return SE3.from_pos_quat(self.data.xpos[b], self.data.xquat[b])
+
+    def true_T_W_tcp(self) -> SE3:
+        """Ground-truth TCP pose from MuJoCo's ``tcp`` site (sim only)."""
+        return self._site_pose(self.info.robot.tcp_site_id)
+
+    def true_T_pad_object(self, object_id: str) -> SE3:
+        """Ground-truth object pose in the ``gelsight_pad`` site frame (sim only)."""
+        T_W_pad = self._site_pose(self.info.robot.gelsight_site_id)
+        return T_W_pad.inverse() @ self.true_object_pose(object_id)
+
+    def fingers_in_contact(self, object_id: str) -> tuple[bool, bool]:
+        """Whether the (left, right) finger touches the object (contact geometry; sim only)."""
+        m, d = self.model, self.data
+        obj_geoms = set(self.info.object_geom_ids[self._object_name(object_id)])
+        left, right = self.info.robot.finger_body_ids
+        touch = [False, False]
+        for c in d.contact[: d.ncon]:
+            for g_obj, g_other in ((c.geom1, c.geom2), (c.geom2, c.geom1)):
+                if g_obj in obj_geoms:
+                    body = m.geom_bodyid[g_other]
+                    touch[0] |= body == left
+                    touch[1] |= body == right
+        return bool(touch[0]), bool(touch[1])
+
+    def _object_name(self, object_id: str) -> str:
+        self._object(object_id)
+        return object_id
+
+    def object_in_contact_with_fingers(self, object_id: str) -> bool:
+        """True when both fingers touch the object (sim only)."""
+        return all(self.fingers_in_contact(object_id))
+
+    def apply_object_wrench(self, object_id: str, wrench_W: np.ndarray, duration_s: float) -> None:
+        """Push an object with ``[fx, fy, fz, tx, ty, tz]`` (N, Nm; world axes, at its centre
+        of mass) for ``duration_s`` from now, via ``xfrc_applied`` (a sim-only perturbation)."""
+        w = np.asarray(wrench_W, dtype=float).reshape(6)
+        self._wrenches[self._object(object_id)] = (w, float(self.data.time) + float(duration_s))
+
+    # ---- visualisation -----------------------------------------------------------------
+    def render(self, camera: str = "overview", width: int = 640, height: int = 480) -> np.ndarray:
+        """RGB image (height, width, 3) from a named camera (set MUJOCO_GL=egl when headless)."""
+        if self._renderer is None or (self._renderer.width, self._renderer.height) != (
+            width,
+            height,
+        ):
+            self._renderer = mujoco.Renderer(self.model, height=height, width=width)
+        self._renderer.update_scene(self.data, camera=camera)
+        return self._renderer.render()
+
+    def viewer(self) -> Any | None:
+        """Open a passive ``mujoco.viewer`` when a display exists (else None); call its
+        ``sync()`` after steps."""
+        if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
+            return None
+        import mujoco.viewer
+
+        return mujoco.viewer.launch_passive(self.model, self.data)
+
+    def close(self) -> None:
+        """Release the renderer."""
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

@@ -1,0 +1,337 @@
+"""Builds the simulated MuJoCo world from a plan's Scene Summary (via ``mujoco.MjSpec``).
+
+The world is the packaged Franka Panda (``assets/franka_panda.xml``, base at the world
+origin) plus a floor plane at z = 0, a light, two cameras and one body per scene object:
+
+* ``box`` → a box geom, or, when the object has a ``bore`` or ``slot`` affordance, the box
+  with that cavity cut physically (:mod:`costream_runtime.sim.cavities`);
+* ``cylinder`` (axis = local z), ``sphere`` and convex ``mesh`` (file path relative to the
+  plan, optional ``scale``) geoms;
+* a free joint unless the object is ``fixed``; the body's inertia is that of the solid
+  primitive with the scene's mass (so a held drill bit's density is mass / volume).
+
+Contacts (DESIGN §5): every object geom and the floor get ``solref = (0.002, 1)`` and
+``solimp = (0.99, 0.999, 0.0001, 0.5, 2)`` — the fingertip pads carry the same in the robot
+file — so a 0.5 mm diametral clearance is resolved (µm penetration). Object geoms have
+priority 0 and condim 3: pad contacts take the pads' friction (1.0) and condim 4.
+
+World options (DESIGN §5): dt = 1 ms, Newton solver, elliptic cone, impratio 10,
+50 iterations, tolerance 1e-8, ``implicitfast``; multi-CCD (multi-contact) stays enabled.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+from costream_runtime.robot_model import ARM_JOINT_NAMES, FINGER_JOINT_NAMES, panda_asset_path
+from costream_runtime.sim.cavities import BoxPiece, Region, bore_pieces, slot_pieces
+
+from costream_compiler.se3 import SE3, matrix_to_quat_wxyz
+
+TIGHT_SOLREF: tuple[float, float] = (0.002, 1.0)
+TIGHT_SOLIMP: tuple[float, float, float, float, float] = (0.99, 0.999, 0.0001, 0.5, 2.0)
+OBJECT_FRICTION: tuple[float, float, float] = (0.3, 0.005, 0.0001)
+FLOOR_FRICTION: tuple[float, float, float] = (0.8, 0.005, 0.0001)
+CAVITY_TYPES: tuple[str, ...] = ("bore", "slot")
+GEOMETRY_TYPES: tuple[str, ...] = ("box", "cylinder", "sphere", "mesh")
+PAD_GEOMS: tuple[str, ...] = ("panda_leftfinger_pad", "panda_rightfinger_pad")
+CAMERAS: tuple[str, ...] = ("overview", "side")
+
+
+class SceneError(ValueError):
+    """The Scene Summary cannot be built into a world (the message says where and why)."""
+
+
+@dataclass(frozen=True)
+class RobotIds:
+    """MuJoCo indices of the robot's parts."""
+
+    arm_qposadr: np.ndarray
+    arm_dofadr: np.ndarray
+    arm_actuator_ids: np.ndarray
+    finger_qposadr: np.ndarray
+    finger_dofadr: np.ndarray
+    gripper_actuator_id: int
+    tcp_site_id: int
+    flange_site_id: int
+    gelsight_site_id: int
+    pad_geom_ids: tuple[int, ...]
+    finger_body_ids: tuple[int, ...]
+
+
+@dataclass(frozen=True)
+class WorldInfo:
+    """Names → MuJoCo ids of the built world.
+
+    Attributes:
+        object_body_id: body id per object id.
+        object_geom_ids: geom ids per object id (all pieces of a cut box).
+        object_qposadr: qpos address of the object's free joint (None when fixed).
+        object_dofadr: dof address of the object's free joint (None when fixed).
+        robot: robot ids (None when built without the robot).
+        floor_geom_id: the floor plane.
+        cameras: camera names.
+    """
+
+    object_body_id: dict[str, int]
+    object_geom_ids: dict[str, tuple[int, ...]]
+    object_qposadr: dict[str, int | None]
+    object_dofadr: dict[str, int | None]
+    robot: RobotIds | None
+    floor_geom_id: int
+    cameras: tuple[str, ...] = field(default=CAMERAS)
+
+
+def _look_at_quat(pos: np.ndarray, target: np.ndarray) -> np.ndarray:
+    z = pos - target
+    z /= np.linalg.norm(z)
+    x = np.cross([0.0, 0.0, 1.0], z)
+    x /= np.linalg.norm(x)
+    return matrix_to_quat_wxyz(np.column_stack([x, np.cross(z, x), z]))
+
+
+def _set_options(spec: mujoco.MjSpec) -> None:
+    opt = spec.option
+    opt.timestep = 0.001
+    opt.solver = mujoco.mjtSolver.mjSOL_NEWTON
+    opt.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    opt.impratio = 10.0
+    opt.iterations = 50
+    opt.tolerance = 1e-8
+    opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+
+
+def _tight(geom: Any, friction: tuple[float, float, float] = OBJECT_FRICTION) -> None:
+    geom.solref = list(TIGHT_SOLREF)
+    geom.solimp = list(TIGHT_SOLIMP)
+    geom.friction = list(friction)
+    geom.condim = 3
+    geom.priority = 0
+    geom.contype = 1
+    geom.conaffinity = 1
+
+
+def _pose(d: Mapping[str, Any], where: str) -> SE3:
+    try:
+        return SE3.from_pos_quat(d["pos"], d["quat_wxyz"])
+    except (KeyError, TypeError, ValueError) as e:
+        raise SceneError(
+            f"{where}: expected a pose {{'pos': [x, y, z], 'quat_wxyz': [...]}}"
+        ) from e
+
+
+def _solid_inertia(geom: Mapping[str, Any], mass: float) -> np.ndarray:
+    kind = geom["type"]
+    if kind == "box":
+        x, y, z = (float(v) for v in geom["size"])
+        return mass / 12.0 * np.array([y * y + z * z, x * x + z * z, x * x + y * y])
+    if kind == "cylinder":
+        r, h = float(geom["radius"]), float(geom["height"])
+        ixx = mass * (3 * r * r + h * h) / 12.0
+        return np.array([ixx, ixx, mass * r * r / 2.0])
+    if kind == "sphere":
+        return np.full(3, 0.4 * mass * float(geom["radius"]) ** 2)
+    return np.full(3, mass * 1e-4)  # mesh: overwritten by MuJoCo's mesh inertia below
+
+
+def _cavity_region(size: np.ndarray, T_O_A: SE3, where: str) -> Region:
+    R = T_O_A.rotation
+    if not np.allclose(np.abs(R), np.round(np.abs(R)), atol=1e-6):
+        raise SceneError(f"{where}: a cavity's axes must be aligned with the box's axes")
+    h_A = np.abs(R.T) @ (size / 2.0)
+    c_A = R.T @ (-T_O_A.translation)
+    lo, hi = c_A - h_A, c_A + h_A
+    if abs(lo[2]) > 1e-6:
+        raise SceneError(
+            f"{where}: the cavity mouth must lie on a face of the box with z pointing into it "
+            f"(the face is {lo[2]:+.6f} m from the mouth along the cavity z)"
+        )
+    return Region(lo[0], hi[0], lo[1], hi[1], hi[2])
+
+
+def _add_pieces(body: Any, oid: str, pieces: list[BoxPiece], T_O_A: SE3, rgba: list[float]):
+    geoms = []
+    for i, p in enumerate(pieces):
+        T = T_O_A @ p.T_A_box
+        g = body.add_geom(
+            name=f"{oid}/piece{i}",
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=list(p.half_size_m),
+            pos=list(T.translation),
+            quat=list(T.quat_wxyz),
+            rgba=rgba,
+        )
+        geoms.append(g)
+    return geoms
+
+
+def _add_object(spec: mujoco.MjSpec, obj: Mapping[str, Any], idx: int, base_dir: Path) -> None:
+    oid = str(obj.get("id", f"object{idx}"))
+    where = f"scene.objects[{idx}] ({oid!r})"
+    T_W_O = _pose(obj.get("pose", {}), f"{where}.pose")
+    geom = obj.get("geometry") or {}
+    kind = geom.get("type")
+    if kind not in GEOMETRY_TYPES:
+        raise SceneError(f"{where}.geometry.type: got {kind!r}, expected one of {GEOMETRY_TYPES}")
+    mass = float(obj.get("mass", 0.1))
+    if mass <= 0:
+        raise SceneError(f"{where}.mass: must be > 0, got {mass}")
+    fixed = bool(obj.get("fixed", False))
+    body = spec.worldbody.add_body(
+        name=oid, pos=list(T_W_O.translation), quat=list(T_W_O.quat_wxyz)
+    )
+    if not fixed:
+        body.add_freejoint(name=f"{oid}/free")
+    rgba = [0.55, 0.55, 0.6, 1.0] if fixed else [0.85, 0.55, 0.2, 1.0]
+    cavities = [a for a in obj.get("affordances", []) if a.get("type") in CAVITY_TYPES]
+    geoms: list[Any] = []
+    if kind == "box":
+        size = np.asarray(geom["size"], dtype=float)
+        if len(cavities) > 1:
+            raise SceneError(f"{where}: at most one bore/slot per box, got {len(cavities)}")
+        if cavities:
+            aff = cavities[0]
+            awhere = f"{where}.affordances[{aff.get('id')!r}]"
+            T_O_A = _pose(aff.get("pose", {}), f"{awhere}.pose")
+            region = _cavity_region(size, T_O_A, awhere)
+            try:
+                if aff["type"] == "bore":
+                    pieces = bore_pieces(
+                        float(aff["diameter"]), float(aff["depth"]),
+                        float(aff.get("chamfer", 0.0)), region,
+                    )  # fmt: skip
+                else:
+                    pieces = slot_pieces(
+                        float(aff["width"]), float(aff["length"]), float(aff["depth"]), region
+                    )
+            except (KeyError, ValueError) as e:
+                raise SceneError(f"{awhere}: {e}") from e
+            geoms = _add_pieces(body, oid, pieces, T_O_A, rgba)
+        else:
+            geoms = [body.add_geom(name=oid, type=mujoco.mjtGeom.mjGEOM_BOX,
+                                   size=list(size / 2), rgba=rgba)]  # fmt: skip
+    elif kind == "cylinder":
+        size = [float(geom["radius"]), float(geom["height"]) / 2]
+        geoms = [body.add_geom(name=oid, type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=size, rgba=rgba)]
+    elif kind == "sphere":
+        size = [float(geom["radius"]), 0, 0]
+        geoms = [body.add_geom(name=oid, type=mujoco.mjtGeom.mjGEOM_SPHERE, size=size, rgba=rgba)]
+    else:  # mesh
+        path = Path(str(geom.get("path", "")))
+        path = path if path.is_absolute() else base_dir / path
+        if not path.is_file():
+            raise SceneError(f"{where}.geometry.path: mesh file {path} does not exist")
+        scale = np.broadcast_to(np.asarray(geom.get("scale", 1.0), dtype=float), (3,))
+        spec.add_mesh(name=f"{oid}/mesh", file=str(path.resolve()), scale=list(scale))
+        geoms = [body.add_geom(name=oid, type=mujoco.mjtGeom.mjGEOM_MESH,
+                               meshname=f"{oid}/mesh", rgba=rgba)]  # fmt: skip
+    for g in geoms:
+        _tight(g)
+    if kind == "mesh":
+        geoms[0].mass = mass  # MuJoCo computes the convex hull's inertia for this mass
+    else:
+        body.mass = mass
+        body.inertia = list(_solid_inertia(geom, mass))
+        body.ipos = [0.0, 0.0, 0.0]
+        body.explicitinertial = True
+
+
+def build_spec(
+    scene: Mapping[str, Any], base_dir: str | Path = ".", include_robot: bool = True
+) -> mujoco.MjSpec:
+    """The world as an (uncompiled) ``MjSpec``, for callers that add to it before compiling."""
+    spec = mujoco.MjSpec.from_file(str(panda_asset_path())) if include_robot else mujoco.MjSpec()
+    spec.modelname = "costream_world"
+    _set_options(spec)
+    spec.visual.global_.offwidth = 1280
+    spec.visual.global_.offheight = 960
+    wb = spec.worldbody
+    floor = wb.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[3, 3, 0.1],
+                        rgba=[0.8, 0.8, 0.78, 1])  # fmt: skip
+    _tight(floor, FLOOR_FRICTION)
+    wb.add_light(name="sun", pos=[0.5, 0.0, 2.5], dir=[0.0, 0.0, -1.0],
+                 type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL, diffuse=[0.8, 0.8, 0.8])  # fmt: skip
+    target = np.array([0.5, 0.0, 0.15])
+    for name, pos in zip(CAMERAS, ([1.5, 0.0, 0.9], [0.5, -1.1, 0.5]), strict=True):
+        p = np.array(pos)
+        wb.add_camera(name=name, pos=list(p), quat=list(_look_at_quat(p, target)), fovy=45)
+    objects = scene.get("objects", [])
+    ids = [str(o.get("id")) for o in objects]
+    dup = sorted({i for i in ids if ids.count(i) > 1})
+    if dup:
+        raise SceneError(f"scene.objects: duplicate object ids {dup}")
+    for i, obj in enumerate(objects):
+        _add_object(spec, obj, i, Path(base_dir))
+    return spec
+
+
+def world_info(model: mujoco.MjModel, scene: Mapping[str, Any]) -> WorldInfo:
+    """Look up the ids of a world compiled from :func:`build_spec`."""
+
+    def oid(kind: mujoco.mjtObj, name: str) -> int:
+        return mujoco.mj_name2id(model, kind, name)
+
+    body_ids, geom_ids, qadr, dadr = {}, {}, {}, {}
+    for obj in scene.get("objects", []):
+        name = str(obj["id"])
+        b = oid(mujoco.mjtObj.mjOBJ_BODY, name)
+        body_ids[name] = b
+        geom_ids[name] = tuple(int(g) for g in np.flatnonzero(model.geom_bodyid == b))
+        j = oid(mujoco.mjtObj.mjOBJ_JOINT, f"{name}/free")
+        qadr[name] = int(model.jnt_qposadr[j]) if j >= 0 else None
+        dadr[name] = int(model.jnt_dofadr[j]) if j >= 0 else None
+    robot = None
+    if oid(mujoco.mjtObj.mjOBJ_JOINT, ARM_JOINT_NAMES[0]) >= 0:
+        arm_j = [oid(mujoco.mjtObj.mjOBJ_JOINT, n) for n in ARM_JOINT_NAMES]
+        fin_j = [oid(mujoco.mjtObj.mjOBJ_JOINT, n) for n in FINGER_JOINT_NAMES]
+        robot = RobotIds(
+            arm_qposadr=model.jnt_qposadr[arm_j].copy(),
+            arm_dofadr=model.jnt_dofadr[arm_j].copy(),
+            arm_actuator_ids=np.array(
+                [oid(mujoco.mjtObj.mjOBJ_ACTUATOR, f"panda_motor{i}") for i in range(1, 8)]
+            ),
+            finger_qposadr=model.jnt_qposadr[fin_j].copy(),
+            finger_dofadr=model.jnt_dofadr[fin_j].copy(),
+            gripper_actuator_id=oid(mujoco.mjtObj.mjOBJ_ACTUATOR, "panda_gripper"),
+            tcp_site_id=oid(mujoco.mjtObj.mjOBJ_SITE, "tcp"),
+            flange_site_id=oid(mujoco.mjtObj.mjOBJ_SITE, "flange"),
+            gelsight_site_id=oid(mujoco.mjtObj.mjOBJ_SITE, "gelsight_pad"),
+            pad_geom_ids=tuple(oid(mujoco.mjtObj.mjOBJ_GEOM, n) for n in PAD_GEOMS),
+            finger_body_ids=tuple(
+                oid(mujoco.mjtObj.mjOBJ_BODY, n) for n in ("panda_leftfinger", "panda_rightfinger")
+            ),
+        )
+    return WorldInfo(
+        object_body_id=body_ids,
+        object_geom_ids=geom_ids,
+        object_qposadr=qadr,
+        object_dofadr=dadr,
+        robot=robot,
+        floor_geom_id=oid(mujoco.mjtObj.mjOBJ_GEOM, "floor"),
+    )
+
+
+def build_world(
+    scene: Mapping[str, Any], base_dir: str | Path = ".", include_robot: bool = True
+) -> tuple[mujoco.MjModel, WorldInfo]:
+    """Compile the world of a Scene Summary.
+
+    Args:
+        scene: the plan's ``scene`` dict (``objects`` and ``robot``).
+        base_dir: folder that relative mesh paths are resolved against (the plan's folder).
+        include_robot: False builds the objects alone (for contact tests).
+
+    Returns:
+        The compiled model and the ids of its objects and robot parts.
+
+    Raises:
+        SceneError: on an object that cannot be built (the message names it).
+    """
+    spec = build_spec(scene, base_dir, include_robot)
+    model = spec.compile()
+    return model, world_info(model, scene)

@@ -1,0 +1,343 @@
+"""NormalFlow (Huang et al. 2025): in-hand pose tracking on GelSight normal maps.
+
+Frame convention. Everything is in the sensor frame ``s`` of
+:mod:`costream_runtime.tactile.gelsight_sim` (origin at the centre of the undeformed gel,
+``x`` along columns, ``y`` along rows, ``z`` out of the gel). The estimate ``T_ref_cur`` is
+the rigid motion, in the sensor frame, that carries the contact geometry of the reference
+frame onto that of the current frame: a material point of the object at ``p_ref`` (sensor
+coordinates, metres) in the reference frame is at ``p_cur = T_ref_cur @ p_ref`` now.
+So if the object slides +1 mm along sensor ``x``, ``T_ref_cur.translation == [1e-3, 0, 0]``
+and its rotation is the identity; if it turns by θ about the pad normal through the pad
+centre, ``T_ref_cur`` is ``Rz(θ)`` with zero translation. Equivalently, with ``T_s_obj``
+the object's true pose, ``T_s_obj_cur = T_ref_cur @ T_s_obj_ref`` (the in-hand slip).
+
+Method (inverse compositional Gauss-Newton, Baker & Matthews 2004). Reference pixels ``u``
+(sampled in the eroded reference contact region, preferring high normal gradient /
+Laplacian) carry the gel surface point ``q(u) = (x_u, y_u, -D_ref(u))`` and normal
+``n(u)``. The warp of ``u`` by ``T = (R, t)`` is the orthographic projection
+``W(u; T) = (R q(u) + t)_xy``, and the residual is
+
+    r(u) = R^T N_obs(W(u; T)) - n(u)
+
+over the shared contact pixels (``u`` whose warp lands in the current eroded mask, bilinear
+sampling). Linearising the reference moved by a small ``ξ = (ω, v_x, v_y)`` gives the
+constant Jacobian
+
+    J(u) ξ = ω × n(u) - ∂n/∂x(u) δ_x(u) - ∂n/∂y(u) δ_y(u),   δ = (ω × q(u) + v)_xy,
+
+precomputed in :meth:`NormalFlowTracker.set_reference`. Each iteration solves the damped
+normal equations ``(JᵀJ + λI) ξ = Jᵀ r`` over the shared rows and composes
+``T ← T exp(ξ)`` (``t_z`` held at 0: the normal map does not see it); it stops when
+``|ω| < 1e-5 rad`` and ``|v| < 1e-4 mm``, or after ``max_iters``. The depth translation is
+then the mean depth discrepancy over the shared patch,
+
+    t_z = mean_u [ -D_obs(W(u; T)) - (R q(u))_z ].
+
+Tracking is lost when fewer than ``max(min_shared_pixels, min_shared_fraction * N)``
+samples (``N`` = reference samples) remain shared, e.g. when the object slid off the pad
+or contact was lost.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.ndimage import gaussian_filter
+
+from costream_compiler.se3 import SE3, so3_exp
+
+__all__ = ["NormalFlowTracker", "TrackResult"]
+
+_CONV_ROT_RAD = 1e-5
+_CONV_TRANS_MM = 1e-4
+_MAX_STEP_ROT_RAD = 0.1
+_MAX_STEP_TRANS_MM = 1.0
+
+
+@dataclass(frozen=True)
+class TrackResult:
+    """Outcome of one :meth:`NormalFlowTracker.estimate` call.
+
+    Attributes:
+        T_ref_cur: motion of the contact geometry from the reference to the current frame
+            in the sensor frame (``p_cur = T_ref_cur @ p_ref``; metres). When tracking is
+            lost it is the starting guess (``init`` or the identity).
+        ok: converged with enough shared contact.
+        lost_track: too few shared contact pixels (object slid off the pad, contact lost).
+        iterations: Gauss-Newton iterations run.
+        shared_pixels: reference samples whose warp lies in the current contact.
+        cost: mean squared normal residual over the shared samples at the solution.
+    """
+
+    T_ref_cur: SE3
+    ok: bool
+    lost_track: bool
+    iterations: int
+    shared_pixels: int
+    cost: float
+
+
+def _check_frame(
+    normal: np.ndarray, depth: np.ndarray, mask: np.ndarray, shape: tuple[int, int] | None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Validate one (normal, depth, mask) triple; returns float/bool arrays."""
+    normal = np.asarray(normal)
+    depth = np.asarray(depth)
+    mask = np.asarray(mask)
+    if normal.ndim != 3 or normal.shape[2] != 3:
+        raise ValueError(f"normal must have shape (H, W, 3), got {normal.shape}")
+    hw = normal.shape[:2]
+    if shape is not None and hw != shape:
+        raise ValueError(f"normal has image size {hw}, the reference has {shape}")
+    if depth.shape != hw:
+        raise ValueError(f"depth must have shape {hw} (as normal), got {depth.shape}")
+    if mask.shape != hw:
+        raise ValueError(f"mask must have shape {hw} (as normal), got {mask.shape}")
+    if mask.dtype != bool:
+        if mask.dtype.kind not in "iu" or mask.size and (mask.min() < 0 or mask.max() > 1):
+            raise ValueError(f"mask must be boolean (or 0/1 integers), got dtype {mask.dtype}")
+        mask = mask.astype(bool)
+    if normal.dtype.kind != "f" or depth.dtype.kind != "f":
+        raise ValueError("normal and depth must be floating-point arrays")
+    if not np.isfinite(normal).all():
+        raise ValueError("normal contains NaN or infinite values")
+    if not np.isfinite(depth).all():
+        raise ValueError("depth contains NaN or infinite values")
+    return normal, depth, mask
+
+
+def _erode(mask: np.ndarray, k: int) -> np.ndarray:
+    """Pixels of ``mask`` whose 4-neighbours at distances 1..k are in the mask too."""
+    out = mask.copy()
+    for _ in range(k):
+        m = out.copy()
+        m[1:, :] &= out[:-1, :]
+        m[:-1, :] &= out[1:, :]
+        m[:, 1:] &= out[:, :-1]
+        m[:, :-1] &= out[:, 1:]
+        out = m
+    return out
+
+
+class NormalFlowTracker:
+    """Tracks the object's motion relative to a reference (nominal in-hand pose) frame.
+
+    Quick start::
+
+        tracker = NormalFlowTracker()
+        tracker.set_reference(ref.normal, ref.depth, ref.mask)
+        res = tracker.estimate(cur.normal, cur.depth, cur.mask, init=previous_T)
+        if res.ok: slip = res.T_ref_cur
+
+    Args:
+        mm_per_pixel: pixel pitch of the sensor.
+        n_samples: reference pixels used (sampled among the high-gradient half).
+        max_iters: Gauss-Newton iteration cap.
+        min_shared_pixels: absolute lost-track threshold.
+        min_shared_fraction: lost-track threshold relative to the reference samples.
+        erode_px: contact masks are eroded by this many pixels (the gel blur makes the
+            rim of the patch non-rigid).
+        damping: Levenberg-Marquardt damping relative to ``trace(JᵀJ) / 5``; keeps
+            unobservable directions (a smooth cylinder's axis) at their initial value.
+        seed: seed of the pixel sampling (deterministic estimates).
+        grad_sigma_px: Gaussian smoothing (pixels) of the reference before its gradients
+            are taken (noise robustness); the residuals use the unsmoothed maps.
+    """
+
+    def __init__(
+        self,
+        mm_per_pixel: float = 0.0634,
+        n_samples: int = 3000,
+        max_iters: int = 50,
+        min_shared_pixels: int = 10,
+        seed: int = 0,
+        *,
+        min_shared_fraction: float = 0.1,
+        erode_px: int = 5,
+        damping: float = 1e-6,
+        grad_sigma_px: float = 2.0,
+    ) -> None:
+        if not np.isfinite(mm_per_pixel) or mm_per_pixel <= 0:
+            raise ValueError(f"mm_per_pixel must be positive, got {mm_per_pixel!r}")
+        if n_samples < 5 or max_iters < 1 or min_shared_pixels < 5:
+            raise ValueError("need n_samples >= 5, max_iters >= 1 and min_shared_pixels >= 5")
+        if not 0.0 <= min_shared_fraction < 1.0 or erode_px < 0 or damping < 0:
+            raise ValueError("need 0 <= min_shared_fraction < 1, erode_px >= 0, damping >= 0")
+        self.mm_per_pixel = float(mm_per_pixel)
+        self.n_samples = int(n_samples)
+        self.max_iters = int(max_iters)
+        self.min_shared_pixels = int(min_shared_pixels)
+        self.min_shared_fraction = float(min_shared_fraction)
+        self.erode_px = int(erode_px)
+        self.damping = float(damping)
+        self.grad_sigma_px = float(grad_sigma_px)
+        self._rng = np.random.default_rng(seed)
+        self._shape: tuple[int, int] | None = None
+
+    # ---- reference ----------------------------------------------------------------------
+    @property
+    def has_reference(self) -> bool:
+        return self._shape is not None
+
+    @property
+    def n_reference_samples(self) -> int:
+        """Reference pixels in use (0 before :meth:`set_reference`)."""
+        return 0 if self._shape is None else int(self._q.shape[0])
+
+    def set_reference(self, normal: np.ndarray, depth: np.ndarray, mask: np.ndarray) -> None:
+        """Set the nominal in-hand frame and precompute samples and Jacobians.
+
+        Raises:
+            ValueError: on malformed input or when the reference has too little contact.
+        """
+        normal, depth, mask = _check_frame(normal, depth, mask, None)
+        H, W = mask.shape
+        interior = _erode(mask, self.erode_px)
+        n_in = int(interior.sum())
+        if n_in < self.min_shared_pixels:
+            raise ValueError(
+                f"reference has {n_in} contact pixels after a {self.erode_px}-pixel erosion, "
+                f"need at least {self.min_shared_pixels}: is the object touching the pad?"
+            )
+        s = self.mm_per_pixel
+        N = normal.astype(float)
+        # Gradients (Jacobian, sample scores) of the smoothed map; residuals use the raw
+        # map, so the fixed point stays unbiased (a symmetric kernel's derivative is
+        # uncorrelated with the centre pixel's noise).
+        Ns = gaussian_filter(N, (self.grad_sigma_px, self.grad_sigma_px, 0.0), mode="nearest")
+        dN_dy, dN_dx = np.gradient(Ns, s, axis=(0, 1))  # per mm
+        lap = np.gradient(dN_dx, s, axis=1) + np.gradient(dN_dy, s, axis=0)
+        score = (dN_dx**2 + dN_dy**2).sum(-1) + s * np.abs(lap).sum(-1)
+        rows, cols = np.nonzero(interior)
+        sc = score[rows, cols]
+        if rows.size > self.n_samples:
+            cand = np.nonzero(sc >= np.median(sc))[0]
+            if cand.size < self.n_samples:
+                cand = np.argsort(sc)[-self.n_samples :]
+            pick = self._rng.choice(cand, self.n_samples, replace=False)
+            rows, cols = rows[pick], cols[pick]
+        x = (cols - (W - 1) / 2.0) * s
+        y = (rows - (H - 1) / 2.0) * s
+        z = -depth[rows, cols] * 1e3
+        q = np.stack([x, y, z], axis=1)
+        n = N[rows, cols]
+        Gx, Gy = dN_dx[rows, cols], dN_dy[rows, cols]
+        nx, ny, nz = n[:, 0], n[:, 1], n[:, 2]
+        zero = np.zeros_like(nx)
+        qx, qy, qz = q[:, 0:1], q[:, 1:2], q[:, 2:3]
+        J = np.empty((q.shape[0], 3, 5))
+        J[:, :, 0] = np.stack([zero, -nz, ny], axis=1) + qz * Gy
+        J[:, :, 1] = np.stack([nz, zero, -nx], axis=1) - qz * Gx
+        J[:, :, 2] = np.stack([-ny, nx, zero], axis=1) + qy * Gx - qx * Gy
+        J[:, :, 3] = -Gx
+        J[:, :, 4] = -Gy
+        self._shape = (H, W)
+        self._q = q
+        self._n = n
+        self._J = J
+        self._JtJ = np.einsum("ncj,nck->njk", J, J)
+        self._lost_below = max(self.min_shared_pixels, self.min_shared_fraction * q.shape[0])
+
+    # ---- tracking -----------------------------------------------------------------------
+    def estimate(
+        self,
+        normal: np.ndarray,
+        depth: np.ndarray,
+        mask: np.ndarray,
+        init: SE3 | None = None,
+    ) -> TrackResult:
+        """Estimate ``T_ref_cur`` for the current frame (see the module docstring).
+
+        Args:
+            normal, depth, mask: the current frame (same image size as the reference;
+                depth in metres).
+            init: starting guess, e.g. the previous estimate (warm start); identity if None.
+
+        Raises:
+            ValueError: on malformed input, or before :meth:`set_reference`.
+        """
+        if self._shape is None:
+            raise ValueError("call set_reference() before estimate()")
+        normal, depth, mask = _check_frame(normal, depth, mask, self._shape)
+        if init is not None and not isinstance(init, SE3):
+            raise ValueError(f"init must be an SE3 or None, got {type(init).__name__}")
+        H, W = self._shape
+        init_T = SE3.identity() if init is None else init
+        R = np.array(init_T.rotation)
+        t = np.array(init_T.translation) * 1e3
+        t[2] = 0.0
+        interior = _erode(mask, self.erode_px)
+        if not interior.any():
+            return TrackResult(init_T, False, True, 0, 0, float("nan"))
+        nrm = np.ascontiguousarray(normal, dtype=float).reshape(-1, 3)
+        msk = interior.ravel()
+        q, n_ref = self._q, self._n
+        n_q = q.shape[0]
+        J_rows = self._J.reshape(-1, 5)
+        JtJ = self._JtJ.reshape(-1, 25)
+        inv_s = 1.0 / self.mm_per_pixel
+        cx, cy = (W - 1) / 2.0, (H - 1) / 2.0
+
+        def sample(R: np.ndarray, t: np.ndarray):
+            """Warped points, bilinear corner indices/weights and the shared flags."""
+            p = q @ R.T + t
+            c = p[:, 0] * inv_s + cx
+            r = p[:, 1] * inv_s + cy
+            inside = (c >= 0.0) & (c <= W - 1) & (r >= 0.0) & (r <= H - 1)
+            c = np.clip(c, 0.0, W - 1.000001)
+            r = np.clip(r, 0.0, H - 1.000001)
+            c0 = c.astype(np.intp)
+            r0 = r.astype(np.intp)
+            fc = c - c0
+            fr = r - r0
+            i00 = r0 * W + c0
+            idx = np.concatenate([i00, i00 + 1, i00 + W, i00 + W + 1])
+            wc = np.concatenate([1.0 - fc, fc, 1.0 - fc, fc])
+            wr = np.concatenate([1.0 - fr, 1.0 - fr, fr, fr])
+            wts = wc * wr
+            shared = inside & ((msk[idx] * wts).reshape(4, n_q).sum(axis=0) > 0.5)
+            return p, idx, wts, shared
+
+        def gather(arr: np.ndarray, idx: np.ndarray, wts: np.ndarray) -> np.ndarray:
+            v = np.take(arr, idx, axis=0)
+            v *= wts.reshape((-1,) + (1,) * (v.ndim - 1))
+            return v.reshape((4, n_q) + v.shape[1:]).sum(axis=0)
+
+        converged = False
+        it = 0
+        for it in range(1, self.max_iters + 1):  # noqa: B007 (used after the loop)
+            _, idx, wts, shared = sample(R, t)
+            m = int(shared.sum())
+            if m < self._lost_below:
+                return TrackResult(init_T, False, True, it, m, float("nan"))
+            wgt = shared.astype(float)
+            res = (gather(nrm, idx, wts) @ R - n_ref) * wgt[:, None]
+            A = (wgt @ JtJ).reshape(5, 5)
+            g = J_rows.T @ res.ravel()
+            A[np.diag_indices(5)] += self.damping * np.trace(A) / 5.0 + 1e-12
+            xi = np.linalg.solve(A, g)
+            w, vxy = xi[:3], xi[3:]
+            nw, nv = float(np.linalg.norm(w)), float(np.linalg.norm(vxy))
+            if nw > _MAX_STEP_ROT_RAD:
+                w = w * (_MAX_STEP_ROT_RAD / nw)
+            if nv > _MAX_STEP_TRANS_MM:
+                vxy = vxy * (_MAX_STEP_TRANS_MM / nv)
+            dT = SE3.exp([vxy[0], vxy[1], 0.0, w[0], w[1], w[2]])
+            t = R @ dT.translation + t
+            R = R @ dT.rotation
+            t[2] = 0.0
+            if nw < _CONV_ROT_RAD and nv < _CONV_TRANS_MM:
+                converged = True
+                break
+        # Re-orthonormalise, then recover t_z from the depth discrepancy.
+        R = so3_exp(SE3.from_rotation(R).log()[3:])
+        p, idx, wts, shared = sample(R, t)
+        m = int(shared.sum())
+        if m < self._lost_below:
+            return TrackResult(init_T, False, True, it, m, float("nan"))
+        d_obs_mm = gather(depth.ravel(), idx, wts)[shared] * 1e3
+        t[2] = float(np.mean(-d_obs_mm - p[shared, 2]))
+        res = gather(nrm, idx, wts)[shared] @ R - n_ref[shared]
+        cost = float(np.mean(np.einsum("nc,nc->n", res, res)))
+        return TrackResult(SE3(R, t * 1e-3), converged, False, it, m, cost)

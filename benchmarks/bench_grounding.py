@@ -39,7 +39,7 @@ from costream_compiler.grounding import (  # noqa: E402
     PointAlign,
     solve,
 )
-from costream_compiler.grounding.solver import compiled_function  # noqa: E402
+from costream_compiler.grounding.solver import evaluator  # noqa: E402
 from costream_compiler.se3 import SE3, so3_exp, so3_log  # noqa: E402
 
 NOISE_M = 5e-4
@@ -166,7 +166,7 @@ def main() -> None:
     builds = []
     for inst in insts:  # one-off casadi builds, outside the timed solves
         t0 = time.perf_counter()
-        f = compiled_function(inst.terms)
+        f = evaluator(inst.terms)
         if time.perf_counter() - t0 > 1e-4:
             builds.append(time.perf_counter() - t0)
         del f

@@ -101,7 +101,11 @@ def diagnostics_from_validation_error(
 ) -> list[Diagnostic]:
     diags: list[Diagnostic] = []
     seen: set[tuple[YamlPath, str]] = set()
-    for e in err.errors(include_url=False):
+    errors = err.errors(include_url=False)
+    # `scene: Scene | str`: when a mapping was given, the "expected a string" branch is noise.
+    pruned = [e for e in errors if not (e["type"] == "string_type" and e["loc"]
+                                        and e["loc"][-1] in ("constrained-str", "str"))]
+    for e in pruned or errors:
         loc = tuple(e["loc"])
         path = (*prefix, *_data_path(_get(loaded.data, prefix), loc))
         typ = e["type"]
@@ -123,7 +127,15 @@ def diagnostics_from_validation_error(
                         break
         elif typ == "missing":
             msg = f"missing required field '{loc[-1]}'"
-        elif typ in ("literal_error", "union_tag_invalid"):
+        elif typ in ("union_tag_invalid", "union_tag_not_found"):
+            ctx = e.get("ctx", {})
+            disc = str(ctx.get("discriminator", "")).strip("'")
+            path = (*path, disc)
+            tags = str(ctx.get("expected_tags", ""))
+            choices = [c.strip().strip("'") for c in tags.split(",") if c.strip()]
+            msg = (f"invalid {disc} {ctx.get('tag')!r}" if typ == "union_tag_invalid"
+                   else f"missing required field '{disc}'")
+        elif typ == "literal_error":
             given = e.get("input")
             expected = e.get("ctx", {}).get("expected", "")
             msg = f"invalid value {given!r}"

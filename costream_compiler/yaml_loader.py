@@ -132,6 +132,8 @@ class _Builder:
             node.value
         ):
             return float(node.value)  # YAML 1.2 float such as 1e9, which PyYAML reads as str
+        if node.tag == "tag:yaml.org,2002:bool" and node.value.lower() not in ("true", "false"):
+            return node.value  # YAML 1.2: `on`, `yes`, `off`, `no` are strings, not booleans
         return self._scalar.construct_object(node)
 
 

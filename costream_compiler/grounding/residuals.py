@@ -340,6 +340,9 @@ class OrientationAlign:
     With ``free_axis = "z"`` (say, a round bit whose yaw does not matter) only that axis is
     aligned, ``r = R e_z - R_W e_z``, and the rotation about it is declared free: the
     solver accepts the resulting one-dimensional null space.
+
+    ``R_W`` may be given as a 3x3 rotation matrix or an :class:`SE3` (its rotation); it is
+    stored row-major as 9 floats (:attr:`R_W_matrix` gives the matrix back).
     """
 
     R_W: tuple[float, ...]

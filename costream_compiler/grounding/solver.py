@@ -175,7 +175,8 @@ def _build_function(terms: Sequence[Residual], name: str) -> Any:
     r = ca.vertcat(*parts)
     J = ca.jacobian(r, d)
     r0, J0 = ca.substitute([r, J], [d], [ca.SX.zeros(6)])
-    out = ca.vertcat(ca.dot(r0, r0), J0.T @ r0, ca.vec(J0.T @ J0))
+    # densify: the buffer holds nonzeros only, and H has structural zeros for some terms
+    out = ca.densify(ca.vertcat(ca.dot(r0, r0), J0.T @ r0, ca.vec(J0.T @ J0)))
     return ca.Function(name, [z], [out], {"cse": True})
 
 
@@ -194,6 +195,7 @@ class Evaluator:
         n_p = sum(1 + len(t.params()) for t in terms)
         self._z = np.zeros(12 + n_p)
         self._out = np.zeros(43)
+        assert self.function.nnz_out(0) == 43, "output must be dense for the buffer layout"
         buf, self._trigger = self.function.buffer()
         buf.set_arg(0, memoryview(self._z))
         buf.set_res(0, memoryview(self._out))
@@ -390,6 +392,8 @@ def solve(
     """
     t_start = time.perf_counter()
     terms = tuple(terms)
+    if n_starts < 0:
+        raise ValueError(f"n_starts must be >= 0, got {n_starts}")
     if not terms:
         raise GroundingError("no_terms", "grounding problem has no residual terms")
     if all(t.weight == 0.0 for t in terms):
@@ -418,11 +422,13 @@ def solve(
         R_w, t_w, unique = wahba_start(terms)
         reducible = all(t.structure in WAHBA_REDUCIBLE for t in terms)
         starts = [(R_w, t_w if t_w is not None else fallback_t)] if closed_form_start else []
-        if not (closed_form_start and reducible and unique):
+        if not starts or not (reducible and unique):
             starts += [
                 (R, _translation_for(terms, R, fallback_t))
                 for R in _sample_rotations(n_starts, seed)
             ]
+        if not starts:  # closed_form_start=False and n_starts=0: still one start
+            starts = [(R_w, t_w if t_w is not None else fallback_t)]
         for R0, t0 in starts:
             run = local_solve(f, R0, np.asarray(t0, dtype=float), max_iterations)
             iterations += run.iterations

@@ -28,7 +28,8 @@ constant Jacobian
 precomputed in :meth:`NormalFlowTracker.set_reference`. Each iteration solves the damped
 normal equations ``(JᵀJ + λI) ξ = Jᵀ r`` over the shared rows and composes
 ``T ← T exp(ξ)`` (``t_z`` held at 0: the normal map does not see it); it stops when
-``|ω| < 1e-5 rad`` and ``|v| < 1e-4 mm``, or after ``max_iters``. The depth translation is
+``|ω| < 1e-4 rad`` and ``|v| < 1e-3 mm``, or after ``max_iters`` (then the iterate of
+lowest cost is kept: on sharp textures GN can cycle at the interpolation-error floor). The depth translation is
 then the mean depth discrepancy over the shared patch,
 
     t_z = mean_u [ -D_obs(W(u; T)) - (R q(u))_z ].
@@ -49,8 +50,8 @@ from costream_compiler.se3 import SE3, so3_exp
 
 __all__ = ["NormalFlowTracker", "TrackResult"]
 
-_CONV_ROT_RAD = 1e-5
-_CONV_TRANS_MM = 1e-4
+_CONV_ROT_RAD = 1e-4  # 0.006°, far below the 0.2° target
+_CONV_TRANS_MM = 1e-3  # 1 µm
 _MAX_STEP_ROT_RAD = 0.1
 _MAX_STEP_TRANS_MM = 1.0
 
@@ -156,7 +157,7 @@ class NormalFlowTracker:
         min_shared_fraction: float = 0.1,
         erode_px: int = 5,
         damping: float = 1e-6,
-        grad_sigma_px: float = 2.0,
+        grad_sigma_px: float = 1.5,
     ) -> None:
         if not np.isfinite(mm_per_pixel) or mm_per_pixel <= 0:
             raise ValueError(f"mm_per_pixel must be positive, got {mm_per_pixel!r}")
@@ -306,6 +307,7 @@ class NormalFlowTracker:
 
         converged = False
         it = 0
+        best = (np.inf, R, t)
         for it in range(1, self.max_iters + 1):  # noqa: B007 (used after the loop)
             _, idx, wts, shared = sample(R, t)
             m = int(shared.sum())
@@ -315,6 +317,9 @@ class NormalFlowTracker:
             res = (gather(nrm, idx, wts) @ R - n_ref) * wgt[:, None]
             A = (wgt @ JtJ).reshape(5, 5)
             g = J_rows.T @ res.ravel()
+            cost_k = float(np.einsum("nc,nc->", res, res)) / m
+            if cost_k < best[0]:
+                best = (cost_k, R, t)
             A[np.diag_indices(5)] += self.damping * np.trace(A) / 5.0 + 1e-12
             xi = np.linalg.solve(A, g)
             w, vxy = xi[:3], xi[3:]
@@ -330,6 +335,8 @@ class NormalFlowTracker:
             if nw < _CONV_ROT_RAD and nv < _CONV_TRANS_MM:
                 converged = True
                 break
+        if not converged:  # oscillating at the noise floor: keep the best iterate
+            R, t = best[1], best[2].copy()
         # Re-orthonormalise, then recover t_z from the depth discrepancy.
         R = so3_exp(SE3.from_rotation(R).log()[3:])
         p, idx, wts, shared = sample(R, t)

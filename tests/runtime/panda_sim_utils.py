@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
-
-from costream_compiler.se3 import SE3
 from costream_runtime.backend import Command
 from costream_runtime.robot_model import RobotModel
+
+from costream_compiler.se3 import SE3
 
 Q_HOME = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
 T_TCP_DOWN = SE3.from_pos_quat([0, 0, 0], [0, 1, 0, 0])  # tcp z pointing down (world -z)
@@ -19,7 +19,10 @@ def ik(model: RobotModel, T_W_target: SE3, q0: np.ndarray = Q_HOME, iters: int =
         model.update(q, np.zeros(7))
         T = model.T_W_tcp
         err = np.concatenate(
-            [T_W_target.translation - T.translation, T.rotation @ (T.inverse() @ T_W_target).log()[3:]]
+            [
+                T_W_target.translation - T.translation,
+                T.rotation @ (T.inverse() @ T_W_target).log()[3:],
+            ]
         )
         if np.linalg.norm(err) < 1e-10:
             break

@@ -1,0 +1,37 @@
+# CoStream — two commands on a fresh machine with Python 3.11 and make:
+#   make demo   compile the drill-insertion example and run it in MuJoCo simulation
+#   make test   run the test suite
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.PHONY: install demo test lint bench clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -e ".[dev]"
+	touch $(STAMP)
+
+install: $(STAMP)
+
+demo: $(STAMP)
+	mkdir -p runs
+	$(BIN)/costream compile examples/drill_insertion/task.yaml -o runs/drill_insertion.plan.json
+	$(BIN)/costream explain runs/drill_insertion.plan.json
+	MUJOCO_GL=egl $(BIN)/costream run runs/drill_insertion.plan.json --sim --out runs/drill_insertion
+	MUJOCO_GL=egl $(BIN)/costream report runs/drill_insertion
+
+test: $(STAMP)
+	$(BIN)/pytest -q
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/costream lint examples/ --format text
+
+bench: $(STAMP)
+	for b in benchmarks/bench_*.py; do $(BIN)/python $$b || exit 1; done
+
+clean:
+	rm -rf $(VENV) runs .pytest_cache

@@ -1,0 +1,177 @@
+"""The world builder: options, contacts, cavities cut physically, errors that say where."""
+
+from __future__ import annotations
+
+import copy
+
+import mujoco
+import numpy as np
+import pytest
+from costream_runtime.sim.world_builder import (
+    TIGHT_SOLIMP,
+    TIGHT_SOLREF,
+    SceneError,
+    build_world,
+)
+
+MOUTH_Z = 0.06  # top face of the fixture below
+
+
+def fixture(affordance: dict | None, size=(0.12, 0.12, 0.06)) -> dict:
+    return {
+        "id": "fixture",
+        "class": "fixture",
+        "fixed": True,
+        "pose": {"pos": [0.55, 0.15, 0.03], "quat_wxyz": [1, 0, 0, 0]},
+        "geometry": {"type": "box", "size": list(size)},
+        "mass": 1.0,
+        "affordances": [] if affordance is None else [affordance],
+        "grasps": [],
+    }
+
+
+def bore(diameter: float, chamfer: float = 0.0015, depth: float = 0.04) -> dict:
+    return {
+        "id": "bore",
+        "type": "bore",
+        "pose": {"pos": [0, 0, 0.03], "quat_wxyz": [0, 1, 0, 0]},
+        "diameter": diameter,
+        "depth": depth,
+        "chamfer": chamfer,
+    }
+
+
+def peg(geometry: dict, z: float) -> dict:
+    return {
+        "id": "peg",
+        "fixed": False,
+        "pose": {"pos": [0.55, 0.15, z], "quat_wxyz": [1, 0, 0, 0]},
+        "geometry": geometry,
+        "mass": 0.03,
+        "affordances": [],
+        "grasps": [],
+    }
+
+
+def push_down(scene: dict, force_n: float = 8.0, t_s: float = 0.6) -> float:
+    """Peg pushed by gravity + ``force_n`` (xfrc_applied); returns the depth of its bottom
+    below the mouth, m."""
+    model, info = build_world(scene, include_robot=False)
+    data = mujoco.MjData(model)
+    b = info.object_body_id["peg"]
+    geom = scene["objects"][1]["geometry"]
+    half_h = (geom["height"] if geom["type"] == "cylinder" else geom["size"][2]) / 2
+    for _ in range(int(t_s / model.opt.timestep)):
+        data.xfrc_applied[b, 2] = -force_n
+        mujoco.mj_step(model, data)
+    return MOUTH_Z - (data.xpos[b, 2] - half_h)
+
+
+CYL_PEG = {"type": "cylinder", "radius": 0.004, "height": 0.06}
+
+
+@pytest.mark.parametrize("chamfer", [0.0015, 0.0])
+def test_peg_passes_bore_half_mm_larger(chamfer):
+    scene = {"objects": [fixture(bore(0.0085, chamfer)), peg(CYL_PEG, MOUTH_Z + 0.032)]}
+    depth = push_down(scene)
+    assert depth == pytest.approx(0.04, abs=2e-4)  # reaches the floor of the blind hole
+
+
+@pytest.mark.parametrize("chamfer", [0.0015, 0.0])
+def test_peg_stops_at_bore_two_tenths_smaller(chamfer):
+    scene = {"objects": [fixture(bore(0.0078, chamfer)), peg(CYL_PEG, MOUTH_Z + 0.032)]}
+    depth = push_down(scene)
+    assert depth < chamfer + 0.0015  # held at the mouth (the chamfer lets it sit 1-2 mm in)
+
+
+def test_bore_floor_holds_and_through_hole_does_not():
+    blind = {"objects": [fixture(bore(0.0085, depth=0.03)), peg(CYL_PEG, MOUTH_Z + 0.032)]}
+    assert push_down(blind, force_n=30.0) == pytest.approx(0.03, abs=2e-4)
+    through = {"objects": [fixture(bore(0.0085, depth=0.06)), peg(CYL_PEG, MOUTH_Z + 0.032)]}
+    assert push_down(through) == pytest.approx(0.06, abs=2e-4)  # through, onto the floor
+
+
+def test_slot_pocket_accepts_a_fitting_block_only():
+    slot = {
+        "id": "slot",
+        "type": "slot",
+        "pose": {"pos": [0, 0, 0.03], "quat_wxyz": [0, 1, 0, 0]},
+        "width": 0.0105,
+        "length": 0.0305,
+        "depth": 0.02,
+    }
+    block = {"type": "box", "size": [0.01, 0.03, 0.04]}
+    ok = {"objects": [fixture(slot), peg(block, MOUTH_Z + 0.022)]}
+    assert push_down(ok) == pytest.approx(0.02, abs=2e-4)
+    tight = copy.deepcopy(ok)
+    tight["objects"][0]["affordances"][0]["width"] = 0.0098
+    assert push_down(tight) < 0.002
+
+
+def test_world_options_contacts_and_ids():
+    scene = {"objects": [fixture(bore(0.0085)), peg(CYL_PEG, 0.2)]}
+    model, info = build_world(scene)
+    opt = model.opt
+    assert opt.timestep == 0.001 and opt.iterations == 50 and opt.tolerance == 1e-8
+    assert opt.solver == mujoco.mjtSolver.mjSOL_NEWTON
+    assert opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC and opt.impratio == 10
+    assert opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    assert not opt.disableflags & mujoco.mjtDisableBit.mjDSBL_MULTICCD
+    tight = [*info.object_geom_ids["fixture"], *info.object_geom_ids["peg"], info.floor_geom_id]
+    tight += list(info.robot.pad_geom_ids)
+    for g in tight:
+        np.testing.assert_allclose(model.geom_solref[g], TIGHT_SOLREF)
+        np.testing.assert_allclose(model.geom_solimp[g], TIGHT_SOLIMP)
+    for g in info.robot.pad_geom_ids:
+        assert model.geom_priority[g] == 1 and model.geom_condim[g] == 4
+        np.testing.assert_allclose(model.geom_friction[g], [1.0, 0.005, 0.0001])
+    assert len(info.object_geom_ids["fixture"]) >= 16 + 1
+    assert info.object_qposadr["fixture"] is None and info.object_qposadr["peg"] is not None
+    assert model.body_mass[info.object_body_id["peg"]] == pytest.approx(0.03)
+    assert mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, "overview") >= 0
+    assert model.nlight >= 1
+
+
+def test_mesh_object_from_relative_path(tmp_path):
+    verts = [(x, y, z) for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]
+    faces = [(1, 3, 4, 2), (5, 6, 8, 7), (1, 2, 6, 5), (3, 7, 8, 4), (1, 5, 7, 3), (2, 4, 8, 6)]
+    lines = [f"v {x} {y} {z}" for x, y, z in verts] + ["f " + " ".join(map(str, f)) for f in faces]
+    (tmp_path / "cube.obj").write_text("\n".join(lines) + "\n")
+    obj = peg({"type": "mesh", "path": "cube.obj", "scale": 0.01}, 0.5)
+    model, info = build_world({"objects": [obj]}, base_dir=tmp_path, include_robot=False)
+    data = mujoco.MjData(model)
+    for _ in range(600):
+        mujoco.mj_step(model, data)
+    assert model.body_mass[info.object_body_id["peg"]] == pytest.approx(0.03)
+    assert data.xpos[info.object_body_id["peg"], 2] == pytest.approx(0.01, abs=2e-4)  # on floor
+
+
+@pytest.mark.parametrize(
+    ("mutate", "match"),
+    [
+        (lambda s: s["objects"][0]["geometry"].update(type="torus"), "expected one of"),
+        (lambda s: s["objects"][0]["affordances"][0].update(diameter=0.2), "does not fit"),
+        (
+            lambda s: s["objects"][0]["affordances"][0]["pose"].update(pos=[0, 0, 0.01]),
+            "mouth must lie on a face",
+        ),
+        (
+            lambda s: s["objects"][0]["affordances"][0]["pose"].update(
+                quat_wxyz=[0.9238795, 0.3826834, 0, 0]
+            ),
+            "aligned",
+        ),
+        (lambda s: s["objects"][0].update(mass=-1), "mass"),
+        (lambda s: s["objects"].append(copy.deepcopy(s["objects"][0])), "duplicate"),
+        (
+            lambda s: s["objects"][0].update(geometry={"type": "mesh", "path": "missing.obj"}),
+            "does not exist",
+        ),
+    ],
+)
+def test_errors_name_the_object(mutate, match):
+    scene = {"objects": [fixture(bore(0.0085))]}
+    mutate(scene)
+    with pytest.raises(SceneError, match=match) as e:
+        build_world(scene, include_robot=False)
+    assert "scene.objects" in str(e.value)

@@ -18,19 +18,19 @@ os.environ["OMP_NUM_THREADS"] = "1"
 os.environ["OPENBLAS_NUM_THREADS"] = "1"
 os.environ["MKL_NUM_THREADS"] = "1"
 
-import argparse  # noqa: E402
-import time  # noqa: E402
+import argparse
+import time
 
-import numpy as np  # noqa: E402
-
-from costream_compiler.se3 import SE3  # noqa: E402
-from costream_runtime.tactile.gelsight_sim import (  # noqa: E402
+import numpy as np
+from costream_runtime.tactile.gelsight_sim import (
     CylinderShape,
     HelicalFlutes,
     contact_motion,
     render,
 )
-from costream_runtime.tactile.normalflow import NormalFlowTracker  # noqa: E402
+from costream_runtime.tactile.normalflow import NormalFlowTracker
+
+from costream_compiler.se3 import SE3
 
 RADIUS_M = 0.004
 
@@ -41,9 +41,7 @@ def slip_sequence(n_frames: int, rate_hz: float = 25.0):
     for k in range(n_frames):
         s = k / max(n_frames - 1, 1)
         t_s = k / rate_hz
-        D = SE3.from_rpy_deg(
-            [1.5e-3 * s, 0.3e-3 * np.sin(np.pi * s), 0.0], [0.0, 1.0 * s, 4.0 * s]
-        )
+        D = SE3.from_rpy_deg([1.5e-3 * s, 0.3e-3 * np.sin(np.pi * s), 0.0], [0.0, 1.0 * s, 4.0 * s])
         yield D @ T0, 0.8e-3 + 0.1e-3 * np.sin(2 * np.pi * 0.2 * t_s)
 
 

@@ -198,6 +198,9 @@ def report(run_dir: Annotated[Path, typer.Argument(help="run folder written by c
         typer.echo(f"wrote {f}")
 
 
+from costream_compiler import cli_spec_tools  # noqa: E402,F401  (registers lint, prompt)
+
+
 def main() -> None:
     try:
         app()

@@ -17,16 +17,18 @@ Every frame needs at least 3 visible points; visible entries must be finite.
 Method, for frame ``k`` with object motion ``D_k`` (world, relative to frame 0) so that
 ``p_k^i ≈ D_k p_ref^i``:
 
+0. **Reference frame**: the frame with most visible points; frames are chained forward,
+   then backward from it.
 1. **Robust rigid fit** (no scale): RANSAC over 3-point sets (exhaustive when N <= 8,
    64 seeded draws otherwise) scored by inliers ``|D p_ref − p_k| < inlier_threshold_m``,
    refined by weighted Kabsch (Umeyama without scale; ``R = V diag(1, 1, det(VUᵀ)) Uᵀ``
    from the SVD of the weighted cross-covariance) on the inliers, three times.
 2. **Reference shape**: first from frame 0, points first seen later are mapped back with
    ``D_k⁻¹``; then refined as the per-point median of ``D_k⁻¹ p_k`` over all visible
-   frames, and every frame refitted. ``D_0`` is the frame-0 refit (≈ I up to noise; it is
-   not forced to I, which would put frame 0's noise into every frame). A frame with
-   only 3 consistent points cannot be checked (any 3 points fit exactly): it takes its
-   pose by SE(3) interpolation between the nearest frames with >= 4 inliers.
+   frames, and every frame refitted. A frame with only 3 consistent points cannot be
+   checked (any 3 points fit exactly): it takes its pose by SE(3) interpolation between
+   the nearest frames with >= 4 inliers. Finally ``D_k ← D_k S_0⁻¹`` with ``S_0`` the
+   smoothed (step 4) fit of frame 0, so ``D_0 ≈ I`` without frame 0's own noise.
 3. **Expression in I**: ``T_I_tcp(k) = T_W_I⁻¹ · D_k · T_W_obj0 · T_obj_tcp`` (with
    ``T_obj_tcp`` the grasp, TCP in the object frame; identity gives the object's motion).
 4. **Smoothing**: local quadratic least squares (Savitzky–Golay with the frame times) on
@@ -277,20 +279,23 @@ def estimate_object_motion(
     rng = np.random.default_rng(seed)
     P, V = tracks.points_m, tracks.visible
     T = V.shape[0]
-    ref = np.where(V[0][:, None], P[0], np.nan)
-    has_ref = V[0].copy()
-    D: list[tuple[np.ndarray, np.ndarray]] = [(np.eye(3), np.zeros(3))]
-    for k in range(1, T):
+    # Reference: the frame that sees most points; chain forward, then backward from it.
+    k_ref = int(np.argmax(V.sum(axis=1)))
+    ref = np.where(V[k_ref][:, None], P[k_ref], np.nan)
+    has_ref = V[k_ref].copy()
+    D: dict[int, tuple[np.ndarray, np.ndarray]] = {k_ref: (np.eye(3), np.zeros(3))}
+    for k in [*range(k_ref + 1, T), *range(k_ref - 1, -1, -1)]:
         use = V[k] & has_ref
         if use.sum() < MIN_VISIBLE_POINTS:
             raise TrackFileError(
                 tracks.source,
-                f"frame {k}: only {int(use.sum())} visible points were also seen in earlier "
-                f"frames; need at least {MIN_VISIBLE_POINTS}",
+                f"frame {k}: only {int(use.sum())} visible points were also seen in the "
+                f"frames before it (chained from frame {k_ref}); need at least "
+                f"{MIN_VISIBLE_POINTS}",
                 k,
             )
         R, t, _ = robust_rigid_fit(ref[use], P[k][use], inlier_threshold_m, rng)
-        D.append((R, t))
+        D[k] = (R, t)
         new = V[k] & ~has_ref
         ref[new] = (P[k][new] - t) @ R  # R^T (p - t)
         has_ref |= new
@@ -304,43 +309,91 @@ def estimate_object_motion(
         out.append(SE3(R, t))
         n_inliers[k] = int(mask.sum())
     # With 3 consistent points nothing can vouch for them (any 3 points fit exactly):
-    # such frames take their pose from the nearest frames with >= 4 inliers.
-    good = np.flatnonzero(n_inliers >= MIN_VISIBLE_POINTS + 1)
-    if len(good) == 0:
-        return out
+    # such frames get weight 0 and are filled by the local fit of their neighbours.
     t = tracks.t_s
-    for k in np.flatnonzero(n_inliers < MIN_VISIBLE_POINTS + 1):
-        j = int(np.searchsorted(good, k))
-        if j == 0:
-            out[k] = out[good[0]]
-        elif j == len(good):
-            out[k] = out[good[-1]]
-        else:
-            a, b = good[j - 1], good[j]
-            out[k] = out[a].interpolate(out[b], (t[k] - t[a]) / (t[b] - t[a]))
-    return out
+    weights = (n_inliers >= MIN_VISIBLE_POINTS + 1).astype(float)
+    pos = np.array([o.translation for o in out])
+    quat = sign_continuous(np.array([o.quat_wxyz for o in out]))
+    # Temporal check: a frame whose fit moves its visible points more than twice the
+    # inlier threshold away from the prediction of its neighbours was fooled (e.g. 2 of
+    # 4 points were outliers): drop it too.
+    if weights.sum() >= 6:
+        for k in np.flatnonzero(weights > 0.0):
+            w_loo = weights.copy()
+            w_loo[k] = 0.0
+            p_hat, q_hat = _local_fit(k, t - t[0], pos, quat, w_loo, 3, 5)
+            T_hat = SE3.from_pos_quat(p_hat, q_hat)
+            pts = ref[V[k]]
+            if np.max(np.linalg.norm(out[k] @ pts - T_hat @ pts, axis=1)) > 2 * inlier_threshold_m:
+                weights[k] = 0.0
+    if 0 < weights.sum() < T:
+        pos, quat = smooth_poses(t - t[0], pos, quat, half_window=0, weights=weights)
+        out = [SE3.from_pos_quat(p, q) for p, q in zip(pos, quat, strict=True)]
+    # Express relative to frame 0, using a smoothed estimate of frame 0's pose.
+    p0, q0 = smooth_poses(t - t[0], pos, quat, half_window=3)
+    S0_inv = SE3.from_pos_quat(p0[0], q0[0]).inverse()
+    return [o @ S0_inv for o in out]
 
 
 # ---- smoothing -------------------------------------------------------------------------
-def smooth_poses(
-    t_s: np.ndarray, pos: np.ndarray, quat_wxyz: np.ndarray, half_window: int = 3
+def _local_fit(
+    k: int,
+    t_s: np.ndarray,
+    pos: np.ndarray,
+    quat_wxyz: np.ndarray,
+    w_all: np.ndarray,
+    half_window: int,
+    need: int,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Local quadratic least-squares smoothing of positions and of rotations (in log space)."""
+    """Value at ``t_k`` of the weighted local polynomial fit (see :func:`smooth_poses`)."""
     n = len(t_s)
-    if half_window <= 0 or n < 3:
-        return pos.copy(), quat_wxyz.copy()
-    P_out = np.empty_like(pos)
-    Q_out = np.empty_like(quat_wxyz)
+    good = np.flatnonzero(w_all > 0.0)
+    h = max(half_window, 1)
+    while True:
+        lo, hi = max(0, k - h), min(n, k + h + 1)
+        idx = np.arange(lo, hi)[w_all[lo:hi] > 0.0]
+        if len(idx) >= min(need, len(good)):
+            break
+        h += 1
+    base = int(good[np.argmin(np.abs(good - k))])
+    dt = t_s[idx] - t_s[k]
+    extrapolating = k < idx[0] or k > idx[-1]
+    deg = min(1 if extrapolating else 2, len(idx) - 1)
+    sw = np.sqrt(w_all[idx])[:, None]
+    X = np.vander(dt, deg + 1, increasing=True) * sw
+    w_rel = qlog(qmul(qconj(quat_wxyz[base]), quat_wxyz[idx]))
+    Y = np.hstack([pos[idx], w_rel]) * sw
+    coef, *_ = np.linalg.lstsq(X, Y, rcond=None)
+    return coef[0, :3], qmul(quat_wxyz[base], qexp(coef[0, 3:]))
+
+
+def smooth_poses(
+    t_s: np.ndarray,
+    pos: np.ndarray,
+    quat_wxyz: np.ndarray,
+    half_window: int = 3,
+    weights: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Local quadratic least-squares smoothing of positions and rotations (log space).
+
+    Frame ``k`` is replaced by the value at ``t_k`` of a weighted quadratic fit over the
+    frames ``k ± half_window``; rotations are fitted as ``log(R_b⁻¹ R_j)`` about the
+    nearest frame ``b`` of positive weight. Frames of weight 0 are ignored by the fits
+    and always replaced (the window widens until it holds 5 frames of positive weight;
+    the fit is linear where it extrapolates); with ``half_window = 0`` only those are
+    replaced.
+    """
+    n = len(t_s)
+    w_all = np.ones(n) if weights is None else np.asarray(weights, dtype=float)
+    P_out = pos.copy()
+    Q_out = quat_wxyz.copy()
+    if not np.any(w_all > 0.0) or n < 2:
+        return P_out, Q_out
     for k in range(n):
-        lo, hi = max(0, k - half_window), min(n, k + half_window + 1)
-        dt = t_s[lo:hi] - t_s[k]
-        deg = min(2, hi - lo - 1)
-        X = np.vander(dt, deg + 1, increasing=True)
-        w_rel = qlog(qmul(qconj(quat_wxyz[k]), quat_wxyz[lo:hi]))
-        Y = np.hstack([pos[lo:hi], w_rel])
-        coef, *_ = np.linalg.lstsq(X, Y, rcond=None)
-        P_out[k] = coef[0, :3]
-        Q_out[k] = qmul(quat_wxyz[k], qexp(coef[0, 3:]))
+        if half_window <= 0 and w_all[k] > 0.0:
+            continue
+        need = 3 if w_all[k] > 0.0 else 5  # a filled frame gets more support
+        P_out[k], Q_out[k] = _local_fit(k, t_s, pos, quat_wxyz, w_all, half_window, need)
     return P_out, Q_out
 
 

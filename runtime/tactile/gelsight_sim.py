@@ -299,9 +299,7 @@ class BoxShape:
         self, T_sensor_obj: SE3, x_m: np.ndarray, y_m: np.ndarray, z_max_m: float = np.inf
     ) -> np.ndarray:
         o, d = _ray_frame(T_sensor_obj, x_m, y_m)
-        los, his = zip(
-            *(_slab(o[:, i], d[i], 0.5 * self.size_m[i]) for i in range(3)), strict=True
-        )
+        los, his = zip(*(_slab(o[:, i], d[i], 0.5 * self.size_m[i]) for i in range(3)), strict=True)
         lo = np.stack(los, axis=1)
         s_in = lo.max(axis=1)
         s_out = np.minimum(np.minimum(his[0], his[1]), his[2])

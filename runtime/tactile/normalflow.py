@@ -29,8 +29,8 @@ precomputed in :meth:`NormalFlowTracker.set_reference`. Each iteration solves th
 normal equations ``(JᵀJ + λI) ξ = Jᵀ r`` over the shared rows and composes
 ``T ← T exp(ξ)`` (``t_z`` held at 0: the normal map does not see it); it stops when
 ``|ω| < 1e-4 rad`` and ``|v| < 1e-3 mm``, or after ``max_iters`` (then the iterate of
-lowest cost is kept: on sharp textures GN can cycle at the interpolation-error floor). The depth translation is
-then the mean depth discrepancy over the shared patch,
+lowest cost is kept: on sharp textures GN can cycle at the interpolation-error floor).
+The depth translation is then the mean depth discrepancy over the shared patch,
 
     t_z = mean_u [ -D_obs(W(u; T)) - (R q(u))_z ].
 
@@ -96,7 +96,7 @@ def _check_frame(
     if mask.shape != hw:
         raise ValueError(f"mask must have shape {hw} (as normal), got {mask.shape}")
     if mask.dtype != bool:
-        if mask.dtype.kind not in "iu" or mask.size and (mask.min() < 0 or mask.max() > 1):
+        if mask.dtype.kind not in "iu" or (mask.size and (mask.min() < 0 or mask.max() > 1)):
             raise ValueError(f"mask must be boolean (or 0/1 integers), got dtype {mask.dtype}")
         mask = mask.astype(bool)
     if normal.dtype.kind != "f" or depth.dtype.kind != "f":
@@ -303,12 +303,12 @@ class NormalFlowTracker:
         def gather(arr: np.ndarray, idx: np.ndarray, wts: np.ndarray) -> np.ndarray:
             v = np.take(arr, idx, axis=0)
             v *= wts.reshape((-1,) + (1,) * (v.ndim - 1))
-            return v.reshape((4, n_q) + v.shape[1:]).sum(axis=0)
+            return v.reshape((4, n_q, *v.shape[1:])).sum(axis=0)
 
         converged = False
         it = 0
         best = (np.inf, R, t)
-        for it in range(1, self.max_iters + 1):  # noqa: B007 (used after the loop)
+        for it in range(1, self.max_iters + 1):
             _, idx, wts, shared = sample(R, t)
             m = int(shared.sum())
             if m < self._lost_below:

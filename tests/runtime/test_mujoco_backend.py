@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+
 import mujoco
 import numpy as np
 import pytest
@@ -9,9 +13,10 @@ from costream_runtime.backend import Backend, Command
 from costream_runtime.robot_model import RobotModel
 from costream_runtime.sim.mujoco_backend import MujocoBackend
 from costream_runtime.sim.world_builder import SceneError
-from panda_sim_utils import T_TCP_DOWN, hold, ik
 
 from costream_compiler.se3 import SE3
+
+from .panda_sim_utils import T_TCP_DOWN, hold, ik
 
 BIT_POS = np.array([0.5, 0.0, 0.04])
 T_BIT_TCP = SE3.from_pos_quat([0, 0, 0.02], [0, 1, 0, 0])
@@ -191,7 +196,7 @@ def test_free_motion_tau_ext_is_noise_only(robot):
 
 
 def test_same_seed_same_trajectory(robot):
-    scene, q = grasp_scene(robot)
+    scene, _ = grasp_scene(robot)
 
     def run(seed: int) -> tuple[np.ndarray, np.ndarray]:
         b = MujocoBackend(scene, seed=seed)
@@ -224,5 +229,22 @@ def test_commands_are_clamped_and_validated(robot):
     with pytest.raises(KeyError, match="objects"):
         b.true_object_pose("nope")
     bad = {"objects": [], "robot": {"q": [0.0] * 6}}
-    with pytest.raises(SceneError, match="robot.q"):
+    with pytest.raises(SceneError, match=r"robot\.q"):
         MujocoBackend(bad)
+
+
+def test_render_offscreen_egl():
+    """Rendering runs in a fresh process: MUJOCO_GL is read when mujoco is imported."""
+    code = (
+        "from costream_runtime.sim.mujoco_backend import MujocoBackend\n"
+        "b = MujocoBackend({'objects': [], 'robot': {}})\n"
+        "img = b.render('side', 160, 120)\n"
+        "b.close()\n"
+        "print(img.shape, float(img.std()) > 5.0)\n"
+    )
+    env = {**os.environ, "MUJOCO_GL": "egl"}
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120
+    )
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip().endswith("(120, 160, 3) True")

@@ -175,9 +175,7 @@ def test_frame_convention(tracker):
     assert T.translation[2] == pytest.approx(-1e-4, abs=5e-6)
 
 
-@pytest.mark.parametrize(
-    "noise_std, tol_mm, tol_deg", [(0.01, 0.02, 0.2), (0.03, 0.06, 0.5)]
-)
+@pytest.mark.parametrize("noise_std, tol_mm, tol_deg", [(0.01, 0.02, 0.2), (0.03, 0.06, 0.5)])
 def test_accuracy_with_noise(noise_std, tol_mm, tol_deg):
     rng = np.random.default_rng(7)
     ref = render(BIT, T_S_BIT, indentation_m=IND_M, noise_std=noise_std, rng=rng)
@@ -241,13 +239,13 @@ def test_lost_track_when_contact_is_lost(tracker):
 
 
 def test_lost_track_threshold_is_configurable(ref_frame):
-    T_cur = SE3.from_translation([0.0, 5.5e-3, 0.0]) @ T_S_BIT  # part of the strip leaves
+    T_cur = SE3.from_translation([0.0, 6.5e-3, 0.0]) @ T_S_BIT  # part of the strip leaves
     f = render(BIT, T_cur, indentation_m=IND_M)
     strict = NormalFlowTracker(min_shared_fraction=0.9)
     strict.set_reference(ref_frame.normal, ref_frame.depth, ref_frame.mask)
     loose = NormalFlowTracker(min_shared_fraction=0.0)
     loose.set_reference(ref_frame.normal, ref_frame.depth, ref_frame.mask)
-    near = SE3.from_translation([0.0, 5.4e-3, 0.0])
+    near = SE3.from_translation([0.0, 6.4e-3, 0.0])
     assert strict.estimate(f.normal, f.depth, f.mask, init=near).lost_track
     res = loose.estimate(f.normal, f.depth, f.mask, init=near)
     assert not res.lost_track

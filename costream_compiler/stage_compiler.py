@@ -147,7 +147,7 @@ def _motion(stage: StageBase, T_I_tool_start: SE3, T_W_I: SE3, cal: Calibration,
     elif name == "transfer":
         up_I = T_W_I.rotation.T @ np.array([0.0, 0.0, 1.0])
         goal = SE3.from_translation([0.0, 0.0, -(p.standoff_m or 0.0)])
-        m = mt.transfer(T_I_tool_start, goal, p.clearance_m or 0.05, up_I, lim)
+        m = mt.transfer(T_I_tool_start, goal, p.clearance_m or 0.05, lim, up_I)
     elif name == "coverage":
         if p.region_m is None or p.lane_spacing_m is None:
             raise InputError(Diagnostic("template 'coverage' needs params region_m and "

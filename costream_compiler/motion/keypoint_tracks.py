@@ -261,6 +261,8 @@ def robust_rigid_fit(
         score = (int(mask.sum()), float(np.sum(np.minimum(r, inlier_threshold_m))))
         if score[0] > best[0] or (score[0] == best[0] and score[1] < best[1]):
             best, best_mask = score, mask
+            if score[0] == n and n > 3:
+                break  # every point agrees: nothing better to find
     mask = best_mask if best_mask.sum() >= 3 else np.ones(n, dtype=bool)
     for _ in range(3):
         R, t = kabsch(A[mask], B[mask])

@@ -1,0 +1,156 @@
+"""Compliant controllers: torque-level Cartesian impedance and position-based admittance.
+
+**Cartesian impedance** (per tick, world-aligned TCP twist coordinates ``[v; w]``)::
+
+    e   = [p_cmd - p ;  log(R_cmd R^T)]           clipped to the packet's error clip
+    F   = K_W e - D_W (J dq)                     K_W = Ad_R K Ad_R^T, K diagonal in frame F
+    tau = J^T F + nle(q, dq) + N (k_ns (q_ns - q) - d_ns dq)
+    N   = I - J^T (J J^T)^-1 J                   (nullspace posture, static projector)
+
+**Position-based admittance** (outer loop on the packet's admittance axes, frame F)::
+
+    M_a x'' + D_a x' + K_a x = F_ext,F + F_target           |x_i| <= max_correction_i
+
+``F_ext = (J^T)^+ tau_ext`` is the wrench the environment applies to the robot, estimated
+from joint torques (never read from contacts); the correction ``x`` (translation in metres,
+rotation in radians, axes of F) displaces the commanded pose, which the impedance loop then
+tracks. A force target along the progress axis pushes ``x`` into the surface until the
+environment pushes back with that force.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from costream_compiler.se3 import SE3, so3_exp, so3_log
+
+
+def wrench_from_tau_ext(J: np.ndarray, tau_ext: np.ndarray) -> np.ndarray:
+    """``F_ext = (J^T)^+ tau_ext`` via the damped normal equations (6,)."""
+    JJt = J @ J.T
+    return np.linalg.solve(JJt + 1e-6 * np.eye(6), J @ tau_ext)
+
+
+def _block_rot(R: np.ndarray) -> np.ndarray:
+    A = np.zeros((6, 6))
+    A[:3, :3] = R
+    A[3:, 3:] = R
+    return A
+
+
+class CartesianImpedance:
+    """Torque-level Cartesian impedance with gains in the composition frame's axes."""
+
+    def __init__(self, ctrl: dict[str, Any]) -> None:
+        self.K = np.asarray(ctrl["stiffness"], dtype=float)
+        self.D = np.asarray(ctrl["damping"], dtype=float)
+        self.clip_m = float(ctrl["error_clip"]["translation_m"])
+        self.clip_rad = float(ctrl["error_clip"]["rotation_rad"])
+        self.k_ns = float(ctrl["nullspace_stiffness"])
+        self.d_ns = 2.0 * math.sqrt(self.k_ns)
+        self.q_ns = np.asarray(ctrl["nullspace_posture_q"], dtype=float)
+        self._R_gain: np.ndarray | None = None
+        self._KW = np.diag(self.K)
+        self._DW = np.diag(self.D)
+
+    def set_gain_frame(self, R_W_F: np.ndarray) -> None:
+        """Rotate the diagonal gains into world axes (once per stage or anchor change)."""
+        A = _block_rot(R_W_F)
+        self._KW = A @ np.diag(self.K) @ A.T
+        self._DW = A @ np.diag(self.D) @ A.T
+
+    def pose_error(self, T_cmd: SE3, T: SE3) -> np.ndarray:
+        e = np.empty(6)
+        e[:3] = T_cmd.translation - T.translation
+        e[3:] = so3_log(T_cmd.rotation @ T.rotation.T)
+        n = np.linalg.norm(e[:3])
+        if n > self.clip_m:
+            e[:3] *= self.clip_m / n
+        n = np.linalg.norm(e[3:])
+        if n > self.clip_rad:
+            e[3:] *= self.clip_rad / n
+        return e
+
+    def torque(self, T_cmd: SE3, T: SE3, J: np.ndarray, q: np.ndarray, dq: np.ndarray,
+               nle: np.ndarray, v_cmd: np.ndarray | None = None) -> np.ndarray:
+        e = self.pose_error(T_cmd, T)
+        v = J @ dq
+        if v_cmd is not None:
+            v = v - v_cmd
+        F = self._KW @ e - self._DW @ v
+        JJt = J @ J.T
+        Jpinv_T = np.linalg.solve(JJt + 1e-6 * np.eye(6), J)  # (J J^T)^-1 J  = (J^T)^+
+        N = np.eye(7) - J.T @ Jpinv_T
+        tau_ns = N @ (self.k_ns * (self.q_ns - q) - self.d_ns * dq)
+        return J.T @ F + nle + tau_ns  # total torque; nle includes gravity
+
+
+class Admittance:
+    """Bounded pose correction from the measured wrench on the admittance axes."""
+
+    def __init__(self, ctrl: dict[str, Any], dt_s: float) -> None:
+        self.axes = np.asarray(ctrl["admittance_axes"], dtype=bool)
+        a = ctrl["admittance"]
+        self.M = np.asarray(a["mass"], dtype=float)
+        self.Dm = np.asarray(a["damping"], dtype=float)
+        self.Km = np.asarray(a["stiffness"], dtype=float)
+        self.max_corr = np.asarray(a["max_correction"], dtype=float)
+        self.F_target = np.asarray(ctrl["force_target"], dtype=float)
+        self.dt = dt_s
+        self.x = np.zeros(6)
+        self.v = np.zeros(6)
+        self.active = bool(self.axes.any())
+
+    def reset(self) -> None:
+        self.x[:] = 0.0
+        self.v[:] = 0.0
+
+    def step(self, F_ext_F: np.ndarray) -> np.ndarray:
+        """Advance one tick (semi-implicit Euler); returns the correction twist in F."""
+        if not self.active:
+            return self.x
+        f = np.where(self.axes, F_ext_F + self.F_target, 0.0)
+        acc = (f - self.Dm * self.v - self.Km * self.x) / self.M
+        self.v = np.where(self.axes, self.v + acc * self.dt, 0.0)
+        x = self.x + self.v * self.dt
+        clipped = np.clip(x, -self.max_corr, self.max_corr)
+        self.v = np.where(clipped != x, 0.0, self.v)
+        self.x = np.where(self.axes, clipped, 0.0)
+        return self.x
+
+    @staticmethod
+    def apply(T_cmd: SE3, x_F: np.ndarray, R_W_F: np.ndarray) -> SE3:
+        """Displace ``T_cmd`` by the correction ``x_F`` (axes of F, about the TCP)."""
+        if not np.any(x_F):
+            return T_cmd
+        dp = R_W_F @ x_F[:3]
+        dR = so3_exp(R_W_F @ x_F[3:])
+        return SE3(dR @ T_cmd.rotation, T_cmd.translation + dp)
+
+
+class TorqueSafety:
+    """Every tick: limit the torque rate and saturate to the joint torque limits.
+
+    As on the Franka, the rate limit (1000 Nm/s) applies to the user torque — the command
+    without gravity, which the robot compensates itself — and the total is saturated to the
+    joint torque limits.
+    """
+
+    def __init__(self, limits: dict[str, Any], dt_s: float) -> None:
+        self.tau_max = np.asarray(limits["joint_torque_nm"], dtype=float)
+        self.dtau_max = float(limits["joint_torque_rate_nmps"]) * dt_s
+        self.last_user = np.zeros_like(self.tau_max)
+        self.saturated = False
+
+    def __call__(self, tau_user: np.ndarray, gravity: np.ndarray) -> np.ndarray:
+        """``tau_user`` excludes gravity; returns the safe total torque (gravity included)."""
+        if not np.all(np.isfinite(tau_user)):
+            tau_user = self.last_user  # a broken computation holds the last safe command
+        user = np.clip(tau_user, self.last_user - self.dtau_max, self.last_user + self.dtau_max)
+        total = np.clip(user + gravity, -self.tau_max, self.tau_max)
+        self.saturated = bool(np.any(user != tau_user) or np.any(total != user + gravity))
+        self.last_user = total - gravity
+        return total

@@ -1,0 +1,254 @@
+"""The stage executor: one control tick at 1 kHz, stage after stage, on any backend.
+
+Per tick: read state → robot model → wrench estimate ``F_ext = (J^T)^+ tau_ext`` →
+reactive behavior (tactile residual at 25 Hz) → composer (``T_W_I · T_I_traj(t) · ΔT``) →
+admittance correction → Cartesian impedance → torque safety → guards → command.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from costream_compiler.se3 import SE3, so3_log
+from costream_runtime.backend import Backend, Command
+from costream_runtime.composer import Composer, Stamped
+from costream_runtime.controllers import (
+    Admittance,
+    CartesianImpedance,
+    TorqueSafety,
+    wrench_from_tau_ext,
+)
+from costream_runtime.guards import Observation
+from costream_runtime.recorder import Recorder
+from costream_runtime.robot_model import RobotModel
+from costream_runtime.supervisor import Event, Supervisor
+
+WRENCH_FILTER_ALPHA = 0.05      # first-order low-pass at 1 kHz (~8 Hz cut-off)
+GRIPPER_SETTLE_S = 0.15
+SAFE_STOP_HOLD_S = 0.5
+
+
+@dataclass
+class StageResult:
+    name: str
+    outcome: str                 # "done" | "safe_stop"
+    t_start_s: float
+    t_end_s: float
+    retries: int = 0
+    peak_force_n: float = 0.0
+
+
+@dataclass
+class ExecutionResult:
+    stages: list[StageResult] = field(default_factory=list)
+    events: list[Event] = field(default_factory=list)
+    completed: bool = False
+    safe_stopped: bool = False
+
+
+class Hooks:
+    """Optional per-tick callbacks (perturbations in sim, progress display)."""
+
+    def on_tick(self, stage: dict[str, Any], t_stage_s: float, now_s: float) -> None: ...
+
+    def on_event(self, event: Event) -> None: ...
+
+
+class Executor:
+    """Executes a verified plan's stages on a backend."""
+
+    def __init__(self, plan: dict[str, Any], backend: Backend, model: RobotModel,
+                 recorder: Recorder, reactive: Any | None = None, ablate_reactive: bool = False,
+                 hooks: Hooks | None = None) -> None:
+        self.plan, self.backend, self.model, self.rec = plan, backend, model, recorder
+        self.dt = backend.dt_s
+        self.reactive = reactive
+        self.ablate = ablate_reactive
+        self.hooks = hooks or Hooks()
+        self.safety = TorqueSafety(plan["platform"]["limits"], self.dt)
+        self.F_filt = np.zeros(6)
+        g = plan["platform"]["gripper"]
+        w0 = float(plan["scene"]["robot"].get("gripper_width", g["open_width_m"]))
+        self.gripper = {"command": "keep", "width_m": w0, "force_n": g["release_force_n"]}
+        self._width_hist: list[float] = []
+        self.result = ExecutionResult()
+        self.peak_force = 0.0
+        self._q_min, self._q_max = model.q_min, model.q_max
+
+    # ---- helpers ------------------------------------------------------------------------
+    def _event(self, ev: Event) -> None:
+        self.result.events.append(ev)
+        self.hooks.on_event(ev)
+
+    def _sense(self) -> tuple[Any, np.ndarray]:
+        s = self.backend.read()
+        self.model.update(s.q, s.dq)
+        F = wrench_from_tau_ext(self.model.J_tcp, s.tau_ext)
+        self.F_filt += WRENCH_FILTER_ALPHA * (F - self.F_filt)
+        self._width_hist.append(s.gripper_width_m)
+        if len(self._width_hist) > 200:
+            del self._width_hist[:100]
+        return s, self.F_filt
+
+    def _gripper_settled(self) -> bool:
+        n = int(GRIPPER_SETTLE_S / self.dt)
+        h = self._width_hist[-n:]
+        return len(h) >= n and (max(h) - min(h)) < 2e-4
+
+    # ---- the run --------------------------------------------------------------------------
+    def run(self) -> ExecutionResult:
+        for stage in self.plan["stages"]:
+            res = self.run_stage(stage)
+            self.result.stages.append(res)
+            if res.outcome != "done":
+                self.result.safe_stopped = True
+                self.hold_safe(SAFE_STOP_HOLD_S)
+                return self.result
+        self.result.completed = True
+        return self.result
+
+    def run_stage(self, stage: dict[str, Any]) -> StageResult:
+        comp = Composer(stage)
+        imp = CartesianImpedance(stage["controller"])
+        adm = Admittance(stage["controller"], self.dt)
+        if self.ablate:
+            adm.active = False
+        sup = Supervisor(stage)
+        T_W_I = SE3.from_dict(stage["anchor"])
+        frame = stage["composition"]["frame"]
+        s, F = self._sense()
+        t0 = s.t_s
+        if frame == "task":
+            R_W_F = T_W_I.rotation
+        elif frame == "tool":
+            R_W_F = self.model.T_W_tcp.rotation
+        else:
+            R_W_F = np.eye(3)
+        imp.set_gain_frame(R_W_F)
+        F_bias = F.copy()  # tare the wrench estimate at stage start (payload, model error)
+        T_tcp_tool = SE3.from_dict(stage["T_tool_tcp"]).inverse()
+        T_I_W = T_W_I.inverse()
+        anchor = Stamped(T_W_I, t0)
+        grip = stage["gripper"]
+        if grip["command"] == "open":
+            self.gripper = dict(grip)
+        holding = stage["held_object"] is not None and grip["command"] != "close"
+        use_tactile = (self.reactive is not None and not self.ablate and holding
+                       and self.reactive.T_tcp_s is not None
+                       and (any(stage["composition"]["residual_axes"])
+                            or any(g["type"] in ("slip", "lost_track")
+                                   for g in stage["guards"]["failure"])))
+        if use_tactile:
+            self.reactive.next_t_s = t0
+        self._event(Event(t0, stage["name"], "stage_start", "", 0.0, stage["kind"]))
+        t_motion, backing_to = 0.0, None
+        residual: Stamped | None = None
+        slip = (0.0, 0.0, False)
+        p_cmd_prev: np.ndarray | None = None
+        R_cmd_prev: np.ndarray | None = None
+        retries = 0
+        peak = 0.0
+        while True:
+            now = s.t_s
+            t_stage = now - t0
+            self.hooks.on_tick(stage, t_stage, now)
+            F_rel = F - F_bias
+            F_F = np.concatenate([R_W_F.T @ F_rel[:3], R_W_F.T @ F_rel[3:]])
+            # reactive behavior (25 Hz)
+            if use_tactile and self.reactive.due(now):
+                est = self.reactive.update(now)
+                residual = Stamped(est.residual_tcp if est.ok else None, now)
+                slip = (est.slip_m, est.slip_rad, est.lost_track)
+            composed = comp.compose(t_motion, now, anchor, residual)
+            x = adm.step(F_F)
+            T_cmd = Admittance.apply(composed.T_W_cmd, x, R_W_F)
+            # velocity feed-forward from the command's own change
+            v_cmd = np.zeros(6)
+            if p_cmd_prev is not None:
+                v_cmd[:3] = (T_cmd.translation - p_cmd_prev) / self.dt
+                v_cmd[3:] = so3_log(T_cmd.rotation @ R_cmd_prev.T) / self.dt
+            p_cmd_prev, R_cmd_prev = T_cmd.translation, T_cmd.rotation
+            T = self.model.T_W_tcp
+            tau = imp.torque(T_cmd, T, self.model.J_tcp, s.q, s.dq, self.model.nle, v_cmd)
+            g = self.model.gravity
+            tau_safe = self.safety(tau - g, g)
+            # gripper
+            if grip["command"] == "close" and t_motion >= comp.duration_s:
+                if self.gripper.get("command") != "close":
+                    self._width_hist.clear()
+                self.gripper = dict(grip)
+            # guards
+            T_I_tool = T_I_W @ T @ T_tcp_tool
+            fmag = float(np.linalg.norm(F_rel[:3]))
+            peak = max(peak, fmag)
+            obs = Observation(
+                t_stage_s=t_stage, t_motion_s=t_motion, motion_duration_s=comp.duration_s,
+                F_ext_F=F_F, progress_m=float(T_I_tool.translation[2]),
+                pose_error_m=float(np.linalg.norm(composed.T_W_nom.translation - T.translation)),
+                q=s.q, q_min=self._q_min, q_max=self._q_max, gripper_width_m=s.gripper_width_m,
+                gripper_commanded=self.gripper.get("command", "keep"),
+                gripper_settled=self._gripper_settled(), holding=holding,
+                slip_m=slip[0], slip_rad=slip[1], tactile_lost=slip[2])
+            decision = sup.evaluate(obs, now)
+            self.rec.tick(now, stage["index"], T_cmd, T, F_rel, composed.residual_twist_F, x,
+                          tau_safe, s.gripper_width_m, obs.progress_m)
+            self.backend.apply(Command(tau_safe, float(self.gripper["width_m"]),
+                                       float(self.gripper["force_n"])))
+            for ev in decision.events:
+                self._event(ev)
+            if decision.action == "advance":
+                if grip["command"] == "close" and self.reactive is not None:
+                    self.reactive.set_reference(now)
+                break
+            if decision.action == "safe_stop":
+                return StageResult(stage["name"], "safe_stop", t0, now, retries, peak)
+            if decision.action == "recover":
+                retries += 1
+                rule = decision.rule or {}
+                back = float(rule.get("back_off_m", 0.01))
+                backing_to = self._rewind_time(comp, t_motion, back)
+                sup.restart(t_stage)
+                adm.reset()
+                if rule.get("action") == "reground":
+                    # re-latch the anchor (no new scene observation exists in simulation)
+                    anchor = Stamped(T_W_I, now)
+            # advance nominal time (backwards while backing off)
+            if backing_to is not None:
+                t_motion -= self.dt
+                if t_motion <= backing_to:
+                    t_motion, backing_to = backing_to, None
+            else:
+                t_motion = min(t_motion + self.dt, comp.duration_s + 10.0)
+            s, F = self._sense()
+        self.peak_force = max(self.peak_force, peak)
+        return StageResult(stage["name"], "done", t0, s.t_s, retries, peak)
+
+    @staticmethod
+    def _rewind_time(comp: Composer, t_motion: float, back_m: float) -> float:
+        """The earlier motion time whose nominal pose is ``back_m`` behind the current one."""
+        z_now = comp.nominal_I(t_motion).translation
+        t = min(t_motion, comp.duration_s)
+        while t > 0.0:
+            t = max(0.0, t - 0.01)
+            if np.linalg.norm(comp.nominal_I(t).translation - z_now) >= back_m:
+                break
+        return t
+
+    def hold_safe(self, duration_s: float) -> None:
+        """Safe stop: hold the measured pose stiffly, zero residual, no admittance."""
+        s, _ = self._sense()
+        T_hold = self.model.T_W_tcp
+        ctrl = self.plan["stages"][0]["controller"]
+        imp = CartesianImpedance(ctrl)
+        imp.set_gain_frame(np.eye(3))
+        n = int(duration_s / self.dt)
+        for _ in range(n):
+            tau = imp.torque(T_hold, self.model.T_W_tcp, self.model.J_tcp, s.q, s.dq,
+                             self.model.nle)
+            g = self.model.gravity
+            self.backend.apply(Command(self.safety(tau - g, g), float(self.gripper["width_m"]),
+                                       float(self.gripper["force_n"])))
+            s, _ = self._sense()

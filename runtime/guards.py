@@ -1,0 +1,139 @@
+"""Guards: success predicates and failure conditions, each evaluated every tick.
+
+Each guard is one small function of the tick's :class:`Observation` and its packet
+thresholds, returning ``(fired, value)`` so the event log can say what value fired it.
+Guards judge the robot's *measured* state (joint torques, FK, gripper width, tactile),
+as on hardware; the task's final success is judged separately in the simulated world.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+
+@dataclass
+class Observation:
+    """What the supervisor knows at one tick of a stage."""
+
+    t_stage_s: float          # time since the stage (or its retry) started
+    t_motion_s: float         # nominal-motion time (rewinds during back-off)
+    motion_duration_s: float
+    F_ext_F: np.ndarray       # filtered external wrench in the composition frame (6,)
+    progress_m: float         # tool position along the task frame's z (measured)
+    pose_error_m: float       # |p_cmd - p| (nominal command vs measured TCP)
+    q: np.ndarray
+    q_min: np.ndarray
+    q_max: np.ndarray
+    gripper_width_m: float
+    gripper_commanded: str    # "open" | "close" | "keep"
+    gripper_settled: bool
+    holding: bool             # the plan says an object is held in this stage
+    slip_m: float = 0.0
+    slip_rad: float = 0.0
+    tactile_lost: bool = False
+    best_progress_m: float = -np.inf
+    t_best_progress_s: float = 0.0
+
+
+@dataclass
+class GuardState:
+    """Per-stage memory some guards need."""
+
+    best_progress_m: float = -np.inf
+    t_best_s: float = 0.0
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+GuardFn = Callable[[Observation, dict[str, Any], GuardState], tuple[bool, float]]
+
+
+def _force(o: Observation) -> float:
+    return float(np.linalg.norm(o.F_ext_F[:3]))
+
+
+# ---- success predicates --------------------------------------------------------------------
+def motion_done(o: Observation, g: dict[str, Any], s: GuardState) -> tuple[bool, float]:
+    done = o.t_motion_s >= o.motion_duration_s and (o.pose_error_m < 0.004
+                                                    or o.t_motion_s > o.motion_duration_s + 0.5)
+    return done, o.t_motion_s
+
+
+def contact_made(o: Observation, g: dict[str, Any], s: GuardState) -> tuple[bool, float]:
+    f = abs(float(o.F_ext_F[2]))
+    return f >= g["force_n"], f
+
+
+def depth_reached(o: Observation, g: dict[str, Any], s: GuardState) -> tuple[bool, float]:
+    return o.progress_m >= g["depth_m"] - g["tolerance_m"], o.progress_m
+
+
+def object_in_gripper(o: Observation, g: dict[str, Any], s: GuardState) -> tuple[bool, float]:
+    ok = (o.gripper_commanded == "close" and o.gripper_settled
+          and o.gripper_width_m > g["min_width_m"])
+    return ok, o.gripper_width_m
+
+
+def released(o: Observation, g: dict[str, Any], s: GuardState) -> tuple[bool, float]:
+    return o.gripper_width_m >= g["min_width_m"] and o.gripper_settled, o.gripper_width_m
+
+
+def force_reached(o: Observation, g: dict[str, Any], s: GuardState) -> tuple[bool, float]:
+    f = abs(float(o.F_ext_F[2]))
+    return f >= 0.8 * g["force_n"], f
+
+
+# ---- failures --------------------------------------------------------------------------------
+def excess_force(o: Observation, g: dict[str, Any], s: GuardState) -> tuple[bool, float]:
+    f = _force(o)
+    return f > g["force_n"], f
+
+
+def excess_torque(o: Observation, g: dict[str, Any], s: GuardState) -> tuple[bool, float]:
+    m = float(np.linalg.norm(o.F_ext_F[3:]))
+    return m > g["torque_nm"], m
+
+
+def no_progress(o: Observation, g: dict[str, Any], s: GuardState) -> tuple[bool, float]:
+    if g.get("timeout_s") is None:
+        return False, 0.0
+    if o.progress_m > s.best_progress_m + g["min_advance_m"]:
+        s.best_progress_m, s.t_best_s = o.progress_m, o.t_stage_s
+    stalled = o.t_stage_s - s.t_best_s
+    return stalled > g["timeout_s"], stalled
+
+
+def slip(o: Observation, g: dict[str, Any], s: GuardState) -> tuple[bool, float]:
+    fired = o.slip_m > g["translation_m"] or o.slip_rad > g["rotation_rad"]
+    return fired, max(o.slip_m / g["translation_m"], o.slip_rad / g["rotation_rad"])
+
+
+def joint_limit(o: Observation, g: dict[str, Any], s: GuardState) -> tuple[bool, float]:
+    margin = float(np.min(np.minimum(o.q - o.q_min, o.q_max - o.q)))
+    return margin < g["margin_rad"], margin
+
+
+def timeout(o: Observation, g: dict[str, Any], s: GuardState) -> tuple[bool, float]:
+    return o.t_stage_s > g["timeout_s"], o.t_stage_s
+
+
+def lost_track(o: Observation, g: dict[str, Any], s: GuardState) -> tuple[bool, float]:
+    return o.tactile_lost, float(o.tactile_lost)
+
+
+def grasp_lost(o: Observation, g: dict[str, Any], s: GuardState) -> tuple[bool, float]:
+    return o.holding and o.gripper_width_m < g["min_width_m"], o.gripper_width_m
+
+
+SUCCESS: dict[str, GuardFn] = {
+    "motion_done": motion_done, "contact_made": contact_made, "depth_reached": depth_reached,
+    "object_in_gripper": object_in_gripper, "released": released, "force_reached": force_reached,
+}
+FAILURE: dict[str, GuardFn] = {
+    "excess_force": excess_force, "excess_torque": excess_torque, "no_progress": no_progress,
+    "slip": slip, "joint_limit": joint_limit, "timeout": timeout, "lost_track": lost_track,
+    "grasp_lost": grasp_lost,
+}

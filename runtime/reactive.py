@@ -1,0 +1,129 @@
+"""The reactive behavior's tactile residual (paper, Appendix "Reactive behavior").
+
+At 25 Hz the GelSight Mini's normal map is tracked with NormalFlow against the reference
+taken when the stage's hold began; the estimate is the in-hand slip ``D`` (object motion
+in the sensor frame, ``T_s_obj_now = D · T_s_obj_ref``). The residual is the end-effector
+motion that cancels it, as a correction of the TCP frame::
+
+    ΔT_tac = T_tcp_s · D⁻¹ · T_tcp_s⁻¹
+
+so that ``T_W_tcp ΔT_tac T_tcp_s D T_s_obj_ref = T_W_tcp T_tcp_s T_s_obj_ref``: the object
+returns to its nominal world pose. The composer then projects it on the owned axes and
+bounds it. The sensor itself is an input of arrays; :class:`SimTactileSource` renders
+those arrays from the simulated contact geometry (real hardware supplies them instead).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from costream_compiler.se3 import SE3
+from costream_runtime.tactile import (
+    CylinderShape,
+    HelicalFlutes,
+    NormalFlowTracker,
+    TactileFrame,
+    object_motion_from_contact,
+    render,
+)
+
+TACTILE_RATE_HZ = 25.0
+INDENTATION_M = 0.0008  # gel indentation under a 60-70 N grasp
+
+
+@dataclass(frozen=True)
+class SlipEstimate:
+    t_s: float
+    D: SE3                  # object motion in the sensor frame since the reference
+    residual_tcp: SE3       # ΔT_tac, a correction of the TCP frame
+    ok: bool
+    lost_track: bool
+
+    @property
+    def slip_m(self) -> float:
+        return float(np.linalg.norm(self.D.translation))
+
+    @property
+    def slip_rad(self) -> float:
+        return float(np.linalg.norm(self.D.log()[3:]))
+
+
+def shape_for(obj: dict[str, Any]) -> CylinderShape | None:
+    """The tactile shape of a held object (drill bits carry flutes with a run-out)."""
+    g = obj["geometry"]
+    if g["type"] != "cylinder":
+        return None
+    runout = g["height"] * 0.5 * 0.3  # flutes end 30% of the half-length above the centre
+    return CylinderShape(g["radius"], g["height"], texture=HelicalFlutes(runout_z_m=runout))
+
+
+class SimTactileSource:
+    """Renders GelSight Mini frames from the simulated contact (sim-only)."""
+
+    def __init__(self, backend: Any, object_id: str, shape: CylinderShape, seed: int,
+                 noise_std: float = 0.01) -> None:
+        self.backend, self.object_id, self.shape = backend, object_id, shape
+        self.rng = np.random.default_rng(seed + 7919)
+        self.noise_std = noise_std
+
+    def frame(self, t_s: float) -> TactileFrame:
+        T = self.backend.true_T_pad_object(self.object_id)
+        return render(self.shape, T, indentation_m=INDENTATION_M, noise_std=self.noise_std,
+                      rng=self.rng, t_s=t_s)
+
+    def T_tcp_sensor(self) -> SE3:
+        """Sensor (pad) pose in the TCP frame: robot kinematics at the current width."""
+        T_W_obj = self.backend.true_object_pose(self.object_id)
+        T_W_pad = T_W_obj @ self.backend.true_T_pad_object(self.object_id).inverse()
+        return self.backend.true_T_W_tcp().inverse() @ T_W_pad
+
+
+class TactileResidual:
+    """NormalFlow slip tracking and the residual that cancels it, at 25 Hz."""
+
+    def __init__(self, source: SimTactileSource) -> None:
+        self.source = source
+        self.tracker = NormalFlowTracker(seed=0)
+        self.period_s = 1.0 / TACTILE_RATE_HZ
+        self.next_t_s = 0.0
+        self.T_tcp_s: SE3 | None = None
+        self.last: SlipEstimate | None = None
+        self._init: SE3 | None = None
+
+    def set_reference(self, t_s: float) -> bool:
+        """Take the current contact as the nominal in-hand pose. False if no contact."""
+        f = self.source.frame(t_s)
+        if not f.mask.any():
+            return False
+        self.tracker.set_reference(f.normal, f.depth, f.mask)
+        self.T_tcp_s = self.source.T_tcp_sensor()
+        self._init = None
+        self.next_t_s = t_s + self.period_s
+        self.last = SlipEstimate(t_s, SE3.identity(), SE3.identity(), True, False)
+        return True
+
+    def due(self, t_s: float) -> bool:
+        return self.T_tcp_s is not None and t_s + 1e-9 >= self.next_t_s
+
+    def update(self, t_s: float) -> SlipEstimate:
+        assert self.T_tcp_s is not None
+        self.next_t_s += self.period_s
+        f = self.source.frame(t_s)
+        if not f.mask.any():
+            est = SlipEstimate(t_s, self.last.D if self.last else SE3.identity(),
+                               SE3.identity(), False, True)
+            self.last = est
+            return est
+        r = self.tracker.estimate(f.normal, f.depth, f.mask, init=self._init)
+        if r.lost_track:
+            est = SlipEstimate(t_s, r.T_ref_cur, SE3.identity(), False, True)
+        else:
+            self._init = r.T_ref_cur
+            D = object_motion_from_contact(r.T_ref_cur, INDENTATION_M)
+            dT = self.T_tcp_s @ D.inverse() @ self.T_tcp_s.inverse()
+            est = SlipEstimate(t_s, D, dT, r.ok, False)
+        self.last = est
+        return est

@@ -1,0 +1,173 @@
+"""``costream run plan.json --sim``: build the world from the plan, execute, judge, record."""
+
+from __future__ import annotations
+
+import math
+import re
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from costream_runtime.executor import Executor, Hooks
+from costream_runtime.supervisor import Event
+
+_PERTURB = re.compile(r"^rotate:(?P<deg>[0-9.]+)deg@(?P<stage>[A-Za-z_][\w\-]*)\+(?P<t>[0-9.]+)s$")
+
+
+@dataclass(frozen=True)
+class Perturbation:
+    """Rotate the held object in the grasp by ``angle_rad`` at ``t_s`` into ``stage``."""
+
+    angle_rad: float
+    stage: str
+    t_s: float
+
+    @classmethod
+    def parse(cls, text: str) -> Perturbation:
+        m = _PERTURB.match(text.strip())
+        if not m:
+            raise ValueError(f"bad --perturb {text!r}; expected e.g. rotate:10deg@insert+0.5s")
+        return cls(math.radians(float(m["deg"])), m["stage"], float(m["t"]))
+
+
+@dataclass
+class RunOptions:
+    seed: int = 0
+    out_dir: Path | None = None
+    viewer: bool = False
+    perturb: str | None = None
+    ablate: str | None = None
+    verbose: bool = True
+    torque_noise_std_Nm: float = 0.05
+
+    def __post_init__(self) -> None:
+        if self.ablate not in (None, "reactive"):
+            raise ValueError(f"unknown --ablate {self.ablate!r}; valid choices: reactive")
+        self.perturbation = Perturbation.parse(self.perturb) if self.perturb else None
+
+
+class _SimHooks(Hooks):
+    """Perturbation (a torque pulse on the held object) and progress output."""
+
+    def __init__(self, backend: Any, plan: dict[str, Any], opts: RunOptions,
+                 echo: Callable[[str], None]) -> None:
+        self.backend, self.opts, self.echo = backend, opts, echo
+        self.p = opts.perturbation
+        self.active = False
+        self.done = False
+        self.R0: np.ndarray | None = None
+        self.axis_W: np.ndarray | None = None
+        self.obj: str | None = None
+        self.applied_rad = 0.0
+
+    def on_tick(self, stage: dict[str, Any], t_stage_s: float, now_s: float) -> None:
+        p = self.p
+        if p is None or self.done or stage["name"] != p.stage:
+            return
+        if not self.active and t_stage_s >= p.t_s and stage["held_object"]:
+            self.obj = stage["held_object"]["id"]
+            T_W_obj = self.backend.true_object_pose(self.obj)
+            T_pad_obj = self.backend.true_T_pad_object(self.obj)
+            # rotate about the pad normal (the axis through both fingers): the object pivots
+            # between the pads, as when a bit is knocked sideways in the grasp
+            self.axis_W = (T_W_obj @ T_pad_obj.inverse()).rotation[:, 2]
+            self.R0 = T_W_obj.rotation
+            self.active = True
+        if self.active:
+            R = self.backend.true_object_pose(self.obj).rotation
+            ang = float(np.linalg.norm(_rotvec(R @ self.R0.T)))
+            self.applied_rad = ang
+            if ang >= p.angle_rad or t_stage_s > p.t_s + 1.0:
+                self.active, self.done = False, True
+                return
+            w = np.zeros(6)
+            w[3:] = 2.5 * self.axis_W  # N m, enough to overcome the pads' friction
+            self.backend.apply_object_wrench(self.obj, w, duration_s=0.001)
+
+    def on_event(self, event: Event) -> None:
+        if not self.opts.verbose:
+            return
+        if event.kind == "stage_start":
+            self.echo(f"  [{event.t_s:7.3f} s] stage {event.stage} ({event.detail})")
+        else:
+            extra = f" — {event.detail}" if event.detail else ""
+            self.echo(f"  [{event.t_s:7.3f} s]   {event.kind}: {event.guard} = "
+                      f"{event.value:.4g}{extra}")
+
+
+def _rotvec(R: np.ndarray) -> np.ndarray:
+    from costream_compiler.se3 import so3_log
+
+    return so3_log(R)
+
+
+def run_plan_sim(plan: dict[str, Any], opts: RunOptions,
+                 echo: Callable[[str], None] = print) -> dict[str, Any]:
+    from costream_runtime.reactive import SimTactileSource, TactileResidual, shape_for
+    from costream_runtime.recorder import Recorder
+    from costream_runtime.robot_model import RobotModel
+    from costream_runtime.sim.mujoco_backend import MujocoBackend
+    from costream_runtime.success import judge
+
+    backend = MujocoBackend(plan["scene"], seed=opts.seed,
+                            torque_noise_std_Nm=opts.torque_noise_std_Nm)
+    model = RobotModel.load()
+    reactive = None
+    held_ids = {s["held_object"]["id"] for s in plan["stages"] if s["held_object"]}
+    if held_ids and opts.ablate != "reactive":
+        obj = next(o for o in plan["scene"]["objects"] if o["id"] in held_ids)
+        shape = shape_for(obj)
+        if shape is not None:
+            reactive = TactileResidual(SimTactileSource(backend, obj["id"], shape, opts.seed))
+    rec = Recorder()
+    hooks = _SimHooks(backend, plan, opts, echo)
+    viewer = backend.viewer() if opts.viewer else None
+    if opts.viewer and viewer is None:
+        echo("note: no display for the viewer; running headless")
+    ex = Executor(plan, backend, model, rec, reactive=reactive,
+                  ablate_reactive=opts.ablate == "reactive", hooks=hooks)
+    if opts.verbose:
+        echo(f"running {len(plan['stages'])} stages in simulation (seed {opts.seed}"
+             f"{', reactive ablated' if opts.ablate else ''}"
+             f"{', perturb ' + opts.perturb if opts.perturb else ''})")
+    wall0 = time.perf_counter()
+    result = ex.run()
+    wall = time.perf_counter() - wall0
+    world = judge(plan, backend)
+    sim_s = float(backend.read().t_s)
+    summary = {
+        "plan_sha256": plan["plan_sha256"],
+        "seed": opts.seed,
+        "ablate": opts.ablate,
+        "perturb": opts.perturb,
+        "perturbation_applied_deg": round(math.degrees(hooks.applied_rad), 3),
+        "stages_done": sum(1 for s in result.stages if s.outcome == "done"),
+        "stages_total": len(plan["stages"]),
+        "stages": [{"name": s.name, "outcome": s.outcome, "t_start_s": round(s.t_start_s, 4),
+                    "t_end_s": round(s.t_end_s, 4), "retries": s.retries,
+                    "peak_force_n": round(s.peak_force_n, 3)} for s in result.stages],
+        "completed": result.completed,
+        "world": world,
+        "task_success": bool(result.completed and world["ok"]),
+        "duration_s": round(sim_s, 4),
+        "peak_force_n": round(max((s.peak_force_n for s in result.stages), default=0.0), 3),
+    }
+    timing = {"wall_s": round(wall, 3), "real_time_factor": round(sim_s / max(wall, 1e-9), 2)}
+    if opts.out_dir is not None:
+        rec.write(Path(opts.out_dir), [e.as_dict() for e in result.events],
+                  summary | {"timing": timing})
+    if opts.verbose or True:
+        ok = "SUCCESS" if summary["task_success"] else "FAILED"
+        echo(f"{ok}: {summary['stages_done']}/{summary['stages_total']} stages, "
+             f"{summary['duration_s']:.2f} s simulated, peak force {summary['peak_force_n']:.1f} N"
+             f", real-time factor {timing['real_time_factor']:.1f}x")
+        for c in world["checks"]:
+            echo("  world check: " + ", ".join(f"{k}={v}" for k, v in c.items()))
+        if opts.out_dir is not None:
+            echo(f"run folder: {opts.out_dir}")
+    backend.close()
+    return summary | {"timing": timing}

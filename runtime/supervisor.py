@@ -1,0 +1,91 @@
+"""The supervisor: evaluates a stage's guards each tick and decides what happens next.
+
+Decisions: ``continue``; ``advance`` (every success predicate holds); ``recover`` (a
+failure guard fired and a recovery rule with budget left handles it: ``back_off_retry``
+or ``reground``); ``safe_stop`` (a failure with no rule, an exhausted budget, or a
+``safe_stop`` rule). Every decision other than ``continue`` is an :class:`Event` carrying
+the time, the stage, the guard and the value that fired it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from costream_runtime.guards import FAILURE, SUCCESS, GuardState, Observation
+
+
+@dataclass(frozen=True)
+class Event:
+    t_s: float
+    stage: str
+    kind: str          # "stage_start" | "success" | "failure" | "recovery" | "safe_stop" | ...
+    guard: str
+    value: float
+    detail: str = ""
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"t_s": round(self.t_s, 6), "stage": self.stage, "kind": self.kind,
+                "guard": self.guard, "value": round(float(self.value), 6), "detail": self.detail}
+
+
+@dataclass(frozen=True)
+class Decision:
+    action: str                       # "continue" | "advance" | "recover" | "safe_stop"
+    rule: dict[str, Any] | None = None
+    events: tuple[Event, ...] = ()
+
+
+CONTINUE = Decision("continue")
+
+
+class Supervisor:
+    """Guards and recovery of one stage (a new one per stage)."""
+
+    def __init__(self, stage: dict[str, Any]) -> None:
+        self.name = stage["name"]
+        self.success = stage["guards"]["success"]
+        self.failure = stage["guards"]["failure"]
+        self.rules = {r["on"]: dict(r) for r in stage["recovery"]}
+        self.retries_used: dict[str, int] = {}
+        self.state = GuardState()
+        self.last_values: dict[str, float] = {}
+
+    def restart(self, t_stage_s: float) -> None:
+        """After a recovery: forget progress memory so no_progress measures afresh."""
+        self.state = GuardState(t_best_s=t_stage_s)
+
+    def evaluate(self, obs: Observation, now_s: float) -> Decision:
+        values = self.last_values
+        for g in self.failure:
+            fired, value = FAILURE[g["type"]](obs, g, self.state)
+            values[g["type"]] = value
+            if fired:
+                return self._on_failure(g["type"], value, now_s)
+        ok = True
+        for g in self.success:
+            fired, value = SUCCESS[g["type"]](obs, g, self.state)
+            values[g["type"]] = value
+            ok = ok and fired
+        if ok:
+            ev = Event(now_s, self.name, "success", "+".join(g["type"] for g in self.success),
+                       values[self.success[-1]["type"]])
+            return Decision("advance", events=(ev,))
+        return CONTINUE
+
+    def _on_failure(self, guard: str, value: float, now_s: float) -> Decision:
+        fail = Event(now_s, self.name, "failure", guard, value)
+        rule = self.rules.get(guard)
+        if rule is None or rule["action"] == "safe_stop":
+            why = "no recovery rule" if rule is None else "rule says safe_stop"
+            return Decision("safe_stop", rule, (fail, Event(now_s, self.name, "safe_stop", guard,
+                                                            value, why)))
+        used = self.retries_used.get(guard, 0)
+        if used >= rule.get("max_retries", 0):
+            return Decision("safe_stop", rule, (fail, Event(
+                now_s, self.name, "safe_stop", guard, value,
+                f"recovery budget exhausted ({used} retries)")))
+        self.retries_used[guard] = used + 1
+        return Decision("recover", rule, (fail, Event(
+            now_s, self.name, "recovery", guard, value,
+            f"{rule['action']} (attempt {used + 1}/{rule['max_retries']})")))

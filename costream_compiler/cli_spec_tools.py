@@ -1,8 +1,90 @@
 """CLI commands for spec tooling (``costream lint``, ``costream prompt``).
 
-Registered on the main app by ``costream_compiler.cli`` importing this module.
+Registered on the main app by ``costream_compiler.cli`` importing this module. Heavy
+imports (pydantic models, jinja2) happen inside the commands so ``costream --help``
+stays fast.
 """
 
 from __future__ import annotations
 
-from costream_compiler.cli import app  # noqa: F401  (commands are added to this app)
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from costream_compiler.cli import app
+
+
+def _split_ids(values: list[str] | None) -> list[str]:
+    return [x.strip().upper() for v in values or [] for x in v.split(",") if x.strip()]
+
+
+@app.command()
+def lint(
+    paths: Annotated[Optional[list[Path]], typer.Argument(  # noqa: UP045
+        help="task files or folders (folders: every task.yaml / *.task.yaml inside)")] = None,
+    fmt: Annotated[str, typer.Option("--format", help="text, json or github")] = "text",
+    explain: Annotated[Optional[str], typer.Option(  # noqa: UP045
+        "--explain", help="print the long explanation of a rule ID and exit")] = None,
+    ignore: Annotated[Optional[list[str]], typer.Option(  # noqa: UP045
+        "--ignore", help="rule IDs to skip (repeat or comma-separate)")] = None,
+    select: Annotated[Optional[list[str]], typer.Option(  # noqa: UP045
+        "--select", help="only these rule IDs (repeat or comma-separate)")] = None,
+) -> None:
+    """Check task specs: schema errors plus semantic rules (exit 0 clean, 1 findings, 2 unreadable)."""
+    from costream_compiler.lint.rules import RULES
+
+    if explain is not None:
+        from costream_compiler.lint.output import explain_rule
+
+        try:
+            typer.echo(explain_rule(explain))
+        except KeyError:
+            typer.echo(f"error: unknown rule '{explain}'; valid choices: {', '.join(RULES)}",
+                       err=True)
+            raise typer.Exit(2) from None
+        return
+    if fmt not in ("text", "json", "github"):
+        typer.echo(f"error: unknown format '{fmt}'; valid choices: text, json, github", err=True)
+        raise typer.Exit(2)
+    unknown = [r for r in _split_ids(ignore) + _split_ids(select) if r not in RULES]
+    if unknown:
+        typer.echo(f"error: unknown rule(s) {', '.join(unknown)}; valid choices: "
+                   f"{', '.join(RULES)}", err=True)
+        raise typer.Exit(2)
+    if not paths:
+        typer.echo("error: give at least one task file or folder (or --explain RULE)", err=True)
+        raise typer.Exit(2)
+    from costream_compiler.lint.output import render
+    from costream_compiler.lint.runner import lint_paths
+
+    res = lint_paths(paths, ignore=_split_ids(ignore), select=_split_ids(select))
+    out = render(res, fmt)  # type: ignore[arg-type]
+    if out:
+        typer.echo(out)
+    raise typer.Exit(res.exit_code)
+
+
+@app.command()
+def prompt(
+    instruction: Annotated[str, typer.Argument(help="what the robot should do")],
+    scene: Annotated[Path, typer.Option("--scene", help="Scene Summary YAML file")],
+    platform: Annotated[str, typer.Option(help="platform calibration")] = "franka_panda",
+    output: Annotated[Optional[Path], typer.Option("-o", "--output",  # noqa: UP045
+                                                   help="write the prompt here")] = None,
+) -> None:
+    """Render the LLM prompt that asks for a task file for INSTRUCTION in SCENE."""
+    from costream_compiler.errors import CostreamError
+    from costream_compiler.prompt import render_prompt
+
+    try:
+        text = render_prompt(instruction, scene, platform=platform)
+    except CostreamError as e:
+        from costream_compiler.cli import _fail
+
+        _fail(e)
+    if output is None:
+        typer.echo(text, nl=False)
+    else:
+        output.write_text(text, encoding="utf-8")
+        typer.echo(f"wrote {output} ({len(text)} characters)")

@@ -18,6 +18,7 @@ Parameter layout, stated once:
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import overload
 
@@ -86,22 +87,36 @@ def rpy_to_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
 
 def so3_exp(w: Sequence[float] | np.ndarray) -> np.ndarray:
     """Rotation matrix ``exp([w]x)`` (Rodrigues)."""
-    w = np.asarray(w, dtype=float)
-    th = float(np.linalg.norm(w))
-    K = _skew(w)
-    if th < 1e-8:
-        return np.eye(3) + K + 0.5 * K @ K
-    return np.eye(3) + np.sin(th) / th * K + (1.0 - np.cos(th)) / th**2 * K @ K
+    x, y, z = float(w[0]), float(w[1]), float(w[2])
+    th2 = x * x + y * y + z * z
+    if th2 < 1e-16:
+        a, b = 1.0 - th2 / 6.0, 0.5 - th2 / 24.0
+    else:
+        th = math.sqrt(th2)
+        a, b = math.sin(th) / th, (1.0 - math.cos(th)) / th2
+    # R = I + a K + b K^2, written out (this runs several times per 1 kHz control tick)
+    return np.array(
+        [
+            [1.0 - b * (y * y + z * z), -a * z + b * x * y, a * y + b * x * z],
+            [a * z + b * x * y, 1.0 - b * (x * x + z * z), -a * x + b * y * z],
+            [-a * y + b * x * z, a * x + b * y * z, 1.0 - b * (x * x + y * y)],
+        ]
+    )
 
 
 def so3_log(R: np.ndarray) -> np.ndarray:
     """Rotation vector ``w`` with ``exp([w]x) = R`` and ``|w| <= π``."""
     R = np.asarray(R, dtype=float)
-    cos_th = np.clip((np.trace(R) - 1.0) * 0.5, -1.0, 1.0)
-    th = float(np.arccos(cos_th))
-    vee = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    r = R.tolist()
+    cos_th = min(1.0, max(-1.0, (r[0][0] + r[1][1] + r[2][2] - 1.0) * 0.5))
+    th = math.acos(cos_th)
+    vx, vy, vz = r[2][1] - r[1][2], r[0][2] - r[2][0], r[1][0] - r[0][1]
     if th < 1e-6:
-        return 0.5 * vee
+        return np.array([0.5 * vx, 0.5 * vy, 0.5 * vz])
+    if np.pi - th >= 1e-4:
+        k = th / (2.0 * math.sin(th))
+        return np.array([k * vx, k * vy, k * vz])
+    vee = np.array([vx, vy, vz])
     if np.pi - th < 1e-4:
         # Near π the antisymmetric part vanishes: take the axis from the symmetric part.
         B = 0.5 * (R + np.eye(3))
@@ -112,7 +127,7 @@ def so3_log(R: np.ndarray) -> np.ndarray:
         if axis @ vee < 0:
             axis = -axis
         return th * axis
-    return th / (2.0 * np.sin(th)) * vee
+    return th / (2.0 * math.sin(th)) * vee  # pragma: no cover - handled above
 
 
 def _V(w: np.ndarray) -> np.ndarray:
@@ -156,6 +171,16 @@ class SE3:
     def __setattr__(self, name: str, value: object) -> None:
         raise AttributeError("SE3 is immutable")
 
+    @classmethod
+    def _fast(cls, R: np.ndarray, t: np.ndarray) -> SE3:
+        """Wrap freshly computed arrays without copying (internal; hot control path)."""
+        self = object.__new__(cls)
+        R.flags.writeable = False
+        t.flags.writeable = False
+        object.__setattr__(self, "_R", R)
+        object.__setattr__(self, "_t", t)
+        return self
+
     # ---- constructors -------------------------------------------------------------
     @classmethod
     def identity(cls) -> SE3:
@@ -195,7 +220,7 @@ class SE3:
     def exp(cls, twist: Sequence[float] | np.ndarray) -> SE3:
         """Group exponential of ``[vx, vy, vz, wx, wy, wz]``."""
         xi = np.asarray(twist, dtype=float).reshape(6)
-        return cls(so3_exp(xi[3:]), _V(xi[3:]) @ xi[:3])
+        return cls._fast(so3_exp(xi[3:]), _V(xi[3:]) @ xi[:3])
 
     # ---- accessors ----------------------------------------------------------------
     @property
@@ -220,8 +245,8 @@ class SE3:
 
     # ---- group operations ---------------------------------------------------------
     def inverse(self) -> SE3:
-        Rt = self._R.T
-        return SE3(Rt, -Rt @ self._t)
+        Rt = self._R.T.copy()
+        return SE3._fast(Rt, -(Rt @ self._t))
 
     def log(self) -> np.ndarray:
         """Twist ``[v, w]`` with ``SE3.exp(T.log()) == T``."""
@@ -234,7 +259,7 @@ class SE3:
     def __matmul__(self, other: np.ndarray) -> np.ndarray: ...
     def __matmul__(self, other):  # type: ignore[no-untyped-def]
         if isinstance(other, SE3):
-            return SE3(self._R @ other._R, self._R @ other._t + self._t)
+            return SE3._fast(self._R @ other._R, self._R @ other._t + self._t)
         p = np.asarray(other, dtype=float)
         if p.shape == (3,):
             return self._R @ p + self._t

@@ -153,7 +153,7 @@ def _motion(stage: StageBase, T_I_tool_start: SE3, T_W_I: SE3, cal: Calibration,
             raise InputError(Diagnostic("template 'coverage' needs params region_m and "
                                         "lane_spacing_m", locate("execution", "params"),
                                         code="schema"))
-        m = mt.coverage(T_I_tool_start, tuple(p.region_m), p.lane_spacing_m, p.pattern, lim)
+        m = mt.coverage(T_I_tool_start, tuple(p.region_m), p.lane_spacing_m, lim, p.pattern)
         goal = m.end
     elif name == "release_retreat":
         m = mt.release_retreat(T_I_tool_start, p.retreat_m or 0.0, lim, dwell_s=dwell)

@@ -108,6 +108,10 @@ def _parse_info(name: str, path: Path, text: str) -> TemplateInfo:
     head = yaml.safe_load(m.group(1)) or {}
     params = {}
     for pname, spec in (head.get("params") or {}).items():
+        extra = set(spec) - {"type", "doc", "default"}
+        if extra:
+            raise ValueError(f"{path}: param '{pname}' has unknown keys {sorted(extra)} "
+                             "(quote docs that contain commas)")
         if spec["type"] not in get_args(ParamType):
             raise ValueError(f"{path}: param '{pname}' has unknown type '{spec['type']}'")
         params[pname] = TemplateParam(pname, spec["type"], spec.get("doc", ""),

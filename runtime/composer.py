@@ -22,13 +22,14 @@ residual → ``zero`` or ``hold_last``. The module is pure: no simulator, no rob
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from costream_compiler.motion.trajectory import SampledTrajectory
-from costream_compiler.se3 import SE3
+from costream_compiler.se3 import SE3, quat_wxyz_to_matrix
 
 
 @dataclass(frozen=True)
@@ -69,6 +70,8 @@ class Composer:
         self.last_anchor: SE3 = SE3.from_dict(stage["anchor"])
         self.last_residual_F = np.zeros(6)
         self.last_cmd: SE3 | None = None
+        self._has_residual_axes = bool(self.residual_mask.any())
+        self._zero6 = np.zeros(6)
 
     @property
     def duration_s(self) -> float:
@@ -76,7 +79,7 @@ class Composer:
 
     def nominal_I(self, t_s: float) -> SE3:
         p, q = self.trajectory.sample(t_s)
-        return SE3.from_pos_quat(p, q)
+        return SE3._fast(quat_wxyz_to_matrix(q), np.array(p, dtype=float))
 
     def _frame_in_tcp(self, T_W_nom: SE3, T_W_I: SE3) -> SE3:
         """``T_tcp_F``: the composition frame seen from the TCP (nominal)."""
@@ -90,7 +93,7 @@ class Composer:
         """Twist of the residual in F, projected on owned axes and clamped to the bounds."""
         dF = T_tcp_F.inverse() @ residual_tcp @ T_tcp_F
         xi = dF.log() * self.residual_mask
-        n_t, n_r = np.linalg.norm(xi[:3]), np.linalg.norm(xi[3:])
+        n_t, n_r = math.sqrt(float(xi[:3] @ xi[:3])), math.sqrt(float(xi[3:] @ xi[3:]))
         if n_t > self.max_residual_m:
             xi[:3] *= self.max_residual_m / n_t
         if n_r > self.max_residual_rad:
@@ -113,7 +116,8 @@ class Composer:
         # --- nominal motion -------------------------------------------------------------
         try:
             T_I_traj = self.nominal_I(t_stage_s)
-            if not np.all(np.isfinite(T_I_traj.translation)):
+            tr = T_I_traj.translation
+            if not math.isfinite(tr[0] + tr[1] + tr[2]):
                 raise ValueError("non-finite motion sample")
             T_W_nom = T_W_I @ T_I_traj
         except (ValueError, IndexError):
@@ -121,18 +125,21 @@ class Composer:
             safe_stop = safe_stop or self.fallback["motion"] == "safe_stop"
             T_W_nom = self.last_cmd if self.last_cmd is not None else T_W_I
         # --- residual ------------------------------------------------------------------
-        T_tcp_F = self._frame_in_tcp(T_W_nom, T_W_I)
-        if residual is None or residual.value is None or (
+        if not self._has_residual_axes:
+            xi = self._zero6
+        elif residual is None or residual.value is None or (
                 now_s - residual.stamp_s > self.staleness_s["residual"]):
             if residual is not None and self.residual_mask.any():
                 fallbacks.append("residual_stale->" + self.fallback["residual"])
             xi = self.last_residual_F if self.fallback["residual"] == "hold_last" else np.zeros(6)
         else:
+            T_tcp_F = self._frame_in_tcp(T_W_nom, T_W_I)
             xi = self.project(residual.value, T_tcp_F)
             self.last_residual_F = xi
         if safe_stop:
             xi = np.zeros(6)
-        if np.any(xi):
+        if xi is not self._zero6 and xi.any():
+            T_tcp_F = self._frame_in_tcp(T_W_nom, T_W_I)
             T_W_cmd = T_W_nom @ (T_tcp_F @ SE3.exp(xi) @ T_tcp_F.inverse())
         else:
             T_W_cmd = T_W_nom

@@ -28,10 +28,21 @@ import numpy as np
 from costream_compiler.se3 import SE3, so3_exp, so3_log
 
 
-def wrench_from_tau_ext(J: np.ndarray, tau_ext: np.ndarray) -> np.ndarray:
-    """``F_ext = (J^T)^+ tau_ext`` via the damped normal equations (6,)."""
-    JJt = J @ J.T
-    return np.linalg.solve(JJt + 1e-6 * np.eye(6), J @ tau_ext)
+_EPS6 = 1e-6 * np.eye(6)
+_EYE7 = np.eye(7)
+
+
+def jjt_inverse(J: np.ndarray) -> np.ndarray:
+    """``(J J^T + εI)^-1`` — shared by the wrench estimate and the nullspace projector."""
+    return np.linalg.inv(J @ J.T + _EPS6)
+
+
+def wrench_from_tau_ext(J: np.ndarray, tau_ext: np.ndarray,
+                        JJt_inv: np.ndarray | None = None) -> np.ndarray:
+    """``F_ext = (J^T)^+ tau_ext = (J J^T)^-1 J tau_ext`` (6,)."""
+    if JJt_inv is None:
+        JJt_inv = jjt_inverse(J)
+    return JJt_inv @ (J @ tau_ext)
 
 
 def _block_rot(R: np.ndarray) -> np.ndarray:
@@ -63,29 +74,33 @@ class CartesianImpedance:
         self._DW = A @ np.diag(self.D) @ A.T
 
     def pose_error(self, T_cmd: SE3, T: SE3) -> np.ndarray:
+        """Clipped ``[p_cmd - p; log(R_cmd R^T)]`` (also kept as ``last_error`` for logs)."""
         e = np.empty(6)
         e[:3] = T_cmd.translation - T.translation
         e[3:] = so3_log(T_cmd.rotation @ T.rotation.T)
-        n = np.linalg.norm(e[:3])
+        n = math.sqrt(float(e[:3] @ e[:3]))
         if n > self.clip_m:
             e[:3] *= self.clip_m / n
-        n = np.linalg.norm(e[3:])
+        n = math.sqrt(float(e[3:] @ e[3:]))
         if n > self.clip_rad:
             e[3:] *= self.clip_rad / n
+        self.last_error = e
         return e
 
     def torque(self, T_cmd: SE3, T: SE3, J: np.ndarray, q: np.ndarray, dq: np.ndarray,
-               nle: np.ndarray, v_cmd: np.ndarray | None = None) -> np.ndarray:
+               nle: np.ndarray, v_cmd: np.ndarray | None = None,
+               JJt_inv: np.ndarray | None = None) -> np.ndarray:
+        """Total joint torque (gravity included, since ``nle`` includes it)."""
         e = self.pose_error(T_cmd, T)
         v = J @ dq
         if v_cmd is not None:
             v = v - v_cmd
         F = self._KW @ e - self._DW @ v
-        JJt = J @ J.T
-        Jpinv_T = np.linalg.solve(JJt + 1e-6 * np.eye(6), J)  # (J J^T)^-1 J  = (J^T)^+
-        N = np.eye(7) - J.T @ Jpinv_T
+        if JJt_inv is None:
+            JJt_inv = jjt_inverse(J)
+        N = _EYE7 - J.T @ (JJt_inv @ J)  # I - J^T (J^T)^+
         tau_ns = N @ (self.k_ns * (self.q_ns - q) - self.d_ns * dq)
-        return J.T @ F + nle + tau_ns  # total torque; nle includes gravity
+        return J.T @ F + nle + tau_ns
 
 
 class Admittance:
@@ -116,7 +131,7 @@ class Admittance:
         acc = (f - self.Dm * self.v - self.Km * self.x) / self.M
         self.v = np.where(self.axes, self.v + acc * self.dt, 0.0)
         x = self.x + self.v * self.dt
-        clipped = np.clip(x, -self.max_corr, self.max_corr)
+        clipped = np.minimum(np.maximum(x, -self.max_corr), self.max_corr)
         self.v = np.where(clipped != x, 0.0, self.v)
         self.x = np.where(self.axes, clipped, 0.0)
         return self.x
@@ -124,11 +139,11 @@ class Admittance:
     @staticmethod
     def apply(T_cmd: SE3, x_F: np.ndarray, R_W_F: np.ndarray) -> SE3:
         """Displace ``T_cmd`` by the correction ``x_F`` (axes of F, about the TCP)."""
-        if not np.any(x_F):
+        if not x_F.any():
             return T_cmd
         dp = R_W_F @ x_F[:3]
         dR = so3_exp(R_W_F @ x_F[3:])
-        return SE3(dR @ T_cmd.rotation, T_cmd.translation + dp)
+        return SE3._fast(dR @ T_cmd.rotation, T_cmd.translation + dp)
 
 
 class TorqueSafety:
@@ -147,10 +162,11 @@ class TorqueSafety:
 
     def __call__(self, tau_user: np.ndarray, gravity: np.ndarray) -> np.ndarray:
         """``tau_user`` excludes gravity; returns the safe total torque (gravity included)."""
-        if not np.all(np.isfinite(tau_user)):
+        if not math.isfinite(float(tau_user.sum())):
             tau_user = self.last_user  # a broken computation holds the last safe command
-        user = np.clip(tau_user, self.last_user - self.dtau_max, self.last_user + self.dtau_max)
-        total = np.clip(user + gravity, -self.tau_max, self.tau_max)
-        self.saturated = bool(np.any(user != tau_user) or np.any(total != user + gravity))
+        lo, hi = self.last_user - self.dtau_max, self.last_user + self.dtau_max
+        user = np.minimum(np.maximum(tau_user, lo), hi)
+        total = np.minimum(np.maximum(user + gravity, -self.tau_max), self.tau_max)
+        self.saturated = bool((user != tau_user).any() or (total != user + gravity).any())
         self.last_user = total - gravity
         return total

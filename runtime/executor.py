@@ -7,6 +7,7 @@ admittance correction → Cartesian impedance → torque safety → guards → c
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -19,6 +20,7 @@ from costream_runtime.controllers import (
     Admittance,
     CartesianImpedance,
     TorqueSafety,
+    jjt_inverse,
     wrench_from_tau_ext,
 )
 from costream_runtime.guards import Observation
@@ -29,6 +31,7 @@ from costream_runtime.supervisor import Event, Supervisor
 WRENCH_FILTER_ALPHA = 0.05      # first-order low-pass at 1 kHz (~8 Hz cut-off)
 GRIPPER_SETTLE_S = 0.15
 SAFE_STOP_HOLD_S = 0.5
+JJT_REFRESH_TICKS = 4
 
 
 @dataclass
@@ -47,6 +50,11 @@ class ExecutionResult:
     events: list[Event] = field(default_factory=list)
     completed: bool = False
     safe_stopped: bool = False
+
+
+def _dist(a: np.ndarray, b: np.ndarray) -> float:
+    d = a - b
+    return math.sqrt(float(d @ d))
 
 
 class Hooks:
@@ -77,6 +85,8 @@ class Executor:
         self.result = ExecutionResult()
         self.peak_force = 0.0
         self._q_min, self._q_max = model.q_min, model.q_max
+        self._tick = 0
+        self.JJt_inv: np.ndarray | None = None
 
     # ---- helpers ------------------------------------------------------------------------
     def _event(self, ev: Event) -> None:
@@ -86,7 +96,12 @@ class Executor:
     def _sense(self) -> tuple[Any, np.ndarray]:
         s = self.backend.read()
         self.model.update(s.q, s.dq)
-        F = wrench_from_tau_ext(self.model.J_tcp, s.tau_ext)
+        self._tick += 1
+        if self._tick % JJT_REFRESH_TICKS == 0 or self.JJt_inv is None:
+            # J changes little within a few ms; refreshing (J J^T)^-1 every few ticks keeps
+            # the wrench estimate and the nullspace projector within the tick budget
+            self.JJt_inv = jjt_inverse(self.model.J_tcp)
+        F = wrench_from_tau_ext(self.model.J_tcp, s.tau_ext, self.JJt_inv)
         self.F_filt += WRENCH_FILTER_ALPHA * (F - self.F_filt)
         self._width_hist.append(s.gripper_width_m)
         if len(self._width_hist) > 200:
@@ -130,7 +145,8 @@ class Executor:
         imp.set_gain_frame(R_W_F)
         F_bias = F.copy()  # tare the wrench estimate at stage start (payload, model error)
         T_tcp_tool = SE3.from_dict(stage["T_tool_tcp"]).inverse()
-        T_I_W = T_W_I.inverse()
+        z_I, p_W_I = T_W_I.rotation[:, 2].copy(), T_W_I.translation
+        t_tcp_tool = T_tcp_tool.translation
         anchor = Stamped(T_W_I, t0)
         grip = stage["gripper"]
         if grip["command"] == "open":
@@ -172,7 +188,8 @@ class Executor:
                 v_cmd[3:] = so3_log(T_cmd.rotation @ R_cmd_prev.T) / self.dt
             p_cmd_prev, R_cmd_prev = T_cmd.translation, T_cmd.rotation
             T = self.model.T_W_tcp
-            tau = imp.torque(T_cmd, T, self.model.J_tcp, s.q, s.dq, self.model.nle, v_cmd)
+            tau = imp.torque(T_cmd, T, self.model.J_tcp, s.q, s.dq, self.model.nle, v_cmd,
+                             self.JJt_inv)
             g = self.model.gravity
             tau_safe = self.safety(tau - g, g)
             # gripper
@@ -181,20 +198,22 @@ class Executor:
                     self._width_hist.clear()
                 self.gripper = dict(grip)
             # guards
-            T_I_tool = T_I_W @ T @ T_tcp_tool
-            fmag = float(np.linalg.norm(F_rel[:3]))
+            # progress: the tool's position along the task frame's z (measured)
+            progress = float(z_I @ (T.translation + T.rotation @ t_tcp_tool - p_W_I))
+            fmag = math.sqrt(float(F_rel[:3] @ F_rel[:3]))
             peak = max(peak, fmag)
             obs = Observation(
                 t_stage_s=t_stage, t_motion_s=t_motion, motion_duration_s=comp.duration_s,
-                F_ext_F=F_F, progress_m=float(T_I_tool.translation[2]),
-                pose_error_m=float(np.linalg.norm(composed.T_W_nom.translation - T.translation)),
+                F_ext_F=F_F, progress_m=progress,
+                pose_error_m=_dist(composed.T_W_nom.translation, T.translation),
                 q=s.q, q_min=self._q_min, q_max=self._q_max, gripper_width_m=s.gripper_width_m,
                 gripper_commanded=self.gripper.get("command", "keep"),
                 gripper_settled=self._gripper_settled(), holding=holding,
                 slip_m=slip[0], slip_rad=slip[1], tactile_lost=slip[2])
             decision = sup.evaluate(obs, now)
-            self.rec.tick(now, stage["index"], T_cmd, T, F_rel, composed.residual_twist_F, x,
-                          tau_safe, s.gripper_width_m, obs.progress_m)
+            self.rec.tick(now, stage["index"], T_cmd, T, imp.last_error, F_rel,
+                          composed.residual_twist_F, x, tau_safe, s.gripper_width_m,
+                          obs.progress_m)
             self.backend.apply(Command(tau_safe, float(self.gripper["width_m"]),
                                        float(self.gripper["force_n"])))
             for ev in decision.events:

@@ -12,6 +12,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+import math
+
 import numpy as np
 
 
@@ -52,7 +54,8 @@ GuardFn = Callable[[Observation, dict[str, Any], GuardState], tuple[bool, float]
 
 
 def _force(o: Observation) -> float:
-    return float(np.linalg.norm(o.F_ext_F[:3]))
+    f = o.F_ext_F
+    return math.sqrt(float(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]))
 
 
 # ---- success predicates --------------------------------------------------------------------
@@ -112,7 +115,7 @@ def slip(o: Observation, g: dict[str, Any], s: GuardState) -> tuple[bool, float]
 
 
 def joint_limit(o: Observation, g: dict[str, Any], s: GuardState) -> tuple[bool, float]:
-    margin = float(np.min(np.minimum(o.q - o.q_min, o.q_max - o.q)))
+    margin = float(np.minimum(o.q - o.q_min, o.q_max - o.q).min())
     return margin < g["margin_rad"], margin
 
 

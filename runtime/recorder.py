@@ -1,8 +1,8 @@
 """Run recorder: per-tick log, events and summary, written to a run folder.
 
 Files: ``log.npz`` (arrays, one row per 1 ms tick), ``events.json``, ``summary.json``.
-Log columns: ``t_s``, ``stage``, ``p_cmd`` (3), ``p_meas`` (3), ``rot_err`` (3, rotation
-vector of R_cmd R_meas^T), ``wrench`` (6, estimated F_ext, tared per stage),
+Log columns: ``t_s``, ``stage``, ``p_cmd`` (3), ``p_meas`` (3), ``rot_err`` (3, the
+impedance controller's clipped rotation error, log(R_cmd R_meas^T)), ``wrench`` (6, estimated F_ext, tared per stage),
 ``residual`` (6, applied residual twist in the composition frame), ``admittance`` (6),
 ``tau`` (7), ``gripper_width``, ``progress`` (tool along the task frame's z).
 """
@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from costream_compiler.se3 import SE3, so3_log
+from costream_compiler.se3 import SE3
 
 COLUMNS = (("t_s", 1), ("stage", 1), ("p_cmd", 3), ("p_meas", 3), ("rot_err", 3),
            ("wrench", 6), ("residual", 6), ("admittance", 6), ("tau", 7),
@@ -28,7 +28,8 @@ class Recorder:
         self.buf = np.zeros((capacity, WIDTH))
         self.n = 0
 
-    def tick(self, t_s: float, stage: int, T_cmd: SE3, T: SE3, wrench: np.ndarray,
+    def tick(self, t_s: float, stage: int, T_cmd: SE3, T: SE3, error: np.ndarray,
+             wrench: np.ndarray,
              residual: np.ndarray, adm: np.ndarray, tau: np.ndarray, width: float,
              progress: float) -> None:
         if self.n >= len(self.buf):
@@ -37,7 +38,7 @@ class Recorder:
         row[0], row[1] = t_s, stage
         row[2:5] = T_cmd.translation
         row[5:8] = T.translation
-        row[8:11] = so3_log(T_cmd.rotation @ T.rotation.T)
+        row[8:11] = error[3:]  # the controller's (clipped) rotation error
         row[11:17] = wrench
         row[17:23] = residual
         row[23:29] = adm

@@ -28,6 +28,8 @@ must not use them.
 
 from __future__ import annotations
 
+import math
+
 import os
 from collections.abc import Mapping
 from pathlib import Path
@@ -82,6 +84,8 @@ class MujocoBackend:
         self._ctrl_hi = self.model.actuator_ctrlrange[self._arm_act, 1].copy()
         self._Mqacc = np.zeros(self.model.nv)
         self._wrenches: dict[int, tuple[np.ndarray, float]] = {}
+        self._xfrc_dirty = False
+        self._gripper_force = float("nan")
         self._renderer: mujoco.Renderer | None = None
 
         robot = scene.get("robot", {}) or {}
@@ -119,26 +123,32 @@ class MujocoBackend:
     def apply(self, cmd: Command) -> None:
         """Clamp ``cmd`` to the actuator ranges, apply it and step once (``dt_s``)."""
         tau = np.asarray(cmd.tau_Nm, dtype=float).reshape(-1)
-        if tau.shape != (7,) or not np.all(np.isfinite(tau)):
+        if tau.shape != (7,) or not math.isfinite(float(tau.sum())):
             raise ValueError(f"Command.tau_Nm must be 7 finite torques, got {cmd.tau_Nm!r}")
-        if not (np.isfinite(cmd.gripper_width_m) and np.isfinite(cmd.gripper_force_n)):
+        if not (math.isfinite(cmd.gripper_width_m) and math.isfinite(cmd.gripper_force_n)):
             raise ValueError("Command gripper width and force must be finite")
         d = self.data
-        d.ctrl[self._arm_act] = np.clip(tau, self._ctrl_lo, self._ctrl_hi)
-        d.ctrl[self._grip_act] = float(np.clip(cmd.gripper_width_m, 0.0, GRIPPER_MAX_WIDTH_M))
-        force = float(np.clip(cmd.gripper_force_n, 0.0, GRIPPER_MAX_FORCE_N))
-        self._set_gripper_force(force if force > 0 else self._default_force_n)
-        d.xfrc_applied[:] = 0.0
-        for body, (wrench, t_end) in list(self._wrenches.items()):
-            if d.time < t_end - 1e-12:
-                d.xfrc_applied[body] = wrench
-            else:
-                del self._wrenches[body]
+        d.ctrl[self._arm_act] = np.minimum(np.maximum(tau, self._ctrl_lo), self._ctrl_hi)
+        d.ctrl[self._grip_act] = min(max(float(cmd.gripper_width_m), 0.0), GRIPPER_MAX_WIDTH_M)
+        force = min(max(float(cmd.gripper_force_n), 0.0), GRIPPER_MAX_FORCE_N)
+        force = force if force > 0 else self._default_force_n
+        if force != self._gripper_force:
+            self._set_gripper_force(force)
+        if self._wrenches or self._xfrc_dirty:
+            d.xfrc_applied[:] = 0.0
+            self._xfrc_dirty = False
+            for body, (wrench, t_end) in list(self._wrenches.items()):
+                if d.time < t_end - 1e-12:
+                    d.xfrc_applied[body] = wrench
+                    self._xfrc_dirty = True
+                else:
+                    del self._wrenches[body]
         mujoco.mj_step(self.model, d)
         self._tau_J, self._tau_ext = self._sense()
 
     # ---- internals ---------------------------------------------------------------------
     def _set_gripper_force(self, force_n: float) -> None:
+        self._gripper_force = force_n
         self.model.actuator_forcerange[self._grip_act] = (-force_n, force_n)
 
     def _sense(self) -> tuple[np.ndarray, np.ndarray]:

@@ -1,0 +1,389 @@
+"""The lint rules: stable IDs, severities, explanations, and one check function each.
+
+A rule looks at a loaded, schema-valid task (:class:`~costream_compiler.loader.LoadedTask`)
+and yields :class:`Finding` objects. IDs never change meaning; new rules get new IDs.
+
+``CS000`` (unreadable input) and ``CS100`` (schema or load error) are not checks of their
+own: the runner turns load failures into them. ``CS101`` also receives the loader's
+unknown-reference and frame-cycle errors.
+
+Controller/guard compatibility (``CS102``), one row per controller profile:
+
+==================== ============================================================
+controller profile   guard profiles it may run under
+==================== ============================================================
+free_space           delicate_placement, rigid_insertion, high_force_locking
+guarded_approach     delicate_placement, rigid_insertion, high_force_locking
+compliant_insertion  delicate_placement, rigid_insertion, high_force_locking
+high_force_press     high_force_locking
+surface_wiping       surface_wiping
+==================== ============================================================
+
+Why: ``surface_wiping`` guards disable the no-progress timeout and expect sustained
+contact, which only the wiping controller's force band provides; any other guard's
+no-progress timeout trips during a wipe (the wipe makes no progress along z by design).
+``high_force_press`` commands a normal force (25 N on the Panda) at or over the force
+limit of every guard but ``high_force_locking`` (10, 25 and 20 N), so the guard would
+stop the press it is meant to watch.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from typing import Literal
+
+from costream_compiler.errors import SourceLocation
+from costream_compiler.loader import LoadedTask
+from costream_compiler.schema.common import AXES, expand_axes
+from costream_compiler.schema.stage import CONTACT_KINDS
+
+Severity = Literal["error", "warning"]
+
+
+@dataclass(frozen=True)
+class Rule:
+    """A lint rule's identity and documentation."""
+
+    id: str
+    name: str
+    severity: Severity
+    summary: str
+    explanation: str
+
+
+@dataclass
+class Finding:
+    """One problem found in one file. ``stage_line``: first line of the stage it is in."""
+
+    rule: str
+    severity: Severity
+    message: str
+    file: str
+    line: int | None = None
+    column: int | None = None
+    path: str = ""
+    stage_line: int | None = None
+    extra: dict[str, str] = field(default_factory=dict)
+
+    def as_json(self) -> dict[str, object]:
+        return {"rule": self.rule, "severity": self.severity, "message": self.message,
+                "file": self.file, "line": self.line, "column": self.column, "path": self.path}
+
+
+RULES: dict[str, Rule] = {r.id: r for r in [
+    Rule("CS000", "unreadable-input", "error", "the file cannot be read as YAML text",
+         "The path does not exist, is binary or not UTF-8, is empty or too large, or is "
+         "not valid YAML. Nothing else can be checked; `costream lint` exits with code 2."),
+    Rule("CS100", "schema-error", "error", "the task does not match the task-file schema",
+         "A field is missing, unknown, of the wrong type or outside its vocabulary, or a "
+         "cross-reference check failed (duplicate names, a held object that is not in the "
+         "scene). The message names the YAML path and the valid choices. Run `costream "
+         "schema task` for the schema."),
+    Rule("CS101", "unknown-or-unreachable-frame", "error",
+         "a frame reference names nothing, or cannot be reached at that stage",
+         "Every `target`, `frames.task_frame`, `frames.tool` and residual `target` must name "
+         "`world`, a scene frame, an object or `<object>.<grasp|affordance>`, and scene frames "
+         "must not form a parent cycle. A reference is also unreachable when (a) the stage's "
+         "tool frame belongs to an object that is not in the hand when the stage starts "
+         "(nothing moves it with the TCP), or (b) the target lies farther from the shoulder "
+         "than the arm's fully stretched length (sum of the platform's DH link lengths, "
+         "flange and TCP offset), so no configuration reaches it."),
+    Rule("CS102", "profile-contradiction", "error",
+         "the stage's controller profile and guard profile contradict each other",
+         "Guard profiles are written for a kind of contact. Allowed pairs: free_space, "
+         "guarded_approach and compliant_insertion under delicate_placement, rigid_insertion "
+         "or high_force_locking; high_force_press only under high_force_locking (its force "
+         "target reaches every other guard's force limit, so the guard would stop the "
+         "press); surface_wiping control only under the surface_wiping guard and that guard "
+         "only with surface_wiping control (the wiping guard disables the no-progress "
+         "timeout and expects sustained contact; other guards' no-progress timeouts trip "
+         "during a wipe, which makes no progress along z by design)."),
+    Rule("CS103", "unowned-compliant-axis", "warning",
+         "an axis the controller makes compliant is owned by no behavior",
+         "The controller profile's compliant axes give way to contact; some behavior (the "
+         "nominal motion, the tactile residual or the force loop) must own each of them in "
+         "`composition.ownership`, or the axis drifts with nothing commanding it. Add the "
+         "axis to an owner or pick a controller profile that holds it stiff."),
+    Rule("CS104", "residual-on-stiff-axis", "error",
+         "a tactile residual is admitted on an axis the controller holds stiff",
+         "`composition.ownership.residual` admits the reactive behavior's correction on an "
+         "axis that the controller profile does not list as compliant. A stiff axis fights "
+         "the correction: the residual either does nothing or loads the part against the "
+         "fixture. Admit the residual only on the profile's compliant axes (e.g. lateral, "
+         "roll, pitch under compliant_insertion)."),
+    Rule("CS105", "contact-stage-unguarded", "error",
+         "a contact stage has no force failure guard or no recovery rule",
+         "Stages of kind grasp, approach, insert, press, place and wipe touch the world. "
+         "Each must watch a force failure guard (`excess_force` or `excess_torque` in "
+         "`guards.failure`; the implicit timeout does not see contact) and say what to do "
+         "when a guard fires (at least one `recovery` rule)."),
+    Rule("CS106", "residual-beyond-limit", "error",
+         "residual bounds exceed the platform's calibrated residual limit",
+         "The correction a residual-owned axis can receive is the residual bound of "
+         "`composition.residual_bounds` plus, on axes where the controller runs admittance, "
+         "the admittance loop's max_correction. Both come from the platform calibration; "
+         "their sum must stay within the calibration's `residual_limit` (translation m, "
+         "rotation rad), the largest correction the platform was calibrated to absorb. Pick "
+         "a tighter level or keep the residual off the admittance axes."),
+    Rule("CS107", "gripper-order", "error",
+         "gripper commands out of order (release before grasp, grasp while holding)",
+         "The gripper state is followed through the stages from `robot.held_object`: a "
+         "stage that closes the gripper (a grasp) while an object is held, or opens it (a "
+         "release) while nothing is held, is out of order."),
+    Rule("CS108", "unused-object", "warning", "an object of the scene is never used",
+         "No stage references the object (target, task frame, tool, residual target), no "
+         "predicate mentions it and the robot does not hold it. A leftover object usually "
+         "means a stage targets the wrong object; remove it or reference it."),
+    Rule("CS109", "recovery-for-unwatched-guard", "warning",
+         "a recovery rule handles a failure guard the stage does not watch",
+         "`recovery[].on` names a failure guard missing from `guards.failure` (timeout and "
+         "joint_limit are always watched), so the rule can never fire. Add the guard or "
+         "remove the rule."),
+    Rule("CS110", "residual-bounds-mismatch", "warning",
+         "residual ownership and residual bounds disagree",
+         "A residual is admitted on some axes but `composition.residual_bounds` is `none` "
+         "(a zero bound: the residual is always clipped away), or bounds are set while no "
+         "axis admits a residual (the bounds never apply)."),
+]}
+
+_GUARDS_FOR: dict[str, tuple[str, ...]] = {
+    "free_space": ("delicate_placement", "rigid_insertion", "high_force_locking"),
+    "guarded_approach": ("delicate_placement", "rigid_insertion", "high_force_locking"),
+    "compliant_insertion": ("delicate_placement", "rigid_insertion", "high_force_locking"),
+    "high_force_press": ("high_force_locking",),
+    "surface_wiping": ("surface_wiping",),
+}
+#: Controller profile -> guard profiles it may run under (the CS102 table).
+GUARDS_FOR = _GUARDS_FOR
+
+
+@dataclass
+class LintContext:
+    """What the checks see: the loaded task and where to report."""
+
+    lt: LoadedTask
+
+    def stage_where(self, k: int, *path: str | int) -> tuple[SourceLocation, int | None]:
+        """Location of a stage field, mapped to the task file for templated stages."""
+        lt = self.lt
+        loc = lt.stage_location(k, *path)
+        start = lt.stage_location(k).line
+        if lt.stages_yaml is lt.task_yaml:
+            return loc, start
+        call = lt.task_yaml.location(("template",))
+        tname = loc.file.split(" (expanded from ")[0]
+        return SourceLocation(call.file, call.line, call.column,
+                              f"{loc.yaml_path} in {tname}:{loc.line}"), call.line
+
+    def finding(self, rule: str, msg: str, k: int | None, *path: str | int,
+                loc: SourceLocation | None = None) -> Finding:
+        stage_line = None
+        if loc is None and k is not None:
+            loc, stage_line = self.stage_where(k, *path)
+        assert loc is not None
+        return Finding(rule, RULES[rule].severity, msg, loc.file, loc.line, loc.column,
+                       loc.yaml_path, stage_line)
+
+
+Check = Callable[[LintContext], Iterator[Finding]]
+CHECKS: list[Check] = []
+
+
+def _check(fn: Check) -> Check:
+    CHECKS.append(fn)
+    return fn
+
+
+def held_at_start(lt: LoadedTask) -> list[str | None]:
+    """The object in the hand when each stage starts (following gripper commands)."""
+    held = lt.task.scene.robot.held_object
+    out = []
+    for st in lt.task.stages:
+        out.append(held)
+        if st.gripper == "close" or st.kind == "grasp":  # type: ignore[attr-defined]
+            target = st.target or ""  # type: ignore[attr-defined]
+            held = target.partition(".")[0] or held
+        elif st.gripper == "open":
+            held = None
+    return out
+
+
+def _arm_reach_m(platform: str) -> float:
+    from costream_compiler.profiles import load_calibration
+
+    hw = load_calibration(platform).hardware
+    return (sum(abs(a) for a in hw.dh_a_m) + sum(hw.dh_d_m[1:]) + hw.flange_d_m
+            + hw.tcp_offset_m)
+
+
+@_check
+def check_frames(ctx: LintContext) -> Iterator[Finding]:
+    """CS101 beyond the loader's checks: tool not in the hand, target out of reach."""
+    from costream_compiler.frames import FrameResolver
+
+    lt = ctx.lt
+    res = FrameResolver(lt.task.scene)
+    reach = _arm_reach_m(lt.task.platform)
+    shoulder = (0.0, 0.0, 0.333)
+    for k, (st, held) in enumerate(zip(lt.task.stages, held_at_start(lt), strict=True)):
+        tool_obj = st.frames.tool.partition(".")[0]
+        if st.frames.tool != "tcp" and tool_obj != held:
+            yield ctx.finding(
+                "CS101", f"tool frame '{st.frames.tool}' belongs to '{tool_obj}', which is not "
+                f"in the hand when stage '{st.name}' starts (holding: {held or 'nothing'})",
+                k, "frames", "tool")
+        target = st.target  # type: ignore[attr-defined]
+        if target is not None:
+            p = res.pose(target).translation
+            dist = math.dist(p, shoulder)
+            if dist > reach:
+                yield ctx.finding(
+                    "CS101", f"target '{target}' is {dist:.3f} m from the shoulder, beyond the "
+                    f"arm's stretched length {reach:.3f} m", k, "target")
+
+
+@_check
+def check_profile_pairs(ctx: LintContext) -> Iterator[Finding]:
+    for k, st in enumerate(ctx.lt.task.stages):
+        c, g = st.execution.controller_profile, st.guards.profile
+        if g not in GUARDS_FOR[c]:
+            yield ctx.finding(
+                "CS102", f"controller profile '{c}' contradicts guard profile '{g}'; "
+                f"'{c}' runs under: {', '.join(GUARDS_FOR[c])}", k, "guards", "profile")
+
+
+def _compliant(profile_id: str) -> set[str]:
+    from costream_compiler.profiles import controller_profiles
+
+    return set(controller_profiles()[profile_id].compliant_axes)
+
+
+@_check
+def check_ownership(ctx: LintContext) -> Iterator[Finding]:
+    """CS103 (compliant but unowned) and CS104 (residual on a stiff axis)."""
+    for k, st in enumerate(ctx.lt.task.stages):
+        own = st.composition.ownership
+        compliant = _compliant(st.execution.controller_profile)
+        owned = set(expand_axes([*own.motion, *own.residual, *own.force]))
+        missing = [a for a in AXES if a in compliant and a not in owned]
+        if missing:
+            yield ctx.finding(
+                "CS103", f"compliant axes {', '.join(missing)} of controller profile "
+                f"'{st.execution.controller_profile}' are owned by no behavior",
+                k, "composition", "ownership")
+        stiff = [a for a in expand_axes(own.residual) if a not in compliant]
+        if stiff:
+            yield ctx.finding(
+                "CS104", f"residual admitted on {', '.join(stiff)}, which controller profile "
+                f"'{st.execution.controller_profile}' holds stiff (compliant: "
+                f"{', '.join(a for a in AXES if a in compliant) or 'none'})",
+                k, "composition", "ownership", "residual")
+
+
+@_check
+def check_contact_guards(ctx: LintContext) -> Iterator[Finding]:
+    for k, st in enumerate(ctx.lt.task.stages):
+        if st.kind not in CONTACT_KINDS:  # type: ignore[attr-defined]
+            continue
+        if not {"excess_force", "excess_torque"} & set(st.guards.failure):
+            yield ctx.finding(
+                "CS105", f"contact stage '{st.name}' ({st.kind}) watches no force failure "  # type: ignore[attr-defined]
+                "guard (excess_force or excess_torque)", k, "guards", "failure")
+        if not st.recovery:
+            yield ctx.finding(
+                "CS105", f"contact stage '{st.name}' ({st.kind}) has no recovery rule",  # type: ignore[attr-defined]
+                k, "recovery")
+
+
+@_check
+def check_residual_limits(ctx: LintContext) -> Iterator[Finding]:
+    from costream_compiler.profiles import controller_profiles, load_calibration
+
+    cal = load_calibration(ctx.lt.task.platform)
+    lim = cal.residual_limit
+    mc = cal.admittance["max_correction"]
+    for k, st in enumerate(ctx.lt.task.stages):
+        level = st.composition.residual_bounds
+        axes = expand_axes(st.composition.ownership.residual)
+        if not axes or level == "none":
+            continue
+        b = cal.residual_bounds[level]
+        prof = controller_profiles()[st.execution.controller_profile]
+        adm = set(prof.compliant_axes) if prof.mode == "admittance" else set()
+        worst: list[str] = []
+        for a in axes:
+            rot = a.startswith("r")
+            total = (b.rotation_rad if rot else b.translation_m) + (
+                (mc["rotation_rad"] if rot else mc["translation_m"]) if a in adm else 0.0)
+            cap = lim.rotation_rad if rot else lim.translation_m
+            if total > cap + 1e-12:
+                unit = "rad" if rot else "m"
+                worst.append(f"{a} {total:.4g} {unit} > {cap:.4g} {unit}")
+        if worst:
+            yield ctx.finding(
+                "CS106", f"residual bounds '{level}' (+ admittance correction) exceed the "
+                f"calibrated residual_limit of {ctx.lt.task.platform}: {'; '.join(worst)}",
+                k, "composition", "residual_bounds")
+
+
+@_check
+def check_gripper(ctx: LintContext) -> Iterator[Finding]:
+    lt = ctx.lt
+    for k, (st, held) in enumerate(zip(lt.task.stages, held_at_start(lt), strict=True)):
+        closes = st.gripper == "close" or st.kind == "grasp"  # type: ignore[attr-defined]
+        if closes and held:
+            yield ctx.finding("CS107", f"stage '{st.name}' grasps while already holding "
+                              f"'{held}'", k, "gripper")
+        elif st.gripper == "open" and not held:
+            yield ctx.finding("CS107", f"stage '{st.name}' releases while holding nothing "
+                              "(release before grasp)", k, "gripper")
+
+
+@_check
+def check_unused_objects(ctx: LintContext) -> Iterator[Finding]:
+    lt = ctx.lt
+    used: set[str] = set()
+    for st in lt.task.stages:
+        refs = [st.target, st.frames.task_frame, st.frames.tool,  # type: ignore[attr-defined]
+                *(t.target for t in st.objective.residuals)]
+        used.update(r.partition(".")[0] for r in refs if r)
+    for p in lt.task.scene.predicates:
+        used.update(p.args)
+    used.update(f.parent.partition(".")[0] for f in lt.task.scene.frames)
+    if lt.task.scene.robot.held_object:
+        used.add(lt.task.scene.robot.held_object)
+    for i, o in enumerate(lt.task.scene.objects):
+        if o.id not in used:
+            yield ctx.finding("CS108", f"object '{o.id}' is never used by a stage or predicate",
+                              None, loc=lt.scene_location("objects", i, "id"))
+
+
+_ALWAYS_WATCHED = {"timeout", "joint_limit"}
+
+
+@_check
+def check_recovery(ctx: LintContext) -> Iterator[Finding]:
+    for k, st in enumerate(ctx.lt.task.stages):
+        watched = set(st.guards.failure) | _ALWAYS_WATCHED
+        for j, r in enumerate(st.recovery):
+            if r.on not in watched:
+                yield ctx.finding(
+                    "CS109", f"recovery rule on '{r.on}' can never fire: stage '{st.name}' "
+                    f"does not watch it (guards.failure: {', '.join(st.guards.failure)})",
+                    k, "recovery", j, "on")
+
+
+@_check
+def check_residual_bounds(ctx: LintContext) -> Iterator[Finding]:
+    for k, st in enumerate(ctx.lt.task.stages):
+        axes = expand_axes(st.composition.ownership.residual)
+        level = st.composition.residual_bounds
+        if axes and level == "none":
+            yield ctx.finding("CS110", f"residual admitted on {', '.join(axes)} but "
+                              "residual_bounds is 'none' (always clipped to zero)",
+                              k, "composition", "ownership", "residual")
+        elif not axes and level != "none":
+            yield ctx.finding("CS110", f"residual_bounds '{level}' set but no axis admits a "
+                              "residual", k, "composition", "residual_bounds")

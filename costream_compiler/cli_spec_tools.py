@@ -8,7 +8,7 @@ stays fast.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 
@@ -21,17 +21,27 @@ def _split_ids(values: list[str] | None) -> list[str]:
 
 @app.command()
 def lint(
-    paths: Annotated[Optional[list[Path]], typer.Argument(  # noqa: UP045
-        help="task files or folders (folders: every task.yaml / *.task.yaml inside)")] = None,
+    paths: Annotated[
+        list[Path] | None,
+        typer.Argument(
+            help="task files or folders (folders: every task.yaml / *.task.yaml inside)"
+        ),
+    ] = None,
     fmt: Annotated[str, typer.Option("--format", help="text, json or github")] = "text",
-    explain: Annotated[Optional[str], typer.Option(  # noqa: UP045
-        "--explain", help="print the long explanation of a rule ID and exit")] = None,
-    ignore: Annotated[Optional[list[str]], typer.Option(  # noqa: UP045
-        "--ignore", help="rule IDs to skip (repeat or comma-separate)")] = None,
-    select: Annotated[Optional[list[str]], typer.Option(  # noqa: UP045
-        "--select", help="only these rule IDs (repeat or comma-separate)")] = None,
+    explain: Annotated[
+        str | None,
+        typer.Option("--explain", help="print the long explanation of a rule ID and exit"),
+    ] = None,
+    ignore: Annotated[
+        list[str] | None,
+        typer.Option("--ignore", help="rule IDs to skip (repeat or comma-separate)"),
+    ] = None,
+    select: Annotated[
+        list[str] | None,
+        typer.Option("--select", help="only these rule IDs (repeat or comma-separate)"),
+    ] = None,
 ) -> None:
-    """Check task specs: schema errors plus semantic rules (exit 0 clean, 1 findings, 2 unreadable)."""
+    """Check task specs: schema plus semantic rules (exit 0 clean, 1 findings, 2 unreadable)."""
     from costream_compiler.lint.rules import RULES
 
     if explain is not None:
@@ -40,8 +50,9 @@ def lint(
         try:
             typer.echo(explain_rule(explain))
         except KeyError:
-            typer.echo(f"error: unknown rule '{explain}'; valid choices: {', '.join(RULES)}",
-                       err=True)
+            typer.echo(
+                f"error: unknown rule '{explain}'; valid choices: {', '.join(RULES)}", err=True
+            )
             raise typer.Exit(2) from None
         return
     if fmt not in ("text", "json", "github"):
@@ -49,8 +60,10 @@ def lint(
         raise typer.Exit(2)
     unknown = [r for r in _split_ids(ignore) + _split_ids(select) if r not in RULES]
     if unknown:
-        typer.echo(f"error: unknown rule(s) {', '.join(unknown)}; valid choices: "
-                   f"{', '.join(RULES)}", err=True)
+        typer.echo(
+            f"error: unknown rule(s) {', '.join(unknown)}; valid choices: {', '.join(RULES)}",
+            err=True,
+        )
         raise typer.Exit(2)
     if not paths:
         typer.echo("error: give at least one task file or folder (or --explain RULE)", err=True)
@@ -70,8 +83,14 @@ def prompt(
     instruction: Annotated[str, typer.Argument(help="what the robot should do")],
     scene: Annotated[Path, typer.Option("--scene", help="Scene Summary YAML file")],
     platform: Annotated[str, typer.Option(help="platform calibration")] = "franka_panda",
-    output: Annotated[Optional[Path], typer.Option("-o", "--output",  # noqa: UP045
-                                                   help="write the prompt here")] = None,
+    output: Annotated[
+        Path | None,
+        typer.Option(
+            "-o",
+            "--output",
+            help="write the prompt here",
+        ),
+    ] = None,
 ) -> None:
     """Render the LLM prompt that asks for a task file for INSTRUCTION in SCENE."""
     from costream_compiler.errors import CostreamError

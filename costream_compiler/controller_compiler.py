@@ -6,7 +6,8 @@ pose stream (the composer forms ``T_cmd`` at run time from the anchor, the sampl
 and the residual):
 
 * ``K`` per axis of the composition frame from the controller profile's levels;
-* ``D = 2 ζ sqrt(K)`` (critical for ζ = 1) unless the calibration overrides it;
+* ``D = 2 ζ sqrt(K m)`` with the calibration's effective inertia ``m`` per axis (critical
+  for ζ = 1);
 * ``A`` the per-axis admittance selection (the profile's compliant axes, when its mode is
   admittance), with admittance mass/damping/stiffness, correction bounds and force target;
 * ``B`` force, torque, residual translation/rotation and timeout bounds;
@@ -35,9 +36,17 @@ def _stiffness(profile: ControllerProfile, cal: Calibration) -> list[float]:
     return out
 
 
+def damping(K: list[float], cal: Calibration) -> list[float]:
+    """Critical damping ``2 ζ sqrt(K m)`` for each axis's effective inertia ``m``."""
+    m = cal.effective_inertia
+    return [2.0 * cal.damping_ratio * math.sqrt(k * (m["rotation_kgm2"] if a in ROT_AXES
+                                                      else m["translation_kg"]))
+            for a, k in zip(AXES, K, strict=True)]
+
+
 def compile_controller(stage: StageBase, profile: ControllerProfile, cal: Calibration) -> dict:
     K = _stiffness(profile, cal)
-    D = [2.0 * cal.damping_ratio * math.sqrt(k) for k in K]
+    D = damping(K, cal)
     compliant = set(profile.compliant_axes)
     adm_axes = [profile.mode == "admittance" and a in compliant for a in AXES]
     adm = cal.admittance

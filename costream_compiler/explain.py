@@ -123,7 +123,7 @@ def _rec_text(r: dict[str, Any]) -> str:
 
 
 def resolved_profiles(platform: str) -> dict[str, Any]:
-    from costream_compiler.controller_compiler import _stiffness
+    from costream_compiler.controller_compiler import _stiffness, damping
     from costream_compiler.profiles import controller_profiles, guard_profiles, load_calibration
 
     cal = load_calibration(platform)
@@ -133,8 +133,7 @@ def resolved_profiles(platform: str) -> dict[str, Any]:
         ctrl[name] = {
             "description": p.description, "mode": p.mode, "compliant_axes": p.compliant_axes,
             "stiffness_levels": p.stiffness, "stiffness": dict(zip(AXES, K, strict=True)),
-            "damping": {a: round(2 * cal.damping_ratio * math.sqrt(k), 3)
-                        for a, k in zip(AXES, K, strict=True)},
+            "damping": {a: round(d, 3) for a, d in zip(AXES, damping(K, cal), strict=True)},
             "force_target_n": {a: cal.force_target_n[lvl] for a, lvl in p.force_target.items()},
         }
     guards = {}

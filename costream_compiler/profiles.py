@@ -98,6 +98,7 @@ class Calibration(StrictModel):
     hardware: Hardware
     stiffness: dict[Literal["translation_npm", "rotation_nmprad"], dict[Level, PositiveFloat]]
     damping_ratio: PositiveFloat
+    effective_inertia: dict[Literal["translation_kg", "rotation_kgm2"], PositiveFloat]
     nullspace_stiffness_nmprad: NonNegFloat
     error_clip: TransRot
     admittance: dict[str, dict[str, PositiveFloat]]

@@ -36,8 +36,9 @@ def _strip_comments(text: str) -> str:
     return "\n".join(ln for ln in text.splitlines() if not ln.lstrip().startswith("#")) + "\n"
 
 
-def prompt_context(instruction: str, scene_path: Path, platform: str = "franka_panda"
-                   ) -> dict[str, Any]:
+def prompt_context(
+    instruction: str, scene_path: Path, platform: str = "franka_panda"
+) -> dict[str, Any]:
     """Everything the prompt template is rendered with."""
     from costream_compiler.explain import resolved_profiles
     from costream_compiler.json_schemas import schema_text
@@ -56,10 +57,8 @@ def prompt_context(instruction: str, scene_path: Path, platform: str = "franka_p
         "profiles": resolved_profiles(platform),
         "guards_for": GUARDS_FOR,
         "templates": templates,
-        "example_task": _strip_comments(
-            (EXAMPLE_DIR / "task.yaml").read_text(encoding="utf-8")),
-        "example_scene": _strip_comments(
-            (EXAMPLE_DIR / "scene.yaml").read_text(encoding="utf-8")),
+        "example_task": _strip_comments((EXAMPLE_DIR / "task.yaml").read_text(encoding="utf-8")),
+        "example_scene": _strip_comments((EXAMPLE_DIR / "scene.yaml").read_text(encoding="utf-8")),
         "scene_name": Path(scene_path).name,
         "scene_text": scene_text,
         "repair_fields": REPAIR_FIELDS,
@@ -72,9 +71,13 @@ def render_prompt(instruction: str, scene_path: Path, platform: str = "franka_pa
     from jinja2 import FileSystemLoader, StrictUndefined
     from jinja2.sandbox import SandboxedEnvironment
 
-    env = SandboxedEnvironment(loader=FileSystemLoader(str(TEMPLATES_DIR)),
-                               undefined=StrictUndefined, autoescape=False,
-                               keep_trailing_newline=True, trim_blocks=True,
-                               lstrip_blocks=True)
+    env = SandboxedEnvironment(
+        loader=FileSystemLoader(str(TEMPLATES_DIR)),
+        undefined=StrictUndefined,
+        autoescape=False,
+        keep_trailing_newline=True,
+        trim_blocks=True,
+        lstrip_blocks=True,
+    )
     ctx = prompt_context(instruction, scene_path, platform)
     return env.get_template(PROMPT_TEMPLATE).render(**ctx)

@@ -45,8 +45,17 @@ TEMPLATES_DIR = REPO_ROOT / "templates"
 TEMPLATE_SUFFIX = ".yaml.j2"
 
 ParamType = Literal[
-    "object", "grasp", "affordance", "frame", "length_m", "region_m", "controller_profile",
-    "guard_profile", "speed", "residual_bounds", "search",
+    "object",
+    "grasp",
+    "affordance",
+    "frame",
+    "length_m",
+    "region_m",
+    "controller_profile",
+    "guard_profile",
+    "speed",
+    "residual_bounds",
+    "search",
 ]
 _CHOICES: dict[str, tuple[str, ...]] = {
     "controller_profile": get_args(ControllerProfileId),
@@ -86,8 +95,9 @@ class TemplateInfo:
 
 def available_templates() -> list[str]:
     """Names of the stage templates in ``templates/`` (not the LLM prompt)."""
-    return sorted(p.name.removesuffix(TEMPLATE_SUFFIX)
-                  for p in TEMPLATES_DIR.glob(f"*{TEMPLATE_SUFFIX}"))
+    return sorted(
+        p.name.removesuffix(TEMPLATE_SUFFIX) for p in TEMPLATES_DIR.glob(f"*{TEMPLATE_SUFFIX}")
+    )
 
 
 def template_info(name: str) -> TemplateInfo:
@@ -110,12 +120,15 @@ def _parse_info(name: str, path: Path, text: str) -> TemplateInfo:
     for pname, spec in (head.get("params") or {}).items():
         extra = set(spec) - {"type", "doc", "default"}
         if extra:
-            raise ValueError(f"{path}: param '{pname}' has unknown keys {sorted(extra)} "
-                             "(quote docs that contain commas)")
+            raise ValueError(
+                f"{path}: param '{pname}' has unknown keys {sorted(extra)} "
+                "(quote docs that contain commas)"
+            )
         if spec["type"] not in get_args(ParamType):
             raise ValueError(f"{path}: param '{pname}' has unknown type '{spec['type']}'")
-        params[pname] = TemplateParam(pname, spec["type"], spec.get("doc", ""),
-                                      "default" not in spec, spec.get("default"))
+        params[pname] = TemplateParam(
+            pname, spec["type"], spec.get("doc", ""), "default" not in spec, spec.get("default")
+        )
     return TemplateInfo(name, path, str(head.get("description", "")).strip(), params)
 
 
@@ -127,37 +140,52 @@ def _check_param(p: TemplateParam, value: Any, scene: Scene) -> str | None:
     """Why ``value`` is not a valid ``p``, or None."""
     objects = {o.id: o for o in scene.objects}
     if p.type == "length_m":
-        return None if _is_length(value) else (
-            f"expected a length in metres (0 <= x < 10), got {value!r}")
+        return (
+            None
+            if _is_length(value)
+            else (f"expected a length in metres (0 <= x < 10), got {value!r}")
+        )
     if p.type == "region_m":
-        ok = isinstance(value, list) and len(value) == 2 and all(
-            _is_length(v) and v > 0 for v in value)
+        ok = (
+            isinstance(value, list)
+            and len(value) == 2
+            and all(_is_length(v) and v > 0 for v in value)
+        )
         return None if ok else f"expected [x, y] in metres (each > 0), got {value!r}"
     if not isinstance(value, str):
         return f"expected a string, got {value!r}"
     if p.type in _CHOICES:
-        return None if value in _CHOICES[p.type] else (
-            f"invalid {p.type} '{value}'; valid: {', '.join(_CHOICES[p.type])}")
+        return (
+            None
+            if value in _CHOICES[p.type]
+            else (f"invalid {p.type} '{value}'; valid: {', '.join(_CHOICES[p.type])}")
+        )
     obj_id, _, part = value.partition(".")
     if p.type == "frame" and value == "tcp":
         return None
     if p.type == "object":
-        return None if value in objects else (
-            f"unknown object '{value}'; valid: {', '.join(objects)}")
+        return (
+            None if value in objects else (f"unknown object '{value}'; valid: {', '.join(objects)}")
+        )
     if obj_id not in objects:
-        if p.type == "frame" and (not part and value in {f.id for f in scene.frames}
-                                  or value == "world"):
+        if p.type == "frame" and (
+            (not part and value in {f.id for f in scene.frames}) or value == "world"
+        ):
             return None
         return f"'{value}' names unknown object '{obj_id}'; valid: {', '.join(objects)}"
     obj = objects[obj_id]
-    kinds = {"grasp": obj.grasps, "affordance": obj.affordances,
-             "frame": [*obj.grasps, *obj.affordances]}[p.type]
+    kinds = {
+        "grasp": obj.grasps,
+        "affordance": obj.affordances,
+        "frame": [*obj.grasps, *obj.affordances],
+    }[p.type]
     if p.type == "frame" and not part:
         return None
     names = [k.id for k in kinds]
     if part not in names:
-        return (f"object '{obj_id}' has no {p.type} '{part}'; valid: "
-                + (", ".join(f"{obj_id}.{n}" for n in names) or "none"))
+        return f"object '{obj_id}' has no {p.type} '{part}'; valid: " + (
+            ", ".join(f"{obj_id}.{n}" for n in names) or "none"
+        )
     return None
 
 
@@ -165,27 +193,45 @@ def resolve_params(call: TemplateCall, scene: Scene, where: SourceLocation) -> d
     """Check ``call`` against its template's header; the params with defaults filled in."""
     names = available_templates()
     if call.name not in names:
-        raise InputError(Diagnostic(f"unknown stage template '{call.name}'", where,
-                                    choices=names, code="unknown-template"))
+        raise InputError(
+            Diagnostic(
+                f"unknown stage template '{call.name}'",
+                where,
+                choices=names,
+                code="unknown-template",
+            )
+        )
     info = template_info(call.name)
     diags = []
     unknown = sorted(set(call.params) - set(info.params))
     for u in unknown:
-        diags.append(Diagnostic(f"template '{call.name}' has no parameter '{u}'", where,
-                                choices=sorted(info.params), code="template-param"))
+        diags.append(
+            Diagnostic(
+                f"template '{call.name}' has no parameter '{u}'",
+                where,
+                choices=sorted(info.params),
+                code="template-param",
+            )
+        )
     missing = [n for n, p in info.params.items() if p.required and n not in call.params]
     if missing:
-        diags.append(Diagnostic(
-            f"template '{call.name}' needs parameter(s) {', '.join(missing)}", where,
-            expected=", ".join(f"{n} ({info.params[n].type})" for n in missing),
-            choices=sorted(info.params), code="template-param"))
+        diags.append(
+            Diagnostic(
+                f"template '{call.name}' needs parameter(s) {', '.join(missing)}",
+                where,
+                expected=", ".join(f"{n} ({info.params[n].type})" for n in missing),
+                choices=sorted(info.params),
+                code="template-param",
+            )
+        )
     values = {n: p.default for n, p in info.params.items() if not p.required}
     for n, v in call.params.items():
         if n in info.params:
             why = _check_param(info.params[n], v, scene)
             if why:
-                diags.append(Diagnostic(f"template parameter '{n}': {why}", where,
-                                        code="template-param"))
+                diags.append(
+                    Diagnostic(f"template parameter '{n}': {why}", where, code="template-param")
+                )
             values[n] = v
     if diags:
         raise InputError(diags)
@@ -204,9 +250,12 @@ def _environment():  # type: ignore[no-untyped-def]
             marked = "\n".join(f"{ln} #@@L{i}" for i, ln in enumerate(src.split("\n"), 1))
             return marked, filename, uptodate
 
-    return SandboxedEnvironment(loader=_MarkingLoader(str(TEMPLATES_DIR)),
-                                undefined=StrictUndefined, autoescape=False,
-                                keep_trailing_newline=True)
+    return SandboxedEnvironment(
+        loader=_MarkingLoader(str(TEMPLATES_DIR)),
+        undefined=StrictUndefined,
+        autoescape=False,
+        keep_trailing_newline=True,
+    )
 
 
 def _scene_helpers(scene: Scene) -> dict[str, Any]:
@@ -220,8 +269,7 @@ def _scene_helpers(scene: Scene) -> dict[str, Any]:
     def object_of(ref: str) -> str:
         return ref.partition(".")[0]
 
-    return {"grounding_of": grounding_of, "object_of": object_of,
-            "object_ids": sorted(objects)}
+    return {"grounding_of": grounding_of, "object_of": object_of, "object_ids": sorted(objects)}
 
 
 def render_template(name: str, values: dict[str, Any], scene: Scene) -> list[tuple[str, int]]:
@@ -229,13 +277,19 @@ def render_template(name: str, values: dict[str, Any], scene: Scene) -> list[tup
     from jinja2 import TemplateError
 
     try:
-        text = _environment().get_template(f"{name}{TEMPLATE_SUFFIX}").render(
-            **values, **_scene_helpers(scene))
+        text = (
+            _environment()
+            .get_template(f"{name}{TEMPLATE_SUFFIX}")
+            .render(**values, **_scene_helpers(scene))
+        )
     except TemplateError as e:
-        raise InputError(Diagnostic(f"template '{name}' failed to render: {e}",
-                                    SourceLocation(f"templates/{name}{TEMPLATE_SUFFIX}",
-                                                   getattr(e, "lineno", None)),
-                                    code="template-render")) from None
+        raise InputError(
+            Diagnostic(
+                f"template '{name}' failed to render: {e}",
+                SourceLocation(f"templates/{name}{TEMPLATE_SUFFIX}", getattr(e, "lineno", None)),
+                code="template-render",
+            )
+        ) from None
     out: list[tuple[str, int]] = []
     last = 1
     for ln in text.split("\n"):
@@ -255,8 +309,9 @@ def _remap(diag: Diagnostic, line_map: list[int]) -> Diagnostic:
     return diag
 
 
-def expand_template(call: TemplateCall, scene: Scene, where: SourceLocation
-                    ) -> tuple[LoadedYaml, dict[str, str]]:
+def expand_template(
+    call: TemplateCall, scene: Scene, where: SourceLocation
+) -> tuple[LoadedYaml, dict[str, str]]:
     """Expand ``call`` into a list of stage mappings with template-line positions.
 
     Returns the parsed expansion (a :class:`LoadedYaml` whose ``file`` names the template
@@ -272,10 +327,17 @@ def expand_template(call: TemplateCall, scene: Scene, where: SourceLocation
         loaded = load_yaml_text("\n".join(t for t, _ in lines), display)
     except InputError as e:
         raise InputError([_remap(d, line_map) for d in e.diagnostics]) from None
-    loaded.marks = {p: (line_map[ln - 1] if 1 <= ln <= len(line_map) else ln, col)
-                    for p, (ln, col) in loaded.marks.items()}
+    loaded.marks = {
+        p: (line_map[ln - 1] if 1 <= ln <= len(line_map) else ln, col)
+        for p, (ln, col) in loaded.marks.items()
+    }
     if not isinstance(loaded.data, list):
-        raise InputError(Diagnostic(f"template '{call.name}' must expand to a list of stages",
-                                    SourceLocation(display, 1, 1), code="template-render"))
+        raise InputError(
+            Diagnostic(
+                f"template '{call.name}' must expand to a list of stages",
+                SourceLocation(display, 1, 1),
+                code="template-render",
+            )
+        )
     sha = hashlib.sha256(info.path.read_bytes()).hexdigest()
     return loaded, {info.source_name: sha}

@@ -9,11 +9,14 @@ Every control tick::
 * the nominal motion ``T_I_traj`` is interpolated from the plan's samples;
 * the residual ``ΔT_tac`` is the latest estimate, given as a correction of the TCP frame.
 
-Before it is applied the residual is expressed in the stage's composition frame ``F``
-(``task`` = I, ``tool`` = the TCP, ``world``), its twist ``ξ = log(ΔT_F)`` is projected on
-the axes the composition spec gives the residual, clamped to the residual bounds
-(translation norm, rotation norm), and mapped back to the TCP frame:
-``ΔT_tcp = T_tcp_F · exp(clamp(P ξ)) · T_F_tcp``.
+Before it is applied the residual is expressed along the axes of the stage's composition
+frame ``F`` (``task`` = the axes of I, ``tool`` = the TCP's, ``world``), taken at the TCP:
+``F`` has the composition frame's orientation and the TCP as origin, so the translation
+part is how far the TCP moves and the rotation part turns about the TCP, whatever the
+distance to I's origin. With ``ΔT_F = (R_Δ, t_Δ)`` and ``ξ = [t_Δ, log(R_Δ)]``, the
+components on axes the composition spec does not give the residual are zeroed, the
+translation and rotation norms are clamped to the residual bounds, and
+``ΔT_tcp = T_tcp_F · (exp(ξ_rot), ξ_trans) · T_F_tcp`` with ``T_tcp_F = (R_tcp_F, 0)``.
 
 Missing or stale inputs apply the stage's fallback ``H``: anchor → ``hold_last`` (the last
 valid anchor) or ``safe_stop``; motion → ``hold_pose`` (the last command) or ``safe_stop``;
@@ -29,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from costream_compiler.motion.trajectory import SampledTrajectory
-from costream_compiler.se3 import SE3, quat_wxyz_to_matrix
+from costream_compiler.se3 import SE3, quat_wxyz_to_matrix, so3_exp, so3_log
 
 
 @dataclass(frozen=True)
@@ -46,7 +49,7 @@ class Composed:
 
     T_W_cmd: SE3
     T_W_nom: SE3
-    residual_twist_F: np.ndarray  # the twist actually applied, in the composition frame
+    residual_twist_F: np.ndarray  # [t, log R] actually applied, composition-frame axes at the TCP
     fallbacks: tuple[str, ...]    # e.g. ("residual_stale->zero",)
     safe_stop: bool
 
@@ -82,17 +85,23 @@ class Composer:
         return SE3._fast(quat_wxyz_to_matrix(q), np.array(p, dtype=float))
 
     def _frame_in_tcp(self, T_W_nom: SE3, T_W_I: SE3) -> SE3:
-        """``T_tcp_F``: the composition frame seen from the TCP (nominal)."""
+        """``T_tcp_F``: the composition frame's axes at the TCP, seen from the TCP (nominal)."""
         if self.frame == "task":
-            return T_W_nom.inverse() @ T_W_I
-        if self.frame == "tool":
-            return self.T_tcp_tool
-        return T_W_nom.inverse()
+            R = T_W_nom.rotation.T @ T_W_I.rotation
+        elif self.frame == "tool":
+            R = self.T_tcp_tool.rotation
+        else:
+            R = T_W_nom.rotation.T.copy()
+        return SE3._fast(R, np.zeros(3))
+
+    @staticmethod
+    def _from_xi(xi: np.ndarray) -> SE3:
+        return SE3._fast(so3_exp(xi[3:]), np.array(xi[:3], dtype=float))
 
     def project(self, residual_tcp: SE3, T_tcp_F: SE3) -> np.ndarray:
-        """Twist of the residual in F, projected on owned axes and clamped to the bounds."""
+        """``[t, log R]`` of the residual in F, zeroed off the owned axes, clamped to bounds."""
         dF = T_tcp_F.inverse() @ residual_tcp @ T_tcp_F
-        xi = dF.log() * self.residual_mask
+        xi = np.concatenate([dF.translation, so3_log(dF.rotation)]) * self.residual_mask
         n_t, n_r = math.sqrt(float(xi[:3] @ xi[:3])), math.sqrt(float(xi[3:] @ xi[3:]))
         if n_t > self.max_residual_m:
             xi[:3] *= self.max_residual_m / n_t
@@ -140,7 +149,7 @@ class Composer:
             xi = np.zeros(6)
         if xi is not self._zero6 and xi.any():
             T_tcp_F = self._frame_in_tcp(T_W_nom, T_W_I)
-            T_W_cmd = T_W_nom @ (T_tcp_F @ SE3.exp(xi) @ T_tcp_F.inverse())
+            T_W_cmd = T_W_nom @ (T_tcp_F @ self._from_xi(xi) @ T_tcp_F.inverse())
         else:
             T_W_cmd = T_W_nom
         if safe_stop and self.last_cmd is not None:

@@ -228,8 +228,9 @@ class Executor:
                 retries += 1
                 rule = decision.rule or {}
                 back = float(rule.get("back_off_m", 0.01))
-                backing_to = self._rewind_time(comp, t_motion, back)
-                sup.restart(t_stage)
+                backing_to = self._rewind_time(comp, t_motion, progress - back, T_tcp_tool)
+                t0 = now  # each attempt gets the stage's full timeout
+                sup.restart(0.0)
                 adm.reset()
                 if rule.get("action") == "reground":
                     # re-latch the anchor (no new scene observation exists in simulation)
@@ -246,13 +247,15 @@ class Executor:
         return StageResult(stage["name"], "done", t0, s.t_s, retries, peak)
 
     @staticmethod
-    def _rewind_time(comp: Composer, t_motion: float, back_m: float) -> float:
-        """The earlier motion time whose nominal pose is ``back_m`` behind the current one."""
-        z_now = comp.nominal_I(t_motion).translation
+    def _rewind_time(comp: Composer, t_motion: float, progress_m: float, T_tcp_tool: SE3
+                     ) -> float:
+        """The latest motion time before ``t_motion`` whose nominal tool progress
+        is at most ``progress_m`` (the measured progress minus the back-off distance), so
+        that backing off really lifts the part even when the command ran ahead of it."""
         t = min(t_motion, comp.duration_s)
         while t > 0.0:
             t = max(0.0, t - 0.01)
-            if np.linalg.norm(comp.nominal_I(t).translation - z_now) >= back_m:
+            if float((comp.nominal_I(t) @ T_tcp_tool).translation[2]) <= progress_m:
                 break
         return t
 

@@ -18,6 +18,9 @@ from costream_runtime.supervisor import Event
 _PERTURB = re.compile(r"^rotate:(?P<deg>[0-9.]+)deg@(?P<stage>[A-Za-z_][\w\-]*)\+(?P<t>[0-9.]+)s$")
 
 
+PERTURB_TORQUE_NM = 0.9  # near the grasp's break-away torque about the pad normal
+
+
 @dataclass(frozen=True)
 class Perturbation:
     """Rotate the held object in the grasp by ``angle_rad`` at ``t_s`` into ``stage``."""
@@ -63,6 +66,7 @@ class _SimHooks(Hooks):
         self.axis_W: np.ndarray | None = None
         self.obj: str | None = None
         self.applied_rad = 0.0
+        self.torque_nm = PERTURB_TORQUE_NM
 
     def on_tick(self, stage: dict[str, Any], t_stage_s: float, now_s: float) -> None:
         p = self.p
@@ -75,17 +79,27 @@ class _SimHooks(Hooks):
             # rotate about the pad normal (the axis through both fingers): the object pivots
             # between the pads, as when a bit is knocked sideways in the grasp
             self.axis_W = (T_W_obj @ T_pad_obj.inverse()).rotation[:, 2]
-            self.R0 = T_W_obj.rotation
+            self.R0 = T_pad_obj.rotation
             self.active = True
         if self.active:
-            R = self.backend.true_object_pose(self.obj).rotation
-            ang = float(np.linalg.norm(_rotvec(R @ self.R0.T)))
+            # the in-hand rotation: the object's orientation relative to the finger pad
+            T_pad_obj = self.backend.true_T_pad_object(self.obj)
+            ang = float(np.linalg.norm(_rotvec(T_pad_obj.rotation @ self.R0.T)))
+            rate = (ang - self.applied_rad) / 0.001
             self.applied_rad = ang
-            if ang >= p.angle_rad or t_stage_s > p.t_s + 1.0:
+            elapsed = t_stage_s - p.t_s
+            if ang >= p.angle_rad or elapsed > 2.0:
                 self.active, self.done = False, True
                 return
+            # a disturbance, not a controller: a torque pulse about the pad normal that
+            # follows a 20 deg/s ramp of the in-hand angle (friction makes an open-loop
+            # torque either stick or spin the part out of the grasp)
+            target = min(p.angle_rad, math.radians(20.0) * elapsed)
+            torque = PERTURB_TORQUE_NM + 30.0 * (target - ang) - 1.0 * rate
+            torque = min(max(torque, 0.0), 3.0)
+            T_W_pad = self.backend.true_object_pose(self.obj) @ T_pad_obj.inverse()
             w = np.zeros(6)
-            w[3:] = 2.5 * self.axis_W  # N m, enough to overcome the pads' friction
+            w[3:] = torque * T_W_pad.rotation[:, 2]
             self.backend.apply_object_wrench(self.obj, w, duration_s=0.001)
 
     def on_event(self, event: Event) -> None:

@@ -42,16 +42,24 @@ def format_text(res: LintResult) -> str:
         lines.append(f"{_where(f)}: {f.rule} [{f.severity}]{path} {f.message}")
     n, m = len(res.findings), len(res.files)
     if n:
-        lines.append(f"Found {n} finding{'s' * (n != 1)} in {m} file{'s' * (m != 1)}; "
-                     "`costream lint --explain RULE` explains a rule.")
+        lines.append(
+            f"Found {n} finding{'s' * (n != 1)} in {m} file{'s' * (m != 1)}; "
+            "`costream lint --explain RULE` explains a rule."
+        )
     else:
         lines.append(f"All checks passed ({m} file{'s' * (m != 1)}).")
     return "\n".join(lines)
 
 
 def format_json(res: LintResult) -> str:
-    return json.dumps({"ok": not res.findings and not res.unreadable, "files": res.files,
-                       "findings": [f.as_json() for f in res.findings]}, indent=2)
+    return json.dumps(
+        {
+            "ok": not res.findings and not res.unreadable,
+            "files": res.files,
+            "findings": [f.as_json() for f in res.findings],
+        },
+        indent=2,
+    )
 
 
 def format_github(res: LintResult) -> str:

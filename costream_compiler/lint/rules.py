@@ -68,85 +68,146 @@ class Finding:
     extra: dict[str, str] = field(default_factory=dict)
 
     def as_json(self) -> dict[str, object]:
-        return {"rule": self.rule, "severity": self.severity, "message": self.message,
-                "file": self.file, "line": self.line, "column": self.column, "path": self.path}
+        return {
+            "rule": self.rule,
+            "severity": self.severity,
+            "message": self.message,
+            "file": self.file,
+            "line": self.line,
+            "column": self.column,
+            "path": self.path,
+        }
 
 
-RULES: dict[str, Rule] = {r.id: r for r in [
-    Rule("CS000", "unreadable-input", "error", "the file cannot be read as YAML text",
-         "The path does not exist, is binary or not UTF-8, is empty or too large, or is "
-         "not valid YAML. Nothing else can be checked; `costream lint` exits with code 2."),
-    Rule("CS100", "schema-error", "error", "the task does not match the task-file schema",
-         "A field is missing, unknown, of the wrong type or outside its vocabulary, or a "
-         "cross-reference check failed (duplicate names, a held object that is not in the "
-         "scene). The message names the YAML path and the valid choices. Run `costream "
-         "schema task` for the schema."),
-    Rule("CS101", "unknown-or-unreachable-frame", "error",
-         "a frame reference names nothing, or cannot be reached at that stage",
-         "Every `target`, `frames.task_frame`, `frames.tool` and residual `target` must name "
-         "`world`, a scene frame, an object or `<object>.<grasp|affordance>`, and scene frames "
-         "must not form a parent cycle. A reference is also unreachable when (a) the stage's "
-         "tool frame belongs to an object that is not in the hand when the stage starts "
-         "(nothing moves it with the TCP), or (b) the target lies farther from the shoulder "
-         "than the arm's fully stretched length (sum of the platform's DH link lengths, "
-         "flange and TCP offset), so no configuration reaches it."),
-    Rule("CS102", "profile-contradiction", "error",
-         "the stage's controller profile and guard profile contradict each other",
-         "Guard profiles are written for a kind of contact. Allowed pairs: free_space, "
-         "guarded_approach and compliant_insertion under delicate_placement, rigid_insertion "
-         "or high_force_locking; high_force_press only under high_force_locking (its force "
-         "target reaches every other guard's force limit, so the guard would stop the "
-         "press); surface_wiping control only under the surface_wiping guard and that guard "
-         "only with surface_wiping control (the wiping guard disables the no-progress "
-         "timeout and expects sustained contact; other guards' no-progress timeouts trip "
-         "during a wipe, which makes no progress along z by design)."),
-    Rule("CS103", "unowned-compliant-axis", "warning",
-         "an axis the controller makes compliant is owned by no behavior",
-         "The controller profile's compliant axes give way to contact; some behavior (the "
-         "nominal motion, the tactile residual or the force loop) must own each of them in "
-         "`composition.ownership`, or the axis drifts with nothing commanding it. Add the "
-         "axis to an owner or pick a controller profile that holds it stiff."),
-    Rule("CS104", "residual-on-stiff-axis", "error",
-         "a tactile residual is admitted on an axis the controller holds stiff",
-         "`composition.ownership.residual` admits the reactive behavior's correction on an "
-         "axis that the controller profile does not list as compliant. A stiff axis fights "
-         "the correction: the residual either does nothing or loads the part against the "
-         "fixture. Admit the residual only on the profile's compliant axes (e.g. lateral, "
-         "roll, pitch under compliant_insertion)."),
-    Rule("CS105", "contact-stage-unguarded", "error",
-         "a contact stage has no force failure guard or no recovery rule",
-         "Stages of kind grasp, approach, insert, press, place and wipe touch the world. "
-         "Each must watch a force failure guard (`excess_force` or `excess_torque` in "
-         "`guards.failure`; the implicit timeout does not see contact) and say what to do "
-         "when a guard fires (at least one `recovery` rule)."),
-    Rule("CS106", "residual-beyond-limit", "error",
-         "residual bounds exceed the platform's calibrated residual limit",
-         "The correction a residual-owned axis can receive is the residual bound of "
-         "`composition.residual_bounds` plus, on axes where the controller runs admittance, "
-         "the admittance loop's max_correction. Both come from the platform calibration; "
-         "their sum must stay within the calibration's `residual_limit` (translation m, "
-         "rotation rad), the largest correction the platform was calibrated to absorb. Pick "
-         "a tighter level or keep the residual off the admittance axes."),
-    Rule("CS107", "gripper-order", "error",
-         "gripper commands out of order (release before grasp, grasp while holding)",
-         "The gripper state is followed through the stages from `robot.held_object`: a "
-         "stage that closes the gripper (a grasp) while an object is held, or opens it (a "
-         "release) while nothing is held, is out of order."),
-    Rule("CS108", "unused-object", "warning", "an object of the scene is never used",
-         "No stage references the object (target, task frame, tool, residual target), no "
-         "predicate mentions it and the robot does not hold it. A leftover object usually "
-         "means a stage targets the wrong object; remove it or reference it."),
-    Rule("CS109", "recovery-for-unwatched-guard", "warning",
-         "a recovery rule handles a failure guard the stage does not watch",
-         "`recovery[].on` names a failure guard missing from `guards.failure` (timeout and "
-         "joint_limit are always watched), so the rule can never fire. Add the guard or "
-         "remove the rule."),
-    Rule("CS110", "residual-bounds-mismatch", "warning",
-         "residual ownership and residual bounds disagree",
-         "A residual is admitted on some axes but `composition.residual_bounds` is `none` "
-         "(a zero bound: the residual is always clipped away), or bounds are set while no "
-         "axis admits a residual (the bounds never apply)."),
-]}
+RULES: dict[str, Rule] = {
+    r.id: r
+    for r in [
+        Rule(
+            "CS000",
+            "unreadable-input",
+            "error",
+            "the file cannot be read as YAML text",
+            "The path does not exist, is binary or not UTF-8, is empty or too large, or is "
+            "not valid YAML. Nothing else can be checked; `costream lint` exits with code 2.",
+        ),
+        Rule(
+            "CS100",
+            "schema-error",
+            "error",
+            "the task does not match the task-file schema",
+            "A field is missing, unknown, of the wrong type or outside its vocabulary, or a "
+            "cross-reference check failed (duplicate names, a held object that is not in the "
+            "scene). The message names the YAML path and the valid choices. Run `costream "
+            "schema task` for the schema.",
+        ),
+        Rule(
+            "CS101",
+            "unknown-or-unreachable-frame",
+            "error",
+            "a frame reference names nothing, or cannot be reached at that stage",
+            "Every `target`, `frames.task_frame`, `frames.tool` and residual `target` must name "
+            "`world`, a scene frame, an object or `<object>.<grasp|affordance>`, and scene frames "
+            "must not form a parent cycle. A reference is also unreachable when (a) the stage's "
+            "tool frame belongs to an object that is not in the hand when the stage starts "
+            "(nothing moves it with the TCP), or (b) the target lies farther from the shoulder "
+            "than the arm's fully stretched length (sum of the platform's DH link lengths, "
+            "flange and TCP offset), so no configuration reaches it.",
+        ),
+        Rule(
+            "CS102",
+            "profile-contradiction",
+            "error",
+            "the stage's controller profile and guard profile contradict each other",
+            "Guard profiles are written for a kind of contact. Allowed pairs: free_space, "
+            "guarded_approach and compliant_insertion under delicate_placement, rigid_insertion "
+            "or high_force_locking; high_force_press only under high_force_locking (its force "
+            "target reaches every other guard's force limit, so the guard would stop the "
+            "press); surface_wiping control only under the surface_wiping guard and that guard "
+            "only with surface_wiping control (the wiping guard disables the no-progress "
+            "timeout and expects sustained contact; other guards' no-progress timeouts trip "
+            "during a wipe, which makes no progress along z by design).",
+        ),
+        Rule(
+            "CS103",
+            "unowned-compliant-axis",
+            "warning",
+            "an axis the controller makes compliant is owned by no behavior",
+            "The controller profile's compliant axes give way to contact; some behavior (the "
+            "nominal motion, the tactile residual or the force loop) must own each of them in "
+            "`composition.ownership`, or the axis drifts with nothing commanding it. Add the "
+            "axis to an owner or pick a controller profile that holds it stiff.",
+        ),
+        Rule(
+            "CS104",
+            "residual-on-stiff-axis",
+            "error",
+            "a tactile residual is admitted on an axis the controller holds stiff",
+            "`composition.ownership.residual` admits the reactive behavior's correction on an "
+            "axis that the controller profile does not list as compliant. A stiff axis fights "
+            "the correction: the residual either does nothing or loads the part against the "
+            "fixture. Admit the residual only on the profile's compliant axes (e.g. lateral, "
+            "roll, pitch under compliant_insertion).",
+        ),
+        Rule(
+            "CS105",
+            "contact-stage-unguarded",
+            "error",
+            "a contact stage has no force failure guard or no recovery rule",
+            "Stages of kind grasp, approach, insert, press, place and wipe touch the world. "
+            "Each must watch a force failure guard (`excess_force` or `excess_torque` in "
+            "`guards.failure`; the implicit timeout does not see contact) and say what to do "
+            "when a guard fires (at least one `recovery` rule).",
+        ),
+        Rule(
+            "CS106",
+            "residual-beyond-limit",
+            "error",
+            "residual bounds exceed the platform's calibrated residual limit",
+            "`composition.residual_bounds` picks a level whose numbers (translation m, rotation "
+            "rad) come from the platform calibration's `residual_bounds`; they must stay within "
+            "the calibration's `residual_limit`, the largest tactile correction the platform "
+            "was calibrated to absorb. The compiler refuses a calibration whose own levels break "
+            "this, but a calibration edited or loaded from elsewhere is caught here per stage. "
+            "Pick a tighter level.",
+        ),
+        Rule(
+            "CS107",
+            "gripper-order",
+            "error",
+            "gripper commands out of order (release before grasp, grasp while holding)",
+            "The gripper state is followed through the stages from `robot.held_object`: a "
+            "stage that closes the gripper (a grasp) while an object is held, or opens it (a "
+            "release) while nothing is held, is out of order.",
+        ),
+        Rule(
+            "CS108",
+            "unused-object",
+            "warning",
+            "an object of the scene is never used",
+            "No stage references the object (target, task frame, tool, residual target), no "
+            "predicate mentions it and the robot does not hold it. A leftover object usually "
+            "means a stage targets the wrong object; remove it or reference it.",
+        ),
+        Rule(
+            "CS109",
+            "recovery-for-unwatched-guard",
+            "warning",
+            "a recovery rule handles a failure guard the stage does not watch",
+            "`recovery[].on` names a failure guard missing from `guards.failure` (timeout and "
+            "joint_limit are always watched), so the rule can never fire. Add the guard or "
+            "remove the rule.",
+        ),
+        Rule(
+            "CS110",
+            "residual-bounds-mismatch",
+            "warning",
+            "residual ownership and residual bounds disagree",
+            "A residual is admitted on some axes but `composition.residual_bounds` is `none` "
+            "(a zero bound: the residual is always clipped away), or bounds are set while no "
+            "axis admits a residual (the bounds never apply).",
+        ),
+    ]
+}
 
 _GUARDS_FOR: dict[str, tuple[str, ...]] = {
     "free_space": ("delicate_placement", "rigid_insertion", "high_force_locking"),
@@ -174,17 +235,32 @@ class LintContext:
             return loc, start
         call = lt.task_yaml.location(("template",))
         tname = loc.file.split(" (expanded from ")[0]
-        return SourceLocation(call.file, call.line, call.column,
-                              f"{loc.yaml_path} in {tname}:{loc.line}"), call.line
+        return SourceLocation(
+            call.file, call.line, call.column, f"stages{loc.yaml_path} in {tname}:{loc.line}"
+        ), call.line
 
-    def finding(self, rule: str, msg: str, k: int | None, *path: str | int,
-                loc: SourceLocation | None = None) -> Finding:
+    def finding(
+        self,
+        rule: str,
+        msg: str,
+        k: int | None,
+        *path: str | int,
+        loc: SourceLocation | None = None,
+    ) -> Finding:
         stage_line = None
         if loc is None and k is not None:
             loc, stage_line = self.stage_where(k, *path)
         assert loc is not None
-        return Finding(rule, RULES[rule].severity, msg, loc.file, loc.line, loc.column,
-                       loc.yaml_path, stage_line)
+        return Finding(
+            rule,
+            RULES[rule].severity,
+            msg,
+            loc.file,
+            loc.line,
+            loc.column,
+            loc.yaml_path,
+            stage_line,
+        )
 
 
 Check = Callable[[LintContext], Iterator[Finding]]
@@ -214,8 +290,7 @@ def _arm_reach_m(platform: str) -> float:
     from costream_compiler.profiles import load_calibration
 
     hw = load_calibration(platform).hardware
-    return (sum(abs(a) for a in hw.dh_a_m) + sum(hw.dh_d_m[1:]) + hw.flange_d_m
-            + hw.tcp_offset_m)
+    return sum(abs(a) for a in hw.dh_a_m) + sum(hw.dh_d_m[1:]) + hw.flange_d_m + hw.tcp_offset_m
 
 
 @_check
@@ -231,17 +306,25 @@ def check_frames(ctx: LintContext) -> Iterator[Finding]:
         tool_obj = st.frames.tool.partition(".")[0]
         if st.frames.tool != "tcp" and tool_obj != held:
             yield ctx.finding(
-                "CS101", f"tool frame '{st.frames.tool}' belongs to '{tool_obj}', which is not "
+                "CS101",
+                f"tool frame '{st.frames.tool}' belongs to '{tool_obj}', which is not "
                 f"in the hand when stage '{st.name}' starts (holding: {held or 'nothing'})",
-                k, "frames", "tool")
+                k,
+                "frames",
+                "tool",
+            )
         target = st.target  # type: ignore[attr-defined]
         if target is not None:
             p = res.pose(target).translation
             dist = math.dist(p, shoulder)
             if dist > reach:
                 yield ctx.finding(
-                    "CS101", f"target '{target}' is {dist:.3f} m from the shoulder, beyond the "
-                    f"arm's stretched length {reach:.3f} m", k, "target")
+                    "CS101",
+                    f"target '{target}' is {dist:.3f} m from the shoulder, beyond the "
+                    f"arm's stretched length {reach:.3f} m",
+                    k,
+                    "target",
+                )
 
 
 @_check
@@ -250,8 +333,13 @@ def check_profile_pairs(ctx: LintContext) -> Iterator[Finding]:
         c, g = st.execution.controller_profile, st.guards.profile
         if g not in GUARDS_FOR[c]:
             yield ctx.finding(
-                "CS102", f"controller profile '{c}' contradicts guard profile '{g}'; "
-                f"'{c}' runs under: {', '.join(GUARDS_FOR[c])}", k, "guards", "profile")
+                "CS102",
+                f"controller profile '{c}' contradicts guard profile '{g}'; "
+                f"'{c}' runs under: {', '.join(GUARDS_FOR[c])}",
+                k,
+                "guards",
+                "profile",
+            )
 
 
 def _compliant(profile_id: str) -> set[str]:
@@ -270,16 +358,25 @@ def check_ownership(ctx: LintContext) -> Iterator[Finding]:
         missing = [a for a in AXES if a in compliant and a not in owned]
         if missing:
             yield ctx.finding(
-                "CS103", f"compliant axes {', '.join(missing)} of controller profile "
+                "CS103",
+                f"compliant axes {', '.join(missing)} of controller profile "
                 f"'{st.execution.controller_profile}' are owned by no behavior",
-                k, "composition", "ownership")
+                k,
+                "composition",
+                "ownership",
+            )
         stiff = [a for a in expand_axes(own.residual) if a not in compliant]
         if stiff:
             yield ctx.finding(
-                "CS104", f"residual admitted on {', '.join(stiff)}, which controller profile "
+                "CS104",
+                f"residual admitted on {', '.join(stiff)}, which controller profile "
                 f"'{st.execution.controller_profile}' holds stiff (compliant: "
                 f"{', '.join(a for a in AXES if a in compliant) or 'none'})",
-                k, "composition", "ownership", "residual")
+                k,
+                "composition",
+                "ownership",
+                "residual",
+            )
 
 
 @_check
@@ -289,43 +386,48 @@ def check_contact_guards(ctx: LintContext) -> Iterator[Finding]:
             continue
         if not {"excess_force", "excess_torque"} & set(st.guards.failure):
             yield ctx.finding(
-                "CS105", f"contact stage '{st.name}' ({st.kind}) watches no force failure "  # type: ignore[attr-defined]
-                "guard (excess_force or excess_torque)", k, "guards", "failure")
+                "CS105",
+                f"contact stage '{st.name}' ({st.kind}) watches no force failure "  # type: ignore[attr-defined]
+                "guard (excess_force or excess_torque)",
+                k,
+                "guards",
+                "failure",
+            )
         if not st.recovery:
             yield ctx.finding(
-                "CS105", f"contact stage '{st.name}' ({st.kind}) has no recovery rule",  # type: ignore[attr-defined]
-                k, "recovery")
+                "CS105",
+                f"contact stage '{st.name}' ({st.kind}) has no recovery rule",  # type: ignore[attr-defined]
+                k,
+                "recovery",
+            )
 
 
 @_check
 def check_residual_limits(ctx: LintContext) -> Iterator[Finding]:
-    from costream_compiler.profiles import controller_profiles, load_calibration
+    """CS106: the stage's residual bound level, resolved, against ``residual_limit``."""
+    from costream_compiler import profiles
 
-    cal = load_calibration(ctx.lt.task.platform)
+    cal = profiles.load_calibration(ctx.lt.task.platform)
     lim = cal.residual_limit
-    mc = cal.admittance["max_correction"]
     for k, st in enumerate(ctx.lt.task.stages):
         level = st.composition.residual_bounds
-        axes = expand_axes(st.composition.ownership.residual)
-        if not axes or level == "none":
+        if level == "none" or not st.composition.ownership.residual:
             continue
         b = cal.residual_bounds[level]
-        prof = controller_profiles()[st.execution.controller_profile]
-        adm = set(prof.compliant_axes) if prof.mode == "admittance" else set()
-        worst: list[str] = []
-        for a in axes:
-            rot = a.startswith("r")
-            total = (b.rotation_rad if rot else b.translation_m) + (
-                (mc["rotation_rad"] if rot else mc["translation_m"]) if a in adm else 0.0)
-            cap = lim.rotation_rad if rot else lim.translation_m
-            if total > cap + 1e-12:
-                unit = "rad" if rot else "m"
-                worst.append(f"{a} {total:.4g} {unit} > {cap:.4g} {unit}")
-        if worst:
+        over = []
+        if b.translation_m > lim.translation_m:
+            over.append(f"translation {b.translation_m:.4g} m > {lim.translation_m:.4g} m")
+        if b.rotation_rad > lim.rotation_rad:
+            over.append(f"rotation {b.rotation_rad:.4g} rad > {lim.rotation_rad:.4g} rad")
+        if over:
             yield ctx.finding(
-                "CS106", f"residual bounds '{level}' (+ admittance correction) exceed the "
-                f"calibrated residual_limit of {ctx.lt.task.platform}: {'; '.join(worst)}",
-                k, "composition", "residual_bounds")
+                "CS106",
+                f"residual bounds '{level}' exceed the calibrated residual_limit of "
+                f"{ctx.lt.task.platform}: {'; '.join(over)}",
+                k,
+                "composition",
+                "residual_bounds",
+            )
 
 
 @_check
@@ -334,11 +436,16 @@ def check_gripper(ctx: LintContext) -> Iterator[Finding]:
     for k, (st, held) in enumerate(zip(lt.task.stages, held_at_start(lt), strict=True)):
         closes = st.gripper == "close" or st.kind == "grasp"  # type: ignore[attr-defined]
         if closes and held:
-            yield ctx.finding("CS107", f"stage '{st.name}' grasps while already holding "
-                              f"'{held}'", k, "gripper")
+            yield ctx.finding(
+                "CS107", f"stage '{st.name}' grasps while already holding '{held}'", k, "gripper"
+            )
         elif st.gripper == "open" and not held:
-            yield ctx.finding("CS107", f"stage '{st.name}' releases while holding nothing "
-                              "(release before grasp)", k, "gripper")
+            yield ctx.finding(
+                "CS107",
+                f"stage '{st.name}' releases while holding nothing (release before grasp)",
+                k,
+                "gripper",
+            )
 
 
 @_check
@@ -346,8 +453,12 @@ def check_unused_objects(ctx: LintContext) -> Iterator[Finding]:
     lt = ctx.lt
     used: set[str] = set()
     for st in lt.task.stages:
-        refs = [st.target, st.frames.task_frame, st.frames.tool,  # type: ignore[attr-defined]
-                *(t.target for t in st.objective.residuals)]
+        refs = [
+            st.target,
+            st.frames.task_frame,
+            st.frames.tool,  # type: ignore[attr-defined]
+            *(t.target for t in st.objective.residuals),
+        ]
         used.update(r.partition(".")[0] for r in refs if r)
     for p in lt.task.scene.predicates:
         used.update(p.args)
@@ -356,8 +467,12 @@ def check_unused_objects(ctx: LintContext) -> Iterator[Finding]:
         used.add(lt.task.scene.robot.held_object)
     for i, o in enumerate(lt.task.scene.objects):
         if o.id not in used:
-            yield ctx.finding("CS108", f"object '{o.id}' is never used by a stage or predicate",
-                              None, loc=lt.scene_location("objects", i, "id"))
+            yield ctx.finding(
+                "CS108",
+                f"object '{o.id}' is never used by a stage or predicate",
+                None,
+                loc=lt.scene_location("objects", i, "id"),
+            )
 
 
 _ALWAYS_WATCHED = {"timeout", "joint_limit"}
@@ -370,9 +485,14 @@ def check_recovery(ctx: LintContext) -> Iterator[Finding]:
         for j, r in enumerate(st.recovery):
             if r.on not in watched:
                 yield ctx.finding(
-                    "CS109", f"recovery rule on '{r.on}' can never fire: stage '{st.name}' "
+                    "CS109",
+                    f"recovery rule on '{r.on}' can never fire: stage '{st.name}' "
                     f"does not watch it (guards.failure: {', '.join(st.guards.failure)})",
-                    k, "recovery", j, "on")
+                    k,
+                    "recovery",
+                    j,
+                    "on",
+                )
 
 
 @_check
@@ -381,9 +501,20 @@ def check_residual_bounds(ctx: LintContext) -> Iterator[Finding]:
         axes = expand_axes(st.composition.ownership.residual)
         level = st.composition.residual_bounds
         if axes and level == "none":
-            yield ctx.finding("CS110", f"residual admitted on {', '.join(axes)} but "
-                              "residual_bounds is 'none' (always clipped to zero)",
-                              k, "composition", "ownership", "residual")
+            yield ctx.finding(
+                "CS110",
+                f"residual admitted on {', '.join(axes)} but "
+                "residual_bounds is 'none' (always clipped to zero)",
+                k,
+                "composition",
+                "ownership",
+                "residual",
+            )
         elif not axes and level != "none":
-            yield ctx.finding("CS110", f"residual_bounds '{level}' set but no axis admits a "
-                              "residual", k, "composition", "residual_bounds")
+            yield ctx.finding(
+                "CS110",
+                f"residual_bounds '{level}' set but no axis admits a residual",
+                k,
+                "composition",
+                "residual_bounds",
+            )

@@ -26,8 +26,16 @@ from pathlib import Path
 from costream_compiler.errors import EXIT_FAILED, EXIT_INVALID_INPUT, EXIT_OK, InputError
 from costream_compiler.lint.rules import CHECKS, RULES, Finding, LintContext
 
-UNREADABLE_CODES = {"missing-file", "binary", "yaml-syntax", "empty", "too-large",
-                    "alias-bomb", "yaml", "duplicate-key"}
+UNREADABLE_CODES = {
+    "missing-file",
+    "binary",
+    "yaml-syntax",
+    "empty",
+    "too-large",
+    "alias-bomb",
+    "yaml",
+    "duplicate-key",
+}
 _FRAME_CODES = {"unknown-ref", "frame-cycle"}
 _INLINE = re.compile(r"#\s*lint:\s*ignore\[([A-Z0-9,\s]+)\]")
 _SKIP_DIRS = {".venv", "node_modules", "__pycache__"}
@@ -59,8 +67,7 @@ def discover(paths: Iterable[Path]) -> list[Path]:
         if p.is_dir():
             for f in sorted(p.rglob("*.yaml")):
                 rel = f.relative_to(p).parts[:-1]
-                if is_task_file(f) and not any(d.startswith(".") or d in _SKIP_DIRS
-                                               for d in rel):
+                if is_task_file(f) and not any(d.startswith(".") or d in _SKIP_DIRS for d in rel):
                     out.append(f)
         else:
             out.append(p)  # a missing file is reported as unreadable by lint_file
@@ -107,9 +114,17 @@ def _from_input_error(e: InputError, fallback_file: str) -> tuple[list[Finding],
             msg += "; valid choices: " + ", ".join(d.choices[:30])
             if len(d.choices) > 30:
                 msg += ", ..."
-        findings.append(Finding(rule, RULES[rule].severity, msg,
-                                loc.file if loc else fallback_file, loc.line if loc else None,
-                                loc.column if loc else None, loc.yaml_path if loc else ""))
+        findings.append(
+            Finding(
+                rule,
+                RULES[rule].severity,
+                msg,
+                loc.file if loc else fallback_file,
+                loc.line if loc else None,
+                loc.column if loc else None,
+                loc.yaml_path if loc else "",
+            )
+        )
     return findings, unreadable
 
 
@@ -148,14 +163,16 @@ def lint_file(path: Path) -> tuple[list[Finding], bool]:
         if f.rule in ignored and f.rule != "CS000":
             return False
         marks = inline_for(f.file)
-        return not any(ln is not None and f.rule in marks.get(ln, ())
-                       for ln in (f.line, f.stage_line))
+        return not any(
+            ln is not None and f.rule in marks.get(ln, ()) for ln in (f.line, f.stage_line)
+        )
 
     return [f for f in findings if keep(f)], unreadable
 
 
-def lint_paths(paths: Sequence[Path], ignore: Iterable[str] = (),
-               select: Iterable[str] = ()) -> LintResult:
+def lint_paths(
+    paths: Sequence[Path], ignore: Iterable[str] = (), select: Iterable[str] = ()
+) -> LintResult:
     """Lint every task file under ``paths``; ``ignore``/``select`` filter rule IDs."""
     ign, sel = set(ignore), set(select)
     result = LintResult()
@@ -165,6 +182,8 @@ def lint_paths(paths: Sequence[Path], ignore: Iterable[str] = (),
         if unreadable:
             result.unreadable.append(str(p))
         result.findings.extend(
-            f for f in findings
-            if f.rule == "CS000" or (f.rule not in ign and (not sel or f.rule in sel)))
+            f
+            for f in findings
+            if f.rule == "CS000" or (f.rule not in ign and (not sel or f.rule in sel))
+        )
     return result

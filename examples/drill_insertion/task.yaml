@@ -94,7 +94,7 @@ stages:
     composition:
       frame: task
       ownership: {motion: [all], residual: [lateral, roll, pitch], force: [lateral, roll, pitch]}
-      residual_bounds: medium
+      residual_bounds: loose
       fallback: {anchor: hold_last, motion: hold_pose, residual: zero}
 
   - name: release

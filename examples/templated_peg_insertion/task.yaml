@@ -12,3 +12,4 @@ template:
     tool: drill_bit.tip
     target: fixture.bore
     depth_m: 0.02
+    residual_bounds: loose

@@ -35,7 +35,10 @@ hardware:
 stiffness:
   translation_npm: {low: 300.0, medium: 1000.0, high: 2000.0}
   rotation_nmprad: {low: 12.0, medium: 40.0, high: 120.0}
-damping_ratio: 1.0          # D = 2 ζ sqrt(K) per axis (critical) unless overridden
+damping_ratio: 1.0          # D = 2 ζ sqrt(K m) per axis: critical for the effective inertia m
+# Effective end-effector inertia seen by each axis (Panda + hand + small part, the order of
+# the operational-space inertia near the working poses); D = 2 ζ sqrt(K m).
+effective_inertia: {translation_kg: 2.0, rotation_kgm2: 0.03}
 nullspace_stiffness_nmprad: 10.0
 # Pose error clip as in SERL's impedance controller (0.01 m / 0.05 rad).
 error_clip:
@@ -54,13 +57,13 @@ force_target_n: {low: 5.0, medium: 10.0, high: 25.0}
 # Guard thresholds. Collision thresholds in Franka's examples are 20 N / 20 Nm.
 force_limit_n: {low: 10.0, medium: 25.0, high: 50.0, medium_band: 20.0}
 torque_limit_nm: {low: 1.0, medium_low: 2.0, medium: 3.0}
-no_progress_timeout_s: {short: 2.0, medium: 4.0, long: 8.0, disabled: null}
+no_progress_timeout_s: {short: 1.5, medium: 2.5, long: 5.0, disabled: null}
 no_progress_min_advance_m: 0.0005
 retries: {few: 1, some: 2, many: 3}
 back_off_m: 0.01
 free_space_force_limit_n: 40.0       # free_space stages: loose contact gate
 contact_force_threshold_n: 3.0       # "contact made"
-slip_threshold: {translation_m: 0.003, rotation_rad: 0.09}
+slip_threshold: {translation_m: 0.012, rotation_rad: 0.26}  # slip beyond what the residual can cancel
 joint_limit_margin_rad: 0.05
 stage_timeout: {factor: 2.0, extra_s: 4.0}   # timeout = factor * nominal duration + extra
 
@@ -69,8 +72,8 @@ residual_bounds:
   none: {translation_m: 0.0, rotation_rad: 0.0}
   tight: {translation_m: 0.002, rotation_rad: 0.035}
   medium: {translation_m: 0.005, rotation_rad: 0.09}
-  loose: {translation_m: 0.01, rotation_rad: 0.17}
-residual_limit: {translation_m: 0.01, rotation_rad: 0.2}
+  loose: {translation_m: 0.01, rotation_rad: 0.2}
+residual_limit: {translation_m: 0.015, rotation_rad: 0.25}
 staleness_s: {anchor: 1.0e9, motion: 0.05, residual: 0.2}   # residual stream is 25 Hz
 
 # Speeds per level (well under the Cartesian limits); approach contact at <= 20-50 mm/s.

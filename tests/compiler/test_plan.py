@@ -46,7 +46,8 @@ def test_plan_contents(drill_dir):
     assert ins["controller"]["stiffness"][0] == cal.stiffness["translation_npm"]["low"]
     assert ins["controller"]["admittance_axes"] == [True, True, False, True, True, False]
     assert ins["bounds"]["force_n"] == cal.force_limit_n["medium"]
-    assert ins["controller"]["damping"][2] == pytest.approx(2 * (1000.0 ** 0.5))
+    m = cal.effective_inertia["translation_kg"]
+    assert ins["controller"]["damping"][2] == pytest.approx(2 * (1000.0 * m) ** 0.5)
     # anchor of the insertion = the bore frame in the world
     T_bore = SE3.from_pos_quat([0.5, 0.15, 0.05], [0, 1, 0, 0])
     assert SE3.from_dict(ins["anchor"]).allclose(T_bore, atol=1e-9)

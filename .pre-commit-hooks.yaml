@@ -1,0 +1,13 @@
+# pre-commit hooks for other repositories that keep CoStream task specs:
+#   repos:
+#     - repo: <this repository>
+#       rev: <tag>
+#       hooks:
+#         - id: costream-lint
+- id: costream-lint
+  name: costream lint
+  description: Schema and semantic checks of CoStream task specs (rules CS000-CS110).
+  entry: costream lint
+  language: python
+  files: (^|/)(task|[^/]+\.task)\.ya?ml$
+  types: [yaml]

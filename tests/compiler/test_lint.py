@@ -1,0 +1,357 @@
+"""`costream lint`: every rule with a failing and a passing fixture, formats, exit codes.
+
+Fixtures are the drill insertion example with one change each (written to a temp folder
+beside a copy of its scene), plus files under ``fixtures/lint/``.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import re
+import shutil
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+from typer.testing import CliRunner
+
+from costream_compiler.cli import app
+from costream_compiler.lint.output import explain_rule, render
+from costream_compiler.lint.rules import RULES
+from costream_compiler.lint.runner import lint_paths
+from costream_compiler.yaml_loader import load_yaml_text
+
+ROOT = Path(__file__).resolve().parents[2]
+DRILL = ROOT / "examples" / "drill_insertion"
+FIXTURES = Path(__file__).parent / "fixtures" / "lint"
+runner = CliRunner()
+
+
+def _load(path: Path) -> dict[str, Any]:
+    """Read YAML the way the compiler does (YAML 1.2: ``on`` stays a string)."""
+    return load_yaml_text(path.read_text(), str(path)).data
+
+
+def _drill() -> dict[str, Any]:
+    return _load(DRILL / "task.yaml")
+
+
+def _write(tmp: Path, task: dict[str, Any], scene: dict[str, Any] | None = None) -> Path:
+    tmp.mkdir(parents=True, exist_ok=True)
+    if scene is None:
+        shutil.copy(DRILL / "scene.yaml", tmp / "scene.yaml")
+    else:
+        (tmp / "scene.yaml").write_text(yaml.safe_dump(scene))
+    path = tmp / "task.yaml"
+    path.write_text(yaml.safe_dump(task, sort_keys=False))
+    return path
+
+
+def _stage(task: dict[str, Any], name: str) -> dict[str, Any]:
+    return next(s for s in task["stages"] if s["name"] == name)
+
+
+def _rules(path: Path) -> list[str]:
+    return sorted({f.rule for f in lint_paths([path]).findings})
+
+
+# --- one (failing mutation, passing mutation) pair per rule ---------------------------
+
+
+def _unknown_frame(t: dict, fail: bool) -> None:
+    _stage(t, "insert")["target"] = "fixture.nope" if fail else "fixture.bore"
+
+
+def _tool_not_held(t: dict, fail: bool) -> None:
+    # the lift carries the bit; a tool frame on the bit before the grasp is unreachable
+    _stage(t, "pre_grasp")["frames"]["tool"] = "drill_bit.tip" if fail else "tcp"
+
+
+def _out_of_reach(t: dict, fail: bool, scene: dict) -> None:
+    scene["objects"][0]["pose"]["pos"] = [1.6, 0.15, 0.025] if fail else [0.6, 0.15, 0.025]
+
+
+def _contradiction(t: dict, fail: bool) -> None:
+    st = _stage(t, "insert")
+    st["guards"]["profile"] = "surface_wiping" if fail else "high_force_locking"
+
+
+def _press_under_delicate(t: dict, fail: bool) -> None:
+    st = _stage(t, "insert")
+    st["execution"]["controller_profile"] = "high_force_press"
+    st["guards"]["profile"] = "delicate_placement" if fail else "high_force_locking"
+    st["composition"]["ownership"] = {"motion": ["all"]}
+    st["composition"]["residual_bounds"] = "none"
+
+
+def _unowned(t: dict, fail: bool) -> None:
+    own = _stage(t, "insert")["composition"]["ownership"]
+    own["motion"] = ["z", "rz"]
+    own["residual"] = ["lateral"] if fail else ["lateral", "roll", "pitch"]
+    own["force"] = ["lateral"] if fail else ["lateral", "roll", "pitch"]
+
+
+def _residual_stiff(t: dict, fail: bool) -> None:
+    own = _stage(t, "insert")["composition"]["ownership"]
+    own["residual"] = ["lateral", "progress"] if fail else ["lateral"]
+
+
+def _no_force_guard(t: dict, fail: bool) -> None:
+    st = _stage(t, "grasp")
+    st["guards"]["failure"] = ["timeout"] if fail else ["excess_torque", "timeout"]
+    st["recovery"] = [{"on": "timeout", "action": "safe_stop"}]
+
+
+def _no_recovery(t: dict, fail: bool) -> None:
+    st = _stage(t, "approach")
+    st["recovery"] = [] if fail else [{"on": "excess_force", "action": "safe_stop"}]
+
+
+def _residual_limit(t: dict, fail: bool) -> None:
+    # `loose` exceeds the limit of the shrunk calibration (see the autouse fixture)
+    _stage(t, "insert")["composition"]["residual_bounds"] = "loose" if fail else "tight"
+
+
+@pytest.fixture
+def small_residual_limit(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The real Panda calibration with residual_limit cut to 3 mm / 0.05 rad.
+
+    The compiler refuses a calibration file whose levels exceed its limit, so the only
+    way to see CS106 fire is a calibration changed after loading (``model_copy`` skips
+    validation); `tight` (2 mm, 0.035 rad) stays within it, `medium`/`loose` do not.
+    """
+    from costream_compiler import profiles
+
+    real = profiles.load_calibration("franka_panda")
+    small = real.model_copy(
+        update={"residual_limit": profiles.TransRot(translation_m=0.003, rotation_rad=0.05)}
+    )
+    orig = profiles.load_calibration
+
+    def load(platform: str) -> profiles.Calibration:
+        return small if platform == "franka_panda" else orig(platform)
+
+    monkeypatch.setattr(profiles, "load_calibration", load)
+
+
+def _release_first(t: dict, fail: bool) -> None:
+    rel = _stage(t, "release")
+    if fail:
+        t["stages"].insert(0, copy.deepcopy(rel) | {"name": "early_release"})
+
+
+def _double_grasp(t: dict, fail: bool) -> None:
+    g = _stage(t, "grasp")
+    if fail:
+        t["stages"].insert(2, copy.deepcopy(g) | {"name": "grasp_again"})
+
+
+def _unused(t: dict, fail: bool, scene: dict) -> None:
+    scene["predicates"] = [p for p in scene["predicates"] if p["args"][-1] != "bit_holder"]
+    if not fail:
+        scene["predicates"].append({"relation": "clear", "args": ["bit_holder"]})
+
+
+def _unwatched(t: dict, fail: bool) -> None:
+    st = _stage(t, "lift")
+    st["recovery"].append({"on": "slip" if fail else "timeout", "action": "safe_stop"})
+
+
+def _bounds_mismatch(t: dict, fail: bool) -> None:
+    _stage(t, "insert")["composition"]["residual_bounds"] = "none" if fail else "medium"
+
+
+CASES: list[tuple[str, str, Callable[..., None], bool]] = [
+    ("CS101", "unknown", _unknown_frame, False),
+    ("CS101", "tool-not-held", _tool_not_held, False),
+    ("CS101", "out-of-reach", _out_of_reach, True),
+    ("CS102", "wipe-guard", _contradiction, False),
+    ("CS102", "press-delicate", _press_under_delicate, False),
+    ("CS103", "unowned", _unowned, False),
+    ("CS104", "stiff", _residual_stiff, False),
+    ("CS105", "no-force-guard", _no_force_guard, False),
+    ("CS105", "no-recovery", _no_recovery, False),
+    ("CS106", "limit", _residual_limit, False),
+    ("CS107", "release-first", _release_first, False),
+    ("CS107", "double-grasp", _double_grasp, False),
+    ("CS108", "unused", _unused, True),
+    ("CS109", "unwatched", _unwatched, False),
+    ("CS110", "mismatch", _bounds_mismatch, False),
+]
+
+
+@pytest.mark.parametrize(
+    ("rule", "label", "mutate", "needs_scene"), CASES, ids=[f"{c[0]}-{c[1]}" for c in CASES]
+)
+def test_rule_fails_and_passes(
+    request: pytest.FixtureRequest,
+    tmp_path: Path,
+    rule: str,
+    label: str,
+    mutate: Callable[..., None],
+    needs_scene: bool,
+) -> None:
+    if rule == "CS106":
+        request.getfixturevalue("small_residual_limit")
+    for fail in (True, False):
+        task = _drill()
+        scene = _load(DRILL / "scene.yaml")
+        if needs_scene:
+            mutate(task, fail, scene)
+        else:
+            mutate(task, fail)
+        path = _write(tmp_path / ("fail" if fail else "pass"), task, scene)
+        found = _rules(path)
+        if fail:
+            assert found == [rule], (label, found)
+        else:
+            assert found == [], (label, found)
+
+
+def test_every_rule_is_tested_and_explained() -> None:
+    tested = {c[0] for c in CASES} | {"CS000", "CS100"}
+    assert tested == set(RULES)
+    for rid in RULES:
+        text = explain_rule(rid)
+        assert text.startswith(rid) and len(text) > 120
+
+
+def test_shipped_examples_lint_clean() -> None:
+    res = lint_paths([ROOT / "examples"])
+    assert len(res.files) >= 3
+    assert res.findings == [] and res.exit_code == 0
+
+
+def test_schema_error_is_cs100_located(tmp_path: Path) -> None:
+    task = _drill()
+    _stage(task, "insert")["guards"]["profile"] = "rigid"
+    path = _write(tmp_path, task)
+    res = lint_paths([path])
+    assert [f.rule for f in res.findings] == ["CS100"]
+    f = res.findings[0]
+    assert f.path.endswith("guards.profile") and f.line is not None
+    assert "rigid_insertion" in f.message
+    assert res.exit_code == 1
+
+
+@pytest.mark.parametrize("name", ["syntax.task.yaml", "binary.task.yaml", "missing.task.yaml"])
+def test_unreadable_input_exits_2(name: str) -> None:
+    path = FIXTURES / name
+    r = runner.invoke(app, ["lint", str(path)])
+    assert r.exit_code == 2, r.output
+    assert "CS000" in r.output
+
+
+@pytest.mark.usefixtures("small_residual_limit")
+def test_file_level_suppression(tmp_path: Path) -> None:
+    task = _drill()
+    _residual_limit(task, True)
+    task["lint"] = {"ignore": ["CS106"]}
+    assert _rules(_write(tmp_path, task)) == []
+
+
+def test_inline_suppression_on_stage_line(tmp_path: Path) -> None:
+    task = _drill()
+    _residual_stiff(task, True)
+    path = _write(tmp_path, task)
+    text = path.read_text().replace("- name: insert\n", "- name: insert  # lint: ignore[CS104]\n")
+    path.write_text(text)
+    assert _rules(path) == []
+    path.write_text(text.replace("ignore[CS104]", "ignore[CS105]"))
+    assert _rules(path) == ["CS104"]
+
+
+@pytest.mark.usefixtures("small_residual_limit")
+def test_cli_ignore_and_select(tmp_path: Path) -> None:
+    task = _drill()
+    _residual_limit(task, True)
+    _unwatched(task, True)
+    path = _write(tmp_path, task)
+    assert _rules(path) == ["CS106", "CS109"]
+    r = runner.invoke(app, ["lint", str(path), "--ignore", "CS106", "--format", "json"])
+    assert r.exit_code == 1
+    assert [f["rule"] for f in json.loads(r.output)["findings"]] == ["CS109"]
+    r = runner.invoke(
+        app, ["lint", str(path), "--select", "CS106,CS109", "--ignore", "CS109,CS106"]
+    )
+    assert r.exit_code == 0, r.output
+
+
+GITHUB = re.compile(r"^::(error|warning) file=[^,:\n]+,line=\d+,col=\d+,title=CS\d{3}::[^\r\n]+$")
+
+
+def test_github_format_is_workflow_command_syntax(tmp_path: Path) -> None:
+    task = _drill()
+    _residual_stiff(task, True)
+    _release_first(task, True)
+    path = _write(tmp_path, task)
+    r = runner.invoke(app, ["lint", str(path), "--format", "github"])
+    assert r.exit_code == 1
+    lines = r.output.strip().splitlines()
+    assert len(lines) == 2
+    for ln in lines:
+        assert GITHUB.match(ln), ln
+    assert any("title=CS104" in ln for ln in lines)
+
+
+def test_github_format_escapes() -> None:
+    from costream_compiler.lint.rules import Finding
+    from costream_compiler.lint.runner import LintResult
+
+    res = LintResult([Finding("CS100", "error", "a: b,\nc 100%", "x,y:z.yaml", 3, 4)], ["f"])
+    assert render(res, "github") == (
+        "::error file=x%2Cy%3Az.yaml,line=3,col=4,title=CS100::a: b,%0Ac 100%25"
+    )
+
+
+def test_text_and_json_formats(tmp_path: Path) -> None:
+    task = _drill()
+    _no_recovery(task, True)
+    path = _write(tmp_path, task)
+    r = runner.invoke(app, ["lint", str(path)])
+    assert r.exit_code == 1
+    assert re.search(r"task\.yaml:\d+:\d+: CS105 \[error\]", r.output)
+    r = runner.invoke(app, ["lint", str(path), "--format", "json"])
+    data = json.loads(r.output)
+    assert data["ok"] is False and data["findings"][0]["rule"] == "CS105"
+    r = runner.invoke(app, ["lint", str(ROOT / "examples")])
+    assert r.exit_code == 0 and "All checks passed" in r.output
+
+
+def test_folder_discovery(tmp_path: Path) -> None:
+    good = _write(tmp_path / "a", _drill())
+    bad_task = _drill()
+    _no_recovery(bad_task, True)
+    bad = _write(tmp_path / "b", bad_task)
+    bad.rename(tmp_path / "b" / "other.task.yaml")
+    (tmp_path / "c").mkdir()
+    (tmp_path / "c" / "notes.yaml").write_text("not: a task\n")
+    res = lint_paths([tmp_path])
+    assert sorted(Path(f).name for f in res.files) == ["other.task.yaml", "task.yaml"]
+    assert {Path(f.file).name for f in res.findings} == {"other.task.yaml"}
+    assert good.exists()
+
+
+def test_explain_cli() -> None:
+    r = runner.invoke(app, ["lint", "--explain", "CS104"])
+    assert r.exit_code == 0 and "stiff" in r.output
+    r = runner.invoke(app, ["lint", "--explain", "CS999"])
+    assert r.exit_code == 2
+
+
+def test_templated_finding_points_at_template_call(tmp_path: Path) -> None:
+    src = ROOT / "examples" / "templated_peg_insertion"
+    task = _load(src / "task.yaml")
+    task["template"]["params"]["insert_guard"] = "surface_wiping"
+    path = _write(tmp_path, task)
+    res = lint_paths([path])
+    assert {f.rule for f in res.findings} == {"CS102"}
+    f = res.findings[0]
+    call_line = path.read_text().splitlines().index("template:") + 1
+    assert f.file == str(path) and f.line == call_line
+    assert re.fullmatch(
+        r"stages\[3\]\.guards\.profile in templates/peg_insertion\.yaml\.j2:\d+", f.path
+    ), f.path

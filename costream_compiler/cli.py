@@ -32,8 +32,10 @@ def _fail(err: Exception, fmt: str = "text") -> None:
         if isinstance(err, InputError):
             out = {"ok": False, "errors": [d.as_json() for d in err.diagnostics]}
         else:
-            out = {"ok": False, "errors": [{"code": getattr(err, "reason", "error"),
-                                            "message": str(err)}]}
+            out = {
+                "ok": False,
+                "errors": [{"code": getattr(err, "reason", "error"), "message": str(err)}],
+            }
         typer.echo(json.dumps(out, indent=2))
     else:
         typer.echo(f"error: {err}" if "\n" not in str(err) else f"error:\n{err}", err=True)
@@ -41,10 +43,16 @@ def _fail(err: Exception, fmt: str = "text") -> None:
 
 
 @app.command()
-def compile(  # noqa: A001 - the command is called compile
+def compile(
     task: Annotated[Path, typer.Argument(help="task YAML file")],
-    output: Annotated[Optional[Path], typer.Option("-o", "--output",  # noqa: UP045
-                                                   help="plan file to write")] = None,
+    output: Annotated[
+        Path | None,
+        typer.Option(
+            "-o",
+            "--output",
+            help="plan file to write",
+        ),
+    ] = None,
     fmt: Annotated[str, typer.Option("--format", help="error format: text or json")] = "text",
 ) -> None:
     """Validate, ground, resolve and freeze TASK into a plan (default: plan.json beside it)."""
@@ -59,11 +67,21 @@ def compile(  # noqa: A001 - the command is called compile
         _fail(e, fmt)
     write_plan(plan, out)
     if fmt == "json":
-        typer.echo(json.dumps({"ok": True, "plan": str(out), "plan_sha256": plan["plan_sha256"],
-                               "stages": [s["name"] for s in plan["stages"]]}))
+        typer.echo(
+            json.dumps(
+                {
+                    "ok": True,
+                    "plan": str(out),
+                    "plan_sha256": plan["plan_sha256"],
+                    "stages": [s["name"] for s in plan["stages"]],
+                }
+            )
+        )
     else:
-        typer.echo(f"compiled {task} -> {out} ({len(plan['stages'])} stages, "
-                   f"sha256 {plan['plan_sha256'][:12]})")
+        typer.echo(
+            f"compiled {task} -> {out} ({len(plan['stages'])} stages, "
+            f"sha256 {plan['plan_sha256'][:12]})"
+        )
 
 
 @app.command()
@@ -76,15 +94,22 @@ def verify(plan: Annotated[Path, typer.Argument(help="plan JSON file")]) -> None
         p = load_verified_plan(plan)
     except CostreamError as e:
         _fail(e)
-    typer.echo(f"{plan}: ok (schema {p['schema_version']}, platform {p['platform']['id']}, "
-               f"sha256 {p['plan_sha256'][:12]})")
+    typer.echo(
+        f"{plan}: ok (schema {p['schema_version']}, platform {p['platform']['id']}, "
+        f"sha256 {p['plan_sha256'][:12]})"
+    )
 
 
 @app.command()
 def schema(
     name: Annotated[str, typer.Argument(help="task, scene, stage or all")] = "task",
-    out_dir: Annotated[Optional[Path], typer.Option("--out-dir",  # noqa: UP045
-                                                    help="write <name>.schema.json files")] = None,
+    out_dir: Annotated[
+        Path | None,
+        typer.Option(
+            "--out-dir",
+            help="write <name>.schema.json files",
+        ),
+    ] = None,
 ) -> None:
     """Print (or write) the JSON Schemas of the spec files."""
     from costream_compiler.json_schemas import SCHEMAS, schema_text
@@ -92,8 +117,9 @@ def schema(
     names = list(SCHEMAS) if name == "all" else [name]
     for n in names:
         if n not in SCHEMAS:
-            typer.echo(f"error: unknown schema '{n}'; valid choices: all, {', '.join(SCHEMAS)}",
-                       err=True)
+            typer.echo(
+                f"error: unknown schema '{n}'; valid choices: all, {', '.join(SCHEMAS)}", err=True
+            )
             raise typer.Exit(2)
     if out_dir is None:
         for n in names:
@@ -153,10 +179,19 @@ def run(
     seed: Annotated[int, typer.Option(help="seed for noise and perturbations")] = 0,
     out: Annotated[Optional[Path], typer.Option("--out", help="run folder")] = None,  # noqa: UP045
     viewer: Annotated[bool, typer.Option("--viewer", help="open the MuJoCo viewer")] = False,
-    perturb: Annotated[Optional[str], typer.Option(  # noqa: UP045
-        help="e.g. rotate:10deg@insert+0.5s")] = None,
-    ablate: Annotated[Optional[str], typer.Option(help="'reactive' removes the tactile "  # noqa: UP045
-                                                  "residual and the force loop")] = None,
+    perturb: Annotated[
+        str | None,
+        typer.Option(
+            help="e.g. rotate:10deg@insert+0.5s"
+        ),
+    ] = None,
+    ablate: Annotated[
+        str | None,
+        typer.Option(
+            help="'reactive' removes the tactile "
+            "residual and the force loop"
+        ),
+    ] = None,
     quiet: Annotated[bool, typer.Option("--quiet", help="summary only")] = False,
 ) -> None:
     """Execute a verified plan (in simulation with --sim) and judge success in the world."""
@@ -164,8 +199,10 @@ def run(
     from costream_compiler.plan import load_verified_plan
 
     if not sim:
-        typer.echo("error: only --sim is available on this machine (no robot connection); "
-                   "pass --sim", err=True)
+        typer.echo(
+            "error: only --sim is available on this machine (no robot connection); pass --sim",
+            err=True,
+        )
         raise typer.Exit(2)
     try:
         p = load_verified_plan(plan)
@@ -174,8 +211,9 @@ def run(
     from costream_runtime.run import RunOptions, run_plan_sim
 
     try:
-        opts = RunOptions(seed=seed, out_dir=out, viewer=viewer, perturb=perturb,
-                          ablate=ablate, verbose=not quiet)
+        opts = RunOptions(
+            seed=seed, out_dir=out, viewer=viewer, perturb=perturb, ablate=ablate, verbose=not quiet
+        )
     except ValueError as e:
         typer.echo(f"error: {e}", err=True)
         raise typer.Exit(2) from None
@@ -184,8 +222,9 @@ def run(
 
 
 @app.command()
-def report(run_dir: Annotated[Path, typer.Argument(help="run folder written by costream run")]
-           ) -> None:
+def report(
+    run_dir: Annotated[Path, typer.Argument(help="run folder written by costream run")],
+) -> None:
     """Plot force and pose error against time with stage boundaries and guard events."""
     from costream_runtime.report import make_report
 

@@ -40,7 +40,8 @@ def _scene_json(lt: LoadedTask) -> dict[str, Any]:
         d["pose"] = pose(o.pose)
         d["grasps"] = [{"id": g.id, "pose": pose(g.pose)} for g in o.grasps]
         d["affordances"] = [
-            {**a.model_dump(exclude_none=True), "pose": pose(a.pose)} for a in o.affordances]
+            {**a.model_dump(exclude_none=True), "pose": pose(a.pose)} for a in o.affordances
+        ]
         objects.append(d)
     return {
         "objects": objects,
@@ -64,21 +65,34 @@ def compile_loaded(lt: LoadedTask) -> dict[str, Any]:
         if not obj.grasps:
             from costream_compiler.errors import Diagnostic, InputError
 
-            raise InputError(Diagnostic(
-                f"held object '{obj.id}' has no grasp frame to say how it is held",
-                lt.scene_location("robot", "held_object"), code="schema"))
+            raise InputError(
+                Diagnostic(
+                    f"held object '{obj.id}' has no grasp frame to say how it is held",
+                    lt.scene_location("robot", "held_object"),
+                    code="schema",
+                )
+            )
         g = obj.grasps[0]
         held = HeldObject(obj.id, g.id, g.pose.to_se3())
     ctx = StageContext(panda_tcp_pose(np.array(robot.q)), held, None, None)
     stages = []
     task_dir = lt.task_path.resolve().parent
     for k, st in enumerate(task.stages):
+
         def locate(*path, _k=k):  # type: ignore[no-untyped-def]
             return lt.stage_location(_k, *path)
 
         packet, ctx = compile_stage(
-            k, st, ctx, res, cal, ctrl_lib[st.execution.controller_profile],
-            guard_lib[st.guards.profile], locate, task_dir)
+            k,
+            st,
+            ctx,
+            res,
+            cal,
+            ctrl_lib[st.execution.controller_profile],
+            guard_lib[st.guards.profile],
+            locate,
+            task_dir,
+        )
         stages.append(packet)
     sources = dict(sorted(lt.sources.items()))
     for name, path in profile_source_files(task.platform).items():

@@ -39,9 +39,12 @@ def _stiffness(profile: ControllerProfile, cal: Calibration) -> list[float]:
 def damping(K: list[float], cal: Calibration) -> list[float]:
     """Critical damping ``2 ζ sqrt(K m)`` for each axis's effective inertia ``m``."""
     m = cal.effective_inertia
-    return [2.0 * cal.damping_ratio * math.sqrt(k * (m["rotation_kgm2"] if a in ROT_AXES
-                                                      else m["translation_kg"]))
-            for a, k in zip(AXES, K, strict=True)]
+    return [
+        2.0
+        * cal.damping_ratio
+        * math.sqrt(k * (m["rotation_kgm2"] if a in ROT_AXES else m["translation_kg"]))
+        for a, k in zip(AXES, K, strict=True)
+    ]
 
 
 def compile_controller(stage: StageBase, profile: ControllerProfile, cal: Calibration) -> dict:
@@ -63,26 +66,40 @@ def compile_controller(stage: StageBase, profile: ControllerProfile, cal: Calibr
         "compliant_axes": [a in compliant for a in AXES],
         "admittance_axes": adm_axes,
         "admittance": {
-            "mass": [adm["mass"]["rotation_kgm2" if a in ROT_AXES else "translation_kg"]
-                     for a in AXES],
-            "damping": [adm["damping"]["rotation_nmsprad" if a in ROT_AXES else
-                                       "translation_nspm"] for a in AXES],
-            "stiffness": [adm["stiffness"]["rotation_nmprad" if a in ROT_AXES else
-                                           "translation_npm"] for a in AXES],
-            "max_correction": [adm["max_correction"]["rotation_rad" if a in ROT_AXES else
-                                                     "translation_m"] for a in AXES],
+            "mass": [
+                adm["mass"]["rotation_kgm2" if a in ROT_AXES else "translation_kg"] for a in AXES
+            ],
+            "damping": [
+                adm["damping"]["rotation_nmsprad" if a in ROT_AXES else "translation_nspm"]
+                for a in AXES
+            ],
+            "stiffness": [
+                adm["stiffness"]["rotation_nmprad" if a in ROT_AXES else "translation_npm"]
+                for a in AXES
+            ],
+            "max_correction": [
+                adm["max_correction"]["rotation_rad" if a in ROT_AXES else "translation_m"]
+                for a in AXES
+            ],
         },
         "force_target": force_target,
-        "error_clip": {"translation_m": cal.error_clip.translation_m,
-                       "rotation_rad": cal.error_clip.rotation_rad},
+        "error_clip": {
+            "translation_m": cal.error_clip.translation_m,
+            "rotation_rad": cal.error_clip.rotation_rad,
+        },
         "nullspace_stiffness": cal.nullspace_stiffness_nmprad,
         "nullspace_posture_q": list(cal.home_q),
     }
 
 
-def compile_bounds(stage: StageBase, guard: GuardProfile | None, cal: Calibration,
-                   controller_profile: str, nominal_duration_s: float) -> dict:
-    if guard is None or controller_profile == "free_space" and guard.force_limit == "low":
+def compile_bounds(
+    stage: StageBase,
+    guard: GuardProfile | None,
+    cal: Calibration,
+    controller_profile: str,
+    nominal_duration_s: float,
+) -> dict:
+    if guard is None or (controller_profile == "free_space" and guard.force_limit == "low"):
         force = cal.free_space_force_limit_n
     else:
         force = cal.force_limit_n[guard.force_limit]
@@ -101,8 +118,7 @@ def compile_bounds(stage: StageBase, guard: GuardProfile | None, cal: Calibratio
     }
 
 
-def compile_guards(stage: StageBase, bounds: dict, cal: Calibration, depth_m: float | None
-                   ) -> dict:
+def compile_guards(stage: StageBase, bounds: dict, cal: Calibration, depth_m: float | None) -> dict:
     """Guards with numeric thresholds. ``depth_m``: progress needed for ``depth_reached``."""
     success = []
     for s in stage.guards.success:
@@ -144,8 +160,9 @@ def compile_guards(stage: StageBase, bounds: dict, cal: Calibration, depth_m: fl
     if "timeout" not in present:
         failure.append({"type": "timeout", "timeout_s": bounds["timeout_s"], "implicit": True})
     if "joint_limit" not in present:
-        failure.append({"type": "joint_limit", "margin_rad": cal.joint_limit_margin_rad,
-                        "implicit": True})
+        failure.append(
+            {"type": "joint_limit", "margin_rad": cal.joint_limit_margin_rad, "implicit": True}
+        )
     return {"success": success, "failure": failure}
 
 
@@ -170,9 +187,11 @@ def compile_composition(stage: StageBase, cal: Calibration) -> dict:
         "motion_axes": axis_mask(c.ownership.motion),
         "residual_axes": axis_mask(c.ownership.residual),
         "force_axes": axis_mask(c.ownership.force),
-        "owned": {"motion": list(expand_axes(c.ownership.motion)),
-                  "residual": list(expand_axes(c.ownership.residual)),
-                  "force": list(expand_axes(c.ownership.force))},
+        "owned": {
+            "motion": list(expand_axes(c.ownership.motion)),
+            "residual": list(expand_axes(c.ownership.residual)),
+            "force": list(expand_axes(c.ownership.force)),
+        },
         "fallback": c.fallback.model_dump(),
         "staleness_s": dict(cal.staleness_s),
     }

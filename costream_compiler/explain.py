@@ -18,8 +18,9 @@ def _pose(d: dict[str, list[float]]) -> str:
     pitch = math.degrees(math.asin(max(-1.0, min(1.0, -R[2, 0]))))
     roll = math.degrees(math.atan2(R[2, 1], R[2, 2]))
     yaw = math.degrees(math.atan2(R[1, 0], R[0, 0]))
-    return (f"pos [{p[0]:.4f}, {p[1]:.4f}, {p[2]:.4f}] m, rpy [{roll:.1f}, {pitch:.1f}, "
-            f"{yaw:.1f}] deg")
+    return (
+        f"pos [{p[0]:.4f}, {p[1]:.4f}, {p[2]:.4f}] m, rpy [{roll:.1f}, {pitch:.1f}, {yaw:.1f}] deg"
+    )
 
 
 def _axes(mask: list[bool]) -> str:
@@ -31,24 +32,45 @@ def stage_summaries(plan: dict[str, Any]) -> list[dict[str, Any]]:
     out = []
     for s in plan["stages"]:
         m = s["motion"]
-        out.append({
-            "name": s["name"], "kind": s["kind"], "task_frame": s["task_frame"],
-            "tool": s["tool"], "anchor": s["anchor"], "grounding": s["grounding"],
-            "motion": {k: m[k] for k in ("template", "speed", "duration_s", "path_length_m",
-                                         "peak_linear_speed_mps", "peak_angular_speed_radps")}
-            | {"samples": len(m["t"])},
-            "controller": {k: s["controller"][k] for k in ("profile", "mode", "stiffness",
-                                                            "damping", "admittance_axes")},
-            "bounds": s["bounds"], "guards": s["guards"], "recovery": s["recovery"],
-            "composition": s["composition"], "gripper": s["gripper"],
-        })
+        out.append(
+            {
+                "name": s["name"],
+                "kind": s["kind"],
+                "task_frame": s["task_frame"],
+                "tool": s["tool"],
+                "anchor": s["anchor"],
+                "grounding": s["grounding"],
+                "motion": {
+                    k: m[k]
+                    for k in (
+                        "template",
+                        "speed",
+                        "duration_s",
+                        "path_length_m",
+                        "peak_linear_speed_mps",
+                        "peak_angular_speed_radps",
+                    )
+                }
+                | {"samples": len(m["t"])},
+                "controller": {
+                    k: s["controller"][k]
+                    for k in ("profile", "mode", "stiffness", "damping", "admittance_axes")
+                },
+                "bounds": s["bounds"],
+                "guards": s["guards"],
+                "recovery": s["recovery"],
+                "composition": s["composition"],
+                "gripper": s["gripper"],
+            }
+        )
     return out
 
 
 def explain_plan(plan: dict[str, Any]) -> str:
     lines = [
         f"Plan for: {plan['instruction']}",
-        f"platform {plan['platform']['id']} (calibration {plan['platform']['calibration_sha256'][:12]}),"
+        f"platform {plan['platform']['id']} "
+        f"(calibration {plan['platform']['calibration_sha256'][:12]}),"
         f" compiler {plan['compiler_version']}, schema {plan['schema_version']}, "
         f"sha256 {plan['plan_sha256'][:12]}",
         "",
@@ -63,36 +85,44 @@ def explain_plan(plan: dict[str, Any]) -> str:
         how = g["method"]
         if how in ("cold", "warm"):
             terms = ", ".join(f"{t['name']}={t['value']:.2e}" for t in g.get("terms", []))
-            how = (f"solved ({how} start, {g['iterations']} iterations, cost {g['cost']:.2e}; "
-                   f"{terms})")
+            how = (
+                f"solved ({how} start, {g['iterations']} iterations, cost {g['cost']:.2e}; {terms})"
+            )
         lines.append(f"    anchor T_W_I: {_pose(s['anchor'])}  [{how}; source {g['source']}]")
         lines.append(
             f"    motion: {m['template']} at {m['speed']} speed, {m['duration_s']:.2f} s, "
             f"path {m['path_length_m'] * 1000:.1f} mm, peak {m['peak_linear_speed_mps'] * 1000:.0f}"
             f" mm/s and {math.degrees(m['peak_angular_speed_radps']):.0f} deg/s, "
-            f"{len(m['t'])} samples")
+            f"{len(m['t'])} samples"
+        )
         K = c["stiffness"]
         lines.append(
             f"    controller: {c['profile']} ({c['mode']}), stiffness "
             f"[{', '.join(f'{k:.0f}' for k in K[:3])}] N/m, "
             f"[{', '.join(f'{k:.0f}' for k in K[3:])}] Nm/rad, damping critical; "
-            f"admittance on {_axes(c['admittance_axes'])}")
+            f"admittance on {_axes(c['admittance_axes'])}"
+        )
         comp = s["composition"]
         lines.append(
             f"    composition: {comp['frame']} frame; residual on {_axes(comp['residual_axes'])}"
             f" within {b['residual_translation_m'] * 1000:.1f} mm / "
             f"{math.degrees(b['residual_rotation_rad']):.1f} deg; fallback: anchor "
             f"{comp['fallback']['anchor']}, motion {comp['fallback']['motion']}, residual "
-            f"{comp['fallback']['residual']}")
+            f"{comp['fallback']['residual']}"
+        )
         succ = ", ".join(x["type"] for x in g_list(s, "success"))
         fail = ", ".join(_guard_text(x) for x in g_list(s, "failure"))
         lines.append(f"    done when: {succ}; fails on: {fail}")
-        rec = "; ".join(_rec_text(r) for r in s["recovery"]) or "none (stage failure stops the task)"
+        rec = (
+            "; ".join(_rec_text(r) for r in s["recovery"]) or "none (stage failure stops the task)"
+        )
         lines.append(f"    recovery: {rec}")
         if s["gripper"]["command"] != "keep":
             gr = s["gripper"]
-            lines.append(f"    gripper: {gr['command']} (width {gr['width_m'] * 1000:.0f} mm, "
-                         f"force {gr['force_n']:.0f} N)")
+            lines.append(
+                f"    gripper: {gr['command']} (width {gr['width_m'] * 1000:.0f} mm, "
+                f"force {gr['force_n']:.0f} N)"
+            )
         lines.append("")
     return "\n".join(lines)
 
@@ -110,7 +140,9 @@ def _guard_text(g: dict[str, Any]) -> str:
     if t == "no_progress":
         return f"no progress for {g['timeout_s']} s"
     if t == "slip":
-        return f"slip > {g['translation_m'] * 1000:.1f} mm / {math.degrees(g['rotation_rad']):.1f} deg"
+        return (
+            f"slip > {g['translation_m'] * 1000:.1f} mm / {math.degrees(g['rotation_rad']):.1f} deg"
+        )
     return t
 
 
@@ -131,8 +163,11 @@ def resolved_profiles(platform: str) -> dict[str, Any]:
     for name, p in controller_profiles().items():
         K = _stiffness(p, cal)
         ctrl[name] = {
-            "description": p.description, "mode": p.mode, "compliant_axes": p.compliant_axes,
-            "stiffness_levels": p.stiffness, "stiffness": dict(zip(AXES, K, strict=True)),
+            "description": p.description,
+            "mode": p.mode,
+            "compliant_axes": p.compliant_axes,
+            "stiffness_levels": p.stiffness,
+            "stiffness": dict(zip(AXES, K, strict=True)),
             "damping": {a: round(d, 3) for a, d in zip(AXES, damping(K, cal), strict=True)},
             "force_target_n": {a: cal.force_target_n[lvl] for a, lvl in p.force_target.items()},
         }
@@ -155,16 +190,24 @@ def format_profiles(data: dict[str, Any]) -> str:
         K = p["stiffness"]
         lines.append(f"  {n} ({p['mode']}; compliant: {' '.join(p['compliant_axes']) or 'none'})")
         lines.append(f"      {p['description']}")
-        lines.append("      stiffness " + ", ".join(
-            f"{a}={K[a]:.0f}" + (" Nm/rad" if a.startswith("r") else " N/m") for a in AXES))
+        lines.append(
+            "      stiffness "
+            + ", ".join(
+                f"{a}={K[a]:.0f}" + (" Nm/rad" if a.startswith("r") else " N/m") for a in AXES
+            )
+        )
         if p["force_target_n"]:
-            lines.append("      force target " + ", ".join(
-                f"{a}={v:.0f} N" for a, v in p["force_target_n"].items()))
+            lines.append(
+                "      force target "
+                + ", ".join(f"{a}={v:.0f} N" for a, v in p["force_target_n"].items())
+            )
     lines += ["", "Guard profiles:"]
     for n, g in data["guard_profiles"].items():
         npt = g["no_progress_timeout_s"]
-        lines.append(f"  {n}: force <= {g['force_limit_n']:.0f} N, torque <= "
-                     f"{g['torque_limit_nm']:.1f} Nm, no-progress timeout "
-                     f"{'disabled' if npt is None else f'{npt:.1f} s'}, retries {g['retries']}")
+        lines.append(
+            f"  {n}: force <= {g['force_limit_n']:.0f} N, torque <= "
+            f"{g['torque_limit_nm']:.1f} Nm, no-progress timeout "
+            f"{'disabled' if npt is None else f'{npt:.1f} s'}, retries {g['retries']}"
+        )
         lines.append(f"      {g['description']}")
     return "\n".join(lines)

@@ -30,8 +30,9 @@ class FrameResolver:
             refs.extend(f"{o.id}.{p.id}" for p in [*o.grasps, *o.affordances])
         return refs
 
-    def check(self, ref: str, where: SourceLocation | None, allow_tcp: bool = False
-              ) -> Diagnostic | None:
+    def check(
+        self, ref: str, where: SourceLocation | None, allow_tcp: bool = False
+    ) -> Diagnostic | None:
         """A diagnostic if ``ref`` names nothing, else None."""
         if allow_tcp and ref == "tcp":
             return None
@@ -39,19 +40,29 @@ class FrameResolver:
         if part:
             obj = self.objects.get(obj_id)
             if obj is None:
-                return Diagnostic(f"reference '{ref}' names unknown object '{obj_id}'", where,
-                                  choices=sorted(self.objects), code="unknown-ref")
+                return Diagnostic(
+                    f"reference '{ref}' names unknown object '{obj_id}'",
+                    where,
+                    choices=sorted(self.objects),
+                    code="unknown-ref",
+                )
             parts = [p.id for p in [*obj.grasps, *obj.affordances]]
             if part not in parts:
                 return Diagnostic(
-                    f"object '{obj_id}' has no grasp or affordance '{part}'", where,
-                    choices=parts, code="unknown-ref")
+                    f"object '{obj_id}' has no grasp or affordance '{part}'",
+                    where,
+                    choices=parts,
+                    code="unknown-ref",
+                )
             return None
         if ref in self.objects or ref in self.frames or ref == "world":
             return None
-        return Diagnostic(f"unknown frame '{ref}'", where,
-                          choices=(["tcp"] if allow_tcp else []) + self.valid_refs(),
-                          code="unknown-ref")
+        return Diagnostic(
+            f"unknown frame '{ref}'",
+            where,
+            choices=(["tcp"] if allow_tcp else []) + self.valid_refs(),
+            code="unknown-ref",
+        )
 
     def find_cycle(self) -> list[str] | None:
         """The first cycle among scene frames' parents, or None."""
@@ -59,7 +70,7 @@ class FrameResolver:
 
         def visit(fid: str, stack: list[str]) -> list[str] | None:
             if state.get(fid) == 1:
-                return [*stack[stack.index(fid):], fid]
+                return [*stack[stack.index(fid) :], fid]
             if state.get(fid) == 2:
                 return None
             state[fid] = 1

@@ -63,8 +63,9 @@ def load_task(path: Path) -> LoadedTask:
     text = read_text_checked(path, display)
     task_yaml = load_yaml_text(text, display)
     if not isinstance(task_yaml.data, dict):
-        raise InputError(Diagnostic("a task file must be a YAML mapping",
-                                    task_yaml.location(()), code="schema"))
+        raise InputError(
+            Diagnostic("a task file must be a YAML mapping", task_yaml.location(()), code="schema")
+        )
     tf = validate_model(TaskFile, task_yaml)
     sources = {path.name: _sha(text)}
 
@@ -73,14 +74,23 @@ def load_task(path: Path) -> LoadedTask:
         task_dir = path.resolve().parent
         scene_path = (task_dir / tf.scene).resolve()
         if not scene_path.is_relative_to(task_dir):
-            raise InputError(Diagnostic(
-                f"scene path '{tf.scene}' leaves the task's folder {task_dir}",
-                task_yaml.location(("scene",)),
-                expected="a path inside the task's folder", code="path-escape"))
+            raise InputError(
+                Diagnostic(
+                    f"scene path '{tf.scene}' leaves the task's folder {task_dir}",
+                    task_yaml.location(("scene",)),
+                    expected="a path inside the task's folder",
+                    code="path-escape",
+                )
+            )
         scene_display = str(path.parent / tf.scene)
         if not scene_path.is_file():
-            raise InputError(Diagnostic(f"scene file '{tf.scene}' not found",
-                                        task_yaml.location(("scene",)), code="missing-file"))
+            raise InputError(
+                Diagnostic(
+                    f"scene file '{tf.scene}' not found",
+                    task_yaml.location(("scene",)),
+                    code="missing-file",
+                )
+            )
         scene_yaml = load_yaml_file(scene_path, scene_display)
         scene = validate_model(Scene, scene_yaml)
         sources[str(scene_path.relative_to(task_dir))] = file_sha(scene_path)
@@ -93,22 +103,23 @@ def load_task(path: Path) -> LoadedTask:
         from costream_compiler.templates import expand_template
 
         stages_yaml, template_sources = expand_template(
-            tf.template, scene, task_yaml.location(("template",)))
+            tf.template, scene, task_yaml.location(("template",))
+        )
         sources.update(template_sources)
         stages_prefix: tuple[str | int, ...] = ()
-        stages_data = stages_yaml.data
     else:
         stages_yaml, stages_prefix = task_yaml, ("stages",)
-        stages_data = task_yaml.data["stages"]
 
     if tf.template is not None:
         stages = validate_model(_StageList, stages_yaml, stages_prefix).root
     else:
         stages = tf.stages or []
-    task = ResolvedTask(instruction=tf.instruction, platform=tf.platform, scene=scene,
-                        stages=stages, lint=tf.lint)
-    loaded = LoadedTask(task, path, task_yaml, scene_yaml, scene_prefix, stages_yaml,
-                        stages_prefix, sources)
+    task = ResolvedTask(
+        instruction=tf.instruction, platform=tf.platform, scene=scene, stages=stages, lint=tf.lint
+    )
+    loaded = LoadedTask(
+        task, path, task_yaml, scene_yaml, scene_prefix, stages_yaml, stages_prefix, sources
+    )
     diags = cross_check(loaded)
     if diags:
         raise InputError(diags)
@@ -125,13 +136,23 @@ def cross_check(lt: LoadedTask) -> list[Diagnostic]:
     seen: dict[str, int] = {}
     for i, o in enumerate(scene.objects):
         if o.id in seen:
-            diags.append(Diagnostic(f"duplicate object id '{o.id}' (first at objects[{seen[o.id]}])",
-                                    lt.scene_location("objects", i, "id"), code="duplicate"))
+            diags.append(
+                Diagnostic(
+                    f"duplicate object id '{o.id}' (first at objects[{seen[o.id]}])",
+                    lt.scene_location("objects", i, "id"),
+                    code="duplicate",
+                )
+            )
         seen[o.id] = i
     for i, f in enumerate(scene.frames):
         if f.id in seen or f.id in ("world", "tcp"):
-            diags.append(Diagnostic(f"frame id '{f.id}' is already used", lt.scene_location(
-                "frames", i, "id"), code="duplicate"))
+            diags.append(
+                Diagnostic(
+                    f"frame id '{f.id}' is already used",
+                    lt.scene_location("frames", i, "id"),
+                    code="duplicate",
+                )
+            )
         seen[f.id] = i
     res = FrameResolver(scene)
     for i, f in enumerate(scene.frames):
@@ -141,23 +162,43 @@ def cross_check(lt: LoadedTask) -> list[Diagnostic]:
     cyc = res.find_cycle() if not diags else None
     if cyc:
         i = [f.id for f in scene.frames].index(cyc[0])
-        diags.append(Diagnostic("frame cycle: " + " -> ".join(cyc), lt.scene_location(
-            "frames", i, "parent"), code="frame-cycle"))
+        diags.append(
+            Diagnostic(
+                "frame cycle: " + " -> ".join(cyc),
+                lt.scene_location("frames", i, "parent"),
+                code="frame-cycle",
+            )
+        )
     for i, p in enumerate(scene.predicates):
         for j, a in enumerate(p.args):
             if a not in res.objects and a not in res.frames and a != "robot":
-                diags.append(Diagnostic(f"predicate argument '{a}' is not an object", lt.scene_location(
-                    "predicates", i, "args", j), choices=sorted(res.objects), code="unknown-ref"))
+                diags.append(
+                    Diagnostic(
+                        f"predicate argument '{a}' is not an object",
+                        lt.scene_location("predicates", i, "args", j),
+                        choices=sorted(res.objects),
+                        code="unknown-ref",
+                    )
+                )
     if scene.robot.held_object and scene.robot.held_object not in res.objects:
-        diags.append(Diagnostic(f"held object '{scene.robot.held_object}' is not in the scene",
-                                lt.scene_location("robot", "held_object"),
-                                choices=sorted(res.objects), code="unknown-ref"))
+        diags.append(
+            Diagnostic(
+                f"held object '{scene.robot.held_object}' is not in the scene",
+                lt.scene_location("robot", "held_object"),
+                choices=sorted(res.objects),
+                code="unknown-ref",
+            )
+        )
     names: dict[str, int] = {}
     for k, st in enumerate(lt.task.stages):
         if st.name in names:
-            diags.append(Diagnostic(
-                f"duplicate stage name '{st.name}' (first at stages[{names[st.name]}])",
-                lt.stage_location(k, "name"), code="duplicate"))
+            diags.append(
+                Diagnostic(
+                    f"duplicate stage name '{st.name}' (first at stages[{names[st.name]}])",
+                    lt.stage_location(k, "name"),
+                    code="duplicate",
+                )
+            )
         names[st.name] = k
         refs: list[tuple[str, tuple[str | int, ...], bool]] = []
         if st.target is not None:  # type: ignore[attr-defined]

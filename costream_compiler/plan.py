@@ -34,8 +34,9 @@ def _check_finite(obj: Any, path: str = "") -> None:
 
 
 def canonical_json(obj: Any) -> str:
-    return json.dumps(obj, sort_keys=True, separators=(",", ":"), ensure_ascii=False,
-                      allow_nan=False)
+    return json.dumps(
+        obj, sort_keys=True, separators=(",", ":"), ensure_ascii=False, allow_nan=False
+    )
 
 
 def plan_hash(plan: dict[str, Any]) -> str:
@@ -82,28 +83,32 @@ def read_plan(path: Path) -> dict[str, Any]:
         plan = json.loads(text)
     except json.JSONDecodeError as e:
         raise PlanVerificationError(
-            "not-json", f"{path}:{e.lineno}:{e.colno}: not valid JSON: {e.msg}") from None
+            "not-json", f"{path}:{e.lineno}:{e.colno}: not valid JSON: {e.msg}"
+        ) from None
     if not isinstance(plan, dict):
         raise PlanVerificationError("not-json", f"{path}: a plan is a JSON object")
     return plan
 
 
-def verify_plan(plan: dict[str, Any], source: str = "plan",
-                check_calibration: bool = True) -> dict[str, Any]:
+def verify_plan(
+    plan: dict[str, Any], source: str = "plan", check_calibration: bool = True
+) -> dict[str, Any]:
     """Refuse an unknown schema version, a tampered plan, or one for another calibration."""
     version = plan.get("schema_version")
     if version not in SUPPORTED_SCHEMA_VERSIONS:
         raise PlanVerificationError(
             "schema-version",
             f"{source}: unknown plan schema version {version!r}; this runtime reads "
-            f"{', '.join(SUPPORTED_SCHEMA_VERSIONS)} (recompile the task)")
+            f"{', '.join(SUPPORTED_SCHEMA_VERSIONS)} (recompile the task)",
+        )
     stored = plan.get("plan_sha256")
     actual = plan_hash(plan)
     if stored != actual:
         raise PlanVerificationError(
             "tampered",
             f"{source}: plan hash mismatch (stored {str(stored)[:12]}…, content "
-            f"{actual[:12]}…): the plan was modified after compilation; recompile it")
+            f"{actual[:12]}…): the plan was modified after compilation; recompile it",
+        )
     if check_calibration:
         from costream_compiler.profiles import available_platforms, calibration_sha256
 
@@ -112,14 +117,16 @@ def verify_plan(plan: dict[str, Any], source: str = "plan",
             raise PlanVerificationError(
                 "platform",
                 f"{source}: plan was compiled for platform {platform!r}, which has no "
-                f"calibration here; available: {', '.join(available_platforms())}")
+                f"calibration here; available: {', '.join(available_platforms())}",
+            )
         want = calibration_sha256(platform)
         got = plan["platform"].get("calibration_sha256")
         if got != want:
             raise PlanVerificationError(
                 "calibration",
                 f"{source}: plan was compiled against calibration {str(got)[:12]}… of "
-                f"'{platform}' but the installed calibration is {want[:12]}…; recompile")
+                f"'{platform}' but the installed calibration is {want[:12]}…; recompile",
+            )
     return plan
 
 
@@ -127,6 +134,6 @@ def load_verified_plan(path: Path, platform: str | None = None) -> dict[str, Any
     plan = verify_plan(read_plan(path), str(path))
     if platform is not None and plan["platform"]["id"] != platform:
         raise PlanVerificationError(
-            "platform", f"{path}: plan is for platform '{plan['platform']['id']}', "
-            f"not '{platform}'")
+            "platform", f"{path}: plan is for platform '{plan['platform']['id']}', not '{platform}'"
+        )
     return plan

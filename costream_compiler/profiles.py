@@ -42,7 +42,9 @@ class ControllerProfile(StrictModel):
     def _all_axes(self) -> ControllerProfile:
         missing = {"x", "y", "z", "rx", "ry", "rz"} - set(self.stiffness)
         if missing:
-            raise ValueError(f"stiffness must give a level for every axis; missing {sorted(missing)}")
+            raise ValueError(
+                f"stiffness must give a level for every axis; missing {sorted(missing)}"
+            )
         return self
 
 
@@ -131,7 +133,9 @@ class Calibration(StrictModel):
         problems = []
         for lvl, s in self.speed.items():
             if s.v_mps > m * hw.cartesian_velocity_limit_mps:
-                problems.append(f"speed.{lvl}.v_mps {s.v_mps} > {m} x {hw.cartesian_velocity_limit_mps}")
+                problems.append(
+                    f"speed.{lvl}.v_mps {s.v_mps} > {m} x {hw.cartesian_velocity_limit_mps}"
+                )
             if s.a_mps2 > m * hw.cartesian_acceleration_limit_mps2:
                 problems.append(f"speed.{lvl}.a_mps2 exceeds the margin-scaled limit")
             if s.w_radps > m * hw.cartesian_angular_velocity_limit_radps:
@@ -141,8 +145,10 @@ class Calibration(StrictModel):
         if self.gripper["grasp_force_n"] > hw.gripper_continuous_force_n:
             problems.append("gripper.grasp_force_n exceeds the hand's continuous force")
         for lvl, b in self.residual_bounds.items():
-            if (b.translation_m > self.residual_limit.translation_m
-                    or b.rotation_rad > self.residual_limit.rotation_rad):
+            if (
+                b.translation_m > self.residual_limit.translation_m
+                or b.rotation_rad > self.residual_limit.rotation_rad
+            ):
                 problems.append(f"residual_bounds.{lvl} exceeds residual_limit")
         if problems:
             raise ValueError("calibration outside its safety margin: " + "; ".join(problems))
@@ -200,7 +206,9 @@ def calibration_path(platform: str) -> Path:
 
 @lru_cache(maxsize=8)
 def load_calibration(platform: str) -> Calibration:
-    return _load_model(calibration_path(platform), Calibration, _display(calibration_path(platform)))
+    return _load_model(
+        calibration_path(platform), Calibration, _display(calibration_path(platform))
+    )
 
 
 def file_sha256(path: Path) -> str:

@@ -74,7 +74,12 @@ def matrix_to_quat_wxyz(R: np.ndarray) -> np.ndarray:
 def rpy_to_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
     """``R = Rz(yaw) @ Ry(pitch) @ Rx(roll)`` (fixed-axis XYZ, angles in radians)."""
     cr, sr, cp, sp, cy, sy = (
-        np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch), np.cos(yaw), np.sin(yaw)
+        np.cos(roll),
+        np.sin(roll),
+        np.cos(pitch),
+        np.sin(pitch),
+        np.cos(yaw),
+        np.sin(yaw),
     )
     return np.array(
         [
@@ -135,9 +140,7 @@ def _V(w: np.ndarray) -> np.ndarray:
     K = _skew(w)
     if th < 1e-6:
         return np.eye(3) + 0.5 * K + K @ K / 6.0
-    return (
-        np.eye(3) + (1.0 - np.cos(th)) / th**2 * K + (th - np.sin(th)) / th**3 * K @ K
-    )
+    return np.eye(3) + (1.0 - np.cos(th)) / th**2 * K + (th - np.sin(th)) / th**3 * K @ K
 
 
 def _V_inv(w: np.ndarray) -> np.ndarray:

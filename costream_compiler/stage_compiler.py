@@ -45,14 +45,18 @@ class StageContext:
     prev_anchor: SE3 | None
 
 
-def _ground(stage: StageBase, res: FrameResolver, ctx: StageContext, T_W_tool: SE3,
-            locate) -> tuple[SE3, dict[str, Any]]:  # type: ignore[no-untyped-def]
+def _ground(
+    stage: StageBase, res: FrameResolver, ctx: StageContext, T_W_tool: SE3, locate
+) -> tuple[SE3, dict[str, Any]]:  # type: ignore[no-untyped-def]
     task_frame = stage.frames.task_frame or getattr(stage, "target", None)
     if stage.frames.grounding == "current_pose" or task_frame is None:
         return ctx.T_W_tcp, {"method": "current_pose", "source": "current_pose"}
     if not stage.objective.residuals:
-        return res.pose(task_frame), {"method": "exact", "source": stage.frames.grounding,
-                                      "frame": task_frame}
+        return res.pose(task_frame), {
+            "method": "exact",
+            "source": stage.frames.grounding,
+            "frame": task_frame,
+        }
     from costream_compiler import grounding as g
 
     terms = []
@@ -61,37 +65,58 @@ def _ground(stage: StageBase, res: FrameResolver, ctx: StageContext, T_W_tool: S
         if term.type == "frame_align":
             terms.append(g.FrameAlign(T_W_t, weight=term.weight))
         elif term.type == "point_align":
-            terms.append(g.PointAlign(term.point_I, T_W_t @ np.array(term.point_target),
-                                      weight=term.weight))
+            terms.append(
+                g.PointAlign(term.point_I, T_W_t @ np.array(term.point_target), weight=term.weight)
+            )
         elif term.type == "axis_align":
             a_t = T_W_t.rotation[:, "xyz".index(term.target_axis)]
             a_I = np.eye(3)[:, "xyz".index(term.axis_I)]
             terms.append(g.AxisAlign(a_I, a_t, weight=term.weight, sign_aware=term.sign_aware))
         elif term.type == "orientation_align":
-            terms.append(g.OrientationAlign(T_W_t.rotation, weight=term.weight,
-                                            free_axis=term.free_axis))
+            terms.append(
+                g.OrientationAlign(T_W_t.rotation, weight=term.weight, free_axis=term.free_axis)
+            )
         elif term.type == "standoff":
             sign = -1.0 if term.axis.startswith("-") else 1.0
             axis = sign * T_W_t.rotation[:, "xyz".index(term.axis[-1])]
-            terms.append(g.Standoff(term.point_I, T_W_t @ np.array(term.point_target), axis,
-                                    term.distance_m, weight=term.weight))
+            terms.append(
+                g.Standoff(
+                    term.point_I,
+                    T_W_t @ np.array(term.point_target),
+                    axis,
+                    term.distance_m,
+                    weight=term.weight,
+                )
+            )
         elif term.type == "point_on_plane":
-            terms.append(g.PointOnPlane(term.point_I, T_W_t.translation, T_W_t.rotation[:, 2],
-                                        weight=term.weight))
+            terms.append(
+                g.PointOnPlane(
+                    term.point_I, T_W_t.translation, T_W_t.rotation[:, 2], weight=term.weight
+                )
+            )
     warm = ctx.prev_anchor if ctx.prev_task_frame == task_frame else T_W_tool
     tol = {"tight": 1e-8, "medium": 1e-5, "loose": 1e-3}[stage.objective.tolerance]
     try:
         r = g.solve(terms, warm_start=warm, tolerance=tol)
     except g.GroundingError as e:
-        raise InputError(Diagnostic(
-            f"grounding of stage '{stage.name}' failed: {e}", locate("objective", "residuals"),
-            code="grounding")) from None
+        raise InputError(
+            Diagnostic(
+                f"grounding of stage '{stage.name}' failed: {e}",
+                locate("objective", "residuals"),
+                code="grounding",
+            )
+        ) from None
     report = {
-        "method": r.method, "source": stage.frames.grounding, "frame": task_frame,
-        "converged": bool(r.converged), "cost": float(f"{r.cost:.3e}"),
+        "method": r.method,
+        "source": stage.frames.grounding,
+        "frame": task_frame,
+        "converged": bool(r.converged),
+        "cost": float(f"{r.cost:.3e}"),
         "iterations": int(r.iterations),
-        "terms": [{"name": t.name, "weight": t.weight, "value": float(f"{t.value:.3e}"),
-                   "units": t.units} for t in r.terms],
+        "terms": [
+            {"name": t.name, "weight": t.weight, "value": float(f"{t.value:.3e}"), "units": t.units}
+            for t in r.terms
+        ],
     }
     return r.T_W_I, report
 
@@ -100,12 +125,23 @@ def _limits(stage: StageBase, cal: Calibration):  # type: ignore[no-untyped-def]
     from costream_compiler.motion.timing import MotionLimits
 
     s = cal.speed[stage.execution.speed]
-    return MotionLimits(v_max_mps=s.v_mps, a_max_mps2=s.a_mps2, w_max_radps=s.w_radps,
-                        alpha_max_radps2=s.alpha_radps2)
+    return MotionLimits(
+        v_max_mps=s.v_mps,
+        a_max_mps2=s.a_mps2,
+        w_max_radps=s.w_radps,
+        alpha_max_radps2=s.alpha_radps2,
+    )
 
 
-def _motion(stage: StageBase, T_I_tool_start: SE3, T_W_I: SE3, cal: Calibration,
-            res: FrameResolver, locate, task_dir):  # type: ignore[no-untyped-def]
+def _motion(
+    stage: StageBase,
+    T_I_tool_start: SE3,
+    T_W_I: SE3,
+    cal: Calibration,
+    res: FrameResolver,
+    locate,
+    task_dir,
+):  # type: ignore[no-untyped-def]
     """The tool's nominal motion in I and its nominal goal (where the next stage starts)."""
     from costream_compiler.motion import templates as mt
 
@@ -125,21 +161,28 @@ def _motion(stage: StageBase, T_I_tool_start: SE3, T_W_I: SE3, cal: Calibration,
         m = mt.min_jerk_to(T_I_tool_start, goal, lim)
     elif name == "guarded_descent":
         goal = SE3.from_translation([0.0, 0.0, 0.0])
-        over = p.overshoot_m if p.overshoot_m is not None else (
-            0.0 if stage.kind == "grasp" else cal.overshoot_m)  # type: ignore[attr-defined]
+        over = (
+            p.overshoot_m
+            if p.overshoot_m is not None
+            else (0.0 if stage.kind == "grasp" else cal.overshoot_m)
+        )  # type: ignore[attr-defined]
         m = mt.guarded_descent(T_I_tool_start, goal, lim, overshoot_m=over)
     elif name == "insertion":
         depth = p.depth_m or 0.0
         goal = SE3.from_translation([0.0, 0.0, depth])
         s = cal.search
-        m = mt.insertion(T_I_tool_start, depth - float(T_I_tool_start.translation[2]), lim,
-                         search=p.search, search_radius_m=s["spiral_radius_m"],
-                         search_pitch_m=s["spiral_pitch_m"],
-                         wiggle_amplitude_rad=s["wiggle_amplitude_rad"])
+        m = mt.insertion(
+            T_I_tool_start,
+            depth - float(T_I_tool_start.translation[2]),
+            lim,
+            search=p.search,
+            search_radius_m=s["spiral_radius_m"],
+            search_pitch_m=s["spiral_pitch_m"],
+            wiggle_amplitude_rad=s["wiggle_amplitude_rad"],
+        )
     elif name == "press_and_hold":
         goal = SE3.from_translation([0.0, 0.0, 0.0])
-        m = mt.press_and_hold(T_I_tool_start, goal, p.press_depth_m or cal.overshoot_m,
-                              dwell, lim)
+        m = mt.press_and_hold(T_I_tool_start, goal, p.press_depth_m or cal.overshoot_m, dwell, lim)
     elif name == "lift":
         up_I = T_W_I.rotation.T @ np.array([0.0, 0.0, 1.0])
         m = mt.lift(T_I_tool_start, p.height_m or 0.0, lim, up_I)
@@ -150,9 +193,13 @@ def _motion(stage: StageBase, T_I_tool_start: SE3, T_W_I: SE3, cal: Calibration,
         m = mt.transfer(T_I_tool_start, goal, p.clearance_m or 0.05, lim, up_I)
     elif name == "coverage":
         if p.region_m is None or p.lane_spacing_m is None:
-            raise InputError(Diagnostic("template 'coverage' needs params region_m and "
-                                        "lane_spacing_m", locate("execution", "params"),
-                                        code="schema"))
+            raise InputError(
+                Diagnostic(
+                    "template 'coverage' needs params region_m and lane_spacing_m",
+                    locate("execution", "params"),
+                    code="schema",
+                )
+            )
         m = mt.coverage(T_I_tool_start, tuple(p.region_m), p.lane_spacing_m, lim, p.pattern)
         goal = m.end
     elif name == "release_retreat":
@@ -163,10 +210,16 @@ def _motion(stage: StageBase, T_I_tool_start: SE3, T_W_I: SE3, cal: Calibration,
         goal = T_I_tool_start
     elif name == "keypoint_track":
         if not p.track_file:
-            raise InputError(Diagnostic("template 'keypoint_track' needs params.track_file",
-                                        locate("execution", "params"), code="schema"))
-        m, goal = _track_motion(stage, p.track_file, T_I_tool_start, T_W_I, res, locate,
-                                task_dir, lim)
+            raise InputError(
+                Diagnostic(
+                    "template 'keypoint_track' needs params.track_file",
+                    locate("execution", "params"),
+                    code="schema",
+                )
+            )
+        m, goal = _track_motion(
+            stage, p.track_file, T_I_tool_start, T_W_I, res, locate, task_dir, lim
+        )
     else:  # pragma: no cover - the schema's Literal prevents this
         raise AssertionError(name)
     return m, goal
@@ -177,14 +230,19 @@ def _track_motion(stage, track_file, T_I_tool_start, T_W_I, res, locate, task_di
 
     path = (task_dir / track_file).resolve()
     if not path.is_relative_to(task_dir.resolve()):
-        raise InputError(Diagnostic(f"track file '{track_file}' leaves the task's folder",
-                                    locate("execution", "params", "track_file"),
-                                    code="path-escape"))
+        raise InputError(
+            Diagnostic(
+                f"track file '{track_file}' leaves the task's folder",
+                locate("execution", "params", "track_file"),
+                code="path-escape",
+            )
+        )
     try:
         m = kt.motion_from_track_file(path, T_W_I=T_W_I, T_I_start=T_I_tool_start)
     except kt.TrackFileError as e:
-        raise InputError(Diagnostic(str(e), locate("execution", "params", "track_file"),
-                                    code="track-file")) from None
+        raise InputError(
+            Diagnostic(str(e), locate("execution", "params", "track_file"), code="track-file")
+        ) from None
     return m, m.end
 
 
@@ -206,14 +264,23 @@ def _right_multiply(motion, T_tool_tcp: SE3):  # type: ignore[no-untyped-def]
 
         return evaluate
 
-    pieces = tuple(dataclasses.replace(pc, evaluate=wrap(pc.evaluate), keep_grid=False)
-                   for pc in motion.pieces)
+    pieces = tuple(
+        dataclasses.replace(pc, evaluate=wrap(pc.evaluate), keep_grid=False) for pc in motion.pieces
+    )
     return Motion(pieces, motion.max_interp_error_m, motion.max_interp_error_rad)
 
 
-def compile_stage(index: int, stage: StageBase, ctx: StageContext, res: FrameResolver,
-                  cal: Calibration, ctrl: ControllerProfile, guard: GuardProfile | None,
-                  locate, task_dir) -> tuple[dict[str, Any], StageContext]:  # type: ignore[no-untyped-def]
+def compile_stage(
+    index: int,
+    stage: StageBase,
+    ctx: StageContext,
+    res: FrameResolver,
+    cal: Calibration,
+    ctrl: ControllerProfile,
+    guard: GuardProfile | None,
+    locate,
+    task_dir,
+) -> tuple[dict[str, Any], StageContext]:  # type: ignore[no-untyped-def]
     # ---- tool frame ------------------------------------------------------------------
     tool = stage.frames.tool
     if tool == "tcp":
@@ -222,10 +289,14 @@ def compile_stage(index: int, stage: StageBase, ctx: StageContext, res: FrameRes
         obj_id = tool.partition(".")[0]
         if ctx.held is None or ctx.held.object_id != obj_id:
             held = ctx.held.object_id if ctx.held else "nothing"
-            raise InputError(Diagnostic(
-                f"stage '{stage.name}' moves tool '{tool}' but the robot holds {held} here",
-                locate("frames", "tool"), choices=["tcp"] + (
-                    [f"{ctx.held.object_id}.<part>"] if ctx.held else []), code="not-held"))
+            raise InputError(
+                Diagnostic(
+                    f"stage '{stage.name}' moves tool '{tool}' but the robot holds {held} here",
+                    locate("frames", "tool"),
+                    choices=["tcp"] + ([f"{ctx.held.object_id}.<part>"] if ctx.held else []),
+                    code="not-held",
+                )
+            )
         T_tool_tcp = res.part_in_object(tool).inverse() @ ctx.held.T_obj_tcp
     T_W_tool = ctx.T_W_tcp @ T_tool_tcp.inverse()
 
@@ -234,7 +305,8 @@ def compile_stage(index: int, stage: StageBase, ctx: StageContext, res: FrameRes
     T_I_tool_start = T_W_I.inverse() @ T_W_tool
     motion_tool, goal_tool = _motion(stage, T_I_tool_start, T_W_I, cal, res, locate, task_dir)
     motion_tcp = _right_multiply(motion_tool, T_tool_tcp).resample(
-        max_interp_error_m=cal.motion_resolution["max_interp_error_m"])
+        max_interp_error_m=cal.motion_resolution["max_interp_error_m"]
+    )
     T_W_tcp_goal = T_W_I @ goal_tool @ T_tool_tcp
 
     # ---- gripper state ---------------------------------------------------------------
@@ -281,9 +353,13 @@ def compile_stage(index: int, stage: StageBase, ctx: StageContext, res: FrameRes
         "recovery": cc.compile_recovery(stage, guard, cal),
         "composition": cc.compile_composition(stage, cal),
         "gripper": cc.compile_gripper(stage, cal),
-        "held_object": None if held_after is None else {
-            "id": held_after.object_id, "grasp": held_after.grasp,
-            "T_obj_tcp": held_after.T_obj_tcp.as_dict()},
+        "held_object": None
+        if held_after is None
+        else {
+            "id": held_after.object_id,
+            "grasp": held_after.grasp,
+            "T_obj_tcp": held_after.T_obj_tcp.as_dict(),
+        },
     }
     task_frame = packet["task_frame"]
     return packet, StageContext(T_W_tcp_goal, held_after, task_frame, T_W_I)

@@ -35,10 +35,9 @@ def _data_path(data: Any, loc: tuple[Any, ...]) -> YamlPath:
     out: list[str | int] = []
     cur = data
     for part in loc:
-        if isinstance(cur, dict) and isinstance(part, str) and part in cur:
-            out.append(part)
-            cur = cur[part]
-        elif isinstance(cur, list) and isinstance(part, int) and 0 <= part < len(cur):
+        if (isinstance(cur, dict) and isinstance(part, str) and part in cur) or (
+            isinstance(cur, list) and isinstance(part, int) and 0 <= part < len(cur)
+        ):
             out.append(part)
             cur = cur[part]
         elif isinstance(cur, dict) and isinstance(part, str) and part not in cur:
@@ -96,15 +95,22 @@ def _literals_in(ann: Any) -> set[str]:
 
 
 def diagnostics_from_validation_error(
-    err: ValidationError, loaded: LoadedYaml, model: type[BaseModel] | None = None,
+    err: ValidationError,
+    loaded: LoadedYaml,
+    model: type[BaseModel] | None = None,
     prefix: YamlPath = (),
 ) -> list[Diagnostic]:
     diags: list[Diagnostic] = []
     seen: set[tuple[YamlPath, str]] = set()
     errors = err.errors(include_url=False)
     # `scene: Scene | str`: when a mapping was given, the "expected a string" branch is noise.
-    pruned = [e for e in errors if not (e["type"] == "string_type" and e["loc"]
-                                        and e["loc"][-1] in ("constrained-str", "str"))]
+    pruned = [
+        e
+        for e in errors
+        if not (
+            e["type"] == "string_type" and e["loc"] and e["loc"][-1] in ("constrained-str", "str")
+        )
+    ]
     for e in pruned or errors:
         loc = tuple(e["loc"])
         path = (*prefix, *_data_path(_get(loaded.data, prefix), loc))
@@ -133,14 +139,20 @@ def diagnostics_from_validation_error(
             path = (*path, disc)
             tags = str(ctx.get("expected_tags", ""))
             choices = [c.strip().strip("'") for c in tags.split(",") if c.strip()]
-            msg = (f"invalid {disc} {ctx.get('tag')!r}" if typ == "union_tag_invalid"
-                   else f"missing required field '{disc}'")
+            msg = (
+                f"invalid {disc} {ctx.get('tag')!r}"
+                if typ == "union_tag_invalid"
+                else f"missing required field '{disc}'"
+            )
         elif typ == "literal_error":
             given = e.get("input")
             expected = e.get("ctx", {}).get("expected", "")
             msg = f"invalid value {given!r}"
-            choices = [c.strip().strip("'") for c in str(expected).replace(" or ", ",").split(",")
-                       if c.strip()]
+            choices = [
+                c.strip().strip("'")
+                for c in str(expected).replace(" or ", ",").split(",")
+                if c.strip()
+            ]
             if not choices and model is not None:
                 choices = _literal_choices(model, loc)
         elif typ in _TYPE_NAMES or typ.endswith("_type"):

@@ -49,8 +49,14 @@ class LoadedYaml:
         return SourceLocation(self.file, line, col, format_yaml_path(path))
 
 
-def _error(file: str, message: str, line: int | None = None, col: int | None = None,
-           path: YamlPath = (), code: str = "yaml") -> InputError:
+def _error(
+    file: str,
+    message: str,
+    line: int | None = None,
+    col: int | None = None,
+    path: YamlPath = (),
+    code: str = "yaml",
+) -> InputError:
     return InputError(
         Diagnostic(message, SourceLocation(file, line, col, format_yaml_path(path)), code=code)
     )
@@ -67,18 +73,21 @@ def read_text_checked(path: Path, display: str | None = None) -> str:
         raise _error(name, "is a directory, expected a YAML file", code="missing-file")
     if size > MAX_FILE_BYTES:
         raise _error(
-            name, f"file is {size} bytes, over the {MAX_FILE_BYTES}-byte limit for spec files",
+            name,
+            f"file is {size} bytes, over the {MAX_FILE_BYTES}-byte limit for spec files",
             code="too-large",
         )
     raw = path.read_bytes()
     if b"\x00" in raw:
-        raise _error(name, "binary file (contains NUL bytes), expected UTF-8 YAML text",
-                     code="binary")
+        raise _error(
+            name, "binary file (contains NUL bytes), expected UTF-8 YAML text", code="binary"
+        )
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as e:
-        raise _error(name, f"not UTF-8 text (bad byte at offset {e.start}), expected YAML",
-                     code="binary") from None
+        raise _error(
+            name, f"not UTF-8 text (bad byte at offset {e.start}), expected YAML", code="binary"
+        ) from None
     if not text.strip() or all(
         ln.strip().startswith("#") or not ln.strip() for ln in text.splitlines()
     ):
@@ -100,36 +109,61 @@ class _Builder:
                 self.file,
                 f"document expands to more than {MAX_NODES} nodes (alias bomb?); "
                 "refusing to expand it",
-                node.start_mark.line + 1, node.start_mark.column + 1, path, code="alias-bomb",
+                node.start_mark.line + 1,
+                node.start_mark.column + 1,
+                path,
+                code="alias-bomb",
             )
         self.marks.setdefault(path, (node.start_mark.line + 1, node.start_mark.column + 1))
         if isinstance(node, yaml.MappingNode):
             out: dict[str, Any] = {}
             for k_node, v_node in node.value:
                 if k_node.tag == "tag:yaml.org,2002:merge":
-                    raise _error(self.file, "YAML merge keys ('<<') are not supported",
-                                 k_node.start_mark.line + 1, k_node.start_mark.column + 1, path)
+                    raise _error(
+                        self.file,
+                        "YAML merge keys ('<<') are not supported",
+                        k_node.start_mark.line + 1,
+                        k_node.start_mark.column + 1,
+                        path,
+                    )
                 if not isinstance(k_node, yaml.ScalarNode):
-                    raise _error(self.file, "mapping keys must be plain strings",
-                                 k_node.start_mark.line + 1, k_node.start_mark.column + 1, path)
+                    raise _error(
+                        self.file,
+                        "mapping keys must be plain strings",
+                        k_node.start_mark.line + 1,
+                        k_node.start_mark.column + 1,
+                        path,
+                    )
                 key = str(k_node.value)  # keys stay strings: YAML 1.1 would make `on` True
                 if key in out:
                     raise _error(
-                        self.file, f"duplicate key '{key}'",
-                        k_node.start_mark.line + 1, k_node.start_mark.column + 1,
-                        (*path, key), code="duplicate-key",
+                        self.file,
+                        f"duplicate key '{key}'",
+                        k_node.start_mark.line + 1,
+                        k_node.start_mark.column + 1,
+                        (*path, key),
+                        code="duplicate-key",
                     )
-                self.marks[(*path, key)] = (k_node.start_mark.line + 1,
-                                            k_node.start_mark.column + 1)
+                self.marks[(*path, key)] = (
+                    k_node.start_mark.line + 1,
+                    k_node.start_mark.column + 1,
+                )
                 out[key] = self.build(v_node, (*path, key))
             return out
         if isinstance(node, yaml.SequenceNode):
             return [self.build(v, (*path, i)) for i, v in enumerate(node.value)]
         if node.tag not in _SAFE_SCALAR_TAGS:
-            raise _error(self.file, f"unsupported YAML tag {node.tag}",
-                         node.start_mark.line + 1, node.start_mark.column + 1, path)
-        if node.tag == "tag:yaml.org,2002:str" and node.style is None and _YAML12_FLOAT.match(
-            node.value
+            raise _error(
+                self.file,
+                f"unsupported YAML tag {node.tag}",
+                node.start_mark.line + 1,
+                node.start_mark.column + 1,
+                path,
+            )
+        if (
+            node.tag == "tag:yaml.org,2002:str"
+            and node.style is None
+            and _YAML12_FLOAT.match(node.value)
         ):
             return float(node.value)  # YAML 1.2 float such as 1e9, which PyYAML reads as str
         if node.tag == "tag:yaml.org,2002:bool" and node.value.lower() not in ("true", "false"):
@@ -156,9 +190,13 @@ def load_yaml_text(text: str, file: str) -> LoadedYaml:
         mark = e.problem_mark or e.context_mark
         problem = e.problem or "YAML syntax error"
         ctx = f" ({e.context})" if e.context else ""
-        raise _error(file, f"YAML syntax error: {problem}{ctx}",
-                     mark.line + 1 if mark else None, mark.column + 1 if mark else None,
-                     code="yaml-syntax") from None
+        raise _error(
+            file,
+            f"YAML syntax error: {problem}{ctx}",
+            mark.line + 1 if mark else None,
+            mark.column + 1 if mark else None,
+            code="yaml-syntax",
+        ) from None
     except yaml.YAMLError as e:
         raise _error(file, f"YAML error: {e}", code="yaml-syntax") from None
     if node is None:

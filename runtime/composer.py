@@ -50,7 +50,7 @@ class Composed:
     T_W_cmd: SE3
     T_W_nom: SE3
     residual_twist_F: np.ndarray  # [t, log R] actually applied, composition-frame axes at the TCP
-    fallbacks: tuple[str, ...]    # e.g. ("residual_stale->zero",)
+    fallbacks: tuple[str, ...]  # e.g. ("residual_stale->zero",)
     safe_stop: bool
 
 
@@ -59,8 +59,9 @@ class Composer:
 
     def __init__(self, stage: dict[str, Any]) -> None:
         m = stage["motion"]
-        self.trajectory = SampledTrajectory(np.asarray(m["t"]), np.asarray(m["pos"]),
-                                            np.asarray(m["quat_wxyz"]))
+        self.trajectory = SampledTrajectory(
+            np.asarray(m["t"]), np.asarray(m["pos"]), np.asarray(m["quat_wxyz"])
+        )
         comp = stage["composition"]
         self.frame: str = comp["frame"]
         self.residual_mask = np.asarray(comp["residual_axes"], dtype=float)
@@ -109,8 +110,9 @@ class Composer:
             xi[3:] *= self.max_residual_rad / n_r
         return xi
 
-    def compose(self, t_stage_s: float, now_s: float, anchor: Stamped,
-                residual: Stamped | None) -> Composed:
+    def compose(
+        self, t_stage_s: float, now_s: float, anchor: Stamped, residual: Stamped | None
+    ) -> Composed:
         fallbacks: list[str] = []
         safe_stop = False
         # --- anchor: latched, with staleness ---------------------------------------------
@@ -136,8 +138,11 @@ class Composer:
         # --- residual ------------------------------------------------------------------
         if not self._has_residual_axes:
             xi = self._zero6
-        elif residual is None or residual.value is None or (
-                now_s - residual.stamp_s > self.staleness_s["residual"]):
+        elif (
+            residual is None
+            or residual.value is None
+            or (now_s - residual.stamp_s > self.staleness_s["residual"])
+        ):
             if residual is not None and self.residual_mask.any():
                 fallbacks.append("residual_stale->" + self.fallback["residual"])
             xi = self.last_residual_F if self.fallback["residual"] == "hold_last" else np.zeros(6)

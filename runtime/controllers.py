@@ -27,7 +27,6 @@ import numpy as np
 
 from costream_compiler.se3 import SE3, so3_exp, so3_log
 
-
 _EPS6 = 1e-6 * np.eye(6)
 _EYE7 = np.eye(7)
 
@@ -37,8 +36,9 @@ def jjt_inverse(J: np.ndarray) -> np.ndarray:
     return np.linalg.inv(J @ J.T + _EPS6)
 
 
-def wrench_from_tau_ext(J: np.ndarray, tau_ext: np.ndarray,
-                        JJt_inv: np.ndarray | None = None) -> np.ndarray:
+def wrench_from_tau_ext(
+    J: np.ndarray, tau_ext: np.ndarray, JJt_inv: np.ndarray | None = None
+) -> np.ndarray:
     """``F_ext = (J^T)^+ tau_ext = (J J^T)^-1 J tau_ext`` (6,)."""
     if JJt_inv is None:
         JJt_inv = jjt_inverse(J)
@@ -87,9 +87,17 @@ class CartesianImpedance:
         self.last_error = e
         return e
 
-    def torque(self, T_cmd: SE3, T: SE3, J: np.ndarray, q: np.ndarray, dq: np.ndarray,
-               nle: np.ndarray, v_cmd: np.ndarray | None = None,
-               JJt_inv: np.ndarray | None = None) -> np.ndarray:
+    def torque(
+        self,
+        T_cmd: SE3,
+        T: SE3,
+        J: np.ndarray,
+        q: np.ndarray,
+        dq: np.ndarray,
+        nle: np.ndarray,
+        v_cmd: np.ndarray | None = None,
+        JJt_inv: np.ndarray | None = None,
+    ) -> np.ndarray:
         """Total joint torque (gravity included, since ``nle`` includes it)."""
         e = self.pose_error(T_cmd, T)
         v = J @ dq

@@ -12,8 +12,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-
-from costream_compiler.se3 import SE3, so3_log
 from costream_runtime.backend import Backend, Command
 from costream_runtime.composer import Composer, Stamped
 from costream_runtime.controllers import (
@@ -28,7 +26,9 @@ from costream_runtime.recorder import Recorder
 from costream_runtime.robot_model import RobotModel
 from costream_runtime.supervisor import Event, Supervisor
 
-WRENCH_FILTER_ALPHA = 0.05      # first-order low-pass at 1 kHz (~8 Hz cut-off)
+from costream_compiler.se3 import SE3, so3_log
+
+WRENCH_FILTER_ALPHA = 0.05  # first-order low-pass at 1 kHz (~8 Hz cut-off)
 GRIPPER_SETTLE_S = 0.15
 SAFE_STOP_HOLD_S = 0.5
 JJT_REFRESH_TICKS = 4
@@ -37,7 +37,7 @@ JJT_REFRESH_TICKS = 4
 @dataclass
 class StageResult:
     name: str
-    outcome: str                 # "done" | "safe_stop"
+    outcome: str  # "done" | "safe_stop"
     t_start_s: float
     t_end_s: float
     retries: int = 0
@@ -68,9 +68,16 @@ class Hooks:
 class Executor:
     """Executes a verified plan's stages on a backend."""
 
-    def __init__(self, plan: dict[str, Any], backend: Backend, model: RobotModel,
-                 recorder: Recorder, reactive: Any | None = None, ablate_reactive: bool = False,
-                 hooks: Hooks | None = None) -> None:
+    def __init__(
+        self,
+        plan: dict[str, Any],
+        backend: Backend,
+        model: RobotModel,
+        recorder: Recorder,
+        reactive: Any | None = None,
+        ablate_reactive: bool = False,
+        hooks: Hooks | None = None,
+    ) -> None:
         self.plan, self.backend, self.model, self.rec = plan, backend, model, recorder
         self.dt = backend.dt_s
         self.reactive = reactive
@@ -152,11 +159,16 @@ class Executor:
         if grip["command"] == "open":
             self.gripper = dict(grip)
         holding = stage["held_object"] is not None and grip["command"] != "close"
-        use_tactile = (self.reactive is not None and not self.ablate and holding
-                       and self.reactive.T_tcp_s is not None
-                       and (any(stage["composition"]["residual_axes"])
-                            or any(g["type"] in ("slip", "lost_track")
-                                   for g in stage["guards"]["failure"])))
+        use_tactile = (
+            self.reactive is not None
+            and not self.ablate
+            and holding
+            and self.reactive.T_tcp_s is not None
+            and (
+                any(stage["composition"]["residual_axes"])
+                or any(g["type"] in ("slip", "lost_track") for g in stage["guards"]["failure"])
+            )
+        )
         if use_tactile:
             self.reactive.next_t_s = t0
         self._event(Event(t0, stage["name"], "stage_start", "", 0.0, stage["kind"]))
@@ -188,8 +200,9 @@ class Executor:
                 v_cmd[3:] = so3_log(T_cmd.rotation @ R_cmd_prev.T) / self.dt
             p_cmd_prev, R_cmd_prev = T_cmd.translation, T_cmd.rotation
             T = self.model.T_W_tcp
-            tau = imp.torque(T_cmd, T, self.model.J_tcp, s.q, s.dq, self.model.nle, v_cmd,
-                             self.JJt_inv)
+            tau = imp.torque(
+                T_cmd, T, self.model.J_tcp, s.q, s.dq, self.model.nle, v_cmd, self.JJt_inv
+            )
             g = self.model.gravity
             tau_safe = self.safety(tau - g, g)
             # gripper
@@ -203,19 +216,40 @@ class Executor:
             fmag = math.sqrt(float(F_rel[:3] @ F_rel[:3]))
             peak = max(peak, fmag)
             obs = Observation(
-                t_stage_s=t_stage, t_motion_s=t_motion, motion_duration_s=comp.duration_s,
-                F_ext_F=F_F, progress_m=progress,
+                t_stage_s=t_stage,
+                t_motion_s=t_motion,
+                motion_duration_s=comp.duration_s,
+                F_ext_F=F_F,
+                progress_m=progress,
                 pose_error_m=_dist(composed.T_W_nom.translation, T.translation),
-                q=s.q, q_min=self._q_min, q_max=self._q_max, gripper_width_m=s.gripper_width_m,
+                q=s.q,
+                q_min=self._q_min,
+                q_max=self._q_max,
+                gripper_width_m=s.gripper_width_m,
                 gripper_commanded=self.gripper.get("command", "keep"),
-                gripper_settled=self._gripper_settled(), holding=holding,
-                slip_m=slip[0], slip_rad=slip[1], tactile_lost=slip[2])
+                gripper_settled=self._gripper_settled(),
+                holding=holding,
+                slip_m=slip[0],
+                slip_rad=slip[1],
+                tactile_lost=slip[2],
+            )
             decision = sup.evaluate(obs, now)
-            self.rec.tick(now, stage["index"], T_cmd, T, imp.last_error, F_rel,
-                          composed.residual_twist_F, x, tau_safe, s.gripper_width_m,
-                          obs.progress_m)
-            self.backend.apply(Command(tau_safe, float(self.gripper["width_m"]),
-                                       float(self.gripper["force_n"])))
+            self.rec.tick(
+                now,
+                stage["index"],
+                T_cmd,
+                T,
+                imp.last_error,
+                F_rel,
+                composed.residual_twist_F,
+                x,
+                tau_safe,
+                s.gripper_width_m,
+                obs.progress_m,
+            )
+            self.backend.apply(
+                Command(tau_safe, float(self.gripper["width_m"]), float(self.gripper["force_n"]))
+            )
             for ev in decision.events:
                 self._event(ev)
             if decision.action == "advance":
@@ -247,8 +281,7 @@ class Executor:
         return StageResult(stage["name"], "done", t0, s.t_s, retries, peak)
 
     @staticmethod
-    def _rewind_time(comp: Composer, t_motion: float, progress_m: float, T_tcp_tool: SE3
-                     ) -> float:
+    def _rewind_time(comp: Composer, t_motion: float, progress_m: float, T_tcp_tool: SE3) -> float:
         """The latest motion time before ``t_motion`` whose nominal tool progress
         is at most ``progress_m`` (the measured progress minus the back-off distance), so
         that backing off really lifts the part even when the command ran ahead of it."""
@@ -268,9 +301,15 @@ class Executor:
         imp.set_gain_frame(np.eye(3))
         n = int(duration_s / self.dt)
         for _ in range(n):
-            tau = imp.torque(T_hold, self.model.T_W_tcp, self.model.J_tcp, s.q, s.dq,
-                             self.model.nle)
+            tau = imp.torque(
+                T_hold, self.model.T_W_tcp, self.model.J_tcp, s.q, s.dq, self.model.nle
+            )
             g = self.model.gravity
-            self.backend.apply(Command(self.safety(tau - g, g), float(self.gripper["width_m"]),
-                                       float(self.gripper["force_n"])))
+            self.backend.apply(
+                Command(
+                    self.safety(tau - g, g),
+                    float(self.gripper["width_m"]),
+                    float(self.gripper["force_n"]),
+                )
+            )
             s, _ = self._sense()

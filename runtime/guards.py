@@ -8,11 +8,10 @@ as on hardware; the task's final success is judged separately in the simulated w
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
-
-import math
 
 import numpy as np
 
@@ -21,19 +20,19 @@ import numpy as np
 class Observation:
     """What the supervisor knows at one tick of a stage."""
 
-    t_stage_s: float          # time since the stage (or its retry) started
-    t_motion_s: float         # nominal-motion time (rewinds during back-off)
+    t_stage_s: float  # time since the stage (or its retry) started
+    t_motion_s: float  # nominal-motion time (rewinds during back-off)
     motion_duration_s: float
-    F_ext_F: np.ndarray       # filtered external wrench in the composition frame (6,)
-    progress_m: float         # tool position along the task frame's z (measured)
-    pose_error_m: float       # |p_cmd - p| (nominal command vs measured TCP)
+    F_ext_F: np.ndarray  # filtered external wrench in the composition frame (6,)
+    progress_m: float  # tool position along the task frame's z (measured)
+    pose_error_m: float  # |p_cmd - p| (nominal command vs measured TCP)
     q: np.ndarray
     q_min: np.ndarray
     q_max: np.ndarray
     gripper_width_m: float
-    gripper_commanded: str    # "open" | "close" | "keep"
+    gripper_commanded: str  # "open" | "close" | "keep"
     gripper_settled: bool
-    holding: bool             # the plan says an object is held in this stage
+    holding: bool  # the plan says an object is held in this stage
     slip_m: float = 0.0
     slip_rad: float = 0.0
     tactile_lost: bool = False
@@ -60,8 +59,9 @@ def _force(o: Observation) -> float:
 
 # ---- success predicates --------------------------------------------------------------------
 def motion_done(o: Observation, g: dict[str, Any], s: GuardState) -> tuple[bool, float]:
-    done = o.t_motion_s >= o.motion_duration_s and (o.pose_error_m < 0.004
-                                                    or o.t_motion_s > o.motion_duration_s + 0.5)
+    done = o.t_motion_s >= o.motion_duration_s and (
+        o.pose_error_m < 0.004 or o.t_motion_s > o.motion_duration_s + 0.5
+    )
     return done, o.t_motion_s
 
 
@@ -75,8 +75,11 @@ def depth_reached(o: Observation, g: dict[str, Any], s: GuardState) -> tuple[boo
 
 
 def object_in_gripper(o: Observation, g: dict[str, Any], s: GuardState) -> tuple[bool, float]:
-    ok = (o.gripper_commanded == "close" and o.gripper_settled
-          and o.gripper_width_m > g["min_width_m"])
+    ok = (
+        o.gripper_commanded == "close"
+        and o.gripper_settled
+        and o.gripper_width_m > g["min_width_m"]
+    )
     return ok, o.gripper_width_m
 
 
@@ -132,11 +135,20 @@ def grasp_lost(o: Observation, g: dict[str, Any], s: GuardState) -> tuple[bool, 
 
 
 SUCCESS: dict[str, GuardFn] = {
-    "motion_done": motion_done, "contact_made": contact_made, "depth_reached": depth_reached,
-    "object_in_gripper": object_in_gripper, "released": released, "force_reached": force_reached,
+    "motion_done": motion_done,
+    "contact_made": contact_made,
+    "depth_reached": depth_reached,
+    "object_in_gripper": object_in_gripper,
+    "released": released,
+    "force_reached": force_reached,
 }
 FAILURE: dict[str, GuardFn] = {
-    "excess_force": excess_force, "excess_torque": excess_torque, "no_progress": no_progress,
-    "slip": slip, "joint_limit": joint_limit, "timeout": timeout, "lost_track": lost_track,
+    "excess_force": excess_force,
+    "excess_torque": excess_torque,
+    "no_progress": no_progress,
+    "slip": slip,
+    "joint_limit": joint_limit,
+    "timeout": timeout,
+    "lost_track": lost_track,
     "grasp_lost": grasp_lost,
 }

@@ -19,8 +19,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-
-from costream_compiler.se3 import SE3
 from costream_runtime.tactile import (
     CylinderShape,
     HelicalFlutes,
@@ -30,6 +28,8 @@ from costream_runtime.tactile import (
     render,
 )
 
+from costream_compiler.se3 import SE3
+
 TACTILE_RATE_HZ = 25.0
 INDENTATION_M = 0.0008  # gel indentation under a 60-70 N grasp
 
@@ -37,8 +37,8 @@ INDENTATION_M = 0.0008  # gel indentation under a 60-70 N grasp
 @dataclass(frozen=True)
 class SlipEstimate:
     t_s: float
-    D: SE3                  # object motion in the sensor frame since the reference
-    residual_tcp: SE3       # ΔT_tac, a correction of the TCP frame
+    D: SE3  # object motion in the sensor frame since the reference
+    residual_tcp: SE3  # ΔT_tac, a correction of the TCP frame
     ok: bool
     lost_track: bool
 
@@ -63,16 +63,23 @@ def shape_for(obj: dict[str, Any]) -> CylinderShape | None:
 class SimTactileSource:
     """Renders GelSight Mini frames from the simulated contact (sim-only)."""
 
-    def __init__(self, backend: Any, object_id: str, shape: CylinderShape, seed: int,
-                 noise_std: float = 0.01) -> None:
+    def __init__(
+        self, backend: Any, object_id: str, shape: CylinderShape, seed: int, noise_std: float = 0.01
+    ) -> None:
         self.backend, self.object_id, self.shape = backend, object_id, shape
         self.rng = np.random.default_rng(seed + 7919)
         self.noise_std = noise_std
 
     def frame(self, t_s: float) -> TactileFrame:
         T = self.backend.true_T_pad_object(self.object_id)
-        return render(self.shape, T, indentation_m=INDENTATION_M, noise_std=self.noise_std,
-                      rng=self.rng, t_s=t_s)
+        return render(
+            self.shape,
+            T,
+            indentation_m=INDENTATION_M,
+            noise_std=self.noise_std,
+            rng=self.rng,
+            t_s=t_s,
+        )
 
     def T_tcp_sensor(self) -> SE3:
         """Sensor (pad) pose in the TCP frame: robot kinematics at the current width."""
@@ -113,8 +120,9 @@ class TactileResidual:
         self.next_t_s += self.period_s
         f = self.source.frame(t_s)
         if not f.mask.any():
-            est = SlipEstimate(t_s, self.last.D if self.last else SE3.identity(),
-                               SE3.identity(), False, True)
+            est = SlipEstimate(
+                t_s, self.last.D if self.last else SE3.identity(), SE3.identity(), False, True
+            )
             self.last = est
             return est
         r = self.tracker.estimate(f.normal, f.depth, f.mask, init=self._init)

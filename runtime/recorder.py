@@ -2,7 +2,8 @@
 
 Files: ``log.npz`` (arrays, one row per 1 ms tick), ``events.json``, ``summary.json``.
 Log columns: ``t_s``, ``stage``, ``p_cmd`` (3), ``p_meas`` (3), ``rot_err`` (3, the
-impedance controller's clipped rotation error, log(R_cmd R_meas^T)), ``wrench`` (6, estimated F_ext, tared per stage),
+impedance controller's clipped rotation error, log(R_cmd R_meas^T)), ``wrench`` (6,
+estimated F_ext, tared per stage),
 ``residual`` (6, applied residual twist in the composition frame), ``admittance`` (6),
 ``tau`` (7), ``gripper_width``, ``progress`` (tool along the task frame's z).
 """
@@ -17,9 +18,19 @@ import numpy as np
 
 from costream_compiler.se3 import SE3
 
-COLUMNS = (("t_s", 1), ("stage", 1), ("p_cmd", 3), ("p_meas", 3), ("rot_err", 3),
-           ("wrench", 6), ("residual", 6), ("admittance", 6), ("tau", 7),
-           ("gripper_width", 1), ("progress", 1))
+COLUMNS = (
+    ("t_s", 1),
+    ("stage", 1),
+    ("p_cmd", 3),
+    ("p_meas", 3),
+    ("rot_err", 3),
+    ("wrench", 6),
+    ("residual", 6),
+    ("admittance", 6),
+    ("tau", 7),
+    ("gripper_width", 1),
+    ("progress", 1),
+)
 WIDTH = sum(n for _, n in COLUMNS)
 
 
@@ -28,10 +39,20 @@ class Recorder:
         self.buf = np.zeros((capacity, WIDTH))
         self.n = 0
 
-    def tick(self, t_s: float, stage: int, T_cmd: SE3, T: SE3, error: np.ndarray,
-             wrench: np.ndarray,
-             residual: np.ndarray, adm: np.ndarray, tau: np.ndarray, width: float,
-             progress: float) -> None:
+    def tick(
+        self,
+        t_s: float,
+        stage: int,
+        T_cmd: SE3,
+        T: SE3,
+        error: np.ndarray,
+        wrench: np.ndarray,
+        residual: np.ndarray,
+        adm: np.ndarray,
+        tau: np.ndarray,
+        width: float,
+        progress: float,
+    ) -> None:
         if self.n >= len(self.buf):
             self.buf = np.concatenate([self.buf, np.zeros_like(self.buf)])
         row = self.buf[self.n]
@@ -51,7 +72,7 @@ class Recorder:
         out, i = {}, 0
         data = self.buf[: self.n]
         for name, k in COLUMNS:
-            out[name] = data[:, i] if k == 1 else data[:, i: i + k]
+            out[name] = data[:, i] if k == 1 else data[:, i : i + k]
             i += k
         return out
 

@@ -34,8 +34,17 @@ def make_report(run_dir: Path) -> list[Path]:
         for ev in events:
             if ev["kind"] == "stage_start":
                 ax.axvline(ev["t_s"], color="0.6", ls=":", lw=0.8)
-                ax.text(ev["t_s"], 1.0, " " + ev["stage"], transform=ax.get_xaxis_transform(),
-                        rotation=90, va="top", ha="left", fontsize=7, color="0.3")
+                ax.text(
+                    ev["t_s"],
+                    1.0,
+                    " " + ev["stage"],
+                    transform=ax.get_xaxis_transform(),
+                    rotation=90,
+                    va="top",
+                    ha="left",
+                    fontsize=7,
+                    color="0.3",
+                )
             elif ev["kind"] in ("failure", "safe_stop", "recovery"):
                 ax.axvline(ev["t_s"], color="tab:red", lw=1.0)
             elif ev["kind"] == "success":
@@ -47,8 +56,9 @@ def make_report(run_dir: Path) -> list[Path]:
     ax[0].plot(t, np.linalg.norm(F[:, :3], axis=1), lw=0.8, label="|F_ext| (N)")
     ax[0].set_ylabel("force (N)")
     ax[0].legend(loc="upper left")
-    ax[1].plot(t, np.linalg.norm(F[:, 3:], axis=1), lw=0.8, color="tab:orange",
-               label="|M_ext| (Nm)")
+    ax[1].plot(
+        t, np.linalg.norm(F[:, 3:], axis=1), lw=0.8, color="tab:orange", label="|M_ext| (Nm)"
+    )
     ax[1].set_ylabel("torque (Nm)")
     ax[1].set_xlabel("time (s)")
     ax[1].legend(loc="upper left")

@@ -11,7 +11,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
 from costream_runtime.executor import Executor, Hooks
 from costream_runtime.supervisor import Event
 
@@ -56,8 +55,9 @@ class RunOptions:
 class _SimHooks(Hooks):
     """Perturbation (a torque pulse on the held object) and progress output."""
 
-    def __init__(self, backend: Any, plan: dict[str, Any], opts: RunOptions,
-                 echo: Callable[[str], None]) -> None:
+    def __init__(
+        self, backend: Any, plan: dict[str, Any], opts: RunOptions, echo: Callable[[str], None]
+    ) -> None:
         self.backend, self.opts, self.echo = backend, opts, echo
         self.p = opts.perturbation
         self.active = False
@@ -109,8 +109,9 @@ class _SimHooks(Hooks):
             self.echo(f"  [{event.t_s:7.3f} s] stage {event.stage} ({event.detail})")
         else:
             extra = f" — {event.detail}" if event.detail else ""
-            self.echo(f"  [{event.t_s:7.3f} s]   {event.kind}: {event.guard} = "
-                      f"{event.value:.4g}{extra}")
+            self.echo(
+                f"  [{event.t_s:7.3f} s]   {event.kind}: {event.guard} = {event.value:.4g}{extra}"
+            )
 
 
 def _rotvec(R: np.ndarray) -> np.ndarray:
@@ -119,16 +120,18 @@ def _rotvec(R: np.ndarray) -> np.ndarray:
     return so3_log(R)
 
 
-def run_plan_sim(plan: dict[str, Any], opts: RunOptions,
-                 echo: Callable[[str], None] = print) -> dict[str, Any]:
+def run_plan_sim(
+    plan: dict[str, Any], opts: RunOptions, echo: Callable[[str], None] = print
+) -> dict[str, Any]:
     from costream_runtime.reactive import SimTactileSource, TactileResidual, shape_for
     from costream_runtime.recorder import Recorder
     from costream_runtime.robot_model import RobotModel
     from costream_runtime.sim.mujoco_backend import MujocoBackend
     from costream_runtime.success import judge
 
-    backend = MujocoBackend(plan["scene"], seed=opts.seed,
-                            torque_noise_std_Nm=opts.torque_noise_std_Nm)
+    backend = MujocoBackend(
+        plan["scene"], seed=opts.seed, torque_noise_std_Nm=opts.torque_noise_std_Nm
+    )
     model = RobotModel.load()
     reactive = None
     held_ids = {s["held_object"]["id"] for s in plan["stages"] if s["held_object"]}
@@ -142,12 +145,21 @@ def run_plan_sim(plan: dict[str, Any], opts: RunOptions,
     viewer = backend.viewer() if opts.viewer else None
     if opts.viewer and viewer is None:
         echo("note: no display for the viewer; running headless")
-    ex = Executor(plan, backend, model, rec, reactive=reactive,
-                  ablate_reactive=opts.ablate == "reactive", hooks=hooks)
+    ex = Executor(
+        plan,
+        backend,
+        model,
+        rec,
+        reactive=reactive,
+        ablate_reactive=opts.ablate == "reactive",
+        hooks=hooks,
+    )
     if opts.verbose:
-        echo(f"running {len(plan['stages'])} stages in simulation (seed {opts.seed}"
-             f"{', reactive ablated' if opts.ablate else ''}"
-             f"{', perturb ' + opts.perturb if opts.perturb else ''})")
+        echo(
+            f"running {len(plan['stages'])} stages in simulation (seed {opts.seed}"
+            f"{', reactive ablated' if opts.ablate else ''}"
+            f"{', perturb ' + opts.perturb if opts.perturb else ''})"
+        )
     wall0 = time.perf_counter()
     result = ex.run()
     wall = time.perf_counter() - wall0
@@ -161,9 +173,17 @@ def run_plan_sim(plan: dict[str, Any], opts: RunOptions,
         "perturbation_applied_deg": round(math.degrees(hooks.applied_rad), 3),
         "stages_done": sum(1 for s in result.stages if s.outcome == "done"),
         "stages_total": len(plan["stages"]),
-        "stages": [{"name": s.name, "outcome": s.outcome, "t_start_s": round(s.t_start_s, 4),
-                    "t_end_s": round(s.t_end_s, 4), "retries": s.retries,
-                    "peak_force_n": round(s.peak_force_n, 3)} for s in result.stages],
+        "stages": [
+            {
+                "name": s.name,
+                "outcome": s.outcome,
+                "t_start_s": round(s.t_start_s, 4),
+                "t_end_s": round(s.t_end_s, 4),
+                "retries": s.retries,
+                "peak_force_n": round(s.peak_force_n, 3),
+            }
+            for s in result.stages
+        ],
         "completed": result.completed,
         "world": world,
         "task_success": bool(result.completed and world["ok"]),
@@ -172,13 +192,16 @@ def run_plan_sim(plan: dict[str, Any], opts: RunOptions,
     }
     timing = {"wall_s": round(wall, 3), "real_time_factor": round(sim_s / max(wall, 1e-9), 2)}
     if opts.out_dir is not None:
-        rec.write(Path(opts.out_dir), [e.as_dict() for e in result.events],
-                  summary | {"timing": timing})
-    if opts.verbose or True:
+        rec.write(
+            Path(opts.out_dir), [e.as_dict() for e in result.events], summary | {"timing": timing}
+        )
+    if True:  # the summary line is printed even with --quiet
         ok = "SUCCESS" if summary["task_success"] else "FAILED"
-        echo(f"{ok}: {summary['stages_done']}/{summary['stages_total']} stages, "
-             f"{summary['duration_s']:.2f} s simulated, peak force {summary['peak_force_n']:.1f} N"
-             f", real-time factor {timing['real_time_factor']:.1f}x")
+        echo(
+            f"{ok}: {summary['stages_done']}/{summary['stages_total']} stages, "
+            f"{summary['duration_s']:.2f} s simulated, peak force {summary['peak_force_n']:.1f} N"
+            f", real-time factor {timing['real_time_factor']:.1f}x"
+        )
         for c in world["checks"]:
             echo("  world check: " + ", ".join(f"{k}={v}" for k, v in c.items()))
         if opts.out_dir is not None:

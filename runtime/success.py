@@ -15,7 +15,7 @@ import numpy as np
 
 from costream_compiler.se3 import SE3
 
-INSERT_DEPTH_FRACTION = 0.75    # at least 75% of the planned depth
+INSERT_DEPTH_FRACTION = 0.75  # at least 75% of the planned depth
 MAX_AXIS_ANGLE_DEG = 5.0
 
 
@@ -42,12 +42,23 @@ def judge(plan: dict[str, Any], backend: Any) -> dict[str, Any]:
         angle = math.degrees(math.acos(np.clip(rel.rotation[2, 2], -1.0, 1.0)))
         want = float(st["goal_tool_I"]["pos"][2])
         radius = 0.5 * tgt.get("diameter", tgt.get("width", 0.0) or 0.0)
-        ok = (depth >= INSERT_DEPTH_FRACTION * want and angle <= MAX_AXIS_ANGLE_DEG
-              and (radius == 0.0 or lateral <= radius))
-        checks.append({"stage": st["name"], "object": obj["id"], "target": st["target"],
-                       "depth_m": round(depth, 6), "planned_depth_m": want,
-                       "lateral_m": round(lateral, 6), "axis_angle_deg": round(angle, 3),
-                       "ok": bool(ok)})
+        ok = (
+            depth >= INSERT_DEPTH_FRACTION * want
+            and angle <= MAX_AXIS_ANGLE_DEG
+            and (radius == 0.0 or lateral <= radius)
+        )
+        checks.append(
+            {
+                "stage": st["name"],
+                "object": obj["id"],
+                "target": st["target"],
+                "depth_m": round(depth, 6),
+                "planned_depth_m": want,
+                "lateral_m": round(lateral, 6),
+                "axis_angle_deg": round(angle, 3),
+                "ok": bool(ok),
+            }
+        )
     releases = [st for st in plan["stages"] if st["gripper"]["command"] == "open"]
     if releases:
         held = [st for st in plan["stages"] if st["gripper"]["command"] == "close"]

@@ -19,19 +19,25 @@ from costream_runtime.guards import FAILURE, SUCCESS, GuardState, Observation
 class Event:
     t_s: float
     stage: str
-    kind: str          # "stage_start" | "success" | "failure" | "recovery" | "safe_stop" | ...
+    kind: str  # "stage_start" | "success" | "failure" | "recovery" | "safe_stop" | ...
     guard: str
     value: float
     detail: str = ""
 
     def as_dict(self) -> dict[str, Any]:
-        return {"t_s": round(self.t_s, 6), "stage": self.stage, "kind": self.kind,
-                "guard": self.guard, "value": round(float(self.value), 6), "detail": self.detail}
+        return {
+            "t_s": round(self.t_s, 6),
+            "stage": self.stage,
+            "kind": self.kind,
+            "guard": self.guard,
+            "value": round(float(self.value), 6),
+            "detail": self.detail,
+        }
 
 
 @dataclass(frozen=True)
 class Decision:
-    action: str                       # "continue" | "advance" | "recover" | "safe_stop"
+    action: str  # "continue" | "advance" | "recover" | "safe_stop"
     rule: dict[str, Any] | None = None
     events: tuple[Event, ...] = ()
 
@@ -68,8 +74,13 @@ class Supervisor:
             values[g["type"]] = value
             ok = ok and fired
         if ok:
-            ev = Event(now_s, self.name, "success", "+".join(g["type"] for g in self.success),
-                       values[self.success[-1]["type"]])
+            ev = Event(
+                now_s,
+                self.name,
+                "success",
+                "+".join(g["type"] for g in self.success),
+                values[self.success[-1]["type"]],
+            )
             return Decision("advance", events=(ev,))
         return CONTINUE
 
@@ -78,14 +89,39 @@ class Supervisor:
         rule = self.rules.get(guard)
         if rule is None or rule["action"] == "safe_stop":
             why = "no recovery rule" if rule is None else "rule says safe_stop"
-            return Decision("safe_stop", rule, (fail, Event(now_s, self.name, "safe_stop", guard,
-                                                            value, why)))
+            return Decision(
+                "safe_stop", rule, (fail, Event(now_s, self.name, "safe_stop", guard, value, why))
+            )
         used = self.retries_used.get(guard, 0)
         if used >= rule.get("max_retries", 0):
-            return Decision("safe_stop", rule, (fail, Event(
-                now_s, self.name, "safe_stop", guard, value,
-                f"recovery budget exhausted ({used} retries)")))
+            return Decision(
+                "safe_stop",
+                rule,
+                (
+                    fail,
+                    Event(
+                        now_s,
+                        self.name,
+                        "safe_stop",
+                        guard,
+                        value,
+                        f"recovery budget exhausted ({used} retries)",
+                    ),
+                ),
+            )
         self.retries_used[guard] = used + 1
-        return Decision("recover", rule, (fail, Event(
-            now_s, self.name, "recovery", guard, value,
-            f"{rule['action']} (attempt {used + 1}/{rule['max_retries']})")))
+        return Decision(
+            "recover",
+            rule,
+            (
+                fail,
+                Event(
+                    now_s,
+                    self.name,
+                    "recovery",
+                    guard,
+                    value,
+                    f"{rule['action']} (attempt {used + 1}/{rule['max_retries']})",
+                ),
+            ),
+        )

@@ -35,8 +35,9 @@ FrameRef = Annotated[
 ]
 
 AxisName = Literal["x", "y", "z", "rx", "ry", "rz"]
-AxisGroup = Literal["progress", "lateral", "roll", "pitch", "yaw", "normal", "translation",
-                    "rotation", "all"]
+AxisGroup = Literal[
+    "progress", "lateral", "roll", "pitch", "yaw", "normal", "translation", "rotation", "all"
+]
 AxisRef = AxisName | AxisGroup
 
 AXES: tuple[AxisName, ...] = ("x", "y", "z", "rx", "ry", "rz")

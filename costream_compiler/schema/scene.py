@@ -81,7 +81,9 @@ class Affordance(StrictModel):
 
     @model_validator(mode="after")
     def _dims(self) -> Affordance:
-        missing = [d for d in AFFORDANCE_REQUIRED_DIMS.get(self.type, ()) if getattr(self, d) is None]
+        missing = [
+            d for d in AFFORDANCE_REQUIRED_DIMS.get(self.type, ()) if getattr(self, d) is None
+        ]
         if missing:
             raise ValueError(
                 f"affordance of type '{self.type}' needs {', '.join(missing)} (metres)"
@@ -114,9 +116,7 @@ class SceneObject(StrictModel):
         seen: set[str] = set()
         for part in [*self.grasps, *self.affordances]:
             if part.id in seen:
-                raise ValueError(
-                    f"object '{self.id}' has two grasps/affordances named '{part.id}'"
-                )
+                raise ValueError(f"object '{self.id}' has two grasps/affordances named '{part.id}'")
             seen.add(part.id)
         return self
 
@@ -138,8 +138,9 @@ class Predicate(StrictModel):
 
 
 class RobotState(StrictModel):
-    q: Annotated[list[Annotated[float, Field(allow_inf_nan=False)]],
-                 Field(min_length=7, max_length=7)]
+    q: Annotated[
+        list[Annotated[float, Field(allow_inf_nan=False)]], Field(min_length=7, max_length=7)
+    ]
     gripper_width: Annotated[float, Field(ge=0.0, le=0.08, allow_inf_nan=False)] = 0.08
     held_object: Identifier | None = None
 

@@ -11,6 +11,8 @@ Stages are a discriminated union on ``kind``; each kind requires the fields it n
 
 from __future__ import annotations
 
+import functools
+import operator
 from typing import Annotated, Any, Literal
 
 from pydantic import Field, create_model, model_validator
@@ -97,14 +99,28 @@ class PointOnPlaneTerm(StrictModel):
 
 
 ObjectiveTerm = Annotated[
-    FrameAlignTerm | PointAlignTerm | AxisAlignTerm | OrientationAlignTerm | StandoffTerm
+    FrameAlignTerm
+    | PointAlignTerm
+    | AxisAlignTerm
+    | OrientationAlignTerm
+    | StandoffTerm
     | PointOnPlaneTerm,
     Field(discriminator="type"),
 ]
 
 Relation = Literal[
-    "reach", "grasp", "lift", "carry", "align", "insert_into", "press_on", "place_on",
-    "wipe_over", "release", "retreat_from", "go_home",
+    "reach",
+    "grasp",
+    "lift",
+    "carry",
+    "align",
+    "insert_into",
+    "press_on",
+    "place_on",
+    "wipe_over",
+    "release",
+    "retreat_from",
+    "go_home",
 ]
 
 
@@ -123,8 +139,9 @@ class Objective(StrictModel):
 # F: frames and grounding sources
 # ---------------------------------------------------------------------------------------
 
-GroundingSource = Literal["calibrated_fixture", "template", "estimated", "keypoints",
-                          "current_pose"]
+GroundingSource = Literal[
+    "calibrated_fixture", "template", "estimated", "keypoints", "current_pose"
+]
 
 
 class StageFrames(StrictModel):
@@ -145,8 +162,16 @@ class StageFrames(StrictModel):
 # ---------------------------------------------------------------------------------------
 
 TemplateName = Literal[
-    "min_jerk_to", "guarded_descent", "insertion", "press_and_hold", "lift", "transfer",
-    "coverage", "release_retreat", "hold", "keypoint_track",
+    "min_jerk_to",
+    "guarded_descent",
+    "insertion",
+    "press_and_hold",
+    "lift",
+    "transfer",
+    "coverage",
+    "release_retreat",
+    "hold",
+    "keypoint_track",
 ]
 SearchPattern = Literal["none", "spiral", "wiggle"]
 DwellLevel = Literal["short", "medium", "long"]
@@ -184,12 +209,22 @@ class Execution(StrictModel):
 # ---------------------------------------------------------------------------------------
 
 SuccessPredicate = Literal[
-    "motion_done", "contact_made", "depth_reached", "object_in_gripper", "released",
+    "motion_done",
+    "contact_made",
+    "depth_reached",
+    "object_in_gripper",
+    "released",
     "force_reached",
 ]
 FailureGuard = Literal[
-    "excess_force", "excess_torque", "no_progress", "slip", "joint_limit", "timeout",
-    "lost_track", "grasp_lost",
+    "excess_force",
+    "excess_torque",
+    "no_progress",
+    "slip",
+    "joint_limit",
+    "timeout",
+    "lost_track",
+    "grasp_lost",
 ]
 RecoveryAction = Literal["back_off_retry", "reground", "safe_stop"]
 
@@ -287,12 +322,14 @@ class StageBase(StrictModel):
 STAGE_KINDS: dict[str, dict[str, Any]] = {
     "move_free": {"target": True, "templates": ("min_jerk_to", "transfer", "keypoint_track")},
     "pre_grasp": {"target": True, "templates": ("min_jerk_to", "transfer")},
-    "grasp": {"target": True, "templates": ("guarded_descent", "min_jerk_to", "hold"),
-              "gripper": "close"},
+    "grasp": {
+        "target": True,
+        "templates": ("guarded_descent", "min_jerk_to", "hold"),
+        "gripper": "close",
+    },
     "lift": {"target": False, "templates": ("lift",)},
     "transfer": {"target": True, "templates": ("transfer", "min_jerk_to", "keypoint_track")},
-    "approach": {"target": True,
-                 "templates": ("min_jerk_to", "guarded_descent", "keypoint_track")},
+    "approach": {"target": True, "templates": ("min_jerk_to", "guarded_descent", "keypoint_track")},
     "insert": {"target": True, "templates": ("insertion", "keypoint_track")},
     "press": {"target": True, "templates": ("press_and_hold", "guarded_descent")},
     "place": {"target": True, "templates": ("guarded_descent", "min_jerk_to")},
@@ -302,8 +339,19 @@ STAGE_KINDS: dict[str, dict[str, Any]] = {
     "home": {"target": False, "templates": ("min_jerk_to",)},
 }
 StageKind = Literal[
-    "move_free", "pre_grasp", "grasp", "lift", "transfer", "approach", "insert", "press",
-    "place", "wipe", "release", "retreat", "home",
+    "move_free",
+    "pre_grasp",
+    "grasp",
+    "lift",
+    "transfer",
+    "approach",
+    "insert",
+    "press",
+    "place",
+    "wipe",
+    "release",
+    "retreat",
+    "home",
 ]
 CONTACT_KINDS = ("grasp", "approach", "insert", "press", "place", "wipe")
 
@@ -318,13 +366,7 @@ def _make_stage_model(kind: str) -> type[StageBase]:
 
 STAGE_MODELS: dict[str, type[StageBase]] = {k: _make_stage_model(k) for k in STAGE_KINDS}
 
-Stage = Annotated[
-    STAGE_MODELS["move_free"] | STAGE_MODELS["pre_grasp"] | STAGE_MODELS["grasp"]
-    | STAGE_MODELS["lift"] | STAGE_MODELS["transfer"] | STAGE_MODELS["approach"]
-    | STAGE_MODELS["insert"] | STAGE_MODELS["press"] | STAGE_MODELS["place"]
-    | STAGE_MODELS["wipe"] | STAGE_MODELS["release"] | STAGE_MODELS["retreat"]
-    | STAGE_MODELS["home"],
-    Field(discriminator="kind"),
-]
+_STAGE_UNION = functools.reduce(operator.or_, STAGE_MODELS.values())
+Stage = Annotated[_STAGE_UNION, Field(discriminator="kind")]  # type: ignore[valid-type]
 
-__all__ = ["STAGE_KINDS", "AxisName", "Stage", "StageBase", "Weight", "PositiveFloat"]
+__all__ = ["STAGE_KINDS", "AxisName", "PositiveFloat", "Stage", "StageBase", "Weight"]

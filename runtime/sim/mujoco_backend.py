@@ -29,7 +29,6 @@ must not use them.
 from __future__ import annotations
 
 import math
-
 import os
 from collections.abc import Mapping
 from pathlib import Path

@@ -58,39 +58,60 @@ def test_wrong_type(drill_dir):
 def test_unknown_field_lists_valid_fields(drill_dir):
     t = drill_dir / "task.yaml"
     edit(t, "    gripper: close\n", "    gripper: close\n    gains: {kp: 5}\n")
-    text = compile_expect_error(t, "stages[1].gains", "unknown field 'gains'", "valid choices",
-                                "execution")
+    text = compile_expect_error(
+        t, "stages[1].gains", "unknown field 'gains'", "valid choices", "execution"
+    )
     assert has_location(text, "task.yaml")
 
 
 def test_unknown_profile_id_lists_profiles(drill_dir):
     t = drill_dir / "task.yaml"
     edit(t, "controller_profile: compliant_insertion", "controller_profile: soft_insert")
-    text = compile_expect_error(t, "stages[4].execution.controller_profile", "soft_insert",
-                                "compliant_insertion", "free_space", "surface_wiping")
+    text = compile_expect_error(
+        t,
+        "stages[4].execution.controller_profile",
+        "soft_insert",
+        "compliant_insertion",
+        "free_space",
+        "surface_wiping",
+    )
     line = int(re.search(r"task\.yaml:(\d+):\d+", text).group(1))
     assert "soft_insert" in t.read_text().splitlines()[line - 1]
 
 
 def test_unknown_guard_profile(drill_dir):
     t = drill_dir / "task.yaml"
-    edit(t, "profile: rigid_insertion\n      success: [depth_reached]",
-         "profile: rigid\n      success: [depth_reached]")
+    edit(
+        t,
+        "profile: rigid_insertion\n      success: [depth_reached]",
+        "profile: rigid\n      success: [depth_reached]",
+    )
     compile_expect_error(t, "stages[4].guards.profile", "rigid_insertion", "delicate_placement")
 
 
 @pytest.mark.parametrize(
     ("old", "new", "frag", "choice"),
     [
-        ("target: fixture.bore\n    objective: {relation: insert_into}",
-         "target: fixtur.bore\n    objective: {relation: insert_into}", "unknown object 'fixtur'",
-         "fixture"),
-        ("target: fixture.bore\n    objective: {relation: insert_into}",
-         "target: fixture.hole\n    objective: {relation: insert_into}", "no grasp or affordance 'hole'",
-         "bore"),
-        ("tool: drill_bit.tip, grounding: calibrated_fixture}\n    execution:\n      template: insertion",
-         "tool: drill_bit.point, grounding: calibrated_fixture}\n    execution:\n      template: insertion",
-         "no grasp or affordance 'point'", "tip"),
+        (
+            "target: fixture.bore\n    objective: {relation: insert_into}",
+            "target: fixtur.bore\n    objective: {relation: insert_into}",
+            "unknown object 'fixtur'",
+            "fixture",
+        ),
+        (
+            "target: fixture.bore\n    objective: {relation: insert_into}",
+            "target: fixture.hole\n    objective: {relation: insert_into}",
+            "no grasp or affordance 'hole'",
+            "bore",
+        ),
+        (
+            "tool: drill_bit.tip, grounding: calibrated_fixture}\n"
+            "    execution:\n      template: insertion",
+            "tool: drill_bit.point, grounding: calibrated_fixture}\n"
+            "    execution:\n      template: insertion",
+            "no grasp or affordance 'point'",
+            "tip",
+        ),
     ],
 )
 def test_missing_references(drill_dir, old, new, frag, choice):
@@ -106,8 +127,11 @@ def test_missing_references(drill_dir, old, new, frag, choice):
 )
 def test_bad_quaternions(drill_dir, quat, frag):
     s = drill_dir / "scene.yaml"
-    edit(s, "pose: {pos: [0.5, 0.15, 0.025], quat_wxyz: [1, 0, 0, 0]}",
-         f"pose: {{pos: [0.5, 0.15, 0.025], quat_wxyz: {quat}}}")
+    edit(
+        s,
+        "pose: {pos: [0.5, 0.15, 0.025], quat_wxyz: [1, 0, 0, 0]}",
+        f"pose: {{pos: [0.5, 0.15, 0.025], quat_wxyz: {quat}}}",
+    )
     text = compile_expect_error(drill_dir / "task.yaml", frag, "objects[0].pose.quat_wxyz")
     assert has_location(text, "scene.yaml")
 
@@ -122,14 +146,18 @@ def test_nan_and_infinity(drill_dir, bad):
 def test_both_rotations(drill_dir):
     s = drill_dir / "scene.yaml"
     edit(s, "quat_wxyz: [1, 0, 0, 0]}", "quat_wxyz: [1, 0, 0, 0], rpy_deg: [0, 0, 0]}")
-    compile_expect_error(drill_dir / "task.yaml", "both of 'quat_wxyz' and 'rpy_deg'",
-                         "objects[0].pose")
+    compile_expect_error(
+        drill_dir / "task.yaml", "both of 'quat_wxyz' and 'rpy_deg'", "objects[0].pose"
+    )
 
 
 def test_neither_rotation(drill_dir):
     s = drill_dir / "scene.yaml"
-    edit(s, "pose: {pos: [0.5, 0.15, 0.025], quat_wxyz: [1, 0, 0, 0]}",
-         "pose: {pos: [0.5, 0.15, 0.025]}")
+    edit(
+        s,
+        "pose: {pos: [0.5, 0.15, 0.025], quat_wxyz: [1, 0, 0, 0]}",
+        "pose: {pos: [0.5, 0.15, 0.025]}",
+    )
     compile_expect_error(drill_dir / "task.yaml", "neither of 'quat_wxyz' and 'rpy_deg'")
 
 
@@ -153,8 +181,12 @@ def test_duplicate_yaml_key(drill_dir):
 
 def test_frame_cycle(drill_dir):
     s = drill_dir / "scene.yaml"
-    edit(s, "predicates:", "frames:\n  - {id: a, parent: b, pose: {pos: [0, 0, 0], rpy_deg: [0, 0, 0]}}\n"
-         "  - {id: b, parent: a, pose: {pos: [0, 0, 0], rpy_deg: [0, 0, 0]}}\npredicates:")
+    edit(
+        s,
+        "predicates:",
+        "frames:\n  - {id: a, parent: b, pose: {pos: [0, 0, 0], rpy_deg: [0, 0, 0]}}\n"
+        "  - {id: b, parent: a, pose: {pos: [0, 0, 0], rpy_deg: [0, 0, 0]}}\npredicates:",
+    )
     compile_expect_error(drill_dir / "task.yaml", "frame cycle: a -> b -> a")
 
 

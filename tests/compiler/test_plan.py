@@ -34,8 +34,11 @@ def test_plan_contents(drill_dir):
     assert plan["schema_version"] == "costream.plan/1"
     assert plan["platform"]["id"] == "franka_panda"
     assert plan["platform"]["calibration_sha256"] == profiles.calibration_sha256("franka_panda")
-    assert set(plan["sources"]) >= {"task.yaml", "scene.yaml",
-                                    "profiles/platforms/franka_panda.yaml"}
+    assert set(plan["sources"]) >= {
+        "task.yaml",
+        "scene.yaml",
+        "profiles/platforms/franka_panda.yaml",
+    }
     text = canonical_json(plan)
     assert "drill_insertion" not in text and str(drill_dir) not in text  # no paths back
     names = [s["name"] for s in plan["stages"]]
@@ -104,7 +107,9 @@ def test_verifier_refuses_other_calibration(drill_dir, tmp_path, monkeypatch):
 
 def test_verify_command(drill_dir):
     out = drill_dir / "plan.json"
-    assert runner.invoke(app, ["compile", str(drill_dir / "task.yaml"), "-o", str(out)]).exit_code == 0
+    assert (
+        runner.invoke(app, ["compile", str(drill_dir / "task.yaml"), "-o", str(out)]).exit_code == 0
+    )
     r = runner.invoke(app, ["verify", str(out)])
     assert r.exit_code == 0 and "ok" in r.output
     out.write_text(out.read_text().replace('"force_n":25.0', '"force_n":250.0', 1))
@@ -122,10 +127,18 @@ def test_explain_and_profiles_commands(drill_dir):
     assert json.loads(r.output)[4]["motion"]["duration_s"] > 0
     r = runner.invoke(app, ["profiles", "--json"])
     data = json.loads(r.output)
-    assert set(data["controller_profiles"]) == {"free_space", "guarded_approach",
-                                                "compliant_insertion", "high_force_press",
-                                                "surface_wiping"}
-    assert set(data["guard_profiles"]) == {"delicate_placement", "rigid_insertion",
-                                           "high_force_locking", "surface_wiping"}
+    assert set(data["controller_profiles"]) == {
+        "free_space",
+        "guarded_approach",
+        "compliant_insertion",
+        "high_force_press",
+        "surface_wiping",
+    }
+    assert set(data["guard_profiles"]) == {
+        "delicate_placement",
+        "rigid_insertion",
+        "high_force_locking",
+        "surface_wiping",
+    }
     r = runner.invoke(app, ["profiles"])
     assert r.exit_code == 0 and "rigid_insertion" in r.output

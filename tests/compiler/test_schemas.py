@@ -4,6 +4,7 @@ import json
 
 import jsonschema
 import pytest
+
 from costream_compiler.json_schemas import SCHEMAS, schema_text
 from costream_compiler.yaml_loader import load_yaml_file
 from tests.conftest import EXAMPLES, REPO
@@ -14,7 +15,8 @@ def test_checked_in_schema_is_current(name):
     path = REPO / "specs" / f"{name}.schema.json"
     assert path.read_text() == schema_text(name), (
         f"specs/{name}.schema.json drifted from the models: run "
-        "`costream schema all --out-dir specs`")
+        "`costream schema all --out-dir specs`"
+    )
 
 
 @pytest.mark.parametrize("task", sorted(EXAMPLES.glob("*/task.yaml")), ids=lambda p: p.parent.name)

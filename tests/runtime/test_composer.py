@@ -412,7 +412,7 @@ def test_missing_motion_with_safe_stop() -> None:
     np.testing.assert_array_equal(out.residual_twist_F, 0.0)
 
 
-def test_compiled_plan_packet_composes(tmp_path: Any) -> None:
+def test_compiled_plan_packet_composes() -> None:
     """A stage packet as the compiler writes it (insert: task frame, residual on x y rx ry)."""
     from costream_compiler.compiler import compile_task
     from tests.conftest import EXAMPLES

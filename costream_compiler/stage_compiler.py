@@ -94,7 +94,13 @@ def _ground(
                     term.point_I, T_W_t.translation, T_W_t.rotation[:, 2], weight=term.weight
                 )
             )
-    warm = ctx.prev_anchor if ctx.prev_task_frame == task_frame else T_W_tool
+    if ctx.prev_task_frame == task_frame:
+        warm = ctx.prev_anchor  # stage to stage on the same task frame
+    elif any(t.type == "frame_align" or (t.type == "orientation_align" and t.free_axis is None)
+             for t in stage.objective.residuals):
+        warm = None  # orientation fully determined: a cold (closed-form) solve is exact
+    else:
+        warm = T_W_tool  # a free rotation stays where the tool already is
     tol = {"tight": 1e-8, "medium": 1e-5, "loose": 1e-3}[stage.objective.tolerance]
     try:
         r = g.solve(terms, warm_start=warm, tolerance=tol)

@@ -26,6 +26,9 @@ import yaml
 
 from costream_compiler.errors import Diagnostic, InputError, SourceLocation, format_yaml_path
 
+#: libyaml's composer when PyYAML was built with it (5-10x faster), else the pure-Python one.
+_COMPOSE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
 MAX_FILE_BYTES = 1_000_000
 MAX_NODES = 200_000
 
@@ -162,7 +165,7 @@ class _Builder:
             )
         if (
             node.tag == "tag:yaml.org,2002:str"
-            and node.style is None
+            and not node.style  # plain scalar ("" from libyaml, None from PyYAML)
             and _YAML12_FLOAT.match(node.value)
         ):
             return float(node.value)  # YAML 1.2 float such as 1e9, which PyYAML reads as str
@@ -185,7 +188,7 @@ _SAFE_SCALAR_TAGS = {
 def load_yaml_text(text: str, file: str) -> LoadedYaml:
     """Parse YAML text into data + positions. Raises InputError with file/line/column."""
     try:
-        node = yaml.compose(text, Loader=yaml.SafeLoader)
+        node = yaml.compose(text, Loader=_COMPOSE_LOADER)
     except yaml.MarkedYAMLError as e:
         mark = e.problem_mark or e.context_mark
         problem = e.problem or "YAML syntax error"

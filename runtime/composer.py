@@ -74,6 +74,7 @@ class Composer:
         self.last_anchor: SE3 = SE3.from_dict(stage["anchor"])
         self.last_residual_F = np.zeros(6)
         self.last_cmd: SE3 | None = None
+        self.last_nom: SE3 | None = None
         self._has_residual_axes = bool(self.residual_mask.any())
         self._zero6 = np.zeros(6)
 
@@ -134,7 +135,9 @@ class Composer:
         except (ValueError, IndexError):
             fallbacks.append("motion_missing->" + self.fallback["motion"])
             safe_stop = safe_stop or self.fallback["motion"] == "safe_stop"
-            T_W_nom = self.last_cmd if self.last_cmd is not None else T_W_I
+            # hold the last nominal pose (not the last command: a residual re-applied on top
+            # of the last command every tick would drift by ΔT per tick)
+            T_W_nom = self.last_nom if self.last_nom is not None else T_W_I
         # --- residual ------------------------------------------------------------------
         if not self._has_residual_axes:
             xi = self._zero6
@@ -160,4 +163,5 @@ class Composer:
         if safe_stop and self.last_cmd is not None:
             T_W_cmd = self.last_cmd
         self.last_cmd = T_W_cmd
+        self.last_nom = T_W_nom
         return Composed(T_W_cmd, T_W_nom, xi, tuple(fallbacks), safe_stop)

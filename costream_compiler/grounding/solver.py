@@ -406,6 +406,19 @@ def solve(
             T, 0.0, _reports(terms, T), 0, time.perf_counter() - t_start, True, "exact"
         )
 
+    if warm_start is None and all(t.structure in WAHBA_REDUCIBLE for t in terms):
+        # A unique closed-form (weighted Wahba) answer whose cost is already at machine
+        # level needs no iterations — and no casadi import on `costream compile`.
+        R_w, t_w, unique = wahba_start(terms)
+        if unique and t_w is not None:
+            T = SE3(R_w, t_w)
+            cost = float(sum(t.weight * term_value(t, T) for t in terms))
+            if cost <= 1e-3 * tolerance:
+                return GroundingResult(
+                    T, cost, _reports(terms, T), 0, time.perf_counter() - t_start, True,
+                    "cold", 0,
+                )
+
     f = evaluator(terms)
     f.set_params(pack_params(terms))
     best: _Local | None = None

@@ -383,12 +383,6 @@ def test_missing_motion_holds_the_last_command() -> None:
     _assert_pose(out.T_W_cmd, T_W_I @ motion[1])
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="composer bug: under motion hold_pose a fresh residual "
-    "is re-applied on top of the last command every tick, so the held pose "
-    "drifts by ΔT per tick instead of holding",
-)
 def test_missing_motion_hold_pose_does_not_drift_under_a_residual() -> None:
     stage, T_W_I, _ = _fallback_stage(motion="hold_pose")
     comp = Composer(stage)

@@ -232,7 +232,12 @@ def _motion(
 
 
 def _track_motion(stage, track_file, T_I_tool_start, T_W_I, res, locate, task_dir, lim):  # type: ignore[no-untyped-def]
+    """Lift keypoint tracks of the held object (e.g. from a video world model) to the tool's
+    motion in I. Frame 0 of the tracks is the object where this stage starts; the lifted
+    motion is re-anchored at the exact start pose with a short min-jerk join."""
     from costream_compiler.motion import keypoint_tracks as kt
+    from costream_compiler.motion import templates as mt
+    from costream_compiler.motion.trajectory import Motion
 
     path = (task_dir / track_file).resolve()
     if not path.is_relative_to(task_dir.resolve()):
@@ -243,12 +248,19 @@ def _track_motion(stage, track_file, T_I_tool_start, T_W_I, res, locate, task_di
                 code="path-escape",
             )
         )
+    tool = stage.frames.tool
+    T_obj_tool = res.part_in_object(tool) if tool != "tcp" else SE3.identity()
+    T_W_obj0 = T_W_I @ T_I_tool_start @ T_obj_tool.inverse()
     try:
-        m = kt.motion_from_track_file(path, T_W_I=T_W_I, T_I_start=T_I_tool_start)
+        tracks = kt.load_tracks(path)
+        m = kt.lift_tracks(tracks, T_W_I, T_W_obj0, T_obj_tcp=T_obj_tool, limits=lim)
     except kt.TrackFileError as e:
         raise InputError(
             Diagnostic(str(e), locate("execution", "params", "track_file"), code="track-file")
         ) from None
+    d_m, d_rad = T_I_tool_start.distance(m.start)
+    if d_m > 1e-6 or d_rad > 1e-6:
+        m = Motion.concatenate([mt.min_jerk_to(T_I_tool_start, m.start, lim), m])
     return m, m.end
 
 

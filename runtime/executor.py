@@ -173,6 +173,7 @@ class Executor:
             self.reactive.next_t_s = t0
         self._event(Event(t0, stage["name"], "stage_start", "", 0.0, stage["kind"]))
         t_motion, backing_to = 0.0, None
+        replay_to = -math.inf
         residual: Stamped | None = None
         slip = (0.0, 0.0, False)
         p_cmd_prev: np.ndarray | None = None
@@ -233,6 +234,8 @@ class Executor:
                 slip_rad=slip[1],
                 tactile_lost=slip[2],
             )
+            if backing_to is not None or progress < replay_to:
+                sup.state.best_progress_m, sup.state.t_best_s = progress, t_stage
             decision = sup.evaluate(obs, now)
             self.rec.tick(
                 now,
@@ -262,7 +265,9 @@ class Executor:
                 retries += 1
                 rule = decision.rule or {}
                 back = float(rule.get("back_off_m", 0.01))
+                t_motion = min(t_motion, comp.duration_s)  # rewind at once, no dead time
                 backing_to = self._rewind_time(comp, t_motion, progress - back, T_tcp_tool)
+                replay_to = progress  # no_progress waits until the replay gets back here
                 t0 = now  # each attempt gets the stage's full timeout
                 sup.restart(0.0)
                 adm.reset()

@@ -45,7 +45,7 @@ error_clip:
   translation_m: 0.01
   rotation_rad: 0.05
 
-# Position-based admittance outer loop (per compliant axis): M a + D v + K x = F - F_target
+# Position-based admittance outer loop (per compliant axis): M a + D v + K x = F_ext + F_target
 admittance:
   mass: {translation_kg: 2.0, rotation_kgm2: 0.02}
   damping: {translation_nspm: 400.0, rotation_nmsprad: 2.0}

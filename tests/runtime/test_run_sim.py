@@ -227,13 +227,6 @@ def _insert_events(events: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason="executor: after the nominal motion has ended, t_motion keeps growing (up to "
-    "duration + 10 s) and a back-off decrements it from there, so the command stands still "
-    "for (t_motion - duration) before it rewinds; with the no_progress clock also running "
-    "through the back-off, the next no_progress fires before the first back-off is done",
-)
 def test_small_bore_each_back_off_rewinds_then_replays(failing_run: dict[str, Any]) -> None:
     """Each recovery backs the command off to the measured progress minus the rule's
     back-off distance along the task frame's z, then replays the motion, before the next

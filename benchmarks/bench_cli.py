@@ -40,19 +40,32 @@ def main() -> None:
         helps = [timed(help_cmd) for _ in range(args.runs)]
         compiles = [timed(compile_cmd) for _ in range(args.runs)]
         probe = subprocess.run(
-            [sys.executable, "-c",
-             "import sys; from costream_compiler.compiler import compile_task; "
-             f"compile_task({task!r}); print('mujoco' in sys.modules)"],
-            capture_output=True, text=True, check=True, cwd=REPO)
+            [
+                sys.executable,
+                "-c",
+                "import sys; from costream_compiler.compiler import compile_task; "
+                f"compile_task({task!r}); print('mujoco' in sys.modules)",
+            ],
+            capture_output=True,
+            text=True,
+            check=True,
+            cwd=REPO,
+        )
     mujoco_imported = probe.stdout.strip() == "True"
     h, c = statistics.median(helps), statistics.median(compiles)
-    print(f"costream --help           median {h * 1000:7.1f} ms  (min {min(helps) * 1000:.1f}, "
-          f"max {max(helps) * 1000:.1f}; target < 300 ms)")
-    print(f"costream compile (GPU)    median {c * 1000:7.1f} ms  (min {min(compiles) * 1000:.1f}, "
-          f"max {max(compiles) * 1000:.1f}; target < 500 ms)")
+    print(
+        f"costream --help           median {h * 1000:7.1f} ms  (min {min(helps) * 1000:.1f}, "
+        f"max {max(helps) * 1000:.1f}; target < 300 ms)"
+    )
+    print(
+        f"costream compile (GPU)    median {c * 1000:7.1f} ms  (min {min(compiles) * 1000:.1f}, "
+        f"max {max(compiles) * 1000:.1f}; target < 500 ms)"
+    )
     print(f"compiler imports mujoco: {mujoco_imported}")
-    print(f"RESULT help_ms_median={h * 1000:.1f} compile_ms_median={c * 1000:.1f} "
-          f"runs={args.runs} compile_imports_mujoco={int(mujoco_imported)}")
+    print(
+        f"RESULT help_ms_median={h * 1000:.1f} compile_ms_median={c * 1000:.1f} "
+        f"runs={args.runs} compile_imports_mujoco={int(mujoco_imported)}"
+    )
 
 
 if __name__ == "__main__":

@@ -22,6 +22,8 @@ import argparse
 import time
 
 import numpy as np
+
+from costream_compiler.se3 import SE3
 from costream_runtime.tactile.gelsight_sim import (
     CylinderShape,
     HelicalFlutes,
@@ -29,8 +31,6 @@ from costream_runtime.tactile.gelsight_sim import (
     render,
 )
 from costream_runtime.tactile.normalflow import NormalFlowTracker
-
-from costream_compiler.se3 import SE3
 
 RADIUS_M = 0.004
 

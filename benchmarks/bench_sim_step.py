@@ -11,11 +11,11 @@ import time
 
 import mujoco
 import numpy as np
+
+from costream_compiler.se3 import SE3
 from costream_runtime.backend import Command
 from costream_runtime.robot_model import RobotModel
 from costream_runtime.sim.mujoco_backend import MujocoBackend
-
-from costream_compiler.se3 import SE3
 
 BLOCKS, STEPS = 7, 500
 T_BIT_TCP = SE3.from_pos_quat([0, 0, 0.02], [0, 1, 0, 0])

@@ -41,26 +41,34 @@ def main() -> None:
     for seed in range(args.trials):
         for name, ablate in (("reactive", None), ("ablated", "reactive")):
             t0 = time.perf_counter()
-            s = run_plan_sim(plan, RunOptions(seed=seed, perturb=args.perturb, ablate=ablate,
-                                              verbose=False), echo=lambda _m: None)
+            s = run_plan_sim(
+                plan,
+                RunOptions(seed=seed, perturb=args.perturb, ablate=ablate, verbose=False),
+                echo=lambda _m: None,
+            )
             ins = next((c for c in s["world"]["checks"] if c.get("stage") == "insert"), {})
             results[name].append(s)
-            print(f"seed {seed:2d} {name:8s} success={int(s['task_success'])} "
-                  f"depth={ins.get('depth_m', float('nan')) * 1000:6.2f} mm "
-                  f"lateral={ins.get('lateral_m', float('nan')) * 1000:6.2f} mm "
-                  f"angle={ins.get('axis_angle_deg', float('nan')):5.2f} deg "
-                  f"perturbation={s['perturbation_applied_deg']:5.2f} deg "
-                  f"retries={sum(st['retries'] for st in s['stages'])} "
-                  f"wall={time.perf_counter() - t0:5.1f} s", flush=True)
+            print(
+                f"seed {seed:2d} {name:8s} success={int(s['task_success'])} "
+                f"depth={ins.get('depth_m', float('nan')) * 1000:6.2f} mm "
+                f"lateral={ins.get('lateral_m', float('nan')) * 1000:6.2f} mm "
+                f"angle={ins.get('axis_angle_deg', float('nan')):5.2f} deg "
+                f"perturbation={s['perturbation_applied_deg']:5.2f} deg "
+                f"retries={sum(st['retries'] for st in s['stages'])} "
+                f"wall={time.perf_counter() - t0:5.1f} s",
+                flush=True,
+            )
     n = args.trials
     ok_r = sum(s["task_success"] for s in results["reactive"])
     ok_a = sum(s["task_success"] for s in results["ablated"])
     pert = statistics.median(s["perturbation_applied_deg"] for s in results["reactive"])
     print(f"with reactive behavior:    {ok_r}/{n} insertions succeeded")
     print(f"reactive behavior ablated: {ok_a}/{n} insertions succeeded")
-    print(f"RESULT trials={n} reactive_success={ok_r} ablated_success={ok_a} "
-          f"reactive_rate={ok_r / n:.2f} ablated_rate={ok_a / n:.2f} "
-          f"perturbation_deg_median={pert:.2f}")
+    print(
+        f"RESULT trials={n} reactive_success={ok_r} ablated_success={ok_a} "
+        f"reactive_rate={ok_r / n:.2f} ablated_rate={ok_a / n:.2f} "
+        f"perturbation_deg_median={pert:.2f}"
+    )
 
 
 if __name__ == "__main__":

@@ -181,16 +181,11 @@ def run(
     viewer: Annotated[bool, typer.Option("--viewer", help="open the MuJoCo viewer")] = False,
     perturb: Annotated[
         str | None,
-        typer.Option(
-            help="e.g. rotate:10deg@insert+0.5s"
-        ),
+        typer.Option(help="e.g. rotate:10deg@insert+0.5s"),
     ] = None,
     ablate: Annotated[
         str | None,
-        typer.Option(
-            help="'reactive' removes the tactile "
-            "residual and the force loop"
-        ),
+        typer.Option(help="'reactive' removes the tactile residual and the force loop"),
     ] = None,
     quiet: Annotated[bool, typer.Option("--quiet", help="summary only")] = False,
 ) -> None:

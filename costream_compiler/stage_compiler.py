@@ -96,8 +96,10 @@ def _ground(
             )
     if ctx.prev_task_frame == task_frame:
         warm = ctx.prev_anchor  # stage to stage on the same task frame
-    elif any(t.type == "frame_align" or (t.type == "orientation_align" and t.free_axis is None)
-             for t in stage.objective.residuals):
+    elif any(
+        t.type == "frame_align" or (t.type == "orientation_align" and t.free_axis is None)
+        for t in stage.objective.residuals
+    ):
         warm = None  # orientation fully determined: a cold (closed-form) solve is exact
     else:
         warm = T_W_tool  # a free rotation stays where the tool already is

@@ -12,6 +12,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+
+from costream_compiler.se3 import SE3, so3_log
 from costream_runtime.backend import Backend, Command
 from costream_runtime.composer import Composer, Stamped
 from costream_runtime.controllers import (
@@ -25,8 +27,6 @@ from costream_runtime.guards import Observation
 from costream_runtime.recorder import Recorder
 from costream_runtime.robot_model import RobotModel
 from costream_runtime.supervisor import Event, Supervisor
-
-from costream_compiler.se3 import SE3, so3_log
 
 WRENCH_FILTER_ALPHA = 0.05  # first-order low-pass at 1 kHz (~8 Hz cut-off)
 GRIPPER_SETTLE_S = 0.15

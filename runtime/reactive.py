@@ -19,6 +19,8 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+
+from costream_compiler.se3 import SE3
 from costream_runtime.tactile import (
     CylinderShape,
     HelicalFlutes,
@@ -27,8 +29,6 @@ from costream_runtime.tactile import (
     object_motion_from_contact,
     render,
 )
-
-from costream_compiler.se3 import SE3
 
 TACTILE_RATE_HZ = 25.0
 INDENTATION_M = 0.0008  # gel indentation under a 60-70 N grasp

@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
 from costream_runtime.executor import Executor, Hooks
 from costream_runtime.supervisor import Event
 

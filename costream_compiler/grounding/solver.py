@@ -415,8 +415,14 @@ def solve(
             cost = float(sum(t.weight * term_value(t, T) for t in terms))
             if cost <= 1e-3 * tolerance:
                 return GroundingResult(
-                    T, cost, _reports(terms, T), 0, time.perf_counter() - t_start, True,
-                    "cold", 0,
+                    T,
+                    cost,
+                    _reports(terms, T),
+                    0,
+                    time.perf_counter() - t_start,
+                    True,
+                    "cold",
+                    0,
                 )
 
     f = evaluator(terms)

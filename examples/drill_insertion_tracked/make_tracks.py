@@ -48,9 +48,16 @@ def approach_motion(t_s: float) -> SE3:
 
 
 def main() -> None:
-    tracks = synthesize_tracks(approach_motion, KEYPOINTS_BIT_M, T_W_BIT0, TIMES_S,
-                               noise_m=2e-4, occlusion_fraction=0.2, outlier_fraction=0.05,
-                               seed=7)
+    tracks = synthesize_tracks(
+        approach_motion,
+        KEYPOINTS_BIT_M,
+        T_W_BIT0,
+        TIMES_S,
+        noise_m=2e-4,
+        occlusion_fraction=0.2,
+        outlier_fraction=0.05,
+        seed=7,
+    )
     out = Path(__file__).with_name("approach_tracks.json")
     save_tracks(tracks, out, description="drill bit approach over the fixture (synthetic)")
     print(f"wrote {out}")

@@ -36,10 +36,10 @@ from typing import Any
 
 import mujoco
 import numpy as np
-from costream_runtime.backend import Command, RobotState
-from costream_runtime.sim.world_builder import SceneError, build_world
 
 from costream_compiler.se3 import SE3
+from costream_runtime.backend import Command, RobotState
+from costream_runtime.sim.world_builder import SceneError, build_world
 
 GRIPPER_MAX_FORCE_N: float = 70.0
 GRIPPER_MAX_WIDTH_M: float = 0.08

@@ -28,10 +28,10 @@ from typing import Any
 
 import mujoco
 import numpy as np
-from costream_runtime.robot_model import ARM_JOINT_NAMES, FINGER_JOINT_NAMES, panda_asset_path
-from costream_runtime.sim.cavities import BoxPiece, Region, bore_pieces, slot_pieces
 
 from costream_compiler.se3 import SE3, matrix_to_quat_wxyz
+from costream_runtime.robot_model import ARM_JOINT_NAMES, FINGER_JOINT_NAMES, panda_asset_path
+from costream_runtime.sim.cavities import BoxPiece, Region, bore_pieces, slot_pieces
 
 TIGHT_SOLREF: tuple[float, float] = (0.002, 1.0)
 TIGHT_SOLIMP: tuple[float, float, float, float, float] = (0.99, 0.999, 0.0001, 0.5, 2.0)

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
-from costream_runtime.backend import Command
-from costream_runtime.robot_model import RobotModel
 
 from costream_compiler.se3 import SE3
+from costream_runtime.backend import Command
+from costream_runtime.robot_model import RobotModel
 
 Q_HOME = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
 T_TCP_DOWN = SE3.from_pos_quat([0, 0, 0], [0, 1, 0, 0])  # tcp z pointing down (world -z)

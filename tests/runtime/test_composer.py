@@ -21,10 +21,10 @@ from typing import Any
 
 import numpy as np
 import pytest
-from costream_runtime.composer import Composer, Stamped
 from scipy.spatial.transform import Rotation
 
 from costream_compiler.se3 import SE3, so3_exp
+from costream_runtime.composer import Composer, Stamped
 
 ALL = [True] * 6
 LATERAL = [True, True, False, False, False, False]  # x, y only

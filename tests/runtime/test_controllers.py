@@ -16,6 +16,9 @@ from typing import Any
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
+
+from costream_compiler.se3 import SE3, so3_exp
 from costream_runtime.controllers import (
     Admittance,
     CartesianImpedance,
@@ -23,9 +26,6 @@ from costream_runtime.controllers import (
     wrench_from_tau_ext,
 )
 from costream_runtime.robot_model import RobotModel
-from scipy.spatial.transform import Rotation
-
-from costream_compiler.se3 import SE3, so3_exp
 
 TAU_MAX = np.array([87.0, 87, 87, 87, 12, 12, 12])
 LIMITS = {"joint_torque_nm": TAU_MAX.tolist(), "joint_torque_rate_nmps": 1000.0}

@@ -9,12 +9,12 @@ import sys
 import mujoco
 import numpy as np
 import pytest
+
+from costream_compiler.se3 import SE3
 from costream_runtime.backend import Backend, Command
 from costream_runtime.robot_model import RobotModel
 from costream_runtime.sim.mujoco_backend import MujocoBackend
 from costream_runtime.sim.world_builder import SceneError
-
-from costream_compiler.se3 import SE3
 
 from .panda_sim_utils import T_TCP_DOWN, hold, ik
 

@@ -15,13 +15,13 @@ from typing import Any
 
 import numpy as np
 import pytest
-from costream_runtime.run import RunOptions, run_plan_sim
 from typer.testing import CliRunner
 
 from costream_compiler.cli import app
 from costream_compiler.compiler import compile_task
 from costream_compiler.plan import seal, write_plan
 from costream_compiler.se3 import SE3
+from costream_runtime.run import RunOptions, run_plan_sim
 from tests.conftest import EXAMPLES
 
 runner = CliRunner()

@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+
 from costream_runtime import guards
 from costream_runtime.guards import FAILURE, SUCCESS, GuardState, Observation
 from costream_runtime.supervisor import Decision, Event, Supervisor

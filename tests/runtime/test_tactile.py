@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
+from costream_compiler.se3 import SE3
 from costream_runtime.tactile.gelsight_sim import (
     GELSIGHT_MINI,
     BoxShape,
@@ -15,8 +17,6 @@ from costream_runtime.tactile.gelsight_sim import (
     render,
 )
 from costream_runtime.tactile.normalflow import NormalFlowTracker
-
-from costream_compiler.se3 import SE3
 
 R_BIT_M = 0.004
 IND_M = 0.8e-3

@@ -7,6 +7,7 @@ import copy
 import mujoco
 import numpy as np
 import pytest
+
 from costream_runtime.sim.world_builder import (
     TIGHT_SOLIMP,
     TIGHT_SOLREF,

@@ -323,7 +323,17 @@ def compile_stage(
     # ---- anchor (semantic) and motion (predictive) -------------------------------------
     T_W_I, grounding = _ground(stage, res, ctx, T_W_tool, locate)
     T_I_tool_start = T_W_I.inverse() @ T_W_tool
-    motion_tool, goal_tool = _motion(stage, T_I_tool_start, T_W_I, cal, res, locate, task_dir)
+    try:
+        motion_tool, goal_tool = _motion(stage, T_I_tool_start, T_W_I, cal, res, locate, task_dir)
+    except ValueError as e:  # a template refused its geometry (e.g. descent off its axis)
+        raise InputError(
+            Diagnostic(
+                f"stage '{stage.name}': template '{stage.execution.template}' cannot plan "
+                f"this motion: {e}",
+                locate("execution", "template"),
+                code="motion",
+            )
+        ) from None
     motion_tcp = _right_multiply(motion_tool, T_tool_tcp).resample(
         max_interp_error_m=cal.motion_resolution["max_interp_error_m"]
     )

@@ -8,6 +8,7 @@ admittance correction → Cartesian impedance → torque safety → guards → c
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -93,6 +94,10 @@ class Executor:
         self.peak_force = 0.0
         self._q_min, self._q_max = model.q_min, model.q_max
         self._tick = 0
+        self._t_tick_ns = 0
+        #: set to a list to record each tick's control time (ns, state in -> command out)
+        self.tick_ns: list[int] | None = None
+        self.tick_tactile: list[bool] = []  # per timed tick: did a tactile frame arrive
         self.JJt_inv: np.ndarray | None = None
 
     # ---- helpers ------------------------------------------------------------------------
@@ -102,6 +107,7 @@ class Executor:
 
     def _sense(self) -> tuple[Any, np.ndarray]:
         s = self.backend.read()
+        self._t_tick_ns = time.perf_counter_ns()  # control work starts once the state is in
         self.model.update(s.q, s.dq)
         self._tick += 1
         if self._tick % JJT_REFRESH_TICKS == 0 or self.JJt_inv is None:
@@ -187,7 +193,8 @@ class Executor:
             F_rel = F - F_bias
             F_F = np.concatenate([R_W_F.T @ F_rel[:3], R_W_F.T @ F_rel[3:]])
             # reactive behavior (25 Hz)
-            if use_tactile and self.reactive.due(now):
+            tactile_now = use_tactile and self.reactive.due(now)
+            if tactile_now:
                 est = self.reactive.update(now)
                 residual = Stamped(est.residual_tcp if est.ok else None, now)
                 slip = (est.slip_m, est.slip_rad, est.lost_track)
@@ -237,6 +244,9 @@ class Executor:
             if backing_to is not None or progress < replay_to:
                 sup.state.best_progress_m, sup.state.t_best_s = progress, t_stage
             decision = sup.evaluate(obs, now)
+            if self.tick_ns is not None:
+                self.tick_ns.append(time.perf_counter_ns() - self._t_tick_ns)
+                self.tick_tactile.append(tactile_now)
             self.rec.tick(
                 now,
                 stage["index"],

@@ -78,6 +78,7 @@ class RobotModel:
         self._T_W_tcp = SE3.identity()
         self._J = np.zeros((6, 7))
         self._M = np.zeros((7, 7))
+        self._M_valid = False
         self._nle = np.zeros(7)
         self._g = np.zeros(7)
 
@@ -95,19 +96,26 @@ class RobotModel:
         return cls(reduced)
 
     def update(self, q: np.ndarray, dq: np.ndarray) -> None:
-        """Recompute every term at joint positions ``q`` (rad) and velocities ``dq`` (rad/s)."""
+        """Recompute the per-tick terms at joint positions ``q`` (rad), velocities ``dq`` (rad/s).
+
+        Per tick (what the controllers use): ``pin.computeJointJacobians`` (forward kinematics
+        + joint Jacobians), ``pin.updateFramePlacement`` and ``pin.getFrameJacobian`` for the
+        TCP, ``pin.nonLinearEffects`` (RNEA with zero acceleration: C(q, dq) dq + g(q)) and
+        ``pin.computeGeneralizedGravity``. The inertia ``M`` is computed on first access
+        (``pin.crba``), since the control tick does not need it.
+        """
         self._q = np.asarray(q, dtype=float).reshape(7)
         self._dq = np.asarray(dq, dtype=float).reshape(7)
         model, data = self.model, self.data
-        pin.computeAllTerms(model, data, self._q, self._dq)
+        pin.computeJointJacobians(model, data, self._q)
         oMf = pin.updateFramePlacement(model, data, self._tcp_id)
         self._T_W_tcp = SE3(oMf.rotation, oMf.translation)
         self._J = _readonly(
-            pin.getFrameJacobian(model, data, self._tcp_id, pin.LOCAL_WORLD_ALIGNED).copy()
+            pin.getFrameJacobian(model, data, self._tcp_id, pin.LOCAL_WORLD_ALIGNED)
         )
-        self._M = _readonly(data.M.copy())
-        self._nle = _readonly(data.nle.copy())
-        self._g = _readonly(data.g.copy())
+        self._nle = _readonly(pin.nonLinearEffects(model, data, self._q, self._dq).copy())
+        self._g = _readonly(pin.computeGeneralizedGravity(model, data, self._q).copy())
+        self._M_valid = False
         self._updated = True
 
     def _check(self) -> None:
@@ -135,6 +143,11 @@ class RobotModel:
     def M(self) -> np.ndarray:
         """7x7 joint-space inertia including rotor armature, kg m² (read-only)."""
         self._check()
+        if not self._M_valid:
+            M = pin.crba(self.model, self.data, self._q)
+            M = np.triu(M) + np.triu(M, 1).T  # crba fills the upper triangle
+            self._M = _readonly(M)
+            self._M_valid = True
         return self._M
 
     @property

@@ -1,0 +1,57 @@
+"""The reactive behavior in the simulated world: an in-hand perturbation mid-insertion.
+
+The bit is turned 10 degrees in the grasp (about the pad normal) half a second into the
+insertion, by a torque on the simulated object. With the tactile residual the bit ends
+seated and upright in the bore; without the reactive behavior it does not. Both outcomes
+and the in-hand rotation are measured on the simulated object, never on the estimate.
+"""
+
+import pytest
+
+from costream_compiler.compiler import compile_task
+from costream_runtime.run import Perturbation, RunOptions, run_plan_sim
+from tests.conftest import EXAMPLES
+
+PERTURB = "rotate:10deg@insert+0.5s"
+
+
+@pytest.fixture(scope="module")
+def plan():
+    return compile_task(EXAMPLES / "drill_insertion" / "task.yaml")
+
+
+def _insert_check(summary):
+    return next(c for c in summary["world"]["checks"] if c.get("stage") == "insert")
+
+
+@pytest.mark.slow
+def test_residual_cancels_in_hand_rotation_and_insertion_succeeds(plan):
+    s = run_plan_sim(plan, RunOptions(seed=3, perturb=PERTURB, verbose=False), echo=lambda m: None)
+    assert s["perturbation_applied_deg"] >= 9.5  # the bit really turned in the hand
+    c = _insert_check(s)
+    assert s["task_success"], s["world"]
+    # the object's world pose is back on nominal: upright and on the bore axis
+    assert c["axis_angle_deg"] < 2.0 and c["lateral_m"] < 0.001
+    assert c["depth_m"] >= 0.75 * c["planned_depth_m"]
+
+
+@pytest.mark.slow
+def test_without_reactive_behavior_the_perturbed_insertion_fails(plan):
+    s = run_plan_sim(
+        plan,
+        RunOptions(seed=3, perturb=PERTURB, ablate="reactive", verbose=False),
+        echo=lambda m: None,
+    )
+    assert s["perturbation_applied_deg"] >= 9.5
+    c = _insert_check(s)
+    assert not s["task_success"]
+    assert c["axis_angle_deg"] > 5.0 or c["lateral_m"] > 0.001
+
+
+def test_perturbation_spec_parsing():
+    p = Perturbation.parse("rotate:10deg@insert+0.5s")
+    assert p.stage == "insert" and p.t_s == 0.5 and abs(p.angle_rad - 0.1745329) < 1e-6
+    with pytest.raises(ValueError, match="expected e.g."):
+        Perturbation.parse("spin:10@insert")
+    with pytest.raises(ValueError, match="valid choices: reactive"):
+        RunOptions(ablate="tactile")

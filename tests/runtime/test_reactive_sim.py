@@ -51,7 +51,7 @@ def test_without_reactive_behavior_the_perturbed_insertion_fails(plan):
 def test_perturbation_spec_parsing():
     p = Perturbation.parse("rotate:10deg@insert+0.5s")
     assert p.stage == "insert" and p.t_s == 0.5 and abs(p.angle_rad - 0.1745329) < 1e-6
-    with pytest.raises(ValueError, match="expected e.g."):
+    with pytest.raises(ValueError, match=r"expected e\.g\."):
         Perturbation.parse("spin:10@insert")
     with pytest.raises(ValueError, match="valid choices: reactive"):
         RunOptions(ablate="tactile")

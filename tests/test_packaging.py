@@ -15,6 +15,7 @@ def test_every_package_folder_is_listed_in_pyproject():
         for init in root.rglob("__init__.py"):
             rel = init.parent.relative_to(root)
             found.add(".".join([name, *rel.parts]) if rel.parts else name)
+    found.add("costream_runtime.assets")  # a data-only package (the MJCF model)
     assert found == listed, f"missing from pyproject: {found - listed}; stale: {listed - found}"
 
 

@@ -35,6 +35,21 @@ from costream_compiler.motion.trajectory import SampledTrajectory
 from costream_compiler.se3 import SE3, quat_wxyz_to_matrix, so3_exp, so3_log
 
 
+def _qmul_left(a: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """``a ⊗ B[k]`` for every row of ``B`` (wxyz)."""
+    w, x, y, z = a
+    W, X, Y, Z = B[:, 0], B[:, 1], B[:, 2], B[:, 3]
+    return np.stack(
+        [
+            w * W - x * X - y * Y - z * Z,
+            w * X + x * W + y * Z - z * Y,
+            w * Y - x * Z + y * W + z * X,
+            w * Z + x * Y - y * X + z * W,
+        ],
+        axis=1,
+    )
+
+
 @dataclass(frozen=True)
 class Stamped:
     """A value with the time (s) it was produced; ``value is None`` means missing."""
@@ -75,12 +90,38 @@ class Composer:
         self.last_residual_F = np.zeros(6)
         self.last_cmd: SE3 | None = None
         self.last_nom: SE3 | None = None
+        self._world_for: SE3 | None = None
+        self._world: SampledTrajectory | None = None
         self._has_residual_axes = bool(self.residual_mask.any())
         self._zero6 = np.zeros(6)
 
     @property
     def duration_s(self) -> float:
         return self.trajectory.duration_s
+
+    def world_trajectory(self, T_W_I: SE3) -> SampledTrajectory:
+        """The nominal samples anchored in the world, ``T_W_I · T_I_traj(t_k)``.
+
+        Interpolation commutes with a constant left factor (slerp and linear blending are
+        both left-invariant), so anchoring the samples once per latched anchor and then
+        interpolating is exactly Eq. 1 evaluated every tick — without a product per tick.
+        """
+        if self._world is None or self._world_for is not T_W_I:
+            tr = self.trajectory
+            R, t = T_W_I.rotation, T_W_I.translation
+            pos = tr.pos @ R.T + t
+            q0 = T_W_I.quat_wxyz
+            quat = _qmul_left(q0, tr.quat_wxyz)
+            self._world = SampledTrajectory(tr.times_s, pos, quat)
+            self._world_for = T_W_I
+        return self._world
+
+    def nominal_velocity_W(self, t_s: float) -> np.ndarray:
+        """Feed-forward twist ``[v; w]`` of the anchored nominal motion (world axes)."""
+        if self._world is None:
+            return np.zeros(6)
+        v, w = self._world.velocity(t_s)
+        return np.concatenate([v, w])
 
     def nominal_I(self, t_s: float) -> SE3:
         p, q = self.trajectory.sample(t_s)
@@ -127,11 +168,10 @@ class Composer:
             self.last_anchor = T_W_I
         # --- nominal motion -------------------------------------------------------------
         try:
-            T_I_traj = self.nominal_I(t_stage_s)
-            tr = T_I_traj.translation
-            if not math.isfinite(tr[0] + tr[1] + tr[2]):
+            p, q = self.world_trajectory(T_W_I).sample(t_stage_s)
+            if not math.isfinite(p[0] + p[1] + p[2]):
                 raise ValueError("non-finite motion sample")
-            T_W_nom = T_W_I @ T_I_traj
+            T_W_nom = SE3._fast(quat_wxyz_to_matrix(q), p)
         except (ValueError, IndexError):
             fallbacks.append("motion_missing->" + self.fallback["motion"])
             safe_stop = safe_stop or self.fallback["motion"] == "safe_stop"

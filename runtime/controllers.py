@@ -36,6 +36,13 @@ def jjt_inverse(J: np.ndarray) -> np.ndarray:
     return np.linalg.inv(J @ J.T + _EPS6)
 
 
+def nullspace_projector(J: np.ndarray, JJt_inv: np.ndarray | None = None) -> np.ndarray:
+    """``N = I - J^T (J^T)^+`` (static projector of the posture torque)."""
+    if JJt_inv is None:
+        JJt_inv = jjt_inverse(J)
+    return _EYE7 - J.T @ (JJt_inv @ J)
+
+
 def wrench_from_tau_ext(
     J: np.ndarray, tau_ext: np.ndarray, JJt_inv: np.ndarray | None = None
 ) -> np.ndarray:
@@ -97,16 +104,20 @@ class CartesianImpedance:
         nle: np.ndarray,
         v_cmd: np.ndarray | None = None,
         JJt_inv: np.ndarray | None = None,
+        N: np.ndarray | None = None,
     ) -> np.ndarray:
-        """Total joint torque (gravity included, since ``nle`` includes it)."""
+        """Total joint torque (gravity included, since ``nle`` includes it).
+
+        ``JJt_inv`` / ``N`` may be passed in when the caller refreshes them less often
+        than every tick (the executor does, every few ms).
+        """
         e = self.pose_error(T_cmd, T)
         v = J @ dq
         if v_cmd is not None:
             v = v - v_cmd
         F = self._KW @ e - self._DW @ v
-        if JJt_inv is None:
-            JJt_inv = jjt_inverse(J)
-        N = _EYE7 - J.T @ (JJt_inv @ J)  # I - J^T (J^T)^+
+        if N is None:
+            N = nullspace_projector(J, JJt_inv)
         tau_ns = N @ (self.k_ns * (self.q_ns - q) - self.d_ns * dq)
         return J.T @ F + nle + tau_ns
 
@@ -124,24 +135,33 @@ class Admittance:
         self.F_target = np.asarray(ctrl["force_target"], dtype=float)
         self.dt = dt_s
         self.x = np.zeros(6)
-        self.v = np.zeros(6)
         self.active = bool(self.axes.any())
+        # the loop runs on the admittance axes only (index subset, fixed per stage)
+        self._idx = np.flatnonzero(self.axes)
+        i = self._idx
+        self._inv_m, self._D, self._K = 1.0 / self.M[i], self.Dm[i], self.Km[i]
+        self._xmax, self._Ft = self.max_corr[i], self.F_target[i]
+        self._x = np.zeros(len(i))
+        self._v = np.zeros(len(i))
 
     def reset(self) -> None:
-        self.x[:] = 0.0
-        self.v[:] = 0.0
+        self.x = np.zeros(6)
+        self._x = np.zeros(len(self._idx))
+        self._v = np.zeros(len(self._idx))
 
     def step(self, F_ext_F: np.ndarray) -> np.ndarray:
         """Advance one tick (semi-implicit Euler); returns the correction twist in F."""
         if not self.active:
             return self.x
-        f = np.where(self.axes, F_ext_F + self.F_target, 0.0)
-        acc = (f - self.Dm * self.v - self.Km * self.x) / self.M
-        self.v = np.where(self.axes, self.v + acc * self.dt, 0.0)
-        x = self.x + self.v * self.dt
-        clipped = np.minimum(np.maximum(x, -self.max_corr), self.max_corr)
-        self.v = np.where(clipped != x, 0.0, self.v)
-        self.x = np.where(self.axes, clipped, 0.0)
+        i = self._idx
+        acc = (F_ext_F[i] + self._Ft - self._D * self._v - self._K * self._x) * self._inv_m
+        v = self._v + acc * self.dt
+        x = self._x + v * self.dt
+        clipped = np.minimum(np.maximum(x, -self._xmax), self._xmax)
+        self._v = np.where(clipped != x, 0.0, v)  # stop at the correction bound
+        self._x = clipped
+        self.x = np.zeros(6)
+        self.x[i] = clipped
         return self.x
 
     @staticmethod
@@ -166,7 +186,15 @@ class TorqueSafety:
         self.tau_max = np.asarray(limits["joint_torque_nm"], dtype=float)
         self.dtau_max = float(limits["joint_torque_rate_nmps"]) * dt_s
         self.last_user = np.zeros_like(self.tau_max)
-        self.saturated = False
+        self._last: tuple[np.ndarray, ...] | None = None
+
+    @property
+    def saturated(self) -> bool:
+        """Whether the last call limited the rate or saturated the total (computed on read)."""
+        if self._last is None:
+            return False
+        tau_user, user, total, gravity = self._last
+        return bool((user != tau_user).any() or (total != user + gravity).any())
 
     def __call__(self, tau_user: np.ndarray, gravity: np.ndarray) -> np.ndarray:
         """``tau_user`` excludes gravity; returns the safe total torque (gravity included)."""
@@ -175,6 +203,6 @@ class TorqueSafety:
         lo, hi = self.last_user - self.dtau_max, self.last_user + self.dtau_max
         user = np.minimum(np.maximum(tau_user, lo), hi)
         total = np.minimum(np.maximum(user + gravity, -self.tau_max), self.tau_max)
-        self.saturated = bool((user != tau_user).any() or (total != user + gravity).any())
+        self._last = (tau_user, user, total, gravity)
         self.last_user = total - gravity
         return total

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from costream_compiler.se3 import SE3, so3_log
+from costream_compiler.se3 import SE3
 from costream_runtime.backend import Backend, Command
 from costream_runtime.composer import Composer, Stamped
 from costream_runtime.controllers import (
@@ -22,6 +22,7 @@ from costream_runtime.controllers import (
     CartesianImpedance,
     TorqueSafety,
     jjt_inverse,
+    nullspace_projector,
     wrench_from_tau_ext,
 )
 from costream_runtime.guards import Observation
@@ -99,6 +100,7 @@ class Executor:
         self.tick_ns: list[int] | None = None
         self.tick_tactile: list[bool] = []  # per timed tick: did a tactile frame arrive
         self.JJt_inv: np.ndarray | None = None
+        self.N: np.ndarray | None = None
 
     # ---- helpers ------------------------------------------------------------------------
     def _event(self, ev: Event) -> None:
@@ -114,6 +116,7 @@ class Executor:
             # J changes little within a few ms; refreshing (J J^T)^-1 every few ticks keeps
             # the wrench estimate and the nullspace projector within the tick budget
             self.JJt_inv = jjt_inverse(self.model.J_tcp)
+            self.N = nullspace_projector(self.model.J_tcp, self.JJt_inv)
         F = wrench_from_tau_ext(self.model.J_tcp, s.tau_ext, self.JJt_inv)
         self.F_filt += WRENCH_FILTER_ALPHA * (F - self.F_filt)
         self._width_hist.append(s.gripper_width_m)
@@ -156,6 +159,11 @@ class Executor:
         else:
             R_W_F = np.eye(3)
         imp.set_gain_frame(R_W_F)
+        A_F_W = np.zeros((6, 6))  # wrench from world axes to composition-frame axes
+        A_F_W[:3, :3] = A_F_W[3:, 3:] = R_W_F.T
+        needs_gripper = any(
+            g["type"] in ("object_in_gripper", "released") for g in stage["guards"]["success"]
+        )
         F_bias = F.copy()  # tare the wrench estimate at stage start (payload, model error)
         T_tcp_tool = SE3.from_dict(stage["T_tool_tcp"]).inverse()
         z_I, p_W_I = T_W_I.rotation[:, 2].copy(), T_W_I.translation
@@ -182,8 +190,6 @@ class Executor:
         replay_to = -math.inf
         residual: Stamped | None = None
         slip = (0.0, 0.0, False)
-        p_cmd_prev: np.ndarray | None = None
-        R_cmd_prev: np.ndarray | None = None
         retries = 0
         peak = 0.0
         while True:
@@ -191,7 +197,7 @@ class Executor:
             t_stage = now - t0
             self.hooks.on_tick(stage, t_stage, now)
             F_rel = F - F_bias
-            F_F = np.concatenate([R_W_F.T @ F_rel[:3], R_W_F.T @ F_rel[3:]])
+            F_F = A_F_W @ F_rel
             # reactive behavior (25 Hz)
             tactile_now = use_tactile and self.reactive.due(now)
             if tactile_now:
@@ -201,15 +207,22 @@ class Executor:
             composed = comp.compose(t_motion, now, anchor, residual)
             x = adm.step(F_F)
             T_cmd = Admittance.apply(composed.T_W_cmd, x, R_W_F)
-            # velocity feed-forward from the command's own change
-            v_cmd = np.zeros(6)
-            if p_cmd_prev is not None:
-                v_cmd[:3] = (T_cmd.translation - p_cmd_prev) / self.dt
-                v_cmd[3:] = so3_log(T_cmd.rotation @ R_cmd_prev.T) / self.dt
-            p_cmd_prev, R_cmd_prev = T_cmd.translation, T_cmd.rotation
+            # velocity feed-forward: the anchored nominal motion's own twist (reversed while
+            # backing off); the slow residual and admittance terms are left to the spring
+            v_cmd = comp.nominal_velocity_W(t_motion)
+            if backing_to is not None:
+                v_cmd = -v_cmd
             T = self.model.T_W_tcp
             tau = imp.torque(
-                T_cmd, T, self.model.J_tcp, s.q, s.dq, self.model.nle, v_cmd, self.JJt_inv
+                T_cmd,
+                T,
+                self.model.J_tcp,
+                s.q,
+                s.dq,
+                self.model.nle,
+                v_cmd,
+                self.JJt_inv,
+                self.N,
             )
             g = self.model.gravity
             tau_safe = self.safety(tau - g, g)
@@ -235,7 +248,7 @@ class Executor:
                 q_max=self._q_max,
                 gripper_width_m=s.gripper_width_m,
                 gripper_commanded=self.gripper.get("command", "keep"),
-                gripper_settled=self._gripper_settled(),
+                gripper_settled=needs_gripper and self._gripper_settled(),
                 holding=holding,
                 slip_m=slip[0],
                 slip_rad=slip[1],

@@ -17,6 +17,8 @@ from typing import Annotated, Any, Literal
 
 from pydantic import Field, create_model, model_validator
 
+from costream_compiler.motion.templates import SearchPattern
+from costream_compiler.motion.templates import TemplateName as MotionTemplateName
 from costream_compiler.schema.common import (
     AxisName,
     AxisRef,
@@ -161,19 +163,8 @@ class StageFrames(StrictModel):
 # E: execution template
 # ---------------------------------------------------------------------------------------
 
-TemplateName = Literal[
-    "min_jerk_to",
-    "guarded_descent",
-    "insertion",
-    "press_and_hold",
-    "lift",
-    "transfer",
-    "coverage",
-    "release_retreat",
-    "hold",
-    "keypoint_track",
-]
-SearchPattern = Literal["none", "spiral", "wiggle"]
+#: The motion package's templates plus ``keypoint_track`` (tracks lifted by the compiler).
+TemplateName = Literal[MotionTemplateName, "keypoint_track"]
 DwellLevel = Literal["short", "medium", "long"]
 
 

@@ -68,8 +68,13 @@ class _SimHooks(Hooks):
         self.obj: str | None = None
         self.applied_rad = 0.0
         self.torque_nm = PERTURB_TORQUE_NM
+        self.viewer: Any | None = None
+        self._next_sync_s = 0.0
 
     def on_tick(self, stage: dict[str, Any], t_stage_s: float, now_s: float) -> None:
+        if self.viewer is not None and now_s >= self._next_sync_s:
+            self._next_sync_s = now_s + 1.0 / 60.0  # refresh the viewer at 60 Hz sim time
+            self.viewer.sync()
         p = self.p
         if p is None or self.done or stage["name"] != p.stage:
             return
@@ -146,6 +151,7 @@ def run_plan_sim(
     viewer = backend.viewer() if opts.viewer else None
     if opts.viewer and viewer is None:
         echo("note: no display for the viewer; running headless")
+    hooks.viewer = viewer
     ex = Executor(
         plan,
         backend,
@@ -207,5 +213,7 @@ def run_plan_sim(
             echo("  world check: " + ", ".join(f"{k}={v}" for k, v in c.items()))
         if opts.out_dir is not None:
             echo(f"run folder: {opts.out_dir}")
+    if viewer is not None:
+        viewer.close()
     backend.close()
     return summary | {"timing": timing}

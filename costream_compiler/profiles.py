@@ -6,8 +6,6 @@ level to numbers for one robot, with hardware limits and a safety margin. Loadin
 every calibrated number against ``safety_margin × hardware limit``.
 """
 
-from __future__ import annotations
-
 import hashlib
 from functools import lru_cache
 from pathlib import Path
@@ -39,7 +37,7 @@ class ControllerProfile(StrictModel):
     force_target: dict[AxisName, Level] = Field(default_factory=dict)
 
     @model_validator(mode="after")
-    def _all_axes(self) -> ControllerProfile:
+    def _all_axes(self) -> "ControllerProfile":
         missing = {"x", "y", "z", "rx", "ry", "rz"} - set(self.stiffness)
         if missing:
             raise ValueError(
@@ -128,7 +126,7 @@ class Calibration(StrictModel):
     motion_resolution: dict[str, PositiveFloat]
 
     @model_validator(mode="after")
-    def _within_hardware(self) -> Calibration:
+    def _within_hardware(self) -> "Calibration":
         m, hw = self.safety_margin, self.hardware
         problems = []
         for lvl, s in self.speed.items():

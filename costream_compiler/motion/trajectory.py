@@ -513,13 +513,25 @@ class Motion:
         _, P, _, _ = self._dense
         return float(np.sum(np.linalg.norm(np.diff(P, axis=0), axis=1)))
 
+    @cached_property
+    def _dense_speeds(self) -> tuple[float, float]:
+        """Peak linear and angular speed by finite differences on the dense grid (the one
+        the samples were chosen on, so no second evaluation of the motion is needed)."""
+        t, P, Q, _ = self._dense
+        if len(t) < 2:
+            return 0.0, 0.0
+        dt = np.diff(t)
+        v = np.linalg.norm(np.diff(P, axis=0), axis=1) / dt
+        w = np.linalg.norm(spatial_angular_velocity(Q, 1.0), axis=1) / dt
+        return float(v.max(initial=0.0)), float(w.max(initial=0.0))
+
     @property
     def peak_linear_speed_mps(self) -> float:
-        return float(np.max(np.linalg.norm(self._rates[0], axis=1), initial=0.0))
+        return self._dense_speeds[0]
 
     @property
     def peak_angular_speed_radps(self) -> float:
-        return float(np.max(np.linalg.norm(self._rates[1], axis=1), initial=0.0))
+        return self._dense_speeds[1]
 
     @property
     def peak_linear_accel_mps2(self) -> float:

@@ -4,8 +4,6 @@ Every model forbids unknown fields and is strict (no "1" -> 1 coercion). Floats 
 finite (NaN and infinity are rejected wherever a number is expected).
 """
 
-from __future__ import annotations
-
 import math
 from typing import Annotated, Literal
 
@@ -102,7 +100,7 @@ class Pose(StrictModel):
     rpy_deg: Vec3 | None = None
 
     @model_validator(mode="after")
-    def _one_rotation(self) -> Pose:
+    def _one_rotation(self) -> "Pose":
         if (self.quat_wxyz is None) == (self.rpy_deg is None):
             both = "both" if self.quat_wxyz is not None else "neither"
             raise ValueError(

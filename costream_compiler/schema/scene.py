@@ -6,8 +6,6 @@ object is held that way (TCP z points out of the hand). An affordance frame is i
 interaction/task frame: z is the progress axis (into a bore or slot, into a surface).
 """
 
-from __future__ import annotations
-
 from typing import Annotated, Literal
 
 from pydantic import Field, model_validator
@@ -80,7 +78,7 @@ class Affordance(StrictModel):
     length: PositiveFloat | None = None
 
     @model_validator(mode="after")
-    def _dims(self) -> Affordance:
+    def _dims(self) -> "Affordance":
         missing = [
             d for d in AFFORDANCE_REQUIRED_DIMS.get(self.type, ()) if getattr(self, d) is None
         ]
@@ -112,7 +110,7 @@ class SceneObject(StrictModel):
     model_config = StrictModel.model_config | {"populate_by_name": True}
 
     @model_validator(mode="after")
-    def _unique_parts(self) -> SceneObject:
+    def _unique_parts(self) -> "SceneObject":
         seen: set[str] = set()
         for part in [*self.grasps, *self.affordances]:
             if part.id in seen:

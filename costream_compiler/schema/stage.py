@@ -9,8 +9,6 @@ Stages are a discriminated union on ``kind``; each kind requires the fields it n
 (``STAGE_KINDS`` below is the one table saying which).
 """
 
-from __future__ import annotations
-
 import functools
 import operator
 from typing import Annotated, Any, Literal
@@ -295,7 +293,7 @@ class StageBase(StrictModel):
     gripper: GripperAction = "keep"
 
     @model_validator(mode="after")
-    def _kind_rules(self) -> StageBase:
+    def _kind_rules(self) -> "StageBase":
         rules = STAGE_KINDS[self.kind]  # type: ignore[attr-defined]
         if self.execution.template not in rules["templates"]:
             raise ValueError(

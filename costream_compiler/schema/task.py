@@ -1,7 +1,5 @@
 """The task file: instruction, platform, scene (inline or a path), stages or a template."""
 
-from __future__ import annotations
-
 from typing import Annotated, Any, Literal
 
 from pydantic import Field, model_validator
@@ -37,7 +35,7 @@ class TaskFile(StrictModel):
     lint: LintConfig = Field(default_factory=LintConfig)
 
     @model_validator(mode="after")
-    def _stages_or_template(self) -> TaskFile:
+    def _stages_or_template(self) -> "TaskFile":
         if (self.stages is None) == (self.template is None):
             raise ValueError("give exactly one of 'stages' or 'template'")
         if self.stages is not None and not self.stages:

@@ -7,6 +7,7 @@ admittance correction → Cartesian impedance → torque safety → guards → c
 
 from __future__ import annotations
 
+import gc
 import math
 import time
 from dataclasses import dataclass, field
@@ -131,6 +132,10 @@ class Executor:
 
     # ---- the run --------------------------------------------------------------------------
     def run(self) -> ExecutionResult:
+        # Everything allocated so far (models, plan, world) lives for the whole run: move it
+        # out of the garbage collector's reach so collections during the 1 kHz loop stay short.
+        gc.collect()
+        gc.freeze()
         for stage in self.plan["stages"]:
             res = self.run_stage(stage)
             self.result.stages.append(res)

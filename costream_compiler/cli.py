@@ -188,6 +188,10 @@ def run(
         typer.Option(help="'reactive' removes the tactile residual and the force loop"),
     ] = None,
     quiet: Annotated[bool, typer.Option("--quiet", help="summary only")] = False,
+    displace: Annotated[
+        Optional[str],  # noqa: UP045
+        typer.Option(help="sim what-if: move an object in the world only, OBJECT:dx,dy,dz (m)"),
+    ] = None,
 ) -> None:
     """Execute a verified plan (in simulation with --sim) and judge success in the world."""
     from costream_compiler.errors import CostreamError
@@ -207,7 +211,13 @@ def run(
 
     try:
         opts = RunOptions(
-            seed=seed, out_dir=out, viewer=viewer, perturb=perturb, ablate=ablate, verbose=not quiet
+            seed=seed,
+            out_dir=out,
+            viewer=viewer,
+            perturb=perturb,
+            ablate=ablate,
+            verbose=not quiet,
+            displace=displace,
         )
     except ValueError as e:
         typer.echo(f"error: {e}", err=True)

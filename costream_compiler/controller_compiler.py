@@ -171,11 +171,10 @@ def compile_recovery(stage: StageBase, guard: GuardProfile | None, cal: Calibrat
     out = []
     for r in stage.recovery:
         rule: dict[str, Any] = {"on": r.on, "action": r.action}
-        if r.action == "back_off_retry":
+        if r.action in ("back_off_retry", "reground"):
+            # re-grounding backs off and retries too, from the re-observed anchor
             rule["max_retries"] = retries
             rule["back_off_m"] = cal.back_off_m
-        elif r.action == "reground":
-            rule["max_retries"] = retries
         out.append(rule)
     return out
 

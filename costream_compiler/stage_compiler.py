@@ -45,61 +45,48 @@ class StageContext:
     prev_anchor: SE3 | None
 
 
+def _target(ref: str, res: FrameResolver) -> dict[str, Any]:
+    """A frame reference as ``{object, T_obj_target}`` (object None: a world-fixed frame)."""
+    obj_id = ref.partition(".")[0]
+    if obj_id in res.objects:
+        return {"object": obj_id, "T_obj_target": res.part_in_object(ref).as_dict()}
+    return {"object": None, "T_obj_target": res.pose(ref).as_dict()}
+
+
+def grounding_problem(stage: StageBase, task_frame: str, res: FrameResolver) -> list[dict]:
+    """The stage's objective Φ as stored term records (see ``grounding.problem``)."""
+    if not stage.objective.residuals:
+        return [{"type": "frame_align", "weight": 1.0, "target": _target(task_frame, res)}]
+    out = []
+    for term in stage.objective.residuals:
+        d = term.model_dump()
+        d["target"] = _target(term.target, res)
+        out.append(d)
+    return out
+
+
 def _ground(
     stage: StageBase, res: FrameResolver, ctx: StageContext, T_W_tool: SE3, locate
 ) -> tuple[SE3, dict[str, Any]]:  # type: ignore[no-untyped-def]
     task_frame = stage.frames.task_frame or getattr(stage, "target", None)
     if stage.frames.grounding == "current_pose" or task_frame is None:
-        return ctx.T_W_tcp, {"method": "current_pose", "source": "current_pose"}
+        return ctx.T_W_tcp, {"method": "current_pose", "source": "current_pose", "problem": []}
+    from costream_compiler.grounding import problem as gp
+
+    problem = grounding_problem(stage, task_frame, res)
     if not stage.objective.residuals:
         return res.pose(task_frame), {
             "method": "exact",
             "source": stage.frames.grounding,
             "frame": task_frame,
+            "problem": problem,
         }
     from costream_compiler import grounding as g
 
-    terms = []
-    for term in stage.objective.residuals:
-        T_W_t = res.pose(term.target)
-        if term.type == "frame_align":
-            terms.append(g.FrameAlign(T_W_t, weight=term.weight))
-        elif term.type == "point_align":
-            terms.append(
-                g.PointAlign(term.point_I, T_W_t @ np.array(term.point_target), weight=term.weight)
-            )
-        elif term.type == "axis_align":
-            a_t = T_W_t.rotation[:, "xyz".index(term.target_axis)]
-            a_I = np.eye(3)[:, "xyz".index(term.axis_I)]
-            terms.append(g.AxisAlign(a_I, a_t, weight=term.weight, sign_aware=term.sign_aware))
-        elif term.type == "orientation_align":
-            terms.append(
-                g.OrientationAlign(T_W_t.rotation, weight=term.weight, free_axis=term.free_axis)
-            )
-        elif term.type == "standoff":
-            sign = -1.0 if term.axis.startswith("-") else 1.0
-            axis = sign * T_W_t.rotation[:, "xyz".index(term.axis[-1])]
-            terms.append(
-                g.Standoff(
-                    term.point_I,
-                    T_W_t @ np.array(term.point_target),
-                    axis,
-                    term.distance_m,
-                    weight=term.weight,
-                )
-            )
-        elif term.type == "point_on_plane":
-            terms.append(
-                g.PointOnPlane(
-                    term.point_I, T_W_t.translation, T_W_t.rotation[:, 2], weight=term.weight
-                )
-            )
+    terms = gp.build_terms(problem, res.pose)
     if ctx.prev_task_frame == task_frame:
         warm = ctx.prev_anchor  # stage to stage on the same task frame
-    elif any(
-        t.type == "frame_align" or (t.type == "orientation_align" and t.free_axis is None)
-        for t in stage.objective.residuals
-    ):
+    elif gp.has_full_orientation(problem):
         warm = None  # orientation fully determined: a cold (closed-form) solve is exact
     else:
         warm = T_W_tool  # a free rotation stays where the tool already is
@@ -121,10 +108,12 @@ def _ground(
         "converged": bool(r.converged),
         "cost": float(f"{r.cost:.3e}"),
         "iterations": int(r.iterations),
+        "tolerance": tol,
         "terms": [
             {"name": t.name, "weight": t.weight, "value": float(f"{t.value:.3e}"), "units": t.units}
             for t in r.terms
         ],
+        "problem": problem,
     }
     return r.T_W_I, report
 

@@ -80,12 +80,14 @@ class Executor:
         reactive: Any | None = None,
         ablate_reactive: bool = False,
         hooks: Hooks | None = None,
+        perception: Any | None = None,
     ) -> None:
         self.plan, self.backend, self.model, self.rec = plan, backend, model, recorder
         self.dt = backend.dt_s
         self.reactive = reactive
         self.ablate = ablate_reactive
         self.hooks = hooks or Hooks()
+        self.perception = perception  # re-observation for the `reground` recovery
         self.safety = TorqueSafety(plan["platform"]["limits"], self.dt)
         self.F_filt = np.zeros(6)
         g = plan["platform"]["gripper"]
@@ -292,7 +294,7 @@ class Executor:
             if decision.action == "recover":
                 retries += 1
                 rule = decision.rule or {}
-                back = float(rule.get("back_off_m", 0.01))
+                back = float(rule["back_off_m"])
                 t_motion = min(t_motion, comp.duration_s)  # rewind at once, no dead time
                 backing_to = self._rewind_time(comp, t_motion, progress - back, T_tcp_tool)
                 replay_to = progress  # no_progress waits until the replay gets back here
@@ -300,8 +302,27 @@ class Executor:
                 sup.restart(0.0)
                 adm.reset()
                 if rule.get("action") == "reground":
-                    # re-latch the anchor (no new scene observation exists in simulation)
-                    anchor = Stamped(T_W_I, now)
+                    new = self._reground(stage, T_W_I)
+                    if new is not None:
+                        moved_m, moved_rad = T_W_I.distance(new)
+                        self._event(
+                            Event(
+                                now,
+                                stage["name"],
+                                "reground",
+                                decision.rule["on"],
+                                moved_m,
+                                f"anchor moved {moved_m * 1000:.2f} mm, "
+                                f"{math.degrees(moved_rad):.2f} deg",
+                            )
+                        )
+                        T_W_I = new
+                        z_I, p_W_I = T_W_I.rotation[:, 2].copy(), T_W_I.translation
+                        if frame == "task":
+                            R_W_F = T_W_I.rotation
+                            imp.set_gain_frame(R_W_F)
+                            A_F_W[:3, :3] = A_F_W[3:, 3:] = R_W_F.T
+                    anchor = Stamped(T_W_I, now)  # re-latched (hold_last if no observation)
             # advance nominal time (backwards while backing off)
             if backing_to is not None:
                 t_motion -= self.dt
@@ -312,6 +333,28 @@ class Executor:
             s, F = self._sense()
         self.peak_force = max(self.peak_force, peak)
         return StageResult(stage["name"], "done", t0, s.t_s, retries, peak)
+
+    def _reground(self, stage: dict[str, Any], T_W_I: SE3) -> SE3 | None:
+        """Solve the stage's stored grounding problem again on freshly observed object poses
+        (warm-started from the current anchor). None without a perception source."""
+        problem = stage["grounding"].get("problem")
+        if self.perception is None or not problem:
+            return None
+        from costream_compiler.grounding import solve
+        from costream_compiler.grounding.problem import build_terms
+
+        seen: dict[str, SE3] = {}
+
+        def observe(obj: str) -> SE3:
+            if obj not in seen:
+                seen[obj] = self.perception.observe(obj)
+            return seen[obj]
+
+        terms = build_terms(problem, observe)
+        if len(terms) == 1 and terms[0].kind == "frame_align":
+            return terms[0].T_W_target
+        tol = float(stage["grounding"].get("tolerance", 1e-8))
+        return solve(terms, warm_start=T_W_I, tolerance=max(tol, 1e-6)).T_W_I
 
     @staticmethod
     def _rewind_time(comp: Composer, t_motion: float, progress_m: float, T_tcp_tool: SE3) -> float:

@@ -46,11 +46,42 @@ class RunOptions:
     ablate: str | None = None
     verbose: bool = True
     torque_noise_std_Nm: float = 0.05
+    displace: str | None = None  # sim what-if, e.g. "fixture:0.003,0,0" (metres, world axes)
 
     def __post_init__(self) -> None:
         if self.ablate not in (None, "reactive"):
             raise ValueError(f"unknown --ablate {self.ablate!r}; valid choices: reactive")
         self.perturbation = Perturbation.parse(self.perturb) if self.perturb else None
+        self.displacement = _parse_displace(self.displace) if self.displace else None
+
+
+def _parse_displace(text: str) -> tuple[str, list[float]]:
+    obj, _, vec = text.partition(":")
+    try:
+        d = [float(v) for v in vec.split(",")]
+    except ValueError:
+        d = []
+    if not obj or len(d) != 3:
+        raise ValueError(f"bad --displace {text!r}; expected OBJECT:dx,dy,dz in metres")
+    return obj, d
+
+
+def world_scene(plan: dict[str, Any], opts: RunOptions) -> dict[str, Any]:
+    """The scene the simulated world is built from: the plan's, unless ``--displace`` moves
+    an object (so the world differs from what the plan believes, as after a perception
+    error or a bumped fixture)."""
+    if opts.displacement is None:
+        return plan["scene"]
+    import copy
+
+    obj_id, d = opts.displacement
+    scene = copy.deepcopy(plan["scene"])
+    ids = [o["id"] for o in scene["objects"]]
+    if obj_id not in ids:
+        raise ValueError(f"--displace: no object {obj_id!r}; valid choices: {', '.join(ids)}")
+    obj = scene["objects"][ids.index(obj_id)]
+    obj["pose"]["pos"] = [p + dp for p, dp in zip(obj["pose"]["pos"], d, strict=True)]
+    return scene
 
 
 class _SimHooks(Hooks):
@@ -133,10 +164,11 @@ def run_plan_sim(
     from costream_runtime.recorder import Recorder
     from costream_runtime.robot_model import RobotModel
     from costream_runtime.sim.mujoco_backend import MujocoBackend
+    from costream_runtime.sim.perception import SimPerception
     from costream_runtime.success import judge
 
     backend = MujocoBackend(
-        plan["scene"], seed=opts.seed, torque_noise_std_Nm=opts.torque_noise_std_Nm
+        world_scene(plan, opts), seed=opts.seed, torque_noise_std_Nm=opts.torque_noise_std_Nm
     )
     model = RobotModel.load()
     reactive = None
@@ -160,6 +192,7 @@ def run_plan_sim(
         reactive=reactive,
         ablate_reactive=opts.ablate == "reactive",
         hooks=hooks,
+        perception=SimPerception(backend, plan["scene"], opts.seed),
     )
     if opts.verbose:
         echo(

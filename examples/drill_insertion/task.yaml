@@ -88,8 +88,8 @@ stages:
       failure: [excess_force, no_progress, slip, timeout]
     recovery:
       - {on: excess_force, action: back_off_retry}
-      - {on: no_progress, action: back_off_retry}
-      - {on: slip, action: reground}
+      - {on: no_progress, action: reground}   # re-observe the bore, back off, retry
+      - {on: slip, action: back_off_retry}
       - {on: timeout, action: safe_stop}
     composition:
       frame: task

@@ -55,3 +55,22 @@ def test_perturbation_spec_parsing():
         Perturbation.parse("spin:10@insert")
     with pytest.raises(ValueError, match="valid choices: reactive"):
         RunOptions(ablate="tactile")
+
+
+@pytest.mark.slow
+def test_reground_on_reobservation_recovers_a_displaced_fixture(plan):
+    """The world's fixture is 4 mm from where the plan believes it (beyond the chamfer):
+    the insertion stalls, the `reground` rule re-observes the bore (simulated perception
+    with the fixture's stated noise), re-solves the stored grounding problem, and the
+    retry seats the bit — judged on the simulated bit in the displaced bore."""
+    s = run_plan_sim(
+        plan, RunOptions(seed=0, displace="fixture:0.004,0,0", verbose=False), echo=lambda m: None
+    )
+    assert s["task_success"], s["world"]
+    c = _insert_check(s)
+    assert c["lateral_m"] < 0.001 and c["depth_m"] >= 0.75 * c["planned_depth_m"]
+
+
+def test_displace_option_is_checked():
+    with pytest.raises(ValueError, match="OBJECT:dx,dy,dz"):
+        RunOptions(displace="fixture:0.004")

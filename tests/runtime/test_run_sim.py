@@ -199,8 +199,9 @@ def test_small_bore_ends_in_a_safe_stop(failing_run: dict[str, Any]) -> None:
     # the world says the bit did not go in
     (chk,) = [c for c in summary["world"]["checks"] if c.get("stage") == "insert"]
     assert chk["ok"] is False and chk["depth_m"] < 0.5 * chk["planned_depth_m"]
-    # events of the insert stage: failure -> recovery (until the budget is spent) -> safe stop
-    ev = _insert_events(events)
+    # events of the insert stage: failure -> recovery (until the budget is spent) -> safe stop;
+    # a `reground` recovery also reports how far the re-observed anchor moved
+    ev = [e for e in _insert_events(events) if e["kind"] != "reground"]
     kinds = [e["kind"] for e in ev]
     guard = ev[0]["guard"]
     assert guard in ("no_progress", "excess_force")
@@ -209,8 +210,9 @@ def test_small_bore_ends_in_a_safe_stop(failing_run: dict[str, Any]) -> None:
     assert kinds == ["failure", "recovery"] * n + ["failure", "safe_stop"]
     assert all(e["guard"] == guard for e in ev)
     assert "budget exhausted" in ev[-1]["detail"]
+    action = next(r["action"] for r in plan_ins["recovery"] if r["on"] == guard)
     for i in range(n):
-        assert f"back_off_retry (attempt {i + 1}/{n})" in ev[2 * i + 1]["detail"]
+        assert f"{action} (attempt {i + 1}/{n})" in ev[2 * i + 1]["detail"]
     for e in ev:
         assert set(e) == {"t_s", "stage", "kind", "guard", "value", "detail"}
         assert np.isfinite(e["value"]) and e["t_s"] > 0.0
@@ -235,6 +237,9 @@ def test_small_bore_each_back_off_rewinds_then_replays(failing_run: dict[str, An
     plan_ins = failing_run["plan"]["stages"][4]
     ev = _insert_events(events)
     guard = ev[0]["guard"]
+    # the bore is where the plan says (only its size differs), so re-grounding moves the
+    # anchor by the perception noise only; the back-off is measured in the plan's frame
+    assert all(e["value"] < 0.002 for e in ev if e["kind"] == "reground")
     T_W_I = SE3.from_dict(plan_ins["anchor"])
     tcp_in_tool_z = SE3.from_dict(plan_ins["T_tool_tcp"]).translation[2]  # tool z = task z
     z_cmd_tool = (log["p_cmd"] - T_W_I.translation) @ T_W_I.rotation[:, 2] - tcp_in_tool_z

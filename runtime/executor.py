@@ -158,7 +158,7 @@ class Executor:
         T_W_I = SE3.from_dict(stage["anchor"])
         frame = stage["composition"]["frame"]
         s, F = self._sense()
-        t0 = s.t_s
+        t0 = t_begin = s.t_s  # t0 restarts with each recovery attempt, t_begin does not
         if frame == "task":
             R_W_F = T_W_I.rotation
         elif frame == "tool":
@@ -290,7 +290,7 @@ class Executor:
                     self.reactive.set_reference(now)
                 break
             if decision.action == "safe_stop":
-                return StageResult(stage["name"], "safe_stop", t0, now, retries, peak)
+                return StageResult(stage["name"], "safe_stop", t_begin, now, retries, peak)
             if decision.action == "recover":
                 retries += 1
                 rule = decision.rule or {}
@@ -332,7 +332,7 @@ class Executor:
                 t_motion = min(t_motion + self.dt, comp.duration_s + 10.0)
             s, F = self._sense()
         self.peak_force = max(self.peak_force, peak)
-        return StageResult(stage["name"], "done", t0, s.t_s, retries, peak)
+        return StageResult(stage["name"], "done", t_begin, s.t_s, retries, peak)
 
     def _reground(self, stage: dict[str, Any], T_W_I: SE3) -> SE3 | None:
         """Solve the stage's stored grounding problem again on freshly observed object poses

@@ -226,6 +226,52 @@ def run(
     raise typer.Exit(0 if summary["task_success"] else 1)
 
 
+@app.command(name="eval")
+def eval_tasks(
+    paths: Annotated[list[Path], typer.Argument(help="task files or folders of examples")],
+    trials: Annotated[int, typer.Option(help="seeded trials per task")] = 15,
+    perturb: Annotated[Optional[str], typer.Option(help="as for run")] = None,  # noqa: UP045
+    ablate: Annotated[Optional[str], typer.Option(help="as for run")] = None,  # noqa: UP045
+    as_json: Annotated[bool, typer.Option("--json", help="machine-readable output")] = False,
+) -> None:
+    """Run every task N times in simulation (seeds 0..N-1) and tabulate world-judged success."""
+    from costream_compiler.compiler import compile_task
+    from costream_compiler.errors import CostreamError
+
+    tasks: list[Path] = []
+    for p in paths:
+        tasks += sorted(p.glob("*/task.yaml")) + sorted(p.glob("task.yaml")) if p.is_dir() else [p]
+    if not tasks:
+        typer.echo("error: no task.yaml found in the given paths", err=True)
+        raise typer.Exit(2)
+    from costream_runtime.run import RunOptions, run_plan_sim
+
+    rows = []
+    for task in tasks:
+        try:
+            plan = compile_task(task)
+        except CostreamError as e:
+            _fail(e)
+        ok = 0
+        for seed in range(trials):
+            opts = RunOptions(seed=seed, perturb=perturb, ablate=ablate, verbose=False)
+            s = run_plan_sim(plan, opts, echo=lambda _m: None)
+            ok += int(s["task_success"])
+            if not as_json:
+                typer.echo(
+                    f"  {task.parent.name} seed {seed}: "
+                    f"{'success' if s['task_success'] else 'failed'}"
+                )
+        rows.append({"task": str(task), "successes": ok, "trials": trials})
+    if as_json:
+        typer.echo(json.dumps(rows, indent=2))
+    else:
+        typer.echo("")
+        for r in rows:
+            typer.echo(f"{Path(r['task']).parent.name:32s} {r['successes']}/{r['trials']}")
+    raise typer.Exit(0 if all(r["successes"] == r["trials"] for r in rows) else 1)
+
+
 @app.command()
 def report(
     run_dir: Annotated[Path, typer.Argument(help="run folder written by costream run")],

@@ -274,3 +274,18 @@ def test_tampered_plan_is_refused_and_nothing_runs(plan: dict[str, Any], tmp_pat
 def test_run_without_sim_is_refused(plan_path: Path, tmp_path: Path) -> None:
     res = runner.invoke(app, ["run", str(plan_path), "--out", str(tmp_path / "run")])
     assert res.exit_code == 2 and not (tmp_path / "run").exists()
+
+
+@pytest.mark.slow
+def test_eval_tabulates_world_judged_success(tmp_path: Path) -> None:
+    import shutil
+
+    from tests.conftest import EXAMPLES
+
+    shutil.copytree(EXAMPLES / "drill_insertion", tmp_path / "drill_insertion")
+    res = runner.invoke(app, ["eval", str(tmp_path), "--trials", "1", "--json"])
+    assert res.exit_code == 0, res.output
+    rows = json.loads(res.output)
+    assert rows == [
+        {"task": str(tmp_path / "drill_insertion" / "task.yaml"), "successes": 1, "trials": 1}
+    ]

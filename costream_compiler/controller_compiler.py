@@ -127,13 +127,19 @@ def compile_guards(stage: StageBase, bounds: dict, cal: Calibration, depth_m: fl
             g["force_n"] = cal.contact_force_threshold_n
         elif s == "depth_reached":
             g["depth_m"] = depth_m
-            g["tolerance_m"] = 0.002
+            g["tolerance_m"] = cal.success_tolerance["depth_m"]
         elif s == "object_in_gripper":
             g["min_width_m"] = cal.gripper["holding_min_width_m"]
         elif s == "released":
-            g["min_width_m"] = cal.gripper["open_width_m"] * 0.5
+            g["min_width_m"] = (
+                cal.gripper["open_width_m"] * cal.success_tolerance["released_width_fraction"]
+            )
         elif s == "force_reached":
             g["force_n"] = cal.force_target_n["medium"]
+            g["fraction"] = cal.success_tolerance["force_fraction"]
+        elif s == "motion_done":
+            g["pose_error_m"] = cal.success_tolerance["motion_pose_error_m"]
+            g["settle_s"] = cal.success_tolerance["motion_settle_s"]
         success.append(g)
     failure = []
     for f in stage.guards.failure:

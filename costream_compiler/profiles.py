@@ -111,6 +111,16 @@ class Calibration(StrictModel):
     back_off_m: PositiveFloat
     free_space_force_limit_n: PositiveFloat
     contact_force_threshold_n: PositiveFloat
+    success_tolerance: dict[
+        Literal[
+            "depth_m",
+            "motion_pose_error_m",
+            "motion_settle_s",
+            "released_width_fraction",
+            "force_fraction",
+        ],
+        PositiveFloat,
+    ]
     slip_threshold: TransRot
     joint_limit_margin_rad: NonNegFloat
     stage_timeout: dict[Literal["factor", "extra_s"], PositiveFloat]

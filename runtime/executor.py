@@ -195,6 +195,14 @@ class Executor:
         self._event(Event(t0, stage["name"], "stage_start", "", 0.0, stage["kind"]))
         t_motion, backing_to = 0.0, None
         replay_to = -math.inf
+        min_lag_m = next(
+            (
+                float(g["min_advance_m"])
+                for g in stage["guards"]["failure"]
+                if g["type"] == "no_progress"
+            ),
+            0.0,
+        )
         residual: Stamped | None = None
         slip = (0.0, 0.0, False)
         retries = 0
@@ -261,7 +269,11 @@ class Executor:
                 slip_rad=slip[1],
                 tactile_lost=slip[2],
             )
-            if backing_to is not None or progress < replay_to:
+            # no_progress measures a stall only while the part lags its own nominal motion:
+            # not while backing off, replaying, or following a slow nominal
+            Tn = composed.T_W_nom
+            lag = float(z_I @ (Tn.translation + Tn.rotation @ t_tcp_tool - p_W_I)) - progress
+            if backing_to is not None or progress < replay_to or lag < min_lag_m:
                 sup.state.best_progress_m, sup.state.t_best_s = progress, t_stage
             decision = sup.evaluate(obs, now)
             if self.tick_ns is not None:

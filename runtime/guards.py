@@ -60,7 +60,7 @@ def _force(o: Observation) -> float:
 # ---- success predicates --------------------------------------------------------------------
 def motion_done(o: Observation, g: dict[str, Any], s: GuardState) -> tuple[bool, float]:
     done = o.t_motion_s >= o.motion_duration_s and (
-        o.pose_error_m < 0.004 or o.t_motion_s > o.motion_duration_s + 0.5
+        o.pose_error_m < g["pose_error_m"] or o.t_motion_s > o.motion_duration_s + g["settle_s"]
     )
     return done, o.t_motion_s
 
@@ -89,7 +89,7 @@ def released(o: Observation, g: dict[str, Any], s: GuardState) -> tuple[bool, fl
 
 def force_reached(o: Observation, g: dict[str, Any], s: GuardState) -> tuple[bool, float]:
     f = abs(float(o.F_ext_F[2]))
-    return f >= 0.8 * g["force_n"], f
+    return f >= g["fraction"] * g["force_n"], f
 
 
 # ---- failures --------------------------------------------------------------------------------

@@ -66,7 +66,12 @@ AFFORDANCE_REQUIRED_DIMS: dict[str, tuple[str, ...]] = {
 
 
 class Affordance(StrictModel):
-    """An interaction part of an object, with its task frame relative to the object."""
+    """An interaction part of an object, with its task frame relative to the object.
+
+    Cavities are cut in the simulated world: a ``bore`` (``diameter``, ``depth``, optional
+    ``chamfer``) along the frame's z; a ``slot`` / ``socket`` with ``width`` along the
+    frame's x, ``length`` along its y and ``depth`` along z (into the part).
+    """
 
     id: Identifier
     type: AffordanceType

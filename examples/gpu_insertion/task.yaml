@@ -25,7 +25,7 @@ scene:
       grasps:
         - {id: top_edge, pose: {pos: [0, 0, 0.02], rpy_deg: [180, 0, 0]}}
       affordances:
-        - {id: connector, type: edge, pose: {pos: [0, 0, -0.03], rpy_deg: [180, 0, 0]},
+        - {id: connector, type: edge, pose: {pos: [0, 0, -0.03], rpy_deg: [180, 0, 90]},
            length: 0.09}
   predicates:
     - {relation: on, args: [gpu, motherboard]}
@@ -78,7 +78,7 @@ stages:
     objective: {relation: insert_into}
     frames: {tool: gpu.connector, grounding: calibrated_fixture}
     execution: {template: insertion, controller_profile: compliant_insertion, speed: slow,
-                params: {depth_m: 0.006, search: wiggle}}
+                params: {depth_m: 0.006}}
     guards: {profile: high_force_locking, success: [depth_reached],
              failure: [excess_force, no_progress, slip, timeout]}
     recovery:

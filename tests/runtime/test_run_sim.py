@@ -289,3 +289,17 @@ def test_eval_tabulates_world_judged_success(tmp_path: Path) -> None:
     assert rows == [
         {"task": str(tmp_path / "drill_insertion" / "task.yaml"), "successes": 1, "trials": 1}
     ]
+
+
+@pytest.mark.slow
+def test_gpu_insertion_seats_the_card_in_the_slot() -> None:
+    from costream_compiler.compiler import compile_task
+    from costream_runtime.run import RunOptions, run_plan_sim
+    from tests.conftest import EXAMPLES
+
+    gpu = compile_task(EXAMPLES / "gpu_insertion" / "task.yaml")
+    s = run_plan_sim(gpu, RunOptions(seed=0, verbose=False), echo=lambda _m: None)
+    assert s["task_success"], s["world"]
+    (chk,) = [c for c in s["world"]["checks"] if c.get("stage") == "insert"]
+    assert chk["depth_m"] >= chk["planned_depth_m"] * 0.75 and chk["axis_angle_deg"] < 2.0
+    assert [st["outcome"] for st in s["stages"]] == ["done"] * 8  # through `home`

@@ -57,7 +57,7 @@ def _q_near_limit(joint: int, margin_rad: float, upper: bool = True) -> np.ndarr
 # (params, an observation that fires, observations that do not) for every guard
 SUCCESS_CASES: dict[str, tuple[dict[str, Any], Observation, list[Observation]]] = {
     "motion_done": (
-        {},
+        {"pose_error_m": 0.004, "settle_s": 0.5},
         obs(t_motion_s=2.0, pose_error_m=0.001),
         [obs(t_motion_s=1.99, pose_error_m=0.0), obs(t_motion_s=2.2, pose_error_m=0.01)],
     ),
@@ -89,7 +89,7 @@ SUCCESS_CASES: dict[str, tuple[dict[str, Any], Observation, list[Observation]]] 
         ],
     ),
     "force_reached": (
-        {"force_n": 10.0},
+        {"force_n": 10.0, "fraction": 0.8},
         obs(F_ext_F=_F(fz=-8.5)),
         [obs(F_ext_F=_F(fz=-7.5)), obs(F_ext_F=_F(fx=20.0))],
     ),

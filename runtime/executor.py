@@ -195,6 +195,7 @@ class Executor:
         self._event(Event(t0, stage["name"], "stage_start", "", 0.0, stage["kind"]))
         t_motion, backing_to = 0.0, None
         replay_to = -math.inf
+        has_no_progress = any(g["type"] == "no_progress" for g in stage["guards"]["failure"])
         min_lag_m = next(
             (
                 float(g["min_advance_m"])
@@ -271,10 +272,11 @@ class Executor:
             )
             # no_progress measures a stall only while the part lags its own nominal motion:
             # not while backing off, replaying, or following a slow nominal
-            Tn = composed.T_W_nom
-            lag = float(z_I @ (Tn.translation + Tn.rotation @ t_tcp_tool - p_W_I)) - progress
-            if backing_to is not None or progress < replay_to or lag < min_lag_m:
-                sup.state.best_progress_m, sup.state.t_best_s = progress, t_stage
+            if has_no_progress:
+                Tn = composed.T_W_nom
+                lag = float(z_I @ (Tn.translation + Tn.rotation @ t_tcp_tool - p_W_I)) - progress
+                if backing_to is not None or progress < replay_to or lag < min_lag_m:
+                    sup.state.best_progress_m, sup.state.t_best_s = progress, t_stage
             decision = sup.evaluate(obs, now)
             if self.tick_ns is not None:
                 self.tick_ns.append(time.perf_counter_ns() - self._t_tick_ns)

@@ -56,22 +56,25 @@ class Supervisor:
         self.retries_used: dict[str, int] = {}
         self.state = GuardState()
         self.last_values: dict[str, float] = {}
+        # (name, guard function, thresholds), resolved once per stage for the 1 kHz loop
+        self._failure_fns = [(g["type"], FAILURE[g["type"]], g) for g in self.failure]
+        self._success_fns = [(g["type"], SUCCESS[g["type"]], g) for g in self.success]
 
     def restart(self, t_stage_s: float) -> None:
         """After a recovery: forget progress memory so no_progress measures afresh."""
         self.state = GuardState(t_best_s=t_stage_s)
 
     def evaluate(self, obs: Observation, now_s: float) -> Decision:
-        values = self.last_values
-        for g in self.failure:
-            fired, value = FAILURE[g["type"]](obs, g, self.state)
-            values[g["type"]] = value
+        values, state = self.last_values, self.state
+        for name, fn, g in self._failure_fns:
+            fired, value = fn(obs, g, state)
+            values[name] = value
             if fired:
-                return self._on_failure(g["type"], value, now_s)
+                return self._on_failure(name, value, now_s)
         ok = True
-        for g in self.success:
-            fired, value = SUCCESS[g["type"]](obs, g, self.state)
-            values[g["type"]] = value
+        for name, fn, g in self._success_fns:
+            fired, value = fn(obs, g, state)
+            values[name] = value
             ok = ok and fired
         if ok:
             ev = Event(

@@ -19,8 +19,9 @@ translation and rotation norms are clamped to the residual bounds, and
 ``ΔT_tcp = T_tcp_F · (exp(ξ_rot), ξ_trans) · T_F_tcp`` with ``T_tcp_F = (R_tcp_F, 0)``.
 
 Missing or stale inputs apply the stage's fallback ``H``: anchor → ``hold_last`` (the last
-valid anchor) or ``safe_stop``; motion → ``hold_pose`` (the last command) or ``safe_stop``;
-residual → ``zero`` or ``hold_last``. The module is pure: no simulator, no robot.
+valid anchor) or ``safe_stop``; motion → ``hold_pose`` (the last nominal pose, the residual
+still applied on it) or ``safe_stop``; residual → ``zero`` or ``hold_last``. The module is
+pure: no simulator, no robot.
 """
 
 from __future__ import annotations
@@ -31,23 +32,9 @@ from typing import Any
 
 import numpy as np
 
+from costream_compiler.motion._quat import qmul
 from costream_compiler.motion.trajectory import SampledTrajectory
 from costream_compiler.se3 import SE3, quat_wxyz_to_matrix, so3_exp, so3_log
-
-
-def _qmul_left(a: np.ndarray, B: np.ndarray) -> np.ndarray:
-    """``a ⊗ B[k]`` for every row of ``B`` (wxyz)."""
-    w, x, y, z = a
-    W, X, Y, Z = B[:, 0], B[:, 1], B[:, 2], B[:, 3]
-    return np.stack(
-        [
-            w * W - x * X - y * Y - z * Z,
-            w * X + x * W + y * Z - z * Y,
-            w * Y - x * Z + y * W + z * X,
-            w * Z + x * Y - y * X + z * W,
-        ],
-        axis=1,
-    )
 
 
 @dataclass(frozen=True)
@@ -111,7 +98,7 @@ class Composer:
             R, t = T_W_I.rotation, T_W_I.translation
             pos = tr.pos @ R.T + t
             q0 = T_W_I.quat_wxyz
-            quat = _qmul_left(q0, tr.quat_wxyz)
+            quat = qmul(q0[None, :], tr.quat_wxyz)
             self._world = SampledTrajectory(tr.times_s, pos, quat)
             self._world_for = T_W_I
         return self._world

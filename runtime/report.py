@@ -51,38 +51,33 @@ def make_report(run_dir: Path) -> list[Path]:
                 ax.axvline(ev["t_s"], color="tab:green", lw=0.6, alpha=0.5)
         ax.grid(alpha=0.3)
 
-    out = []
-    fig, ax = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
-    ax[0].plot(t, np.linalg.norm(F[:, :3], axis=1), lw=0.8, label="|F_ext| (N)")
-    ax[0].set_ylabel("force (N)")
-    ax[0].legend(loc="upper left")
-    ax[1].plot(
-        t, np.linalg.norm(F[:, 3:], axis=1), lw=0.8, color="tab:orange", label="|M_ext| (Nm)"
-    )
-    ax[1].set_ylabel("torque (Nm)")
-    ax[1].set_xlabel("time (s)")
-    ax[1].legend(loc="upper left")
-    for a in ax:
-        decorate(a)
-    fig.suptitle("Estimated external wrench (from joint torques), tared per stage")
-    fig.tight_layout()
-    p = run_dir / "force.png"
-    fig.savefig(p, dpi=110)
-    plt.close(fig)
-    out.append(p)
+    def two_panels(name: str, title: str, top: tuple, bottom: tuple) -> Path:
+        """One PNG: two stacked time series (values, y label, colour) with stage marks."""
+        fig, ax = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+        for a, (values, ylabel, color) in zip(ax, (top, bottom), strict=True):
+            a.plot(t, values, lw=0.8, color=color)
+            a.set_ylabel(ylabel)
+            decorate(a)
+        ax[1].set_xlabel("time (s)")
+        fig.suptitle(title)
+        fig.tight_layout()
+        path = run_dir / name
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        return path
 
-    fig, ax = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
-    ax[0].plot(t, err_m * 1000, lw=0.8)
-    ax[0].set_ylabel("translation error (mm)")
-    ax[1].plot(t, err_deg, lw=0.8, color="tab:purple")
-    ax[1].set_ylabel("rotation error (deg)")
-    ax[1].set_xlabel("time (s)")
-    for a in ax:
-        decorate(a)
-    fig.suptitle("Pose error |T_cmd - T_measured| (commanded vs measured TCP)")
-    fig.tight_layout()
-    p = run_dir / "pose_error.png"
-    fig.savefig(p, dpi=110)
-    plt.close(fig)
-    out.append(p)
+    out = [
+        two_panels(
+            "force.png",
+            "Estimated external wrench (from joint torques), tared per stage",
+            (np.linalg.norm(F[:, :3], axis=1), "|F_ext| (N)", "tab:blue"),
+            (np.linalg.norm(F[:, 3:], axis=1), "|M_ext| (Nm)", "tab:orange"),
+        ),
+        two_panels(
+            "pose_error.png",
+            "Pose error |T_cmd - T_measured| (commanded vs measured TCP)",
+            (err_m * 1000, "translation error (mm)", "tab:blue"),
+            (err_deg, "rotation error (deg)", "tab:purple"),
+        ),
+    ]
     return out

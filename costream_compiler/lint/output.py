@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 from typing import Literal
 
+from costream_compiler.errors import SourceLocation
 from costream_compiler.lint.rules import RULES, Finding
 from costream_compiler.lint.runner import LintResult
 
@@ -27,12 +28,7 @@ def _esc_prop(s: str) -> str:
 
 
 def _where(f: Finding) -> str:
-    s = f.file
-    if f.line is not None:
-        s += f":{f.line}"
-        if f.column is not None:
-            s += f":{f.column}"
-    return s
+    return str(SourceLocation(f.file, f.line, f.column))
 
 
 def format_text(res: LintResult) -> str:

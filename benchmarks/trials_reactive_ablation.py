@@ -7,6 +7,7 @@ pad normal, half a second into the insertion), once as is and once with
 ``--ablate reactive`` (no tactile residual, no force loop). Success is judged in the world.
 
     python benchmarks/trials_reactive_ablation.py [--trials 20] [--perturb rotate:10deg@insert+0.5s]
+    python benchmarks/trials_reactive_ablation.py --trials 20 --vary   # per-seed perturbations
 """
 
 from __future__ import annotations
@@ -29,6 +30,11 @@ def main() -> None:
     ap.add_argument("--trials", type=int, default=20)
     ap.add_argument("--perturb", default="rotate:10deg@insert+0.5s")
     ap.add_argument("--task", default=str(REPO / "examples" / "drill_insertion" / "task.yaml"))
+    ap.add_argument(
+        "--vary",
+        action="store_true",
+        help="draw each seed's perturbation: 6-12 deg at insert+0.3..0.8 s",
+    )
     args = ap.parse_args()
     from costream_compiler.compiler import compile_task
     from costream_compiler.plan import write_plan
@@ -38,18 +44,24 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         write_plan(plan, Path(tmp) / "plan.json")
     results: dict[str, list[dict]] = {"reactive": [], "ablated": []}
+    import numpy as np
+
     for seed in range(args.trials):
+        perturb = args.perturb
+        if args.vary:  # deterministic per seed
+            rng = np.random.default_rng(1000 + seed)
+            perturb = f"rotate:{rng.uniform(6.0, 12.0):.1f}deg@insert+{rng.uniform(0.3, 0.8):.2f}s"
         for name, ablate in (("reactive", None), ("ablated", "reactive")):
             t0 = time.perf_counter()
             s = run_plan_sim(
                 plan,
-                RunOptions(seed=seed, perturb=args.perturb, ablate=ablate, verbose=False),
+                RunOptions(seed=seed, perturb=perturb, ablate=ablate, verbose=False),
                 echo=lambda _m: None,
             )
             ins = next((c for c in s["world"]["checks"] if c.get("stage") == "insert"), {})
             results[name].append(s)
             print(
-                f"seed {seed:2d} {name:8s} success={int(s['task_success'])} "
+                f"seed {seed:2d} {name:8s} {perturb} success={int(s['task_success'])} "
                 f"depth={ins.get('depth_m', float('nan')) * 1000:6.2f} mm "
                 f"lateral={ins.get('lateral_m', float('nan')) * 1000:6.2f} mm "
                 f"angle={ins.get('axis_angle_deg', float('nan')):5.2f} deg "

@@ -199,6 +199,7 @@ def compile_composition(stage: StageBase, cal: Calibration) -> dict:
         },
         "fallback": c.fallback.model_dump(),
         "staleness_s": dict(cal.staleness_s),
+        "residual_rate": dict(cal.residual_rate),
     }
 
 

@@ -127,6 +127,7 @@ class Calibration(StrictModel):
     residual_bounds: dict[str, TransRot]
     residual_limit: TransRot
     staleness_s: dict[Literal["anchor", "motion", "residual"], PositiveFloat]
+    residual_rate: dict[Literal["translation_mps", "rotation_radps"], PositiveFloat]
     speed: dict[Literal["slow", "medium", "fast"], SpeedSpec]
     dwell_s: dict[Literal["short", "medium", "long"], PositiveFloat]
     overshoot_m: NonNegFloat

@@ -80,6 +80,14 @@ class Composer:
         self._world_for: SE3 | None = None
         self._world: SampledTrajectory | None = None
         self._has_residual_axes = bool(self.residual_mask.any())
+        rate = comp.get("residual_rate")
+        self._rate = (
+            None
+            if rate is None
+            else (float(rate["translation_mps"]), float(rate["rotation_radps"]))
+        )
+        self._xi_applied = np.zeros(6)
+        self._t_last: float | None = None
         self._zero6 = np.zeros(6)
 
     @property
@@ -123,6 +131,19 @@ class Composer:
         else:
             R = T_W_nom.rotation.T.copy()
         return SE3._fast(R, np.zeros(3))
+
+    def _slew(self, target: np.ndarray, now_s: float) -> np.ndarray:
+        """Move the applied residual toward ``target`` at the calibrated rates (per tick)."""
+        dt = 0.001 if self._t_last is None else max(0.0, now_s - self._t_last)
+        self._t_last = now_s
+        d = target - self._xi_applied
+        out = self._xi_applied.copy()
+        for sl, r in ((slice(0, 3), self._rate[0]), (slice(3, 6), self._rate[1])):
+            n = math.sqrt(float(d[sl] @ d[sl]))
+            step = r * dt
+            out[sl] += d[sl] if n <= step else d[sl] * (step / n)
+        self._xi_applied = out
+        return out
 
     @staticmethod
     def _from_xi(xi: np.ndarray) -> SE3:
@@ -182,6 +203,8 @@ class Composer:
             self.last_residual_F = xi
         if safe_stop:
             xi = np.zeros(6)
+        elif self._rate is not None:
+            xi = self._slew(xi, now_s)
         if xi is not self._zero6 and xi.any():
             T_tcp_F = self._frame_in_tcp(T_W_nom, T_W_I)
             T_W_cmd = T_W_nom @ (T_tcp_F @ self._from_xi(xi) @ T_tcp_F.inverse())

@@ -81,6 +81,9 @@ residual_bounds:
   loose: {translation_m: 0.01, rotation_rad: 0.2}
 residual_limit: {translation_m: 0.015, rotation_rad: 0.25}
 staleness_s: {anchor: 1.0e9, motion: 0.05, residual: 0.2}   # residual stream is 25 Hz
+# How fast the applied residual may change: the 25 Hz estimate is slewed, not stepped, into
+# the 1 kHz command (a 10 deg step every 40 ms breaks a friction grasp loose).
+residual_rate: {translation_mps: 0.03, rotation_radps: 0.5}
 
 # Speeds per level (well under the Cartesian limits); approach contact at <= 20-50 mm/s.
 speed:

@@ -421,7 +421,15 @@ def test_compiled_plan_packet_composes() -> None:
     T_W_nom = T_W_I @ T_I_end
     C_W = SE3.from_translation(T_W_I.rotation @ [0.003, 0.0, 0.003])
     dT = T_W_nom.inverse() @ C_W @ T_W_nom
-    out = comp.compose(comp.duration_s, 0.0, Stamped(T_W_I, 0.0), Stamped(dT, 0.0))
+    # the compiled packet slews the residual in at the calibrated rate: after the first tick
+    # only rate * dt of it is applied, after 0.2 s all of it
+    rate_mps = stage["composition"]["residual_rate"]["translation_mps"]
+    first = comp.compose(comp.duration_s, 0.0, Stamped(T_W_I, 0.0), Stamped(dT, 0.0))
+    step = np.linalg.norm(first.T_W_cmd.translation - T_W_nom.translation)
+    assert 0.0 < step <= rate_mps * 0.001 + 1e-12
+    for k in range(1, 201):
+        now = 0.001 * k
+        out = comp.compose(comp.duration_s, now, Stamped(T_W_I, now), Stamped(dT, now))
     _assert_pose(out.T_W_nom, T_W_nom)
     np.testing.assert_allclose(
         out.T_W_cmd.translation - T_W_nom.translation,

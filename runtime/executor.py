@@ -35,6 +35,8 @@ WRENCH_FILTER_ALPHA = 0.05  # first-order low-pass at 1 kHz (~8 Hz cut-off)
 GRIPPER_SETTLE_S = 0.15
 SAFE_STOP_HOLD_S = 0.5
 JJT_REFRESH_TICKS = 4
+#: failure conditions that persist rather than happen (held off during their own recovery)
+STATE_GUARDS = frozenset({"slip", "lost_track"})
 
 
 @dataclass
@@ -272,10 +274,13 @@ class Executor:
             )
             # no_progress measures a stall only while the part lags its own nominal motion:
             # not while backing off, replaying, or following a slow nominal
+            recovering = backing_to is not None or progress < replay_to
+            if sup.suppressed and not recovering:
+                sup.suppressed.clear()  # the replay is back where the failure happened
             if has_no_progress:
                 Tn = composed.T_W_nom
                 lag = float(z_I @ (Tn.translation + Tn.rotation @ t_tcp_tool - p_W_I)) - progress
-                if backing_to is not None or progress < replay_to or lag < min_lag_m:
+                if recovering or lag < min_lag_m:
                     sup.state.best_progress_m, sup.state.t_best_s = progress, t_stage
             decision = sup.evaluate(obs, now)
             if self.tick_ns is not None:
@@ -312,6 +317,8 @@ class Executor:
                 t_motion = min(t_motion, comp.duration_s)  # rewind at once, no dead time
                 backing_to = self._rewind_time(comp, t_motion, progress - back, T_tcp_tool)
                 replay_to = progress  # no_progress waits until the replay gets back here
+                if rule.get("on") in STATE_GUARDS:
+                    sup.suppressed.add(rule["on"])
                 t0 = now  # each attempt gets the stage's full timeout
                 sup.restart(0.0)
                 adm.reset()

@@ -56,6 +56,10 @@ class Supervisor:
         self.retries_used: dict[str, int] = {}
         self.state = GuardState()
         self.last_values: dict[str, float] = {}
+        #: guards held off while a recovery is under way (set by the executor): a condition
+        #: that persists through the back-off, such as a slip, must not spend the whole
+        #: retry budget on consecutive ticks
+        self.suppressed: set[str] = set()
         # (name, guard function, thresholds), resolved once per stage for the 1 kHz loop
         self._failure_fns = [(g["type"], FAILURE[g["type"]], g) for g in self.failure]
         self._success_fns = [(g["type"], SUCCESS[g["type"]], g) for g in self.success]
@@ -67,6 +71,8 @@ class Supervisor:
     def evaluate(self, obs: Observation, now_s: float) -> Decision:
         values, state = self.last_values, self.state
         for name, fn, g in self._failure_fns:
+            if name in self.suppressed:
+                continue
             fired, value = fn(obs, g, state)
             values[name] = value
             if fired:

@@ -362,3 +362,14 @@ def test_compiled_plan_guards_evaluate() -> None:
         }
         for rule in stage["recovery"]:
             assert rule["on"] in FAILURE
+
+
+def test_a_suppressed_guard_is_held_off_until_released() -> None:
+    """The executor holds a persisting condition (slip) off during its own recovery."""
+    sup = Supervisor(INSERT)
+    slipped = obs(slip_m=1.0, slip_rad=1.0)  # far beyond any slip threshold
+    assert sup.evaluate(slipped, 1.0).action == "recover"
+    sup.suppressed.add("slip")
+    assert sup.evaluate(slipped, 1.001).action == "continue"
+    sup.suppressed.clear()
+    assert sup.evaluate(slipped, 1.002).action in ("recover", "safe_stop")

@@ -93,18 +93,12 @@ def compile_controller(stage: StageBase, profile: ControllerProfile, cal: Calibr
 
 
 def compile_bounds(
-    stage: StageBase,
-    guard: GuardProfile | None,
-    cal: Calibration,
-    controller_profile: str,
-    nominal_duration_s: float,
+    stage: StageBase, guard: GuardProfile, cal: Calibration, nominal_duration_s: float
 ) -> dict:
-    if guard is None or (controller_profile == "free_space" and guard.force_limit == "low"):
-        force = cal.free_space_force_limit_n
-    else:
-        force = cal.force_limit_n[guard.force_limit]
-    torque = cal.torque_limit_nm[guard.torque_limit] if guard else max(cal.torque_limit_nm.values())
-    npt = cal.no_progress_timeout_s[guard.no_progress_timeout] if guard else None
+    """Bounds from the guard profile's levels (every stage names one)."""
+    force = cal.force_limit_n[guard.force_limit]
+    torque = cal.torque_limit_nm[guard.torque_limit]
+    npt = cal.no_progress_timeout_s[guard.no_progress_timeout]
     rb = cal.residual_bounds[stage.composition.residual_bounds]
     st = cal.stage_timeout
     return {
@@ -172,8 +166,8 @@ def compile_guards(stage: StageBase, bounds: dict, cal: Calibration, depth_m: fl
     return {"success": success, "failure": failure}
 
 
-def compile_recovery(stage: StageBase, guard: GuardProfile | None, cal: Calibration) -> list:
-    retries = cal.retries[guard.retries] if guard else 0
+def compile_recovery(stage: StageBase, guard: GuardProfile, cal: Calibration) -> list:
+    retries = cal.retries[guard.retries]
     out = []
     for r in stage.recovery:
         rule: dict[str, Any] = {"on": r.on, "action": r.action}

@@ -16,6 +16,7 @@ from pydantic import RootModel
 
 from costream_compiler.errors import Diagnostic, InputError
 from costream_compiler.frames import FrameResolver
+from costream_compiler.profiles import file_sha256
 from costream_compiler.schema.scene import Scene
 from costream_compiler.schema.stage import Stage
 from costream_compiler.schema.task import ResolvedTask, TaskFile
@@ -93,7 +94,7 @@ def load_task(path: Path) -> LoadedTask:
             )
         scene_yaml = load_yaml_file(scene_path, scene_display)
         scene = validate_model(Scene, scene_yaml)
-        sources[str(scene_path.relative_to(task_dir))] = file_sha(scene_path)
+        sources[str(scene_path.relative_to(task_dir))] = file_sha256(scene_path)
         scene_prefix: tuple[str | int, ...] = ()
     else:
         scene_yaml, scene_prefix, scene = task_yaml, ("scene",), tf.scene
@@ -124,10 +125,6 @@ def load_task(path: Path) -> LoadedTask:
     if diags:
         raise InputError(diags)
     return loaded
-
-
-def file_sha(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 def cross_check(lt: LoadedTask) -> list[Diagnostic]:

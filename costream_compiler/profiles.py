@@ -109,7 +109,6 @@ class Calibration(StrictModel):
     no_progress_min_advance_m: PositiveFloat
     retries: dict[str, Annotated[int, Field(ge=0, le=10)]]
     back_off_m: PositiveFloat
-    free_space_force_limit_n: PositiveFloat
     contact_force_threshold_n: PositiveFloat
     success_tolerance: dict[
         Literal[

@@ -286,7 +286,7 @@ def compile_stage(
     res: FrameResolver,
     cal: Calibration,
     ctrl: ControllerProfile,
-    guard: GuardProfile | None,
+    guard: GuardProfile,
     locate,
     task_dir,
 ) -> tuple[dict[str, Any], StageContext]:  # type: ignore[no-untyped-def]
@@ -340,7 +340,7 @@ def compile_stage(
 
     # ---- packet (controller compiler) ------------------------------------------------
     duration = float(motion_tcp.duration_s)
-    bounds = cc.compile_bounds(stage, guard, cal, stage.execution.controller_profile, duration)
+    bounds = cc.compile_bounds(stage, guard, cal, duration)
     depth = stage.execution.params.depth_m
     packet: dict[str, Any] = {
         "index": index,

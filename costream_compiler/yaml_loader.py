@@ -98,6 +98,11 @@ def read_text_checked(path: Path, display: str | None = None) -> str:
     return text
 
 
+def _at(node: yaml.Node) -> tuple[int, int]:
+    """1-based (line, column) of a node."""
+    return node.start_mark.line + 1, node.start_mark.column + 1
+
+
 class _Builder:
     def __init__(self, file: str) -> None:
         self.file = file
@@ -112,12 +117,11 @@ class _Builder:
                 self.file,
                 f"document expands to more than {MAX_NODES} nodes (alias bomb?); "
                 "refusing to expand it",
-                node.start_mark.line + 1,
-                node.start_mark.column + 1,
+                *_at(node),
                 path,
                 code="alias-bomb",
             )
-        self.marks.setdefault(path, (node.start_mark.line + 1, node.start_mark.column + 1))
+        self.marks.setdefault(path, _at(node))
         if isinstance(node, yaml.MappingNode):
             out: dict[str, Any] = {}
             for k_node, v_node in node.value:
@@ -125,16 +129,14 @@ class _Builder:
                     raise _error(
                         self.file,
                         "YAML merge keys ('<<') are not supported",
-                        k_node.start_mark.line + 1,
-                        k_node.start_mark.column + 1,
+                        *_at(k_node),
                         path,
                     )
                 if not isinstance(k_node, yaml.ScalarNode):
                     raise _error(
                         self.file,
                         "mapping keys must be plain strings",
-                        k_node.start_mark.line + 1,
-                        k_node.start_mark.column + 1,
+                        *_at(k_node),
                         path,
                     )
                 key = str(k_node.value)  # keys stay strings: YAML 1.1 would make `on` True
@@ -142,15 +144,11 @@ class _Builder:
                     raise _error(
                         self.file,
                         f"duplicate key '{key}'",
-                        k_node.start_mark.line + 1,
-                        k_node.start_mark.column + 1,
+                        *_at(k_node),
                         (*path, key),
                         code="duplicate-key",
                     )
-                self.marks[(*path, key)] = (
-                    k_node.start_mark.line + 1,
-                    k_node.start_mark.column + 1,
-                )
+                self.marks[(*path, key)] = (*_at(k_node),)
                 out[key] = self.build(v_node, (*path, key))
             return out
         if isinstance(node, yaml.SequenceNode):
@@ -159,8 +157,7 @@ class _Builder:
             raise _error(
                 self.file,
                 f"unsupported YAML tag {node.tag}",
-                node.start_mark.line + 1,
-                node.start_mark.column + 1,
+                *_at(node),
                 path,
             )
         if (

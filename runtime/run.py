@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from costream_compiler.se3 import so3_log
 from costream_runtime.executor import Executor, Hooks
 from costream_runtime.supervisor import Event
 
@@ -121,7 +122,7 @@ class _SimHooks(Hooks):
         if self.active:
             # the in-hand rotation: the object's orientation relative to the finger pad
             T_pad_obj = self.backend.true_T_pad_object(self.obj)
-            ang = float(np.linalg.norm(_rotvec(T_pad_obj.rotation @ self.R0.T)))
+            ang = float(np.linalg.norm(so3_log(T_pad_obj.rotation @ self.R0.T)))
             rate = (ang - self.applied_rad) / 0.001
             self.applied_rad = ang
             elapsed = t_stage_s - p.t_s
@@ -149,12 +150,6 @@ class _SimHooks(Hooks):
             self.echo(
                 f"  [{event.t_s:7.3f} s]   {event.kind}: {event.guard} = {event.value:.4g}{extra}"
             )
-
-
-def _rotvec(R: np.ndarray) -> np.ndarray:
-    from costream_compiler.se3 import so3_log
-
-    return so3_log(R)
 
 
 def run_plan_sim(

@@ -18,23 +18,15 @@ import numpy as np
 from costream_compiler.se3 import SE3
 from costream_runtime.backend import Backend, Command
 from costream_runtime.composer import Composer, Stamped
-from costream_runtime.controllers import (
-    Admittance,
-    CartesianImpedance,
-    TorqueSafety,
-    jjt_inverse,
-    nullspace_projector,
-    wrench_from_tau_ext,
-)
+from costream_runtime.controllers import CartesianImpedance, TorqueSafety
 from costream_runtime.guards import Observation
 from costream_runtime.recorder import Recorder
 from costream_runtime.robot_model import RobotModel
 from costream_runtime.supervisor import Event, Supervisor
+from costream_runtime.tick import LOG_COLUMNS, OUT_INDEX, make_tick
 
-WRENCH_FILTER_ALPHA = 0.05  # first-order low-pass at 1 kHz (~8 Hz cut-off)
 GRIPPER_SETTLE_S = 0.15
 SAFE_STOP_HOLD_S = 0.5
-JJT_REFRESH_TICKS = 4
 #: failure conditions that persist rather than happen (held off during their own recovery)
 STATE_GUARDS = frozenset({"slip", "lost_track"})
 
@@ -83,6 +75,7 @@ class Executor:
         ablate_reactive: bool = False,
         hooks: Hooks | None = None,
         perception: Any | None = None,
+        tick: str | None = None,
     ) -> None:
         self.plan, self.backend, self.model, self.rec = plan, backend, model, recorder
         self.dt = backend.dt_s
@@ -104,30 +97,24 @@ class Executor:
         #: set to a list to record each tick's control time (ns, state in -> command out)
         self.tick_ns: list[int] | None = None
         self.tick_tactile: list[bool] = []  # per timed tick: did a tactile frame arrive
-        self.JJt_inv: np.ndarray | None = None
-        self.N: np.ndarray | None = None
+        #: "compiled" (C, when built) or "python" (the reference); None = the default
+        self.tick_kind = tick
+        self.tick_used: str | None = None  # which one ran
 
     # ---- helpers ------------------------------------------------------------------------
     def _event(self, ev: Event) -> None:
         self.result.events.append(ev)
         self.hooks.on_event(ev)
 
-    def _sense(self) -> tuple[Any, np.ndarray]:
+    def _read(self) -> Any:
+        """Read the backend's state and update the robot model (the tick's timer starts here)."""
         s = self.backend.read()
         self._t_tick_ns = time.perf_counter_ns()  # control work starts once the state is in
         self.model.update(s.q, s.dq)
-        self._tick += 1
-        if self._tick % JJT_REFRESH_TICKS == 0 or self.JJt_inv is None:
-            # J changes little within a few ms; refreshing (J J^T)^-1 every few ticks keeps
-            # the wrench estimate and the nullspace projector within the tick budget
-            self.JJt_inv = jjt_inverse(self.model.J_tcp)
-            self.N = nullspace_projector(self.model.J_tcp, self.JJt_inv)
-        F = wrench_from_tau_ext(self.model.J_tcp, s.tau_ext, self.JJt_inv)
-        self.F_filt += WRENCH_FILTER_ALPHA * (F - self.F_filt)
         self._width_hist.append(s.gripper_width_m)
         if len(self._width_hist) > 200:
             del self._width_hist[:100]
-        return s, self.F_filt
+        return s
 
     def _gripper_settled(self) -> bool:
         n = int(GRIPPER_SETTLE_S / self.dt)
@@ -151,32 +138,28 @@ class Executor:
         return self.result
 
     def run_stage(self, stage: dict[str, Any]) -> StageResult:
-        comp = Composer(stage)
-        imp = CartesianImpedance(stage["controller"])
-        adm = Admittance(stage["controller"], self.dt)
-        if self.ablate:
-            adm.active = False
-        sup = Supervisor(stage)
         T_W_I = SE3.from_dict(stage["anchor"])
         frame = stage["composition"]["frame"]
-        s, F = self._sense()
-        t0 = t_begin = s.t_s  # t0 restarts with each recovery attempt, t_begin does not
+        s = self._read()
         if frame == "task":
             R_W_F = T_W_I.rotation
         elif frame == "tool":
             R_W_F = self.model.T_W_tcp.rotation
         else:
             R_W_F = np.eye(3)
-        imp.set_gain_frame(R_W_F)
-        A_F_W = np.zeros((6, 6))  # wrench from world axes to composition-frame axes
-        A_F_W[:3, :3] = A_F_W[3:, 3:] = R_W_F.T
+        tick = make_tick(
+            stage, T_W_I, R_W_F, self.safety, self.F_filt, self.dt, self.ablate, kind=self.tick_kind
+        )
+        self.tick_used = tick.kind
+        comp = tick.composer
+        tick.sense(self.model.J_tcp, s.tau_ext)
+        tick.tare()  # the wrench estimate reads zero at stage start (payload, model error)
+        sup = Supervisor(stage)
+        t0 = t_begin = s.t_s  # t0 restarts with each recovery attempt, t_begin does not
         needs_gripper = any(
             g["type"] in ("object_in_gripper", "released") for g in stage["guards"]["success"]
         )
-        F_bias = F.copy()  # tare the wrench estimate at stage start (payload, model error)
-        T_tcp_tool = SE3.from_dict(stage["T_tool_tcp"]).inverse()
-        z_I, p_W_I = T_W_I.rotation[:, 2].copy(), T_W_I.translation
-        t_tcp_tool = T_tcp_tool.translation
+        T_tcp_tool = tick.T_tcp_tool
         anchor = Stamped(T_W_I, t0)
         grip = stage["gripper"]
         if grip["command"] == "open":
@@ -207,100 +190,76 @@ class Executor:
             0.0,
         )
         residual: Stamped | None = None
-        slip = (0.0, 0.0, False)
         retries = 0
         peak = 0.0
+        duration = comp.duration_s
+        obs = Observation(
+            t_stage_s=0.0,
+            t_motion_s=0.0,
+            motion_duration_s=duration,
+            F_ext_F=tick.F_F,  # a view: the tick writes it in place
+            progress_m=0.0,
+            pose_error_m=0.0,
+            q=s.q,
+            q_min=self._q_min,
+            q_max=self._q_max,
+            gripper_width_m=s.gripper_width_m,
+            gripper_commanded=self.gripper.get("command", "keep"),
+            gripper_settled=False,
+            holding=holding,
+        )
+        out = tick.out
+        i_prog, i_lag = OUT_INDEX["progress"][0], OUT_INDEX["lag"][0]
+        i_perr, i_fmag = OUT_INDEX["pose_err"][0], OUT_INDEX["fmag"][0]
+        rec_row = out[:LOG_COLUMNS]
+        stage_index = stage["index"]
+        model, hooks, rec = self.model, self.hooks, self.rec
         while True:
             now = s.t_s
             t_stage = now - t0
-            self.hooks.on_tick(stage, t_stage, now)
-            F_rel = F - F_bias
-            F_F = A_F_W @ F_rel
+            hooks.on_tick(stage, t_stage, now)
             # reactive behavior (25 Hz)
             tactile_now = use_tactile and self.reactive.due(now)
             if tactile_now:
                 est = self.reactive.update(now)
                 residual = Stamped(est.residual_tcp if est.ok else None, now)
-                slip = (est.slip_m, est.slip_rad, est.lost_track)
-            composed = comp.compose(t_motion, now, anchor, residual)
-            x = adm.step(F_F)
-            T_cmd = Admittance.apply(composed.T_W_cmd, x, R_W_F)
-            # velocity feed-forward: the anchored nominal motion's own twist (reversed while
-            # backing off); the slow residual and admittance terms are left to the spring
-            v_cmd = comp.nominal_velocity_W(t_motion)
-            if backing_to is not None:
-                v_cmd = -v_cmd
-            T = self.model.T_W_tcp
-            tau = imp.torque(
-                T_cmd,
-                T,
-                self.model.J_tcp,
-                s.q,
-                s.dq,
-                self.model.nle,
-                v_cmd,
-                self.JJt_inv,
-                self.N,
-            )
-            g = self.model.gravity
-            tau_safe = self.safety(tau - g, g)
+                obs.slip_m, obs.slip_rad, obs.tactile_lost = (
+                    est.slip_m,
+                    est.slip_rad,
+                    est.lost_track,
+                )
+            # compose, admittance, impedance, torque safety (velocity feed-forward: the
+            # anchored nominal motion's own twist, reversed while backing off)
+            tick.step(model, s.q, s.dq, t_motion, now, anchor, residual, backing_to is not None)
             # gripper
-            if grip["command"] == "close" and t_motion >= comp.duration_s:
+            if grip["command"] == "close" and t_motion >= duration:
                 if self.gripper.get("command") != "close":
                     self._width_hist.clear()
                 self.gripper = dict(grip)
-            # guards
-            # progress: the tool's position along the task frame's z (measured)
-            progress = float(z_I @ (T.translation + T.rotation @ t_tcp_tool - p_W_I))
-            fmag = math.sqrt(float(F_rel[:3] @ F_rel[:3]))
-            peak = max(peak, fmag)
-            obs = Observation(
-                t_stage_s=t_stage,
-                t_motion_s=t_motion,
-                motion_duration_s=comp.duration_s,
-                F_ext_F=F_F,
-                progress_m=progress,
-                pose_error_m=_dist(composed.T_W_nom.translation, T.translation),
-                q=s.q,
-                q_min=self._q_min,
-                q_max=self._q_max,
-                gripper_width_m=s.gripper_width_m,
-                gripper_commanded=self.gripper.get("command", "keep"),
-                gripper_settled=needs_gripper and self._gripper_settled(),
-                holding=holding,
-                slip_m=slip[0],
-                slip_rad=slip[1],
-                tactile_lost=slip[2],
-            )
+            # guards; progress: the tool's position along the task frame's z (measured)
+            progress = float(out[i_prog])
+            peak = max(peak, float(out[i_fmag]))
+            obs.t_stage_s, obs.t_motion_s, obs.progress_m = t_stage, t_motion, progress
+            obs.pose_error_m = float(out[i_perr])
+            obs.q, obs.gripper_width_m = s.q, s.gripper_width_m
+            obs.gripper_commanded = self.gripper.get("command", "keep")
+            obs.gripper_settled = needs_gripper and self._gripper_settled()
             # no_progress measures a stall only while the part lags its own nominal motion:
             # not while backing off, replaying, or following a slow nominal
             recovering = backing_to is not None or progress < replay_to
             if sup.suppressed and not recovering:
                 sup.suppressed.clear()  # the replay is back where the failure happened
-            if has_no_progress:
-                Tn = composed.T_W_nom
-                lag = float(z_I @ (Tn.translation + Tn.rotation @ t_tcp_tool - p_W_I)) - progress
-                if recovering or lag < min_lag_m:
-                    sup.state.best_progress_m, sup.state.t_best_s = progress, t_stage
+            if has_no_progress and (recovering or float(out[i_lag]) < min_lag_m):
+                sup.state.best_progress_m, sup.state.t_best_s = progress, t_stage
             decision = sup.evaluate(obs, now)
+            if tick.safe_stop and decision.action == "continue":
+                decision = sup.fallback_stop("anchor", now)
             if self.tick_ns is not None:
                 self.tick_ns.append(time.perf_counter_ns() - self._t_tick_ns)
                 self.tick_tactile.append(tactile_now)
-            self.rec.tick(
-                now,
-                stage["index"],
-                T_cmd,
-                T,
-                imp.last_error,
-                F_rel,
-                composed.residual_twist_F,
-                x,
-                tau_safe,
-                s.gripper_width_m,
-                obs.progress_m,
-            )
+            rec.tick_row(now, stage_index, rec_row, s.gripper_width_m, progress)
             self.backend.apply(
-                Command(tau_safe, float(self.gripper["width_m"]), float(self.gripper["force_n"]))
+                Command(tick.tau, float(self.gripper["width_m"]), float(self.gripper["force_n"]))
             )
             for ev in decision.events:
                 self._event(ev)
@@ -309,19 +268,20 @@ class Executor:
                     self.reactive.set_reference(now)
                 break
             if decision.action == "safe_stop":
+                tick.finish()
                 return StageResult(stage["name"], "safe_stop", t_begin, now, retries, peak)
             if decision.action == "recover":
                 retries += 1
                 rule = decision.rule or {}
                 back = float(rule["back_off_m"])
-                t_motion = min(t_motion, comp.duration_s)  # rewind at once, no dead time
+                t_motion = min(t_motion, duration)  # rewind at once, no dead time
                 backing_to = self._rewind_time(comp, t_motion, progress - back, T_tcp_tool)
                 replay_to = progress  # no_progress waits until the replay gets back here
                 if rule.get("on") in STATE_GUARDS:
                     sup.suppressed.add(rule["on"])
                 t0 = now  # each attempt gets the stage's full timeout
                 sup.restart(0.0)
-                adm.reset()
+                tick.reset_admittance()
                 if rule.get("action") == "reground":
                     new = self._reground(stage, T_W_I)
                     if new is not None:
@@ -338,11 +298,7 @@ class Executor:
                             )
                         )
                         T_W_I = new
-                        z_I, p_W_I = T_W_I.rotation[:, 2].copy(), T_W_I.translation
-                        if frame == "task":
-                            R_W_F = T_W_I.rotation
-                            imp.set_gain_frame(R_W_F)
-                            A_F_W[:3, :3] = A_F_W[3:, 3:] = R_W_F.T
+                        tick.set_anchor(T_W_I, T_W_I.rotation if frame == "task" else R_W_F)
                     anchor = Stamped(T_W_I, now)  # re-latched (hold_last if no observation)
             # advance nominal time (backwards while backing off)
             if backing_to is not None:
@@ -350,8 +306,10 @@ class Executor:
                 if t_motion <= backing_to:
                     t_motion, backing_to = backing_to, None
             else:
-                t_motion = min(t_motion + self.dt, comp.duration_s + 10.0)
-            s, F = self._sense()
+                t_motion = min(t_motion + self.dt, duration + 10.0)
+            s = self._read()
+            tick.sense(model.J_tcp, s.tau_ext)
+        tick.finish()
         self.peak_force = max(self.peak_force, peak)
         return StageResult(stage["name"], "done", t_begin, s.t_s, retries, peak)
 
@@ -391,7 +349,7 @@ class Executor:
 
     def hold_safe(self, duration_s: float) -> None:
         """Safe stop: hold the measured pose stiffly, zero residual, no admittance."""
-        s, _ = self._sense()
+        s = self._read()
         T_hold = self.model.T_W_tcp
         ctrl = self.plan["stages"][0]["controller"]
         imp = CartesianImpedance(ctrl)
@@ -409,4 +367,4 @@ class Executor:
                     float(self.gripper["force_n"]),
                 )
             )
-            s, _ = self._sense()
+            s = self._read()

@@ -16,8 +16,6 @@ from typing import Any
 
 import numpy as np
 
-from costream_compiler.se3 import SE3
-
 COLUMNS = (
     ("t_s", 1),
     ("stage", 1),
@@ -39,31 +37,16 @@ class Recorder:
         self.buf = np.zeros((capacity, WIDTH))
         self.n = 0
 
-    def tick(
-        self,
-        t_s: float,
-        stage: int,
-        T_cmd: SE3,
-        T: SE3,
-        error: np.ndarray,
-        wrench: np.ndarray,
-        residual: np.ndarray,
-        adm: np.ndarray,
-        tau: np.ndarray,
-        width: float,
-        progress: float,
+    def tick_row(
+        self, t_s: float, stage: int, values: np.ndarray, width: float, progress: float
     ) -> None:
+        """One tick from the control tick's output: ``values`` holds the columns ``p_cmd``
+        through ``tau`` in order (34 numbers)."""
         if self.n >= len(self.buf):
             self.buf = np.concatenate([self.buf, np.zeros_like(self.buf)])
         row = self.buf[self.n]
         row[0], row[1] = t_s, stage
-        row[2:5] = T_cmd.translation
-        row[5:8] = T.translation
-        row[8:11] = error[3:]  # the controller's (clipped) rotation error
-        row[11:17] = wrench
-        row[17:23] = residual
-        row[23:29] = adm
-        row[29:36] = tau
+        row[2:36] = values
         row[36] = width
         row[37] = progress
         self.n += 1

@@ -75,7 +75,8 @@ class RobotModel:
         self._q = np.zeros(7)
         self._dq = np.zeros(7)
         self._updated = False
-        self._T_W_tcp = SE3.identity()
+        self._T_W_tcp: SE3 | None = None
+        self._R, self._p = np.eye(3), np.zeros(3)
         self._J = np.zeros((6, 7))
         self._M = np.zeros((7, 7))
         self._M_valid = False
@@ -104,19 +105,24 @@ class RobotModel:
         ``pin.computeGeneralizedGravity``. The inertia ``M`` is computed on first access
         (``pin.crba``), since the control tick does not need it.
         """
-        self._q = np.asarray(q, dtype=float).reshape(7)
-        self._dq = np.asarray(dq, dtype=float).reshape(7)
+        self._q = q = np.asarray(q, dtype=float).reshape(7)
+        self._dq = dq = np.asarray(dq, dtype=float).reshape(7)
         model, data = self.model, self.data
-        pin.computeJointJacobians(model, data, self._q)
+        pin.computeJointJacobians(model, data, q)
         oMf = pin.updateFramePlacement(model, data, self._tcp_id)
-        self._T_W_tcp = SE3(oMf.rotation, oMf.translation)
-        self._J = _readonly(
-            pin.getFrameJacobian(model, data, self._tcp_id, pin.LOCAL_WORLD_ALIGNED)
-        )
-        self._nle = _readonly(pin.nonLinearEffects(model, data, self._q, self._dq).copy())
-        self._g = _readonly(pin.computeGeneralizedGravity(model, data, self._q).copy())
+        self._R = oMf.rotation.copy()
+        self._p = oMf.translation.copy()
+        self._J = pin.getFrameJacobian(model, data, self._tcp_id, pin.LOCAL_WORLD_ALIGNED)
+        self._nle = pin.nonLinearEffects(model, data, q, dq).copy()
+        self._g = pin.computeGeneralizedGravity(model, data, q).copy()
+        self._T_W_tcp = None
         self._M_valid = False
         self._updated = True
+
+    def raw_terms(self) -> tuple[np.ndarray, ...]:
+        """``(R_W_tcp, p_W_tcp, J_tcp, nle, g)`` of the last update as plain arrays (the
+        control tick's inputs; do not modify)."""
+        return self._R, self._p, self._J, self._nle, self._g
 
     def _check(self) -> None:
         if not self._updated:
@@ -131,13 +137,15 @@ class RobotModel:
     def T_W_tcp(self) -> SE3:
         """TCP pose in the world (= robot base) frame."""
         self._check()
+        if self._T_W_tcp is None:
+            self._T_W_tcp = SE3(self._R, self._p)
         return self._T_W_tcp
 
     @property
     def J_tcp(self) -> np.ndarray:
         """6x7 TCP Jacobian ``[linear; angular]``, LOCAL_WORLD_ALIGNED (read-only)."""
         self._check()
-        return self._J
+        return _readonly(self._J)
 
     @property
     def M(self) -> np.ndarray:
@@ -154,13 +162,13 @@ class RobotModel:
     def nle(self) -> np.ndarray:
         """Coriolis, centrifugal and gravity torques ``C(q, dq) dq + g(q)``, Nm (read-only)."""
         self._check()
-        return self._nle
+        return _readonly(self._nle)
 
     @property
     def gravity(self) -> np.ndarray:
         """Gravity torques ``g(q)``, Nm (read-only)."""
         self._check()
-        return self._g
+        return _readonly(self._g)
 
     def T_W_flange(self) -> SE3:
         """Flange pose at the last update's ``q`` (one extra frame placement)."""

@@ -93,6 +93,12 @@ class Supervisor:
             return Decision("advance", events=(ev,))
         return CONTINUE
 
+    def fallback_stop(self, stream: str, now_s: float) -> Decision:
+        """The composer's fallback for a missing ``stream`` is a safe stop."""
+        why = f"{stream} stream stale or missing; its fallback is safe_stop"
+        ev = Event(now_s, self.name, "safe_stop", f"{stream}_fallback", 0.0, why)
+        return Decision("safe_stop", None, (ev,))
+
     def _on_failure(self, guard: str, value: float, now_s: float) -> Decision:
         fail = Event(now_s, self.name, "failure", guard, value)
         rule = self.rules.get(guard)

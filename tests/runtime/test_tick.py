@@ -1,0 +1,163 @@
+"""The compiled control tick against the Python reference tick, tick by tick.
+
+Both are fed the same open-loop input sequence — joint states from the real Pinocchio model,
+random external torques (so the wrench estimate and the admittance move), a tactile residual
+that arrives, goes stale and drops out, a back-off with a reversed feed-forward, a
+re-grounded anchor, an admittance reset, a non-finite torque — and must write the same
+``out`` array (command, torque, guard inputs) on every tick.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from typing import Any
+
+import numpy as np
+import pytest
+
+from costream_compiler.se3 import SE3, so3_exp
+from costream_runtime import tick as tick_mod
+from costream_runtime.composer import Stamped
+from costream_runtime.controllers import TorqueSafety
+from costream_runtime.robot_model import RobotModel
+from tests.conftest import EXAMPLES
+
+pytestmark = pytest.mark.skipif(not tick_mod.compiled_available(), reason="compiled tick not built")
+
+
+@pytest.fixture(scope="module")
+def plan() -> dict[str, Any]:
+    from costream_compiler.compiler import compile_task
+
+    return compile_task(EXAMPLES / "drill_insertion" / "task.yaml")
+
+
+@pytest.fixture(scope="module")
+def model() -> RobotModel:
+    return RobotModel.load()
+
+
+def test_the_compiled_tick_is_built() -> None:
+    # CI must run the compiled tick: an install without a C compiler would fall back silently
+    assert tick_mod.compiled_available()
+    from costream_runtime import _tick
+
+    got = {k: tuple(v) for k, v in _tick.LAYOUT["out"].items()}
+    assert got == tick_mod.OUT_INDEX
+
+
+def _insert_stage(plan: dict[str, Any], frame: str, residual_fallback: str) -> dict[str, Any]:
+    stage = copy.deepcopy(next(s for s in plan["stages"] if s["name"] == "insert"))
+    stage["composition"]["frame"] = frame
+    stage["composition"]["fallback"]["residual"] = residual_fallback
+    stage["controller"]["force_target"] = [0.0, 0.0, 4.0, 0.0, 0.0, 0.0]
+    stage["controller"]["admittance_axes"] = [True, True, True, True, True, False]
+    return stage
+
+
+def _pair(stage, model, R_W_F, T_W_I, limits):
+    ticks = []
+    for kind in ("python", "compiled"):
+        safety = TorqueSafety(limits, 0.001)
+        safety.last_user = np.linspace(-2.0, 2.0, 7)
+        F_filt = np.array([0.5, -0.2, 1.0, 0.01, 0.0, -0.02])
+        ticks.append(tick_mod.make_tick(stage, T_W_I, R_W_F, safety, F_filt, 0.001, kind=kind))
+    return ticks
+
+
+@pytest.mark.parametrize(
+    ("frame", "residual_fallback"), [("task", "zero"), ("tool", "hold_last"), ("world", "zero")]
+)
+def test_compiled_tick_matches_the_reference_every_tick(
+    plan, model, frame: str, residual_fallback: str
+) -> None:
+    rng = np.random.default_rng(7)
+    stage = _insert_stage(plan, frame, residual_fallback)
+    T_W_I = SE3.from_dict(stage["anchor"])
+    q0 = np.array([0.05, -0.3, 0.02, -2.2, 0.01, 1.9, 0.8])
+    model.update(q0, np.zeros(7))
+    R_W_F = {"task": T_W_I.rotation, "tool": model.T_W_tcp.rotation, "world": np.eye(3)}[frame]
+    ref, fast = _pair(stage, model, R_W_F, T_W_I, plan["platform"]["limits"])
+    duration = ref.composer.duration_s
+    anchor = Stamped(T_W_I, 0.0)
+    residual: Stamped | None = None
+    t_motion, checked = 0.0, 0
+    for k in range(1500):
+        now = k * 0.001
+        q = q0 + 0.02 * np.sin(0.003 * k + np.arange(7))
+        dq = 0.05 * rng.normal(size=7)
+        tau_ext = rng.normal(scale=[3, 3, 3, 2, 1, 1, 0.5])
+        model.update(q, dq)
+        for t in (ref, fast):
+            t.sense(model.J_tcp, tau_ext)
+        if k == 0:
+            for t in (ref, fast):
+                t.tare()
+        if k % 40 == 0 and k < 900:  # a 25 Hz residual; one frame lost, then a dropout
+            value = (
+                None
+                if k == 280
+                else SE3(so3_exp(rng.normal(scale=0.08, size=3)), rng.normal(scale=0.01, size=3))
+            )
+            residual = Stamped(value, now)
+        backing = 600 <= k < 700
+        if k == 750:  # a re-grounded anchor
+            T_W_I = SE3(
+                so3_exp([0.0, 0.01, 0.0]), T_W_I.translation + np.array([0.002, -0.001, 0.0])
+            )
+            R_new = T_W_I.rotation if frame == "task" else R_W_F
+            for t in (ref, fast):
+                t.set_anchor(T_W_I, R_new)
+            anchor = Stamped(T_W_I, now)
+        if k == 800:
+            for t in (ref, fast):
+                t.reset_admittance()
+        if k == 1000:  # a broken torque computation: both hold the last safe command
+            model._nle = np.full(7, np.nan)
+        for t in (ref, fast):
+            t.step(model, q, dq, t_motion, now, anchor, residual, backing)
+        np.testing.assert_allclose(fast.out, ref.out, rtol=1e-9, atol=1e-9, err_msg=f"tick {k}")
+        assert fast.safe_stop == ref.safe_stop
+        checked += 1
+        t_motion = t_motion - 0.001 if backing else min(t_motion + 0.001, duration + 0.2)
+    for t in (ref, fast):
+        t.finish()
+    np.testing.assert_allclose(fast.F_filt, ref.F_filt, atol=1e-12)
+    np.testing.assert_allclose(fast.safety.last_user, ref.safety.last_user, atol=1e-9)
+    assert checked == 1500
+    # the sequence did exercise what it claims to
+    assert np.abs(ref.adm).max() > 0.0
+    assert math.isfinite(float(ref.tau.sum()))
+
+
+def test_anchor_safe_stop_fallback_is_the_same(plan, model) -> None:
+    stage = _insert_stage(plan, "task", "zero")
+    stage["composition"]["fallback"]["anchor"] = "safe_stop"
+    stage["composition"]["staleness_s"]["anchor"] = 0.05
+    stage["controller"]["admittance_axes"] = [False] * 6  # the command is the composer's
+    T_W_I = SE3.from_dict(stage["anchor"])
+    q = np.array([0.05, -0.3, 0.02, -2.2, 0.01, 1.9, 0.8])
+    model.update(q, np.zeros(7))
+    ref, fast = _pair(stage, model, T_W_I.rotation, T_W_I, plan["platform"]["limits"])
+    anchor = Stamped(T_W_I, 0.0)
+    for k in range(120):
+        now = k * 0.001
+        for t in (ref, fast):
+            t.sense(model.J_tcp, np.zeros(7))
+            t.step(model, q, np.zeros(7), now, now, anchor, None, False)
+        np.testing.assert_allclose(fast.out, ref.out, rtol=1e-9, atol=1e-9)
+        assert fast.safe_stop == ref.safe_stop == (now > 0.05)
+    # the held command is the one composed while the anchor was still valid (t = 0.05 s)
+    held = ref.composer.last_cmd
+    np.testing.assert_allclose(fast.T_cmd().translation, held.translation, atol=1e-12)
+    at_stale = T_W_I @ ref.composer.nominal_I(0.05)
+    np.testing.assert_allclose(held.translation, at_stale.translation, atol=1e-4)
+
+
+def test_unknown_tick_kind_lists_the_choices(plan, model) -> None:
+    stage = plan["stages"][0]
+    T = SE3.from_dict(stage["anchor"])
+    safety = TorqueSafety(plan["platform"]["limits"], 0.001)
+    with pytest.raises(ValueError, match="'compiled', 'python'"):
+        tick_mod.make_tick(stage, T, np.eye(3), safety, np.zeros(6), 0.001, kind="fortran")

@@ -1,13 +1,16 @@
 """Control-tick time and real-time factor of the drill insertion (issue: runtime).
 
-Runs the compiled drill plan in MuJoCo ``--runs`` times and records, for every 1 ms tick,
-the time from "state read" to "command ready": robot model update (Pinocchio), wrench
-estimate, reactive behavior, composer, admittance, impedance, torque safety and guards —
-everything but the physics step and the log write. Ticks on which a 25 Hz tactile frame
-arrives also render the simulated GelSight image (sim-only work) and run NormalFlow; they are
-reported separately. Targets: median <= 50 us, p99.9 <= 300 us; real-time factor >= 10x.
+Runs the compiled drill plan in MuJoCo and records, for every 1 ms tick, the time from
+"state read" to "command ready": robot model update (Pinocchio), wrench estimate, composer,
+admittance, impedance, torque safety, guards and supervisor — everything but the physics
+step. Ticks on which a 25 Hz tactile frame arrives also render the simulated GelSight image
+(sim-only work) and run NormalFlow; they are reported separately.
 
-    python benchmarks/bench_control_tick.py [--runs 5]
+The compiled tick (``runtime/_tick.c``) runs ``--runs`` times (>= 10^5 ticks by default);
+the Python reference tick runs ``--baseline-runs`` times in the same process, as the
+baseline. Targets: median <= 50 us, p99.9 <= 300 us; real-time factor >= 10x.
+
+    python benchmarks/bench_control_tick.py [--runs 6] [--baseline-runs 2]
 """
 
 from __future__ import annotations
@@ -30,24 +33,19 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--runs", type=int, default=5)
-    args = ap.parse_args()
-    from costream_compiler.compiler import compile_task
+def _runs(plan, kind: str, runs: int, first_seed: int):
     from costream_runtime.executor import Executor
     from costream_runtime.reactive import SimTactileSource, TactileResidual, shape_for
     from costream_runtime.recorder import Recorder
     from costream_runtime.robot_model import RobotModel
     from costream_runtime.sim.mujoco_backend import MujocoBackend
 
-    plan = compile_task(REPO / "examples" / "drill_insertion" / "task.yaml")
     ticks, tactile, rtfs = [], [], []
-    for seed in range(args.runs):
+    for seed in range(first_seed, first_seed + runs):
         backend = MujocoBackend(plan["scene"], seed=seed)
         bit = next(o for o in plan["scene"]["objects"] if o["id"] == "drill_bit")
         reactive = TactileResidual(SimTactileSource(backend, "drill_bit", shape_for(bit), seed))
-        ex = Executor(plan, backend, RobotModel.load(), Recorder(), reactive=reactive)
+        ex = Executor(plan, backend, RobotModel.load(), Recorder(), reactive=reactive, tick=kind)
         ex.tick_ns = []
         t0 = time.perf_counter()
         res = ex.run()
@@ -57,30 +55,60 @@ def main() -> None:
         ticks.extend(ex.tick_ns)
         tactile.extend(ex.tick_tactile)
         print(
-            f"run {seed}: completed={res.completed} {len(ex.tick_ns)} ticks, {sim_s:.2f} s "
+            f"{kind} run {seed}: completed={res.completed} {len(ex.tick_ns)} ticks, {sim_s:.2f} s "
             f"simulated in {wall:.2f} s (real-time factor {sim_s / wall:.2f}x)",
             flush=True,
         )
     us = np.asarray(ticks) / 1000.0
     tac = np.asarray(tactile, dtype=bool)
     ctl = us[~tac]
-    med, p999 = float(np.median(ctl)), float(np.percentile(ctl, 99.9))
-    med_all, p999_all = float(np.median(us)), float(np.percentile(us, 99.9))
-    tac_med = float(np.median(us[tac])) if tac.any() else float("nan")
+    return {
+        "n": len(ctl),
+        "median": float(np.median(ctl)),
+        "p99": float(np.percentile(ctl, 99)),
+        "p999": float(np.percentile(ctl, 99.9)),
+        "tactile_ms": float(np.median(us[tac])) / 1000 if tac.any() else float("nan"),
+        "n_tactile": int(tac.sum()),
+        "rtf": statistics.median(rtfs),
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--runs", type=int, default=6, help="compiled-tick runs (19 k ticks each)")
+    ap.add_argument("--baseline-runs", type=int, default=2, help="Python reference runs")
+    args = ap.parse_args()
+    from costream_compiler.compiler import compile_task
+    from costream_runtime.tick import compiled_available
+
+    if not compiled_available():
+        sys.exit("the compiled tick is not built: reinstall (pip install -e .) with a C compiler")
+    plan = compile_task(REPO / "examples" / "drill_insertion" / "task.yaml")
+    fast = _runs(plan, "compiled", args.runs, 0)
+    base = _runs(plan, "python", args.baseline_runs, 0) if args.baseline_runs else None
+    for name, r in (("compiled", fast), ("python", base)):
+        if r is None:
+            continue
+        print(
+            f"{name} tick over {r['n']} ticks without a tactile frame: "
+            f"median {r['median']:.1f} us, "
+            f"p99 {r['p99']:.1f} us, p99.9 {r['p999']:.1f} us (targets 50 / 300 us); "
+            f"{r['n_tactile']} tactile ticks (render + NormalFlow) "
+            f"median {r['tactile_ms']:.2f} ms; "
+            f"real-time factor of the whole drill run: median {r['rtf']:.2f}x (target >= 10x)"
+        )
+    extra = ""
+    if base is not None:
+        speedup = base["median"] / fast["median"]
+        print(f"compiled vs Python reference tick (same run): {speedup:.1f}x faster (median)")
+        extra = (
+            f" python_tick_us_median={base['median']:.1f} python_tick_us_p999={base['p999']:.1f}"
+            f" python_realtime_factor={base['rtf']:.2f} tick_speedup={speedup:.1f}"
+        )
     print(
-        f"control tick over {len(ctl)} ticks without a tactile frame: median {med:.1f} us, "
-        f"p99 {np.percentile(ctl, 99):.1f} us, p99.9 {p999:.1f} us (targets 50 / 300 us)"
-    )
-    print(
-        f"all {len(us)} ticks: median {med_all:.1f} us, p99.9 {p999_all:.1f} us; "
-        f"{int(tac.sum())} tactile ticks (render + NormalFlow) median {tac_med / 1000:.2f} ms"
-    )
-    rtf = statistics.median(rtfs)
-    print(f"real-time factor of the whole drill run: median {rtf:.2f}x (target >= 10x)")
-    print(
-        f"RESULT tick_us_median={med:.1f} tick_us_p999={p999:.1f} "
-        f"tick_all_us_p999={p999_all:.1f} tactile_tick_ms_median={tac_med / 1000:.2f} "
-        f"ticks={len(us)} realtime_factor={rtf:.2f}"
+        f"RESULT tick_us_median={fast['median']:.1f} tick_us_p999={fast['p999']:.1f} "
+        f"ticks={fast['n']} tactile_tick_ms_median={fast['tactile_ms']:.2f} "
+        f"realtime_factor={fast['rtf']:.2f}" + extra
     )
 
 

@@ -45,6 +45,18 @@ GRIPPER_MAX_FORCE_N: float = 70.0
 GRIPPER_MAX_WIDTH_M: float = 0.08
 
 
+def _as_index(idx: np.ndarray) -> slice | np.ndarray:
+    """A slice when the indices are consecutive (views, no gather: the 1 kHz path), else them."""
+    idx = np.asarray(idx, dtype=int)
+    if len(idx) and np.array_equal(idx, np.arange(idx[0], idx[0] + len(idx))):
+        return slice(int(idx[0]), int(idx[0]) + len(idx))
+    return idx
+
+
+#: sensor noise is drawn in blocks of this many ticks (same stream for the same seed)
+_NOISE_BLOCK = 1024
+
+
 class MujocoBackend:
     """A simulated Franka Panda + Hand in the world of a Scene Summary.
 
@@ -73,11 +85,13 @@ class MujocoBackend:
         self.dt_s = float(self.model.opt.timestep)
         self._rng = np.random.default_rng(seed)
         self._noise_std = float(torque_noise_std_Nm)
+        self._noise = np.zeros((0, 14))
+        self._noise_i = 0
         self._default_force_n = float(default_gripper_force_n)
         r = self.info.robot
-        self._arm_q, self._arm_v = r.arm_qposadr, r.arm_dofadr
-        self._fin_q, self._fin_v = r.finger_qposadr, r.finger_dofadr
-        self._arm_act = r.arm_actuator_ids
+        self._arm_q, self._arm_v = _as_index(r.arm_qposadr), _as_index(r.arm_dofadr)
+        self._fin_q, self._fin_v = _as_index(r.finger_qposadr), _as_index(r.finger_dofadr)
+        self._arm_act = _as_index(r.arm_actuator_ids)
         self._grip_act = r.gripper_actuator_id
         self._ctrl_lo = self.model.actuator_ctrlrange[self._arm_act, 0].copy()
         self._ctrl_hi = self.model.actuator_ctrlrange[self._arm_act, 1].copy()
@@ -115,13 +129,15 @@ class MujocoBackend:
             dq=d.qvel[self._arm_v].copy(),
             tau_J=self._tau_J.copy(),
             tau_ext=self._tau_ext.copy(),
-            gripper_width_m=float(d.qpos[self._fin_q].sum()),
+            gripper_width_m=float(d.qpos[self._fin_q].sum()),  # both fingers' travel
             gripper_force_n=float(max(0.0, -d.actuator_force[self._grip_act])),
         )
 
     def apply(self, cmd: Command) -> None:
         """Clamp ``cmd`` to the actuator ranges, apply it and step once (``dt_s``)."""
-        tau = np.asarray(cmd.tau_Nm, dtype=float).reshape(-1)
+        tau = cmd.tau_Nm
+        if not isinstance(tau, np.ndarray) or tau.dtype != np.float64:
+            tau = np.asarray(tau, dtype=float)
         if tau.shape != (7,) or not math.isfinite(float(tau.sum())):
             raise ValueError(f"Command.tau_Nm must be 7 finite torques, got {cmd.tau_Nm!r}")
         if not (math.isfinite(cmd.gripper_width_m) and math.isfinite(cmd.gripper_force_n)):
@@ -157,7 +173,11 @@ class MujocoBackend:
         tau_act = d.qfrc_actuator[v].copy()
         tau_ext = self._Mqacc[v] + d.qfrc_bias[v] - d.qfrc_passive[v] - tau_act
         if self._noise_std > 0:
-            noise = self._rng.normal(0.0, self._noise_std, size=14)
+            if self._noise_i >= len(self._noise):
+                self._noise = self._rng.normal(0.0, self._noise_std, size=(_NOISE_BLOCK, 14))
+                self._noise_i = 0
+            noise = self._noise[self._noise_i]
+            self._noise_i += 1
             tau_act += noise[:7]
             tau_ext += noise[7:]
         return tau_act, tau_ext

@@ -23,7 +23,7 @@ from costream_runtime.guards import Observation
 from costream_runtime.recorder import Recorder
 from costream_runtime.robot_model import RobotModel
 from costream_runtime.supervisor import Event, Supervisor
-from costream_runtime.tick import LOG_COLUMNS, OUT_INDEX, make_tick
+from costream_runtime.tick import LOG_COLUMNS, OUT_INDEX, StageTick, make_tick
 
 GRIPPER_SETTLE_S = 0.15
 SAFE_STOP_HOLD_S = 0.5
@@ -125,10 +125,12 @@ class Executor:
     def run(self) -> ExecutionResult:
         # Everything allocated so far (models, plan, world) lives for the whole run: move it
         # out of the garbage collector's reach so collections during the 1 kHz loop stay short.
+        # Every stage's tick is built now, so that a stage change costs no control tick.
+        ticks = [self.stage_tick(stage) for stage in self.plan["stages"]]
         gc.collect()
         gc.freeze()
-        for stage in self.plan["stages"]:
-            res = self.run_stage(stage)
+        for stage, tick in zip(self.plan["stages"], ticks, strict=True):
+            res = self.run_stage(stage, tick)
             self.result.stages.append(res)
             if res.outcome != "done":
                 self.result.safe_stopped = True
@@ -137,19 +139,17 @@ class Executor:
         self.result.completed = True
         return self.result
 
-    def run_stage(self, stage: dict[str, Any]) -> StageResult:
-        T_W_I = SE3.from_dict(stage["anchor"])
-        frame = stage["composition"]["frame"]
+    def stage_tick(self, stage: dict[str, Any]) -> StageTick:
+        """The control tick of one stage (compiled or the Python reference)."""
+        return make_tick(stage, self.safety, self.F_filt, self.dt, self.ablate, kind=self.tick_kind)
+
+    def run_stage(self, stage: dict[str, Any], tick: StageTick | None = None) -> StageResult:
+        tick = tick or self.stage_tick(stage)
+        T_W_I = tick.T_W_I
+        frame = tick.frame
         s = self._read()
-        if frame == "task":
-            R_W_F = T_W_I.rotation
-        elif frame == "tool":
-            R_W_F = self.model.T_W_tcp.rotation
-        else:
-            R_W_F = np.eye(3)
-        tick = make_tick(
-            stage, T_W_I, R_W_F, self.safety, self.F_filt, self.dt, self.ablate, kind=self.tick_kind
-        )
+        tick.begin(self.model.raw_terms()[0])
+        R_W_F = tick.R_W_F
         self.tick_used = tick.kind
         comp = tick.composer
         tick.sense(self.model.J_tcp, s.tau_ext)

@@ -93,13 +93,15 @@ class StageTick:
     def __init__(
         self,
         stage: dict[str, Any],
-        T_W_I: SE3,
-        R_W_F: np.ndarray,
         safety: TorqueSafety,
         F_filt: np.ndarray,
         dt_s: float,
         ablate_admittance: bool = False,
     ) -> None:
+        T_W_I = SE3.from_dict(stage["anchor"])
+        self.frame = stage["composition"]["frame"]
+        # the composition frame's axes; a tool frame's are measured at the stage's start
+        R_W_F = T_W_I.rotation if self.frame == "task" else np.eye(3)
         self.composer = Composer(stage)
         self.impedance = CartesianImpedance(stage["controller"])
         self.impedance.set_gain_frame(R_W_F)
@@ -127,6 +129,14 @@ class StageTick:
         self.A_F_W[:3, :3] = self.A_F_W[3:, 3:] = self.R_W_F.T
 
     # ---- the interface ----------------------------------------------------------------
+    def begin(self, R_W_tcp: np.ndarray) -> None:
+        """At the stage's first tick: take over the carried state (wrench filter, last safe
+        torque); a ``tool`` composition frame takes the measured TCP axes ``R_W_tcp``.
+
+        Everything else is built before the run, so a stage change costs no control tick.
+        """
+        raise NotImplementedError
+
     def sense(self, J: np.ndarray, tau_ext: np.ndarray) -> None:
         """Estimate the external wrench from joint torques and low-pass it."""
         raise NotImplementedError
@@ -175,6 +185,10 @@ class PythonTick(StageTick):
     def __init__(self, *args: Any, **kw: Any) -> None:
         super().__init__(*args, **kw)
         self.JJt_inv = np.eye(6)
+
+    def begin(self, R_W_tcp: np.ndarray) -> None:
+        if self.frame == "tool":
+            self.set_anchor(self.T_W_I, R_W_tcp)
 
     def sense(self, J: np.ndarray, tau_ext: np.ndarray) -> None:
         self.JJt_inv = jjt_inverse(J)
@@ -276,8 +290,6 @@ class CompiledTick(StageTick):
         self._p("tau_max", safety.tau_max)
         self._p("dtau_max", safety.dtau_max)
         self._p("alpha", WRENCH_FILTER_ALPHA)
-        self._s("F_filt", self.F_filt)
-        self._s("last_user", safety.last_user)
         self._s("t_last", math.nan)
         self._load_anchor()
         # the residual stream's staleness and fallbacks (decided here, applied in C)
@@ -320,6 +332,16 @@ class CompiledTick(StageTick):
             w._v,
             w._w,
         )
+
+    def begin(self, R_W_tcp: np.ndarray) -> None:
+        if self.frame == "tool":
+            self._set_frames(self.T_W_I, R_W_tcp)
+            self.impedance.set_gain_frame(self.R_W_F)
+            self._p("KW", self.impedance._KW)
+            self._p("DW", self.impedance._DW)
+            self._p("R_W_F", self.R_W_F)
+        self._s("F_filt", self.F_filt)
+        self._s("last_user", self.safety.last_user)
 
     def sense(self, J: np.ndarray, tau_ext: np.ndarray) -> None:
         self.kernel.sense(J, tau_ext)

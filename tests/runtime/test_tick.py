@@ -56,13 +56,15 @@ def _insert_stage(plan: dict[str, Any], frame: str, residual_fallback: str) -> d
     return stage
 
 
-def _pair(stage, model, R_W_F, T_W_I, limits):
+def _pair(stage, model, limits):
     ticks = []
     for kind in ("python", "compiled"):
         safety = TorqueSafety(limits, 0.001)
         safety.last_user = np.linspace(-2.0, 2.0, 7)
         F_filt = np.array([0.5, -0.2, 1.0, 0.01, 0.0, -0.02])
-        ticks.append(tick_mod.make_tick(stage, T_W_I, R_W_F, safety, F_filt, 0.001, kind=kind))
+        t = tick_mod.make_tick(stage, safety, F_filt, 0.001, kind=kind)
+        t.begin(model.T_W_tcp.rotation)
+        ticks.append(t)
     return ticks
 
 
@@ -78,7 +80,8 @@ def test_compiled_tick_matches_the_reference_every_tick(
     q0 = np.array([0.05, -0.3, 0.02, -2.2, 0.01, 1.9, 0.8])
     model.update(q0, np.zeros(7))
     R_W_F = {"task": T_W_I.rotation, "tool": model.T_W_tcp.rotation, "world": np.eye(3)}[frame]
-    ref, fast = _pair(stage, model, R_W_F, T_W_I, plan["platform"]["limits"])
+    ref, fast = _pair(stage, model, plan["platform"]["limits"])
+    np.testing.assert_allclose(fast.R_W_F, R_W_F)
     duration = ref.composer.duration_s
     anchor = Stamped(T_W_I, 0.0)
     residual: Stamped | None = None
@@ -139,7 +142,7 @@ def test_anchor_safe_stop_fallback_is_the_same(plan, model) -> None:
     T_W_I = SE3.from_dict(stage["anchor"])
     q = np.array([0.05, -0.3, 0.02, -2.2, 0.01, 1.9, 0.8])
     model.update(q, np.zeros(7))
-    ref, fast = _pair(stage, model, T_W_I.rotation, T_W_I, plan["platform"]["limits"])
+    ref, fast = _pair(stage, model, plan["platform"]["limits"])
     anchor = Stamped(T_W_I, 0.0)
     for k in range(120):
         now = k * 0.001
@@ -157,7 +160,6 @@ def test_anchor_safe_stop_fallback_is_the_same(plan, model) -> None:
 
 def test_unknown_tick_kind_lists_the_choices(plan, model) -> None:
     stage = plan["stages"][0]
-    T = SE3.from_dict(stage["anchor"])
     safety = TorqueSafety(plan["platform"]["limits"], 0.001)
     with pytest.raises(ValueError, match="'compiled', 'python'"):
-        tick_mod.make_tick(stage, T, np.eye(3), safety, np.zeros(6), 0.001, kind="fortran")
+        tick_mod.make_tick(stage, safety, np.zeros(6), 0.001, kind="fortran")

@@ -225,22 +225,26 @@ def run_plan_sim(
         "duration_s": round(sim_s, 4),
         "peak_force_n": round(max((s.peak_force_n for s in result.stages), default=0.0), 3),
     }
-    timing = {"wall_s": round(wall, 3), "real_time_factor": round(sim_s / max(wall, 1e-9), 2)}
+    timing = {
+        "wall_s": round(wall, 3),
+        "real_time_factor": round(sim_s / max(wall, 1e-9), 2),
+        "control_tick": ex.tick_used,  # "compiled" (runtime/_tick.c) or "python"
+    }
     if opts.out_dir is not None:
         rec.write(
             Path(opts.out_dir), [e.as_dict() for e in result.events], summary | {"timing": timing}
         )
-    if True:  # the summary line is printed even with --quiet
-        ok = "SUCCESS" if summary["task_success"] else "FAILED"
-        echo(
-            f"{ok}: {summary['stages_done']}/{summary['stages_total']} stages, "
-            f"{summary['duration_s']:.2f} s simulated, peak force {summary['peak_force_n']:.1f} N"
-            f", real-time factor {timing['real_time_factor']:.1f}x"
-        )
-        for c in world["checks"]:
-            echo("  world check: " + ", ".join(f"{k}={v}" for k, v in c.items()))
-        if opts.out_dir is not None:
-            echo(f"run folder: {opts.out_dir}")
+    # the summary line is printed even with --quiet
+    ok = "SUCCESS" if summary["task_success"] else "FAILED"
+    echo(
+        f"{ok}: {summary['stages_done']}/{summary['stages_total']} stages, "
+        f"{summary['duration_s']:.2f} s simulated, peak force {summary['peak_force_n']:.1f} N"
+        f", real-time factor {timing['real_time_factor']:.1f}x ({ex.tick_used} tick)"
+    )
+    for c in world["checks"]:
+        echo("  world check: " + ", ".join(f"{k}={v}" for k, v in c.items()))
+    if opts.out_dir is not None:
+        echo(f"run folder: {opts.out_dir}")
     if viewer is not None:
         viewer.close()
     backend.close()

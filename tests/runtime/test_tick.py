@@ -23,7 +23,8 @@ from costream_runtime.controllers import TorqueSafety
 from costream_runtime.robot_model import RobotModel
 from tests.conftest import EXAMPLES
 
-pytestmark = pytest.mark.skipif(not tick_mod.compiled_available(), reason="compiled tick not built")
+# An install without a C compiler falls back to the Python tick; here that is a failure
+# (test_the_compiled_tick_is_built) rather than a silent skip of the comparisons.
 
 
 @pytest.fixture(scope="module")

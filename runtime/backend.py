@@ -13,14 +13,12 @@ is the estimated external generalized force acting on the arm, ``tau_ext = J^T F
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
 
-@dataclass(frozen=True)
-class RobotState:
+class RobotState(NamedTuple):
     """Robot state sensed at time ``t_s``.
 
     Attributes:
@@ -42,8 +40,7 @@ class RobotState:
     gripper_force_n: float
 
 
-@dataclass(frozen=True)
-class Command:
+class Command(NamedTuple):
     """One tick's command.
 
     Attributes:

@@ -117,20 +117,23 @@ class MujocoBackend:
             d.ctrl[self._grip_act] = 0.0
             self._set_gripper_force(GRIPPER_MAX_FORCE_N)
         mujoco.mj_forward(self.model, d)
+        # views into MjData / MjModel, fetched once (each attribute access builds a new array)
+        self._qpos, self._qvel, self._qacc, self._ctrl = d.qpos, d.qvel, d.qacc, d.ctrl
+        self._qfrc_bias, self._qfrc_passive = d.qfrc_bias, d.qfrc_passive
+        self._qfrc_actuator, self._actuator_force = d.qfrc_actuator, d.actuator_force
         self._tau_J, self._tau_ext = self._sense()
 
     # ---- Backend protocol --------------------------------------------------------------
     def read(self) -> RobotState:
         """State at the current time (torques sensed over the last step)."""
-        d = self.data
         return RobotState(
-            t_s=float(d.time),
-            q=d.qpos[self._arm_q].copy(),
-            dq=d.qvel[self._arm_v].copy(),
-            tau_J=self._tau_J.copy(),
-            tau_ext=self._tau_ext.copy(),
-            gripper_width_m=float(d.qpos[self._fin_q].sum()),  # both fingers' travel
-            gripper_force_n=float(max(0.0, -d.actuator_force[self._grip_act])),
+            float(self.data.time),
+            self._qpos[self._arm_q].copy(),
+            self._qvel[self._arm_v].copy(),
+            self._tau_J.copy(),
+            self._tau_ext.copy(),
+            float(self._qpos[self._fin_q].sum()),  # both fingers' travel
+            max(0.0, -float(self._actuator_force[self._grip_act])),
         )
 
     def apply(self, cmd: Command) -> None:
@@ -143,8 +146,9 @@ class MujocoBackend:
         if not (math.isfinite(cmd.gripper_width_m) and math.isfinite(cmd.gripper_force_n)):
             raise ValueError("Command gripper width and force must be finite")
         d = self.data
-        d.ctrl[self._arm_act] = np.minimum(np.maximum(tau, self._ctrl_lo), self._ctrl_hi)
-        d.ctrl[self._grip_act] = min(max(float(cmd.gripper_width_m), 0.0), GRIPPER_MAX_WIDTH_M)
+        ctrl = self._ctrl
+        ctrl[self._arm_act] = np.minimum(np.maximum(tau, self._ctrl_lo), self._ctrl_hi)
+        ctrl[self._grip_act] = min(max(float(cmd.gripper_width_m), 0.0), GRIPPER_MAX_WIDTH_M)
         force = min(max(float(cmd.gripper_force_n), 0.0), GRIPPER_MAX_FORCE_N)
         force = force if force > 0 else self._default_force_n
         if force != self._gripper_force:
@@ -167,11 +171,10 @@ class MujocoBackend:
         self.model.actuator_forcerange[self._grip_act] = (-force_n, force_n)
 
     def _sense(self) -> tuple[np.ndarray, np.ndarray]:
-        m, d = self.model, self.data
-        mujoco.mj_mulM(m, d, self._Mqacc, d.qacc)
+        mujoco.mj_mulM(self.model, self.data, self._Mqacc, self._qacc)
         v = self._arm_v
-        tau_act = d.qfrc_actuator[v].copy()
-        tau_ext = self._Mqacc[v] + d.qfrc_bias[v] - d.qfrc_passive[v] - tau_act
+        tau_act = self._qfrc_actuator[v].copy()
+        tau_ext = self._Mqacc[v] + self._qfrc_bias[v] - self._qfrc_passive[v] - tau_act
         if self._noise_std > 0:
             if self._noise_i >= len(self._noise):
                 self._noise = self._rng.normal(0.0, self._noise_std, size=(_NOISE_BLOCK, 14))

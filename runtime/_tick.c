@@ -15,6 +15,7 @@
  *           e       = clip([p_cmd - p; log(R_cmd R^T)])
  *           tau     = J^T (K_W e - D_W (J dq - v_ff)) + nle + N (k_ns (q_ns - q) - d_ns dq)
  *           user    = clamp(tau - g, last_user -+ dtau);  total = clamp(user + g, -+tau_max)
+ *           margin  = min_i min(q_i - q_min_i, q_max_i - q_i)       (the joint-limit guard)
  *
  * All numbers live in three float64 arrays owned by Python (params, state, out); their
  * layout is defined once, here, and exported as `LAYOUT` {name: (offset, size)}.
@@ -35,7 +36,8 @@
     X(frame_mode, 1) X(R_I, 9) X(R_tcp_tool, 9) X(R_W_F, 9) X(z_I, 3) X(p_W_I, 3)          \
     X(t_tcp_tool, 3) X(res_mask, 6) X(res_max_m, 1) X(res_max_rad, 1) X(rate_t, 1)         \
     X(rate_r, 1) X(adm_active, 1) X(adm_axes, 6) X(adm_inv_m, 6) X(adm_D, 6) X(adm_K, 6)   \
-    X(adm_xmax, 6) X(adm_Ft, 6) X(dt, 1) X(tau_max, 7) X(dtau_max, 1) X(alpha, 1)
+    X(adm_xmax, 6) X(adm_Ft, 6) X(dt, 1) X(tau_max, 7) X(dtau_max, 1) X(alpha, 1)        \
+    X(q_min, 7) X(q_max, 7)
 
 #define STATE(X)                                                                           \
     X(F_filt, 6) X(F_bias, 6) X(JJt_inv, 36) X(last_user, 7) X(xi_applied, 6) X(t_last, 1)  \
@@ -47,7 +49,7 @@
 #define OUT(X)                                                                             \
     X(p_cmd, 3) X(p_meas, 3) X(rot_err, 3) X(F_rel, 6) X(xi, 6) X(adm, 6) X(tau, 7)        \
     X(F_F, 6) X(progress, 1) X(lag, 1) X(pose_err, 1) X(fmag, 1) X(p_nom, 3) X(R_cmd, 9)   \
-    X(R_nom, 9) X(saturated, 1)
+    X(R_nom, 9) X(saturated, 1) X(joint_margin, 1)
 
 #define ENUM_OFF(name, n) P_##name, P_##name##_end = P_##name + (n) - 1,
 enum { PARAMS(ENUM_OFF) P_SIZE };
@@ -610,6 +612,11 @@ static PyObject *Kernel_step(Kernel *k, PyObject *const *args, Py_ssize_t nargs)
     memcpy(O + O_R_cmd, R_cmd, sizeof R_cmd);
     memcpy(O + O_R_nom, R_nom, sizeof R_nom);
     O[O_saturated] = sat;
+    double margin = INFINITY; /* distance of the nearest joint to its limit */
+    for (int c = 0; c < 7; c++) {
+        margin = fmin(margin, fmin(q[c] - P[P_q_min + c], P[P_q_max + c] - q[c]));
+    }
+    O[O_joint_margin] = margin;
     Py_RETURN_NONE;
 }
 

@@ -141,7 +141,15 @@ class Executor:
 
     def stage_tick(self, stage: dict[str, Any]) -> StageTick:
         """The control tick of one stage (compiled or the Python reference)."""
-        return make_tick(stage, self.safety, self.F_filt, self.dt, self.ablate, kind=self.tick_kind)
+        return make_tick(
+            stage,
+            self.safety,
+            self.F_filt,
+            self.dt,
+            self.ablate,
+            q_limits=(self._q_min, self._q_max),
+            kind=self.tick_kind,
+        )
 
     def run_stage(self, stage: dict[str, Any], tick: StageTick | None = None) -> StageResult:
         tick = tick or self.stage_tick(stage)
@@ -211,6 +219,7 @@ class Executor:
         out = tick.out
         i_prog, i_lag = OUT_INDEX["progress"][0], OUT_INDEX["lag"][0]
         i_perr, i_fmag = OUT_INDEX["pose_err"][0], OUT_INDEX["fmag"][0]
+        i_margin = OUT_INDEX["joint_margin"][0]
         rec_row = out[:LOG_COLUMNS]
         stage_index = stage["index"]
         model, hooks, rec = self.model, self.hooks, self.rec
@@ -241,6 +250,7 @@ class Executor:
             peak = max(peak, float(out[i_fmag]))
             obs.t_stage_s, obs.t_motion_s, obs.progress_m = t_stage, t_motion, progress
             obs.pose_error_m = float(out[i_perr])
+            obs.joint_margin_rad = float(out[i_margin])
             obs.q, obs.gripper_width_m = s.q, s.gripper_width_m
             obs.gripper_commanded = self.gripper.get("command", "keep")
             obs.gripper_settled = needs_gripper and self._gripper_settled()
@@ -308,7 +318,7 @@ class Executor:
             else:
                 t_motion = min(t_motion + self.dt, duration + 10.0)
             s = self._read()
-            tick.sense(model.J_tcp, s.tau_ext)
+            tick.sense(model.raw_terms()[2], s.tau_ext)
         tick.finish()
         self.peak_force = max(self.peak_force, peak)
         return StageResult(stage["name"], "done", t_begin, s.t_s, retries, peak)

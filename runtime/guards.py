@@ -38,6 +38,8 @@ class Observation:
     tactile_lost: bool = False
     best_progress_m: float = -np.inf
     t_best_progress_s: float = 0.0
+    #: min over joints of the distance to a limit, when the control tick computed it
+    joint_margin_rad: float | None = None
 
 
 @dataclass
@@ -118,7 +120,9 @@ def slip(o: Observation, g: dict[str, Any], s: GuardState) -> tuple[bool, float]
 
 
 def joint_limit(o: Observation, g: dict[str, Any], s: GuardState) -> tuple[bool, float]:
-    margin = float(np.minimum(o.q - o.q_min, o.q_max - o.q).min())
+    margin = o.joint_margin_rad
+    if margin is None:
+        margin = float(np.minimum(o.q - o.q_min, o.q_max - o.q).min())
     return margin < g["margin_rad"], margin
 
 

@@ -105,16 +105,21 @@ class RobotModel:
         ``pin.computeGeneralizedGravity``. The inertia ``M`` is computed on first access
         (``pin.crba``), since the control tick does not need it.
         """
-        self._q = q = np.asarray(q, dtype=float).reshape(7)
-        self._dq = dq = np.asarray(dq, dtype=float).reshape(7)
-        model, data = self.model, self.data
+        if not (isinstance(q, np.ndarray) and q.dtype == np.float64 and q.shape == (7,)):
+            q = np.asarray(q, dtype=float).reshape(7)
+        if not (isinstance(dq, np.ndarray) and dq.dtype == np.float64 and dq.shape == (7,)):
+            dq = np.asarray(dq, dtype=float).reshape(7)
+        self._q, self._dq = q, dq
+        model, data, tcp = self.model, self.data, self._tcp_id
         pin.computeJointJacobians(model, data, q)
-        oMf = pin.updateFramePlacement(model, data, self._tcp_id)
-        self._R = oMf.rotation.copy()
-        self._p = oMf.translation.copy()
-        self._J = pin.getFrameJacobian(model, data, self._tcp_id, pin.LOCAL_WORLD_ALIGNED)
-        self._nle = pin.nonLinearEffects(model, data, q, dq).copy()
-        self._g = pin.computeGeneralizedGravity(model, data, q).copy()
+        oMf = pin.updateFramePlacement(model, data, tcp)
+        # Pinocchio returns fresh arrays here (no views into `data`: tested), so the terms of
+        # one update stay valid after the next
+        self._R = oMf.rotation
+        self._p = oMf.translation
+        self._J = pin.getFrameJacobian(model, data, tcp, pin.LOCAL_WORLD_ALIGNED)
+        self._nle = pin.nonLinearEffects(model, data, q, dq)
+        self._g = pin.computeGeneralizedGravity(model, data, q)
         self._T_W_tcp = None
         self._M_valid = False
         self._updated = True

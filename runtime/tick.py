@@ -68,6 +68,7 @@ OUT_FIELDS: tuple[tuple[str, int], ...] = (
     ("R_cmd", 9),  # commanded TCP rotation (row-major)
     ("R_nom", 9),  # nominal TCP rotation (row-major)
     ("saturated", 1),  # 1 when torque safety limited this tick's command
+    ("joint_margin", 1),  # distance of the nearest joint to its limit, rad
 )
 OUT_INDEX: dict[str, tuple[int, int]] = {}
 _o = 0
@@ -97,8 +98,11 @@ class StageTick:
         F_filt: np.ndarray,
         dt_s: float,
         ablate_admittance: bool = False,
+        q_limits: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> None:
         T_W_I = SE3.from_dict(stage["anchor"])
+        inf = np.full(7, np.inf)
+        self.q_min, self.q_max = (-inf, inf) if q_limits is None else q_limits
         self.frame = stage["composition"]["frame"]
         # the composition frame's axes; a tool frame's are measured at the stage's start
         R_W_F = T_W_I.rotation if self.frame == "task" else np.eye(3)
@@ -235,6 +239,7 @@ class PythonTick(StageTick):
         self.R_cmd[:] = T_cmd.rotation.ravel()
         self.R_nom[:] = Tn.rotation.ravel()
         out[OUT_INDEX["saturated"][0]] = float(self.safety.saturated)
+        out[OUT_INDEX["joint_margin"][0]] = float(np.minimum(q - self.q_min, self.q_max - q).min())
         self.safe_stop = composed.safe_stop
 
     def set_anchor(self, T_W_I: SE3, R_W_F: np.ndarray) -> None:
@@ -290,6 +295,8 @@ class CompiledTick(StageTick):
         self._p("tau_max", safety.tau_max)
         self._p("dtau_max", safety.dtau_max)
         self._p("alpha", WRENCH_FILTER_ALPHA)
+        self._p("q_min", self.q_min)
+        self._p("q_max", self.q_max)
         self._s("t_last", math.nan)
         self._load_anchor()
         # the residual stream's staleness and fallbacks (decided here, applied in C)

@@ -132,7 +132,7 @@ class MujocoBackend:
             self._qvel[self._arm_v].copy(),
             self._tau_J.copy(),
             self._tau_ext.copy(),
-            float(self._qpos[self._fin_q].sum()),  # both fingers' travel
+            self._width(),
             max(0.0, -float(self._actuator_force[self._grip_act])),
         )
 
@@ -166,6 +166,13 @@ class MujocoBackend:
         self._tau_J, self._tau_ext = self._sense()
 
     # ---- internals ---------------------------------------------------------------------
+    def _width(self) -> float:
+        """Opening between the pads: the two fingers' travel."""
+        f = self._fin_q
+        if isinstance(f, slice):
+            return float(self._qpos[f.start]) + float(self._qpos[f.start + 1])
+        return float(self._qpos[f].sum())
+
     def _set_gripper_force(self, force_n: float) -> None:
         self._gripper_force = force_n
         self.model.actuator_forcerange[self._grip_act] = (-force_n, force_n)

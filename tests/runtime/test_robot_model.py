@@ -142,3 +142,16 @@ def test_properties_are_read_only_and_require_update():
             arr[0] = 1.0
     with pytest.raises(ValueError, match="Available frames"):
         fresh.frame_pose("nope")
+
+
+def test_terms_of_one_update_are_not_overwritten_by_the_next() -> None:
+    # the control tick keeps the arrays of raw_terms(); Pinocchio must hand out copies
+    m = RobotModel.load()
+    q0, q1 = np.zeros(7), np.full(7, 0.3)
+    m.update(q0, np.zeros(7))
+    before = [a.copy() for a in m.raw_terms()]
+    held = m.raw_terms()
+    m.update(q1, np.ones(7))
+    for a, b in zip(held, before, strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert not np.allclose(m.raw_terms()[1], before[1])

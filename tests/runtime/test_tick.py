@@ -63,7 +63,9 @@ def _pair(stage, model, limits):
         safety = TorqueSafety(limits, 0.001)
         safety.last_user = np.linspace(-2.0, 2.0, 7)
         F_filt = np.array([0.5, -0.2, 1.0, 0.01, 0.0, -0.02])
-        t = tick_mod.make_tick(stage, safety, F_filt, 0.001, kind=kind)
+        t = tick_mod.make_tick(
+            stage, safety, F_filt, 0.001, q_limits=(model.q_min, model.q_max), kind=kind
+        )
         t.begin(model.T_W_tcp.rotation)
         ticks.append(t)
     return ticks

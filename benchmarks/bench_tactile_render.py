@@ -1,11 +1,16 @@
 """Render time of one simulated GelSight Mini frame of the drill bit (one core).
 
-The drill bit of the drill-insertion scene (8 mm, 70 mm long, helical flutes with run-out
-to the shank) lies across the 320x240 pad, pressed 0.7-0.9 mm into the gel, and slips
-slowly: axial creep 1.5 mm, lateral drift 0.3 mm, 4 deg about the pad normal, 1 deg tilt —
-the pose sequence of ``bench_normalflow.py``. Each frame is rendered as
+The drill bit of the drill-insertion scene (8 mm, 70 mm long, helical flutes with the
+run-out of ``reactive.shape_for``) lies across the 320x240 pad as the simulated grasp
+holds it: axis along the pad's y (down the image rows), the pad 18.8 mm up the bit from
+its centre (so it sees the flutes and, near one edge, the run-out), pressed
+``INDENTATION_M`` = 0.8 mm into the gel. Over the sequence the bit turns 12 deg about the
+pad normal (the in-hand rotation of the reactive trials), creeps 1 mm along its axis and
+0.3 mm sideways, and rocks 10 um on the pad. Each frame is rendered as
 :class:`costream_runtime.reactive.SimTactileSource` renders it (normal noise 0.01, seeded
-generator); one warm-up pass, then every frame of ``--passes`` passes is timed.
+generator): that is the RESULT line. Also printed: the same frames without noise, and the
+noise draws alone (numpy's Gaussian sampler, the same stream whatever the renderer does).
+One warm-up pass, then every frame of ``--passes`` passes is timed.
 
 Run: ``.venv/bin/python benchmarks/bench_tactile_render.py [--frames 250] [--passes 2]``
 """
@@ -24,21 +29,47 @@ import time
 import numpy as np
 
 from costream_compiler.se3 import SE3
-from costream_runtime.reactive import INDENTATION_M
-from costream_runtime.tactile.gelsight_sim import CylinderShape, HelicalFlutes, render
+from costream_runtime.reactive import INDENTATION_M, shape_for
+from costream_runtime.tactile.gelsight_sim import GELSIGHT_MINI, render
 
-RADIUS_M = 0.004
-LENGTH_M = 0.07
+BIT = {"geometry": {"type": "cylinder", "radius": 0.004, "height": 0.07}}  # scene.yaml
 
 
 def slip_sequence(n_frames: int, rate_hz: float = 25.0):
-    """Yield ``(T_sensor_obj, indentation_m)`` of a smooth slip of the bit on the pad."""
-    T0 = SE3.from_translation([0.0, 0.0, RADIUS_M]) @ SE3.from_rpy_deg([0, 0, 0], [0, 90, 0])
+    """Poses ``T_sensor_obj`` of the bit slipping in the grasp, at ``rate_hz``."""
+    r = BIT["geometry"]["radius"]
+    # Axis along -y (sensor), resting on the gel (36 um in, as the physics engine has it).
+    T0 = SE3.from_rpy_deg([0.0, 0.0188, r - 3.6e-5], [90.0, 0.0, 0.0])
     for k in range(n_frames):
         s = k / max(n_frames - 1, 1)
-        t_s = k / rate_hz
-        D = SE3.from_rpy_deg([1.5e-3 * s, 0.3e-3 * np.sin(np.pi * s), 0.0], [0.0, 1.0 * s, 4.0 * s])
-        yield D @ T0, INDENTATION_M + 0.1e-3 * np.sin(2 * np.pi * 0.2 * t_s)
+        rock = 1e-5 * np.sin(2 * np.pi * 0.4 * k / rate_hz)
+        D = SE3.from_rpy_deg([0.3e-3 * np.sin(np.pi * s), -1e-3 * s, rock], [0.0, 0.0, 12.0 * s])
+        yield D @ T0
+
+
+def time_renders(shape, poses, passes: int, noise_std: float) -> np.ndarray:
+    """Per-frame render times (ms) over ``passes`` passes, after one warm-up pass."""
+    rng = np.random.default_rng(7919)
+    times = []
+    for p in range(passes + 1):
+        for T in poses:
+            t0 = time.perf_counter()
+            render(shape, T, indentation_m=INDENTATION_M, noise_std=noise_std, rng=rng)
+            if p > 0:
+                times.append(time.perf_counter() - t0)
+    return np.array(times) * 1e3
+
+
+def time_noise_draws(n_frames: int) -> np.ndarray:
+    """Per-frame time (ms) of the frame's noise draws alone (normals, then depth)."""
+    rng = np.random.default_rng(7919)
+    times = []
+    for _ in range(n_frames):
+        t0 = time.perf_counter()
+        rng.standard_normal((*GELSIGHT_MINI.shape, 3), dtype=np.float32)
+        rng.standard_normal(GELSIGHT_MINI.shape, dtype=np.float32)
+        times.append(time.perf_counter() - t0)
+    return np.array(times) * 1e3
 
 
 def main() -> None:
@@ -47,26 +78,29 @@ def main() -> None:
     ap.add_argument("--passes", type=int, default=2)
     args = ap.parse_args()
 
-    # Flutes end 30% of the half-length above the centre, as reactive.shape_for builds it.
-    bit = CylinderShape(RADIUS_M, LENGTH_M, HelicalFlutes(runout_z_m=0.15 * LENGTH_M))
+    bit = shape_for(BIT)
     poses = list(slip_sequence(args.frames))
-    rng = np.random.default_rng(7919)
-    times = []
-    for p in range(args.passes + 1):
-        for T, d in poses:
-            t0 = time.perf_counter()
-            f = render(bit, T, indentation_m=d, noise_std=0.01, rng=rng)
-            dt = time.perf_counter() - t0
-            if p > 0:
-                times.append(dt)
-    t_ms = np.array(times) * 1e3
-    med, p90 = np.median(t_ms), np.percentile(t_ms, 90)
+    contact = [int(render(bit, T, indentation_m=INDENTATION_M).mask.sum()) for T in poses]
     print(
-        f"frames: {t_ms.size} ({args.passes} passes of {args.frames}), 320x240, "
-        f"contact pixels in the last frame: {int(f.mask.sum())}"
+        f"{bit}\n{args.frames} poses, {args.passes} timed passes, 320x240; contact pixels "
+        f"{min(contact)}-{max(contact)}"
     )
-    print(f"render: median {med:.3f} ms, p90 {p90:.3f} ms, min {t_ms.min():.3f} ms")
-    print(f"RESULT render_ms_median={med:.3f} render_ms_p90={p90:.3f} frames={t_ms.size}")
+    t_clean = time_renders(bit, poses, args.passes, 0.0)
+    t_ms = time_renders(bit, poses, args.passes, 0.01)
+    t_rng = time_noise_draws(args.frames * args.passes)
+    for name, t in (
+        ("without noise", t_clean),
+        ("noise 0.01 (SimTactileSource)", t_ms),
+        ("(its Gaussian draws alone)", t_rng),
+    ):
+        print(
+            f"{name:>30}: median {np.median(t):.3f} ms, "
+            f"p90 {np.percentile(t, 90):.3f} ms, min {t.min():.3f} ms"
+        )
+    print(
+        f"RESULT render_ms_median={np.median(t_ms):.3f} "
+        f"render_ms_p90={np.percentile(t_ms, 90):.3f} frames={t_ms.size}"
+    )
 
 
 if __name__ == "__main__":

@@ -23,6 +23,11 @@ Image model (all analytic, vectorised):
 5. ``mask = depth > mask_threshold_m``; optional Gaussian noise on the normals
    (renormalised) and on the depth.
 
+Steps 1-4 are computed on the contact region only (the footprint of the solid below
+``z = indentation_m``, see :func:`_contact_depth`), which gives the full-image result: the
+gel is flat elsewhere. The texture's fixed-point iteration only runs on the lines that
+meet relief.
+
 The contact geometry seen by the sensor is therefore the object moved by
 ``S = T_z(-indentation_m)``. :func:`contact_motion` gives the rigid motion of that
 geometry between two object poses (the ground truth of
@@ -37,7 +42,7 @@ from functools import cache
 from typing import Protocol
 
 import numpy as np
-from scipy.ndimage import gaussian_filter
+from scipy.ndimage import correlate1d
 
 from costream_compiler.se3 import SE3
 
@@ -58,6 +63,9 @@ __all__ = [
 
 _BIG = 1e9  # "no hit" height (m)
 _EPS = 1e-12
+_BLUR_TRUNCATE = 4.0  # gel blur kernel radius, in sigmas (scipy's default truncation)
+_FOOTPRINT_TILTS = 96  # tilt angles sampled by the contact-footprint bound
+_ROWS_PER_BLOCK = 64  # full-image passes run on blocks of rows (~0.5 MB of normals)
 
 
 @dataclass(frozen=True)
@@ -74,6 +82,10 @@ class GelSightSpec:
         """Image shape ``(H, W)``."""
         return (self.height_px, self.width_px)
 
+    def pixel_axes_m(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(x_m (W,), y_m (H,))``: pixel-centre coordinates of the columns and of the rows."""
+        return _pixel_axes(self.width_px, self.height_px, self.mm_per_pixel)
+
     def pixel_grid_m(self) -> tuple[np.ndarray, np.ndarray]:
         """``(x_m, y_m)`` of every pixel, each of shape ``(H, W)`` (read-only, cached)."""
         return _pixel_grid(self.width_px, self.height_px, self.mm_per_pixel)
@@ -83,11 +95,18 @@ GELSIGHT_MINI = GelSightSpec()
 
 
 @cache
-def _pixel_grid(w: int, h: int, mm_per_px: float) -> tuple[np.ndarray, np.ndarray]:
+def _pixel_axes(w: int, h: int, mm_per_px: float) -> tuple[np.ndarray, np.ndarray]:
     s = mm_per_px * 1e-3
     x = (np.arange(w) - (w - 1) / 2.0) * s
     y = (np.arange(h) - (h - 1) / 2.0) * s
-    X, Y = np.meshgrid(x, y)
+    x.flags.writeable = False
+    y.flags.writeable = False
+    return x, y
+
+
+@cache
+def _pixel_grid(w: int, h: int, mm_per_px: float) -> tuple[np.ndarray, np.ndarray]:
+    X, Y = np.meshgrid(*_pixel_axes(w, h, mm_per_px))
     X.flags.writeable = False
     Y.flags.writeable = False
     return X, Y
@@ -100,7 +119,9 @@ class Texture(Protocol):
     ``u_m, v_m`` are surface coordinates in metres: on a cylinder ``u = r θ`` (arc length,
     ``θ = atan2(y, x)`` in the object frame) and ``v = z``; on a box face the two local
     coordinates tangent to the face. ``circumference_m`` is ``2 π r`` on a cylinder and
-    ``None`` on a flat face.
+    ``None`` on a flat face. The inputs are left untouched. The relief only removes
+    material, which the renderer relies on (it bounds the contact by the untextured
+    solid).
     """
 
     def relief_m(
@@ -108,10 +129,31 @@ class Texture(Protocol):
     ) -> np.ndarray: ...
 
 
-def _groove(phase: np.ndarray, width_frac: float) -> np.ndarray:
-    """Raised-cosine groove profile in [0, 1] of a periodic phase (period 1)."""
-    a = np.abs(phase - np.round(phase)) * (2.0 / width_frac)
-    return np.where(a < 1.0, 0.5 * (1.0 + np.cos(np.pi * np.minimum(a, 1.0))), 0.0)
+def _cos_f32(x: np.ndarray) -> np.ndarray:
+    """``cos(x)`` for ``x`` in ``[0, π]``, evaluated in float32, returned in ``x``'s dtype.
+
+    numpy vectorises the float32 cosine (about 20x faster than the float64 one here); the
+    absolute error is below 2e-7, i.e. below 0.05 nm of a 0.25 mm relief. At ``x = π``
+    it is exactly -1.
+    """
+    return np.cos(x.astype(np.float32)).astype(x.dtype)
+
+
+def _groove(phase: np.ndarray, width_frac: float, depth_m: float) -> np.ndarray:
+    """Raised-cosine grooves of a periodic phase (period 1), ``depth_m`` deep.
+
+    ``a`` is the distance to the nearest groove centre in groove half-widths; the relief
+    is ``depth_m (1 + cos(π a)) / 2`` for ``a < 1`` and exactly 0 beyond (``π a`` is
+    clamped to ``π``). ``phase`` is overwritten.
+    """
+    a = np.subtract(phase, np.rint(phase), out=phase)  # in [-1/2, 1/2]
+    np.abs(a, out=a)
+    a *= 2.0 * np.pi / width_frac
+    np.minimum(a, np.pi, out=a)
+    g = _cos_f32(a)
+    g *= 0.5 * depth_m
+    g += 0.5 * depth_m
+    return g
 
 
 @dataclass(frozen=True)
@@ -147,11 +189,18 @@ class HelicalFlutes:
     ) -> np.ndarray:
         if circumference_m is None:
             raise ValueError("HelicalFlutes applies to a CylinderShape only")
-        phase = self.n_starts * (u_m / circumference_m - v_m / self.lead_m)
-        relief = self.depth_m * _groove(phase, self.width_frac)
+        phase = u_m * float(self.n_starts / circumference_m)
+        phase -= v_m * float(self.n_starts / self.lead_m)
+        relief = _groove(phase, self.width_frac, self.depth_m)
         if self.runout_z_m is not None:
-            a = np.clip((v_m - self.runout_z_m) / self.runout_len_m, 0.0, 1.0)
-            relief *= 0.5 - 0.5 * np.cos(np.pi * a)
+            # Depth ramp (1 - cos(π a)) / 2 over the run-out, a in [0, 1].
+            a = np.subtract(v_m, self.runout_z_m)
+            a *= float(np.pi / self.runout_len_m)
+            np.clip(a, 0.0, np.pi, out=a)
+            ramp = _cos_f32(a)
+            ramp *= -0.5
+            ramp += 0.5
+            relief *= ramp
         return relief
 
 
@@ -177,36 +226,67 @@ class Knurl:
         self, u_m: np.ndarray, v_m: np.ndarray, circumference_m: float | None
     ) -> np.ndarray:
         a = np.radians(self.angle_deg)
-        ku = np.cos(a) / self.pitch_m
+        ku = float(np.cos(a) / self.pitch_m)
         if circumference_m is not None:
-            ku = max(1.0, np.round(circumference_m * ku)) / circumference_m
-        kv = np.sin(a) / self.pitch_m
-        g = np.maximum(
-            _groove(ku * u_m + kv * v_m, self.width_frac),
-            _groove(ku * u_m - kv * v_m, self.width_frac),
+            ku = max(1.0, round(circumference_m * ku)) / circumference_m
+        kv = float(np.sin(a) / self.pitch_m)
+        pu, pv = u_m * ku, v_m * kv
+        return np.maximum(
+            _groove(pu + pv, self.width_frac, self.depth_m),
+            _groove(pu - pv, self.width_frac, self.depth_m),
         )
-        return self.depth_m * g
 
 
 # ---- shapes -----------------------------------------------------------------------------
 class Shape(Protocol):
-    """Object geometry that can be ray-cast along the sensor's ``+z``."""
+    """Convex object geometry that can be ray-cast along the sensor's ``+z``."""
+
+    def support_m(
+        self,
+        T_sensor_obj: SE3,
+        dirs: np.ndarray,
+        xy_box_m: tuple[float, float, float, float] | None = None,
+    ) -> np.ndarray:
+        """Support function of the untextured solid in the sensor frame.
+
+        For each row ``g`` of ``dirs`` ``(n, 3)``: ``max g · q`` over the solid's points
+        ``q``, or only over those above the box ``xy_box_m = (x_lo, x_hi, y_lo, y_hi)``
+        (an upper bound is enough; ``-inf`` if no point is there). The renderer bounds the
+        contact patch with it.
+        """
+        ...
 
     def height_field(
         self, T_sensor_obj: SE3, x_m: np.ndarray, y_m: np.ndarray, z_max_m: float = np.inf
     ) -> np.ndarray:
         """Lowest surface ``z`` (sensor frame, m) on each vertical line; ``1e9`` if none.
 
-        Lines whose smooth-surface height exceeds ``z_max_m`` skip the texture solve.
+        ``x_m`` and ``y_m`` broadcast against each other (full grids, or a row of ``x``
+        and a column of ``y``); the result has their broadcast shape. Lines whose
+        smooth-surface height exceeds ``z_max_m`` skip the texture solve.
         """
         ...
 
 
-def _ray_frame(T_sensor_obj: SE3, x_m: np.ndarray, y_m: np.ndarray):
-    """Rays ``o + s d`` in the object frame, ``s`` = sensor z. Returns ``(o (N,3), d (3,))``."""
+def _ray_dir(T_sensor_obj: SE3) -> tuple[float, float, float]:
+    """Direction ``d = R^T e_z`` of the vertical rays ``o + s d`` in the object frame."""
+    return tuple(float(v) for v in T_sensor_obj.rotation[2])
+
+
+def _ray_coords(T_sensor_obj: SE3, x_m: np.ndarray, y_m: np.ndarray, vecs) -> list:
+    """Coordinates of the vertical rays' origins in the object frame (``s`` = sensor z).
+
+    For each object-frame vector ``v`` of ``vecs``: ``v · o`` with ``o = R^T (p - t)``,
+    ``p = (x, y, 0)``, of the broadcast shape of ``x_m, y_m``. It is affine in ``(x, y)``,
+    so with a row of ``x`` and a column of ``y`` each costs a single full-size add.
+    """
     R, t = T_sensor_obj.rotation, T_sensor_obj.translation
-    p = np.stack([x_m.ravel() - t[0], y_m.ravel() - t[1], np.full(x_m.size, -t[2])], axis=1)
-    return p @ R, R[2].copy()  # R^T (p - t) and R^T e_z
+    dx = np.asarray(x_m) - t[0]
+    dy = np.asarray(y_m) - t[1]
+    return [
+        np.add(dx * cx, dy * cy - t[2] * cz)
+        for cx, cy, cz in (R @ np.asarray(v, dtype=float) for v in vecs)
+    ]
 
 
 def _slab(o: np.ndarray, d: float, half: float) -> tuple[np.ndarray, np.ndarray]:
@@ -214,23 +294,34 @@ def _slab(o: np.ndarray, d: float, half: float) -> tuple[np.ndarray, np.ndarray]
     if abs(d) < _EPS:
         inside = np.abs(o) <= half
         return np.where(inside, -np.inf, np.inf), np.where(inside, np.inf, -np.inf)
-    s1, s2 = (-half - o) / d, (half - o) / d
-    return np.minimum(s1, s2), np.maximum(s1, s2)
-
-
-def _disc(ox, oy, dx, dy, rho):
-    """Interval of ``s`` with ``(ox + s dx)^2 + (oy + s dy)^2 <= rho^2``."""
-    a = dx * dx + dy * dy
-    c = ox * ox + oy * oy - rho * rho
-    if a < _EPS:
-        inside = c <= 0.0
-        return np.where(inside, -np.inf, np.inf), np.where(inside, np.inf, -np.inf)
-    b = ox * dx + oy * dy
-    disc = b * b - a * c
-    sq = np.sqrt(np.maximum(disc, 0.0))
-    lo = np.where(disc >= 0.0, (-b - sq) / a, np.inf)
-    hi = np.where(disc >= 0.0, (-b + sq) / a, -np.inf)
+    near, far = (-half, half) if d > 0.0 else (half, -half)
+    lo = near - o
+    lo /= d
+    hi = far - o
+    hi /= d
     return lo, hi
+
+
+def _disc(s_c: np.ndarray, dist2: np.ndarray, inv_a: float | None, rho: float | np.ndarray):
+    """Interval of ``s`` where the ray ``o + s d`` is within ``rho`` of the object's ``z`` axis.
+
+    ``s_c`` is the ray parameter of the closest approach to the axis, ``dist2`` its squared
+    distance and ``inv_a = 1 / |d_xy|²`` (None for rays parallel to the axis, which are
+    inside everywhere or nowhere): ``|s - s_c| <= sqrt((rho² - dist2) inv_a)``. Returns
+    ``(lo, hi, miss)``; ``lo, hi`` are meaningful only where not ``miss``. An array
+    ``rho`` is overwritten.
+    """
+    if isinstance(rho, np.ndarray):
+        half = np.multiply(rho, rho, out=rho)
+        half -= dist2
+    else:
+        half = rho * rho - dist2
+    miss = half < 0.0
+    if inv_a is None:
+        return np.full_like(half, -np.inf), np.full_like(half, np.inf), miss
+    np.sqrt(np.maximum(half, 0.0, out=half), out=half)
+    half *= np.sqrt(inv_a)
+    return s_c - half, np.add(s_c, half, out=half), miss
 
 
 @dataclass(frozen=True)
@@ -248,32 +339,108 @@ class CylinderShape:
     def __post_init__(self) -> None:
         _require_positive(radius_m=self.radius_m, height_m=self.height_m)
 
+    def support_m(
+        self,
+        T_sensor_obj: SE3,
+        dirs: np.ndarray,
+        xy_box_m: tuple[float, float, float, float] | None = None,
+    ) -> np.ndarray:
+        """Support function: an axis segment plus a disc of radius ``r`` ⟂ to it.
+
+        ``h(g) = g · c + l |g · A| + r |g - (g · A) A|`` (centre ``c``, half-length ``l``,
+        axis ``A``). With a box, the segment is first trimmed to the stations ``w`` whose
+        cross-section disc overlaps the box in ``x`` and in ``y`` (disc centre
+        ``± r sqrt(1 - A_k²)``), so a long bit crossing the pad is bounded by its part over
+        the pad.
+        """
+        R, t = T_sensor_obj.rotation, T_sensor_obj.translation
+        A = R[:, 2]
+        w_lo, w_hi = -0.5 * self.height_m, 0.5 * self.height_m
+        if xy_box_m is not None:
+            for k, (b_lo, b_hi) in enumerate((xy_box_m[:2], xy_box_m[2:])):
+                reach = self.radius_m * np.sqrt(max(1.0 - A[k] * A[k], 0.0))
+                lo, hi = b_lo - reach - t[k], b_hi + reach - t[k]  # range of w A_k
+                if abs(A[k]) < _EPS:
+                    if not lo <= 0.0 <= hi:
+                        return np.full(len(dirs), -np.inf)
+                    continue
+                w1, w2 = sorted((lo / A[k], hi / A[k]))
+                w_lo, w_hi = max(w_lo, w1), min(w_hi, w2)
+            if w_lo > w_hi:
+                return np.full(len(dirs), -np.inf)
+        g = dirs @ R  # directions in the object frame
+        return (
+            dirs @ (t + 0.5 * (w_lo + w_hi) * A)
+            + 0.5 * (w_hi - w_lo) * np.abs(g[:, 2])
+            + self.radius_m * np.hypot(g[:, 0], g[:, 1])
+        )
+
     def height_field(
         self, T_sensor_obj: SE3, x_m: np.ndarray, y_m: np.ndarray, z_max_m: float = np.inf
     ) -> np.ndarray:
-        o, d = _ray_frame(T_sensor_obj, x_m, y_m)
-        r = self.radius_m
-        cap_lo, cap_hi = _slab(o[:, 2], d[2], 0.5 * self.height_m)
-        side_lo, side_hi = _disc(o[:, 0], o[:, 1], d[0], d[1], r)
-        s_in = np.maximum(cap_lo, side_lo)
-        s_out = np.minimum(cap_hi, side_hi)
-        h = np.where(s_in <= s_out, s_in, _BIG)
-        if self.texture is not None:
+        d = _ray_dir(T_sensor_obj)
+        a = d[0] * d[0] + d[1] * d[1]
+        axes = [(1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)]
+        if a >= _EPS:  # closest approach to the axis: s_c = -(o · d) / a, w = o × d
+            axes += [(-d[0] / a, -d[1] / a, 0.0), (d[1], -d[0], 0.0)]
+        ox, oy, oz, *approach = _ray_coords(T_sensor_obj, x_m, y_m, axes)
+        if approach:
+            s_c, dist2 = approach
+            dist2 *= dist2
+            dist2 *= 1.0 / a
+            inv_a = 1.0 / a
+        else:  # rays parallel to the axis
+            s_c, dist2, inv_a = np.zeros_like(ox), ox * ox + oy * oy, None
+        cap_lo, cap_hi = _slab(oz, d[2], 0.5 * self.height_m)
+        side_lo, side_hi, miss = _disc(s_c, dist2, inv_a, self.radius_m)
+        side = side_lo >= cap_lo  # the entry point is on the lateral surface
+        h = np.maximum(cap_lo, side_lo, out=side_lo)
+        miss |= h > np.minimum(cap_hi, side_hi, out=side_hi)
+        np.copyto(h, _BIG, where=miss)
+        if self.texture is not None and self.texture_iters > 0:
             # Side hits near the gel: solve for the displaced radius r - relief(θ, z).
-            idx = np.nonzero((side_lo >= cap_lo) & (h < z_max_m))[0]
-            if idx.size:
-                oi = o[idx]
-                s = h[idx]
-                circ = 2.0 * np.pi * r
-                for _ in range(self.texture_iters):
-                    p = oi + s[:, None] * d
-                    u = r * np.arctan2(p[:, 1], p[:, 0])
-                    rho = r - self.texture.relief_m(u, p[:, 2], circ)
-                    lo, hi = _disc(oi[:, 0], oi[:, 1], d[0], d[1], rho)
-                    s = np.maximum(lo, cap_lo[idx])
-                    s = np.where(s <= np.minimum(hi, cap_hi[idx]), s, _BIG)
-                h[idx] = s
-        return h.reshape(x_m.shape)
+            side &= h < z_max_m
+            idx = np.flatnonzero(side)
+            o = [v.ravel() for v in (ox, oy, oz)]
+            relief = self._relief_at([v.take(idx) for v in o], d, h.ravel().take(idx))
+            # A line without relief at its smooth hit re-finds that hit: a fixed point.
+            has_relief = relief > 0.0
+            live = idx[has_relief]
+            if live.size:
+                rays = [v.ravel().take(live) for v in (*o, s_c, dist2, cap_lo, cap_hi)]
+                h.ravel()[live] = self._textured_hits(rays, d, inv_a, relief[has_relief])
+        return h
+
+    def _relief_at(self, o: list[np.ndarray], d, s: np.ndarray) -> np.ndarray:
+        """Texture relief at the points ``o + s d`` (``o = [ox, oy, oz]``, object frame)."""
+        px, py, pz = (np.multiply(s, d_k) for d_k in d)
+        px += o[0]
+        py += o[1]
+        pz += o[2]
+        u = np.arctan2(py, px, out=px)
+        u *= self.radius_m
+        return self.texture.relief_m(u, pz, 2.0 * np.pi * self.radius_m)
+
+    def _textured_hits(
+        self, rays: list[np.ndarray], d, inv_a: float | None, relief: np.ndarray
+    ) -> np.ndarray:
+        """Fixed-point solve of the hits on the displaced surface ``r - relief(θ, z)``.
+
+        ``rays = [ox, oy, oz, s_c, dist2, cap_lo, cap_hi]`` of the lines to solve (see
+        :func:`_disc`), ``relief`` the relief at their smooth-surface hits. Each iteration
+        intersects the ray with the circle of the displaced radius, clipped by the caps (a
+        miss gives ``1e9``), and evaluates the relief at the new hit for the next one.
+        """
+        ox, oy, oz, s_c, dist2, cap_lo, cap_hi = rays
+        for it in range(self.texture_iters):
+            rho = np.subtract(self.radius_m, relief, out=relief)
+            lo, hi, miss = _disc(s_c, dist2, inv_a, rho)
+            s = np.maximum(lo, cap_lo, out=lo)
+            miss |= s > np.minimum(hi, cap_hi, out=hi)
+            np.copyto(s, _BIG, where=miss)
+            if it + 1 < self.texture_iters:
+                relief = self._relief_at([ox, oy, oz], d, s)
+        return s
 
 
 @dataclass(frozen=True)
@@ -295,30 +462,41 @@ class BoxShape:
         if isinstance(self.texture, HelicalFlutes):
             raise ValueError("HelicalFlutes applies to a CylinderShape only")
 
+    def support_m(
+        self,
+        T_sensor_obj: SE3,
+        dirs: np.ndarray,
+        xy_box_m: tuple[float, float, float, float] | None = None,
+    ) -> np.ndarray:
+        """Support function ``g · t + Σ_i (size_i / 2) |g · axis_i|`` (ignores the box)."""
+        half = 0.5 * np.asarray(self.size_m, dtype=float)
+        return dirs @ T_sensor_obj.translation + np.abs(dirs @ T_sensor_obj.rotation) @ half
+
     def height_field(
         self, T_sensor_obj: SE3, x_m: np.ndarray, y_m: np.ndarray, z_max_m: float = np.inf
     ) -> np.ndarray:
-        o, d = _ray_frame(T_sensor_obj, x_m, y_m)
-        los, his = zip(*(_slab(o[:, i], d[i], 0.5 * self.size_m[i]) for i in range(3)), strict=True)
-        lo = np.stack(los, axis=1)
-        s_in = lo.max(axis=1)
+        d = _ray_dir(T_sensor_obj)
+        o = _ray_coords(T_sensor_obj, x_m, y_m, np.eye(3))
+        los, his = zip(*(_slab(o[i], d[i], 0.5 * self.size_m[i]) for i in range(3)), strict=True)
+        lo = np.stack(los)
+        s_in = lo.max(axis=0)
         s_out = np.minimum(np.minimum(his[0], his[1]), his[2])
         h = np.where(s_in <= s_out, s_in, _BIG)
         if self.texture is not None:
-            face = lo.argmax(axis=1)
+            face = lo.argmax(axis=0)
             for k in range(3):
                 dk = abs(d[k])
-                idx = np.nonzero((face == k) & (h < z_max_m))[0]
+                idx = np.flatnonzero((face == k) & (h < z_max_m))
                 if idx.size == 0 or dk < 1e-3:
                     continue
                 iu, iv = [i for i in range(3) if i != k]
-                s0 = h[idx]
+                ou, ov = o[iu].ravel().take(idx), o[iv].ravel().take(idx)
+                s0 = h.ravel().take(idx)
                 s = s0
                 for _ in range(self.texture_iters):
-                    p = o[idx] + s[:, None] * d
-                    s = s0 + self.texture.relief_m(p[:, iu], p[:, iv], None) / dk
-                h[idx] = s
-        return h.reshape(x_m.shape)
+                    s = s0 + self.texture.relief_m(ou + s * d[iu], ov + s * d[iv], None) / dk
+                h.ravel()[idx] = s
+        return h
 
 
 # ---- rendering --------------------------------------------------------------------------
@@ -339,6 +517,60 @@ class TactileFrame:
     t_s: float | None = None
 
 
+@cache
+def _tilted_directions(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Directions ``cos β e - sin β e_z`` for ``e = +x, -x, +y, -y`` (in that order) and
+    ``β_j = j π / 2n``, ``j < n``, then ``-e_z``: ``(4 n + 1, 3)``; also ``cos β`` and
+    ``sin β`` ``(n,)``."""
+    beta = np.arange(n) * (0.5 * np.pi / n)
+    c, s = np.cos(beta), np.sin(beta)
+    dirs = np.zeros((4, n, 3))
+    for i, (axis, sign) in enumerate(((0, 1.0), (0, -1.0), (1, 1.0), (1, -1.0))):
+        dirs[i, :, axis] = sign * c
+        dirs[i, :, 2] = -s
+    dirs = np.vstack([dirs.reshape(-1, 3), [0.0, 0.0, -1.0]])
+    for a in (dirs, c, s):
+        a.flags.writeable = False
+    return dirs, c, s
+
+
+def _footprint_xy(
+    shape: Shape, T_sensor_obj: SE3, z_max_m: float, xy_box_m: tuple[float, float, float, float]
+) -> tuple[float, float, float, float] | None:
+    """Box ``(x_lo, x_hi, y_lo, y_hi)`` (m) holding every vertical line over ``xy_box_m``
+    that meets the solid below ``z = z_max_m``; None if there is none.
+
+    Only these lines can have penetration (the texture only removes material). For the
+    convex solid ``K`` (its part over the box) and a horizontal direction ``e``, Lagrangian
+    duality bounds the extent of ``K ∩ {z <= c}``: ``max e · q <= h_K(e - λ e_z) + λ c``
+    for every ``λ >= 0``, with equality at the best ``λ``. With ``λ = tan β`` and ``h_K``
+    positively homogeneous, each sampled tilt ``β ∈ [0, π/2)`` gives the bound
+    ``(h_K(cos β e - sin β e_z) + c sin β) / cos β``; their minimum is conservative and,
+    with 96 tilts, close to the exact extent.
+    """
+    dirs, cos_b, sin_b = _tilted_directions(_FOOTPRINT_TILTS)
+    h = shape.support_m(T_sensor_obj, dirs, xy_box_m)
+    if not -h[-1] < z_max_m:  # the lowest point is above the plane
+        return None
+    bounds = (h[:-1].reshape(4, -1) + z_max_m * sin_b) / cos_b
+    x_hi, neg_x_lo, y_hi, neg_y_lo = bounds.min(axis=1)
+    return -neg_x_lo, x_hi, -neg_y_lo, y_hi
+
+
+def _pixel_span(lo_m: float, hi_m: float, n: int, s_m: float) -> tuple[int, int]:
+    """Half-open index range of the pixels ``i`` (at ``(i - (n-1)/2) s``) in ``[lo_m, hi_m]``
+    (widened by a pixel each side, clipped to ``[0, n)``)."""
+    c = (n - 1) / 2.0
+    i0 = np.floor(np.clip(lo_m / s_m + c, -1.0, n))
+    i1 = np.ceil(np.clip(hi_m / s_m + c, -1.0, n)) + 1
+    return int(max(i0, 0)), int(min(i1, n))
+
+
+def _grow(lo: int, hi: int, margin: int, n: int) -> tuple[int, int]:
+    """``[lo, hi)`` grown by ``margin`` each side, clipped to ``[0, n)``."""
+    return max(lo - margin, 0), min(hi + margin, n)
+
+
 def render(
     shape: Shape,
     T_sensor_obj: SE3,
@@ -353,6 +585,9 @@ def render(
     spec: GelSightSpec = GELSIGHT_MINI,
 ) -> TactileFrame:
     """Render the frame the sensor sees with the object at ``T_sensor_obj``.
+
+    Only the contact region is computed (see :func:`_contact_depth`); elsewhere the gel
+    is flat: depth 0, normal ``(0, 0, 1)`` (plus the noise, drawn over the whole image).
 
     Args:
         shape: the held object's geometry (:class:`CylinderShape`, :class:`BoxShape`).
@@ -381,20 +616,110 @@ def render(
     )
     if not np.all(np.isfinite(T_sensor_obj.matrix())):
         raise ValueError("T_sensor_obj has non-finite entries")
-    X, Y = spec.pixel_grid_m()
-    h = shape.height_field(T_sensor_obj, X, Y, z_max_m=indentation_m)
-    pen = np.maximum(indentation_m - h, 0.0)
-    depth = gaussian_filter(pen, blur_sigma_px, mode="nearest") if blur_sigma_px > 0 else pen
-    s_m = spec.mm_per_pixel * 1e-3
-    gy, gx = np.gradient(depth, s_m)
-    normal = np.stack([gx, gy, np.ones_like(gx)], axis=-1)
+    depth = np.zeros(spec.shape)
+    normal = np.zeros((*spec.shape, 3))
+    normal[..., 2] = 1.0
+    contact = _contact_depth(shape, T_sensor_obj, indentation_m, blur_sigma_px, spec)
+    if contact is not None:
+        window, depth_win = contact
+        depth[window] = depth_win
+        # 4. Gel normals from the central differences of the depth (metres).
+        gy, gx = np.gradient(depth_win, spec.mm_per_pixel * 1e-3)
+        n_win = normal[window]
+        if noise_std > 0.0:
+            n_win[..., 0], n_win[..., 1] = gx, gy  # normalised below, with the noise
+        else:
+            _unit_normals(gx, gy, out=n_win)
+    # 5. Noise (normals renormalised), contact mask.
     if noise_std > 0.0:
         rng = np.random.default_rng() if rng is None else rng
         sd = noise_std * 1e-4 if depth_noise_std_m is None else depth_noise_std_m
-        normal += noise_std * rng.standard_normal(normal.shape, dtype=np.float32)
-        depth = depth + sd * rng.standard_normal(depth.shape, dtype=np.float32)
-    normal /= np.sqrt(np.einsum("hwc,hwc->hw", normal, normal))[..., None]
+        noise = rng.standard_normal(normal.shape, dtype=np.float32)
+        noise *= noise_std
+        depth += sd * rng.standard_normal(depth.shape, dtype=np.float32)
+        for r in range(0, normal.shape[0], _ROWS_PER_BLOCK):  # block by block, in cache
+            block = normal[r : r + _ROWS_PER_BLOCK]
+            block += noise[r : r + _ROWS_PER_BLOCK]
+            _normalize(block)
     return TactileFrame(normal=normal, depth=depth, mask=depth > mask_threshold_m, t_s=t_s)
+
+
+def _contact_depth(
+    shape: Shape, T_sensor_obj: SE3, indentation_m: float, blur_sigma_px: float, spec: GelSightSpec
+) -> tuple[tuple[slice, slice], np.ndarray] | None:
+    """Steps 1-3 of the model on the contact window: ``(window, depth)``, or None when
+    nothing over the pad reaches into the gel. The depth is exactly 0 outside the window.
+
+    The height field is ray-cast on the footprint box of the solid below
+    ``z = indentation_m`` (:func:`_footprint_xy`): no other line can have penetration.
+    The blur runs on the box of the pixels with penetration grown by the blur radius plus
+    two pixels. Outside that window the penetration, the blurred depth and its central
+    differences vanish; inside, the result is the full-image one, because the window's
+    inner borders hold zeros, which the blur's ``nearest`` extension and
+    ``np.gradient``'s one-sided edge differences reproduce.
+    """
+    H, W = spec.shape
+    x, y = spec.pixel_axes_m()
+    s_m = spec.mm_per_pixel * 1e-3
+    fp = _footprint_xy(shape, T_sensor_obj, indentation_m, (x[0], x[-1], y[0], y[-1]))
+    if fp is None:
+        return None
+    (c0, c1), (r0, r1) = _pixel_span(fp[0], fp[1], W, s_m), _pixel_span(fp[2], fp[3], H, s_m)
+    if c0 >= c1 or r0 >= r1:
+        return None
+    # 1-2. Height field on the footprint box, then the penetration.
+    pen = shape.height_field(T_sensor_obj, x[None, c0:c1], y[r0:r1, None], indentation_m)
+    np.subtract(indentation_m, pen, out=pen)
+    np.maximum(pen, 0.0, out=pen)
+    in_rows, in_cols = np.flatnonzero(pen.any(axis=1)), np.flatnonzero(pen.any(axis=0))
+    if in_rows.size == 0:
+        return None
+    pen = pen[in_rows[0] : in_rows[-1] + 1, in_cols[0] : in_cols[-1] + 1]
+    r0, c0 = r0 + in_rows[0], c0 + in_cols[0]
+    # The window, and the penetration in it.
+    radius = int(_BLUR_TRUNCATE * blur_sigma_px + 0.5)
+    wr0, wr1 = _grow(r0, r0 + pen.shape[0], radius + 2, H)
+    wc0, wc1 = _grow(c0, c0 + pen.shape[1], radius + 2, W)
+    depth = np.zeros((wr1 - wr0, wc1 - wc0))
+    depth[r0 - wr0 : r0 - wr0 + pen.shape[0], c0 - wc0 : c0 - wc0 + pen.shape[1]] = pen
+    # 3. Gel elasticity blur, separable (scipy's gaussian_filter, mode "nearest"; a
+    # one-tap kernel, radius 0, is the identity).
+    if radius > 0:
+        kernel = _blur_kernel(blur_sigma_px, radius)
+        rows_blurred = correlate1d(depth, kernel, axis=0, mode="nearest")
+        correlate1d(rows_blurred, kernel, axis=1, output=depth, mode="nearest")
+    return (slice(wr0, wr1), slice(wc0, wc1)), depth
+
+
+@cache
+def _blur_kernel(sigma_px: float, radius: int) -> np.ndarray:
+    """Normalised Gaussian taps ``-radius..radius`` (the kernel of scipy's gaussian_filter)."""
+    x = np.arange(-radius, radius + 1)
+    phi = np.exp(-0.5 / (sigma_px * sigma_px) * x**2)
+    phi /= phi.sum()
+    phi.flags.writeable = False
+    return phi
+
+
+def _unit_normals(gx: np.ndarray, gy: np.ndarray, out: np.ndarray) -> None:
+    """``out[..., :] = (gx, gy, 1) / |(gx, gy, 1)|``."""
+    inv = gx * gx
+    inv += gy * gy
+    inv += 1.0
+    np.sqrt(inv, out=inv)
+    np.divide(1.0, inv, out=inv)
+    np.multiply(gx, inv, out=out[..., 0])
+    np.multiply(gy, inv, out=out[..., 1])
+    out[..., 2] = inv
+
+
+def _normalize(v: np.ndarray) -> None:
+    """Scale the 3-vectors along the last axis of ``v`` to unit length, in place."""
+    norm = np.square(v[..., 0])
+    norm += np.square(v[..., 1])
+    norm += np.square(v[..., 2])
+    np.sqrt(norm, out=norm)
+    v /= norm[..., None]
 
 
 # ---- ground truth -----------------------------------------------------------------------

@@ -7,6 +7,7 @@
  * checks the two against each other tick by tick.
  *
  *   sense:  JJt_inv = (J J^T + 1e-6 I)^-1;  F = JJt_inv J tau_ext;  F_filt += a (F - F_filt)
+ *           (a non-finite F is dropped: the filter holds its last value)
  *   step:   T_W_nom = sample(world trajectory, t)                          (Eq. 1)
  *           xi      = residual twist in F at the TCP: projected, masked, clamped, slewed
  *           T_W_cmd = T_W_nom (R_F exp(xi_r) R_F^T, R_F xi_t)               (Eq. 2)
@@ -387,14 +388,16 @@ static PyObject *Kernel_sense(Kernel *k, PyObject *const *args, Py_ssize_t nargs
         for (int c = 0; c < 7; c++) s += J[7 * i + c] * te[c];
         Jt[i] = s;
     }
-    double a = k->P[P_alpha];
+    double a = k->P[P_alpha], sum = 0.0;
     for (int i = 0; i < 6; i++) {
         double s = 0.0;
         for (int j = 0; j < 6; j++) s += S[S_JJt_inv + 6 * i + j] * Jt[j];
         F[i] = s;
-        S[S_F_filt + i] += a * (F[i] - S[S_F_filt + i]);
+        sum += s;
     }
-    Py_RETURN_NONE;
+    if (!isfinite(sum)) Py_RETURN_FALSE; /* a broken sample: the filter keeps its value */
+    for (int i = 0; i < 6; i++) S[S_F_filt + i] += a * (F[i] - S[S_F_filt + i]);
+    Py_RETURN_TRUE;
 }
 
 /* The composition frame's rotation seen from the TCP, R_tcp_F (nominal). */
@@ -623,7 +626,8 @@ static PyObject *Kernel_step(Kernel *k, PyObject *const *args, Py_ssize_t nargs)
 static PyMethodDef Kernel_methods[] = {
     {"set_trajectory", (PyCFunction)Kernel_set_trajectory, METH_VARARGS,
      "set_trajectory(times, pos, quat, inv_dt, dp, theta, a_coef, v, w)"},
-    {"sense", (PyCFunction)(void (*)(void))Kernel_sense, METH_FASTCALL, "sense(J, tau_ext)"},
+    {"sense", (PyCFunction)(void (*)(void))Kernel_sense, METH_FASTCALL,
+     "sense(J, tau_ext) -> False when the sample was non-finite (dropped)"},
     {"step", (PyCFunction)(void (*)(void))Kernel_step, METH_FASTCALL,
      "step(q, dq, R, p, J, nle, g, t_motion, now, residual_mode, backing)"},
     {NULL, NULL, 0, NULL}};

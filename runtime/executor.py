@@ -27,6 +27,9 @@ from costream_runtime.tick import LOG_COLUMNS, OUT_INDEX, StageTick, make_tick
 
 GRIPPER_SETTLE_S = 0.15
 SAFE_STOP_HOLD_S = 0.5
+#: consecutive broken (non-finite) joint-torque samples after which the wrench stream
+#: counts as lost: the stage stops safely (single broken samples are dropped)
+WRENCH_LOST_TICKS = 20
 #: failure conditions that persist rather than happen (held off during their own recovery)
 STATE_GUARDS = frozenset({"slip", "lost_track"})
 
@@ -160,7 +163,7 @@ class Executor:
         R_W_F = tick.R_W_F
         self.tick_used = tick.kind
         comp = tick.composer
-        tick.sense(self.model.J_tcp, s.tau_ext)
+        broken = 0 if tick.sense(self.model.J_tcp, s.tau_ext) else 1
         tick.tare()  # the wrench estimate reads zero at stage start (payload, model error)
         sup = Supervisor(stage)
         t0 = t_begin = s.t_s  # t0 restarts with each recovery attempt, t_begin does not
@@ -262,8 +265,11 @@ class Executor:
             if has_no_progress and (recovering or float(out[i_lag]) < min_lag_m):
                 sup.state.best_progress_m, sup.state.t_best_s = progress, t_stage
             decision = sup.evaluate(obs, now)
-            if tick.safe_stop and decision.action == "continue":
-                decision = sup.fallback_stop("anchor", now)
+            if decision.action == "continue":
+                if tick.safe_stop:
+                    decision = sup.fallback_stop("anchor", now)
+                elif broken > WRENCH_LOST_TICKS:
+                    decision = sup.fallback_stop("wrench", now)
             if self.tick_ns is not None:
                 self.tick_ns.append(time.perf_counter_ns() - self._t_tick_ns)
                 self.tick_tactile.append(tactile_now)
@@ -318,7 +324,7 @@ class Executor:
             else:
                 t_motion = min(t_motion + self.dt, duration + 10.0)
             s = self._read()
-            tick.sense(model.raw_terms()[2], s.tau_ext)
+            broken = 0 if tick.sense(model.raw_terms()[2], s.tau_ext) else broken + 1
         tick.finish()
         self.peak_force = max(self.peak_force, peak)
         return StageResult(stage["name"], "done", t_begin, s.t_s, retries, peak)

@@ -141,8 +141,9 @@ class StageTick:
         """
         raise NotImplementedError
 
-    def sense(self, J: np.ndarray, tau_ext: np.ndarray) -> None:
-        """Estimate the external wrench from joint torques and low-pass it."""
+    def sense(self, J: np.ndarray, tau_ext: np.ndarray) -> bool:
+        """Estimate the external wrench from joint torques and low-pass it. A non-finite
+        estimate (a broken torque sample) is dropped and the filter holds: returns False."""
         raise NotImplementedError
 
     def tare(self) -> None:
@@ -194,10 +195,13 @@ class PythonTick(StageTick):
         if self.frame == "tool":
             self.set_anchor(self.T_W_I, R_W_tcp)
 
-    def sense(self, J: np.ndarray, tau_ext: np.ndarray) -> None:
+    def sense(self, J: np.ndarray, tau_ext: np.ndarray) -> bool:
         self.JJt_inv = jjt_inverse(J)
         F = wrench_from_tau_ext(J, tau_ext, self.JJt_inv)
+        if not math.isfinite(float(F.sum())):
+            return False
         self.F_filt += WRENCH_FILTER_ALPHA * (F - self.F_filt)
+        return True
 
     def tare(self) -> None:
         self.F_bias = self.F_filt.copy()
@@ -350,8 +354,8 @@ class CompiledTick(StageTick):
         self._s("F_filt", self.F_filt)
         self._s("last_user", self.safety.last_user)
 
-    def sense(self, J: np.ndarray, tau_ext: np.ndarray) -> None:
-        self.kernel.sense(J, tau_ext)
+    def sense(self, J: np.ndarray, tau_ext: np.ndarray) -> bool:
+        return self.kernel.sense(J, tau_ext)
 
     def tare(self) -> None:
         self._s("F_bias", self._get_F_filt)

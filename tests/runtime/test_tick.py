@@ -94,9 +94,11 @@ def test_compiled_tick_matches_the_reference_every_tick(
         q = q0 + 0.02 * np.sin(0.003 * k + np.arange(7))
         dq = 0.05 * rng.normal(size=7)
         tau_ext = rng.normal(scale=[3, 3, 3, 2, 1, 1, 0.5])
+        if k == 1100:  # a broken torque sample: dropped, the wrench filter holds
+            tau_ext = np.full(7, np.nan)
         model.update(q, dq)
         for t in (ref, fast):
-            t.sense(model.J_tcp, tau_ext)
+            assert t.sense(model.J_tcp, tau_ext) == (k != 1100)
         if k == 0:
             for t in (ref, fast):
                 t.tare()

@@ -254,6 +254,10 @@ static void Kernel_dealloc(Kernel *k) {
 static int Kernel_init(Kernel *k, PyObject *args, PyObject *kw) {
     PyObject *p, *s, *o;
     if (!PyArg_ParseTuple(args, "OOO:Kernel", &p, &s, &o)) return -1;
+    if (k->pb.obj || k->sb.obj || k->ob.obj) {
+        PyErr_SetString(PyExc_RuntimeError, "Kernel is already initialised");
+        return -1;
+    }
     if (hold_array(p, &k->pb, P_SIZE, "params") < 0) return -1;
     if (hold_array(s, &k->sb, S_SIZE, "state") < 0) return -1;
     if (hold_array(o, &k->ob, O_SIZE, "out") < 0) return -1;

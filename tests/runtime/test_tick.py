@@ -168,3 +168,23 @@ def test_unknown_tick_kind_lists_the_choices(plan, model) -> None:
     safety = TorqueSafety(plan["platform"]["limits"], 0.001)
     with pytest.raises(ValueError, match="'compiled', 'python'"):
         tick_mod.make_tick(stage, safety, np.zeros(6), 0.001, kind="fortran")
+
+
+def test_kernel_refuses_misuse() -> None:
+    from costream_runtime import _tick
+
+    sizes = {k: sum(n for _, n in v.values()) for k, v in _tick.LAYOUT.items()}
+    P, S, O = (np.zeros(sizes[k]) for k in ("params", "state", "out"))
+    k = _tick.Kernel(P, S, O)
+    with pytest.raises(RuntimeError, match="already initialised"):
+        k.__init__(P, S, O)
+    with pytest.raises(RuntimeError, match="before set_trajectory"):
+        k.step(*([np.zeros(7)] * 7), 0.0, 0.0, 0, False)
+    with pytest.raises(ValueError, match="params: expected a writable float64 array"):
+        _tick.Kernel(np.zeros(3), S, O)
+    with pytest.raises(ValueError, match="pos: expected 3 float64"):
+        k.set_trajectory(*([np.zeros(1)] * 3), *([np.zeros(0)] * 6))
+    k2 = _tick.Kernel(np.zeros(sizes["params"]), np.zeros(sizes["state"]), np.zeros(sizes["out"]))
+    k2.set_trajectory(np.zeros(1), np.zeros(3), np.array([1.0, 0, 0, 0]), *([np.zeros(0)] * 6))
+    with pytest.raises(ValueError, match="q: expected 7 float64"):
+        k2.step(np.zeros(6), *([np.zeros(7)] * 6), 0.0, 0.0, 0, False)

@@ -13,6 +13,7 @@ from typing import Annotated, Literal
 
 from pydantic import Field, ValidationError, model_validator
 
+from costream_compiler.data import data_dir
 from costream_compiler.schema.common import (
     AxisName,
     NonNegFloat,
@@ -22,8 +23,7 @@ from costream_compiler.schema.common import (
 from costream_compiler.validation import diagnostics_from_validation_error
 from costream_compiler.yaml_loader import load_yaml_file
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
-PROFILES_DIR = REPO_ROOT / "profiles"
+PROFILES_DIR = data_dir("profiles")
 PLATFORMS_DIR = PROFILES_DIR / "platforms"
 
 Level = Literal["low", "medium", "high"]
@@ -181,8 +181,9 @@ def _library(path: Path, model: type) -> dict:  # type: ignore[type-arg]
 
 
 def _display(path: Path) -> str:
+    """``profiles/<file>`` for the library's own files, wherever the package is installed."""
     try:
-        return str(path.relative_to(REPO_ROOT))
+        return (Path("profiles") / path.relative_to(PROFILES_DIR)).as_posix()
     except ValueError:
         return str(path)
 

@@ -21,11 +21,12 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from costream_compiler.data import data_dir
 from costream_compiler.templates import TEMPLATES_DIR, available_templates, template_info
 
 PROMPT_TEMPLATE = "llm_prompt.md.j2"
-REPO_ROOT = Path(__file__).resolve().parent.parent
-EXAMPLE_DIR = REPO_ROOT / "examples" / "drill_insertion"
+#: the worked example (examples/drill_insertion, installed as package data)
+EXAMPLE_DIR = data_dir("examples") / "drill_insertion"
 
 #: The structured error format of ``costream compile --format json`` (cli.py ``_fail``).
 REPAIR_FIELDS = ("code", "message", "file", "line", "column", "path", "expected", "choices")

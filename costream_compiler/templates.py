@@ -34,14 +34,14 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any, Literal, get_args
 
+from costream_compiler.data import data_dir
 from costream_compiler.errors import Diagnostic, InputError, SourceLocation
 from costream_compiler.schema.common import ControllerProfileId, GuardProfileId, SpeedLevel
 from costream_compiler.schema.scene import Scene
 from costream_compiler.schema.task import TemplateCall
 from costream_compiler.yaml_loader import LoadedYaml, load_yaml_text
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
-TEMPLATES_DIR = REPO_ROOT / "templates"
+TEMPLATES_DIR = data_dir("templates")
 TEMPLATE_SUFFIX = ".yaml.j2"
 
 ParamType = Literal[

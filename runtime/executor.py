@@ -3,6 +3,11 @@
 Per tick: read state → robot model → wrench estimate ``F_ext = (J^T)^+ tau_ext`` →
 reactive behavior (tactile residual at 25 Hz) → composer (``T_W_I · T_I_traj(t) · ΔT``) →
 admittance correction → Cartesian impedance → torque safety → guards → command.
+
+The arithmetic from the wrench estimate to the safe torque is one :class:`StageTick`
+(``tick.py``: compiled C, or the Python reference); this module keeps what is decided per
+tick — the residual stream's freshness, gripper commands, guards, recovery, events, log.
+Every stage's tick is built before the run, so a stage change costs no control tick.
 """
 
 from __future__ import annotations

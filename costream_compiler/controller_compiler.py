@@ -112,8 +112,17 @@ def compile_bounds(
     }
 
 
-def compile_guards(stage: StageBase, bounds: dict, cal: Calibration, depth_m: float | None) -> dict:
-    """Guards with numeric thresholds. ``depth_m``: progress needed for ``depth_reached``."""
+def compile_guards(
+    stage: StageBase,
+    bounds: dict,
+    cal: Calibration,
+    depth_m: float | None,
+    force_target: list[float] | None = None,
+) -> dict:
+    """Guards with numeric thresholds. ``depth_m``: progress needed for ``depth_reached``;
+    ``force_target``: the controller's force target (6,), whose progress-axis (z) value is
+    what ``force_reached`` waits for (the calibration's medium force when it has none)."""
+    target_z = abs(force_target[2]) if force_target else 0.0
     success = []
     for s in stage.guards.success:
         g: dict[str, Any] = {"type": s}
@@ -129,7 +138,7 @@ def compile_guards(stage: StageBase, bounds: dict, cal: Calibration, depth_m: fl
                 cal.gripper["open_width_m"] * cal.success_tolerance["released_width_fraction"]
             )
         elif s == "force_reached":
-            g["force_n"] = cal.force_target_n["medium"]
+            g["force_n"] = target_z if target_z > 0.0 else cal.force_target_n["medium"]
             g["fraction"] = cal.success_tolerance["force_fraction"]
         elif s == "motion_done":
             g["pose_error_m"] = cal.success_tolerance["motion_pose_error_m"]

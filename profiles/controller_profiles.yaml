@@ -26,6 +26,16 @@ high_force_press:
   compliant_axes: [z]
   stiffness: {x: high, y: high, z: low, rx: high, ry: high, rz: high}
   force_target: {z: high}
+force_press:
+  description: >-
+    Press with a bounded normal force (push buttons, switches): stiff tracking on every
+    axis, and an admittance loop on the normal axis whose force target pushes the command
+    on until the part pushes back with that force. The stiff normal axis is what lets the
+    impedance exert the target within its error clip.
+  mode: admittance
+  compliant_axes: [z]
+  stiffness: {x: high, y: high, z: high, rx: high, ry: high, rz: high}
+  force_target: {z: medium}
 surface_wiping:
   description: Force-controlled surface normal, free tangential motion along the pattern.
   mode: admittance

@@ -102,8 +102,12 @@ class _SimHooks(Hooks):
         self.torque_nm = PERTURB_TORQUE_NM
         self.viewer: Any | None = None
         self._next_sync_s = 0.0
+        #: the world's ground truth the judge needs from during the run (sim only)
+        self.record: Any | None = None
 
     def on_tick(self, stage: dict[str, Any], t_stage_s: float, now_s: float) -> None:
+        if self.record:
+            self.record.sample(stage["index"])
         if self.viewer is not None and now_s >= self._next_sync_s:
             self._next_sync_s = now_s + 1.0 / 60.0  # refresh the viewer at 60 Hz sim time
             self.viewer.sync()
@@ -160,7 +164,7 @@ def run_plan_sim(
     from costream_runtime.robot_model import RobotModel
     from costream_runtime.sim.mujoco_backend import MujocoBackend
     from costream_runtime.sim.perception import SimPerception
-    from costream_runtime.success import judge
+    from costream_runtime.success import WorldRecord, judge
 
     backend = MujocoBackend(
         world_scene(plan, opts), seed=opts.seed, torque_noise_std_Nm=opts.torque_noise_std_Nm
@@ -175,6 +179,7 @@ def run_plan_sim(
             reactive = TactileResidual(SimTactileSource(backend, obj["id"], shape, opts.seed))
     rec = Recorder()
     hooks = _SimHooks(backend, plan, opts, echo)
+    hooks.record = WorldRecord(plan, backend)
     viewer = backend.viewer() if opts.viewer else None
     if opts.viewer and viewer is None:
         echo("note: no display for the viewer; running headless")
@@ -198,7 +203,7 @@ def run_plan_sim(
     wall0 = time.perf_counter()
     result = ex.run()
     wall = time.perf_counter() - wall0
-    world = judge(plan, backend)
+    world = judge(plan, backend, hooks.record)
     sim_s = float(backend.read().t_s)
     summary = {
         "plan_sha256": plan["plan_sha256"],

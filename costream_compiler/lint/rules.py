@@ -16,6 +16,7 @@ free_space           delicate_placement, rigid_insertion, high_force_locking
 guarded_approach     delicate_placement, rigid_insertion, high_force_locking
 compliant_insertion  delicate_placement, rigid_insertion, high_force_locking
 high_force_press     high_force_locking
+force_press          rigid_insertion, high_force_locking
 surface_wiping       surface_wiping
 ==================== ============================================================
 
@@ -24,7 +25,8 @@ contact, which only the wiping controller's force band provides; any other guard
 no-progress timeout trips during a wipe (the wipe makes no progress along z by design).
 ``high_force_press`` commands a normal force (25 N on the Panda) at or over the force
 limit of every guard but ``high_force_locking`` (10, 25 and 20 N), so the guard would
-stop the press it is meant to watch.
+stop the press it is meant to watch; likewise ``force_press``'s 10 N target reaches
+``delicate_placement``'s 10 N limit.
 """
 
 from __future__ import annotations
@@ -122,7 +124,9 @@ RULES: dict[str, Rule] = {
             "guarded_approach and compliant_insertion under delicate_placement, rigid_insertion "
             "or high_force_locking; high_force_press only under high_force_locking (its force "
             "target reaches every other guard's force limit, so the guard would stop the "
-            "press); surface_wiping control only under the surface_wiping guard and that guard "
+            "press); force_press only under rigid_insertion or high_force_locking (its force "
+            "target reaches delicate_placement's limit); surface_wiping control only under the "
+            "surface_wiping guard and that guard "
             "only with surface_wiping control (the wiping guard disables the no-progress "
             "timeout and expects sustained contact; other guards' no-progress timeouts trip "
             "during a wipe, which makes no progress along z by design).",
@@ -214,6 +218,7 @@ _GUARDS_FOR: dict[str, tuple[str, ...]] = {
     "guarded_approach": ("delicate_placement", "rigid_insertion", "high_force_locking"),
     "compliant_insertion": ("delicate_placement", "rigid_insertion", "high_force_locking"),
     "high_force_press": ("high_force_locking",),
+    "force_press": ("rigid_insertion", "high_force_locking"),
     "surface_wiping": ("surface_wiping",),
 }
 #: Controller profile -> guard profiles it may run under (the CS102 table).

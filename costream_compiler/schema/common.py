@@ -66,7 +66,12 @@ def axis_mask(refs: list[str] | tuple[str, ...]) -> list[bool]:
 
 
 ControllerProfileId = Literal[
-    "free_space", "guarded_approach", "compliant_insertion", "high_force_press", "surface_wiping"
+    "free_space",
+    "guarded_approach",
+    "compliant_insertion",
+    "high_force_press",
+    "force_press",
+    "surface_wiping",
 ]
 GuardProfileId = Literal[
     "delicate_placement", "rigid_insertion", "high_force_locking", "surface_wiping"

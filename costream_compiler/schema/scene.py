@@ -71,6 +71,12 @@ class Affordance(StrictModel):
     Cavities are cut in the simulated world: a ``bore`` (``diameter``, ``depth``, optional
     ``chamfer``) along the frame's z; a ``slot`` / ``socket`` with ``width`` along the
     frame's x, ``length`` along its y and ``depth`` along z (into the part).
+
+    A ``button`` with ``travel`` and ``stiffness`` is a spring-loaded push button: a round
+    cap of ``diameter`` whose top face is the frame's origin at rest, on a prismatic joint
+    along the frame's z. Pressed, it moves in against a spring of ``stiffness`` N/m until
+    it stops at ``travel`` metres; let go, the spring returns it. A ``button`` without them
+    is a rigid part of its object.
     """
 
     id: Identifier
@@ -81,6 +87,12 @@ class Affordance(StrictModel):
     chamfer: NonNegFloat | None = None
     width: PositiveFloat | None = None
     length: PositiveFloat | None = None
+    travel: PositiveFloat | None = Field(
+        None, description="button: how far the cap moves in before its stop, m"
+    )
+    stiffness: PositiveFloat | None = Field(
+        None, description="button: spring stiffness along the frame's z, N/m"
+    )
 
     @model_validator(mode="after")
     def _dims(self) -> "Affordance":
@@ -91,6 +103,19 @@ class Affordance(StrictModel):
             raise ValueError(
                 f"affordance of type '{self.type}' needs {', '.join(missing)} (metres)"
             )
+        spring = {"travel": self.travel, "stiffness": self.stiffness}
+        if any(v is not None for v in spring.values()):
+            if self.type != "button":
+                raise ValueError(
+                    f"travel and stiffness describe a spring-loaded button; an affordance of "
+                    f"type '{self.type}' cannot have them"
+                )
+            need = [k for k, v in {**spring, "diameter": self.diameter}.items() if v is None]
+            if need:
+                raise ValueError(
+                    "a spring-loaded button needs travel (m), stiffness (N/m) and diameter (m); "
+                    f"missing {', '.join(need)}"
+                )
         return self
 
 

@@ -8,7 +8,17 @@ origin) plus a floor plane at z = 0, a light, two cameras and one body per scene
 * ``cylinder`` (axis = local z), ``sphere`` and convex ``mesh`` (file path relative to the
   plan, optional ``scale``) geoms;
 * a free joint unless the object is ``fixed``; the body's inertia is that of the solid
-  primitive with the scene's mass (so a held drill bit's density is mass / volume).
+  primitive with the scene's mass (so a held drill bit's density is mass / volume);
+* per spring-loaded ``button`` affordance (``travel``, ``stiffness``, ``diameter``) a push
+  button: a cap body (``<object>/<affordance>``, a cylinder of the button's diameter whose top
+  face is the affordance origin at rest, :data:`BUTTON_CAP_MASS_KG`) on a slide joint
+  (``<object>/<affordance>/travel``) along the affordance z, child of the object's body. The
+  joint's spring (``stiffness``, ``springref`` 0) holds the cap out; its range ``[0, travel]``
+  is the travel stop, a limit constraint as stiff as the contacts. The spring is integrated
+  explicitly, so a stiff one gets joint armature (plunger inertia) that keeps its natural
+  frequency under :data:`BUTTON_MAX_OMEGA_DT` per step; the joint is critically damped for
+  that moving mass. The cap slides in its housing: contacts between cap and housing are
+  excluded, everything else touches it by friction like any object geom.
 
 Contacts (DESIGN §5): every object geom and the floor get ``solref = (0.002, 1)`` and
 ``solimp = (0.99, 0.999, 0.0001, 0.5, 2)`` — the fingertip pads carry the same in the robot
@@ -21,6 +31,7 @@ World options (DESIGN §5): dt = 1 ms, Newton solver, elliptic cone, impratio 10
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -41,6 +52,11 @@ CAVITY_TYPES: tuple[str, ...] = ("bore", "slot")
 GEOMETRY_TYPES: tuple[str, ...] = ("box", "cylinder", "sphere", "mesh")
 PAD_GEOMS: tuple[str, ...] = ("panda_leftfinger_pad", "panda_rightfinger_pad")
 CAMERAS: tuple[str, ...] = ("overview", "side")
+BUTTON_CAP_MASS_KG: float = 0.01
+BUTTON_CAP_SKIRT_M: float = 0.008  # cap length beyond its travel (hidden in the housing)
+#: the spring is integrated explicitly: a stiff one gets joint armature (plunger inertia) so
+#: that its natural frequency with the cap stays at most this many radians per time step
+BUTTON_MAX_OMEGA_DT: float = 0.5
 
 
 class SceneError(ValueError):
@@ -65,6 +81,20 @@ class RobotIds:
 
 
 @dataclass(frozen=True)
+class ButtonIds:
+    """MuJoCo indices of one spring-loaded button (sim ground truth for the judge).
+
+    ``qposadr`` holds the cap's travel in metres (0 at rest, ``travel`` at the stop).
+    """
+
+    body_id: int
+    geom_ids: tuple[int, ...]
+    joint_id: int
+    qposadr: int
+    travel_m: float
+
+
+@dataclass(frozen=True)
 class WorldInfo:
     """Names → MuJoCo ids of the built world.
 
@@ -76,6 +106,7 @@ class WorldInfo:
         robot: robot ids (None when built without the robot).
         floor_geom_id: the floor plane.
         cameras: camera names.
+        buttons: spring-loaded buttons by ``<object>.<affordance>``.
     """
 
     object_body_id: dict[str, int]
@@ -85,6 +116,7 @@ class WorldInfo:
     robot: RobotIds | None
     floor_geom_id: int
     cameras: tuple[str, ...] = field(default=CAMERAS)
+    buttons: dict[str, ButtonIds] = field(default_factory=dict)
 
 
 def _look_at_quat(pos: np.ndarray, target: np.ndarray) -> np.ndarray:
@@ -170,6 +202,56 @@ def _add_pieces(body: Any, oid: str, pieces: list[BoxPiece], T_O_A: SE3, rgba: l
     return geoms
 
 
+def _spring_buttons(obj: Mapping[str, Any]) -> list[Mapping[str, Any]]:
+    return [
+        a
+        for a in obj.get("affordances", [])
+        if a.get("type") == "button" and a.get("travel") is not None
+    ]
+
+
+def _add_button(
+    spec: mujoco.MjSpec, body: Any, oid: str, aff: Mapping[str, Any], where: str
+) -> None:
+    """A spring-loaded push button in ``body``: cap on a slide joint along the affordance z."""
+    try:
+        travel = float(aff["travel"])
+        k = float(aff["stiffness"])
+        radius = 0.5 * float(aff["diameter"])
+    except (KeyError, TypeError, ValueError) as e:
+        raise SceneError(
+            f"{where}: a spring-loaded button needs travel, stiffness and diameter"
+        ) from e
+    if not (travel > 0 and k > 0 and radius > 0):
+        raise SceneError(f"{where}: travel, stiffness and diameter must be > 0")
+    T_O_A = _pose(aff.get("pose", {}), f"{where}.pose")
+    name = f"{oid}/{aff['id']}"
+    cap = body.add_body(name=name, pos=list(T_O_A.translation), quat=list(T_O_A.quat_wxyz))
+    m = BUTTON_CAP_MASS_KG
+    half = 0.5 * (travel + BUTTON_CAP_SKIRT_M)
+    cap.mass = m
+    cap.ipos = [0.0, 0.0, half]
+    ixx = m * (3 * radius * radius + 4 * half * half) / 12.0
+    cap.inertia = [ixx, ixx, m * radius * radius / 2.0]
+    cap.explicitinertial = True
+    joint = cap.add_joint(name=f"{name}/travel", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, 1])
+    joint.range = [0.0, travel]
+    joint.limited = mujoco.mjtLimited.mjLIMITED_TRUE
+    # the moving mass along the joint: the cap, plus armature for a stiff spring
+    m_eff = max(m, k * (spec.option.timestep / BUTTON_MAX_OMEGA_DT) ** 2)
+    joint.armature = m_eff - m
+    joint.stiffness = [k, 0.0, 0.0]
+    joint.springref = 0.0
+    joint.damping = [2.0 * math.sqrt(k * m_eff), 0.0, 0.0]  # critical for the moving mass
+    joint.solref_limit = list(TIGHT_SOLREF)
+    joint.solimp_limit = list(TIGHT_SOLIMP)
+    # the cap's top face is the affordance origin; the cap extends into the housing (+z)
+    g = cap.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[radius, half],
+                     pos=[0.0, 0.0, half], rgba=[0.8, 0.15, 0.1, 1.0])  # fmt: skip
+    _tight(g)
+    spec.add_exclude(name=f"{name}/housing", bodyname1=oid, bodyname2=name)
+
+
 def _add_object(spec: mujoco.MjSpec, obj: Mapping[str, Any], idx: int, base_dir: Path) -> None:
     oid = str(obj.get("id", f"object{idx}"))
     where = f"scene.objects[{idx}] ({oid!r})"
@@ -239,6 +321,8 @@ def _add_object(spec: mujoco.MjSpec, obj: Mapping[str, Any], idx: int, base_dir:
         body.inertia = list(_solid_inertia(geom, mass))
         body.ipos = [0.0, 0.0, 0.0]
         body.explicitinertial = True
+    for aff in _spring_buttons(obj):
+        _add_button(spec, body, oid, aff, f"{where}.affordances[{aff.get('id')!r}]")
 
 
 def build_spec(
@@ -277,6 +361,7 @@ def world_info(model: mujoco.MjModel, scene: Mapping[str, Any]) -> WorldInfo:
         return mujoco.mj_name2id(model, kind, name)
 
     body_ids, geom_ids, qadr, dadr = {}, {}, {}, {}
+    buttons: dict[str, ButtonIds] = {}
     for obj in scene.get("objects", []):
         name = str(obj["id"])
         b = oid(mujoco.mjtObj.mjOBJ_BODY, name)
@@ -285,6 +370,16 @@ def world_info(model: mujoco.MjModel, scene: Mapping[str, Any]) -> WorldInfo:
         j = oid(mujoco.mjtObj.mjOBJ_JOINT, f"{name}/free")
         qadr[name] = int(model.jnt_qposadr[j]) if j >= 0 else None
         dadr[name] = int(model.jnt_dofadr[j]) if j >= 0 else None
+        for aff in _spring_buttons(obj):
+            cap = oid(mujoco.mjtObj.mjOBJ_BODY, f"{name}/{aff['id']}")
+            jb = oid(mujoco.mjtObj.mjOBJ_JOINT, f"{name}/{aff['id']}/travel")
+            buttons[f"{name}.{aff['id']}"] = ButtonIds(
+                body_id=cap,
+                geom_ids=tuple(int(g) for g in np.flatnonzero(model.geom_bodyid == cap)),
+                joint_id=jb,
+                qposadr=int(model.jnt_qposadr[jb]),
+                travel_m=float(aff["travel"]),
+            )
     robot = None
     if oid(mujoco.mjtObj.mjOBJ_JOINT, ARM_JOINT_NAMES[0]) >= 0:
         arm_j = [oid(mujoco.mjtObj.mjOBJ_JOINT, n) for n in ARM_JOINT_NAMES]
@@ -313,6 +408,7 @@ def world_info(model: mujoco.MjModel, scene: Mapping[str, Any]) -> WorldInfo:
         object_dofadr=dadr,
         robot=robot,
         floor_geom_id=oid(mujoco.mjtObj.mjOBJ_GEOM, "floor"),
+        buttons=buttons,
     )
 
 

@@ -132,6 +132,7 @@ def test_explain_and_profiles_commands(drill_dir):
         "guarded_approach",
         "compliant_insertion",
         "high_force_press",
+        "force_press",
         "surface_wiping",
     }
     assert set(data["guard_profiles"]) == {

@@ -206,3 +206,24 @@ def test_templates_cannot_include_outside_files(
     _broken_templates(tmp_path, monkeypatch, "{% include '../../etc/passwd' %}\n")
     [d] = _err(tmp_path / "t", "broken", {"target": "fixture.bore"}).diagnostics
     assert d.code == "template-render"
+
+
+def test_press_button_expansion_equals_the_hand_written_press(tmp_path: Path) -> None:
+    # the template's defaults are the ones the simulated press example runs with
+    task = yaml.safe_load((ROOT / "examples" / "press_button" / "task.yaml").read_text())
+    (tmp_path / "scene.yaml").write_text(yaml.safe_dump(task["scene"], sort_keys=False))
+    params = {"target": "panel.button", "press_depth_m": 0.003, "approach_speed": "fast"}
+    path = tmp_path / "task.yaml"
+    path.write_text(
+        yaml.safe_dump(
+            {
+                "instruction": task["instruction"],
+                "platform": "franka_panda",
+                "scene": "scene.yaml",
+                "template": {"name": "press_button", "params": params},
+            },
+            sort_keys=False,
+        )
+    )
+    hand = compile_task(ROOT / "examples" / "press_button" / "task.yaml")
+    assert compile_task(path)["stages"] == hand["stages"]

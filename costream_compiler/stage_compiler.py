@@ -179,7 +179,8 @@ def _motion(
         )
     elif name == "press_and_hold":
         goal = SE3.from_translation([0.0, 0.0, 0.0])
-        m = mt.press_and_hold(T_I_tool_start, goal, p.press_depth_m or cal.overshoot_m, dwell, lim)
+        depth = cal.overshoot_m if p.press_depth_m is None else p.press_depth_m  # 0 is valid
+        m = mt.press_and_hold(T_I_tool_start, goal, depth, dwell, lim)
     elif name == "lift":
         up_I = T_W_I.rotation.T @ np.array([0.0, 0.0, 1.0])
         m = mt.lift(T_I_tool_start, p.height_m or 0.0, lim, up_I)

@@ -227,3 +227,17 @@ def test_press_button_expansion_equals_the_hand_written_press(tmp_path: Path) ->
     )
     hand = compile_task(ROOT / "examples" / "press_button" / "task.yaml")
     assert compile_task(path)["stages"] == hand["stages"]
+
+
+def test_press_depth_zero_presses_to_the_target_not_the_overshoot(tmp_path: Path) -> None:
+    src = (ROOT / "examples" / "press_button" / "task.yaml").read_text()
+    assert "press_depth_m: 0.003" in src
+    depths = []
+    for d in ("0.0", "0.003"):
+        (tmp_path / "task.yaml").write_text(
+            src.replace("press_depth_m: 0.003", f"press_depth_m: {d}")
+        )
+        press = compile_task(tmp_path / "task.yaml")["stages"][1]
+        depths.append(max(p[2] for p in press["motion"]["pos"]))  # deepest point along z
+    assert depths[0] == pytest.approx(0.0, abs=1e-9)
+    assert depths[1] == pytest.approx(0.003, abs=1e-9)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import sys
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Annotated, Optional
 
@@ -226,12 +227,23 @@ def run(
     raise typer.Exit(0 if summary["task_success"] else 1)
 
 
+def _eval_trial(plan: dict, seed: int, perturb: str | None, ablate: str | None) -> bool:
+    """One world-judged trial (module level, so that worker processes can run it)."""
+    from costream_runtime.run import RunOptions, run_plan_sim
+
+    opts = RunOptions(seed=seed, perturb=perturb, ablate=ablate, verbose=False)
+    return bool(run_plan_sim(plan, opts, echo=lambda _m: None)["task_success"])
+
+
 @app.command(name="eval")
 def eval_tasks(
     paths: Annotated[list[Path], typer.Argument(help="task files or folders of examples")],
     trials: Annotated[int, typer.Option(help="seeded trials per task")] = 15,
     perturb: Annotated[Optional[str], typer.Option(help="as for run")] = None,  # noqa: UP045
     ablate: Annotated[Optional[str], typer.Option(help="as for run")] = None,  # noqa: UP045
+    jobs: Annotated[
+        int, typer.Option(min=1, help="trials run at once, in worker processes (seeded alike)")
+    ] = 1,
     as_json: Annotated[bool, typer.Option("--json", help="machine-readable output")] = False,
 ) -> None:
     """Run every task N times in simulation (seeds 0..N-1) and tabulate world-judged success."""
@@ -244,25 +256,36 @@ def eval_tasks(
     if not tasks:
         typer.echo("error: no task.yaml found in the given paths", err=True)
         raise typer.Exit(2)
-    from costream_runtime.run import RunOptions, run_plan_sim
-
-    rows = []
+    plans = []
     for task in tasks:
         try:
-            plan = compile_task(task)
+            plans.append(compile_task(task))
         except CostreamError as e:
             _fail(e)
-        ok = 0
-        for seed in range(trials):
-            opts = RunOptions(seed=seed, perturb=perturb, ablate=ablate, verbose=False)
-            s = run_plan_sim(plan, opts, echo=lambda _m: None)
-            ok += int(s["task_success"])
+    work = [(i, seed) for i in range(len(tasks)) for seed in range(trials)]
+    ok = [0] * len(tasks)
+
+    def tally(outcomes: Iterable[bool]) -> None:  # in submission order, whatever --jobs is
+        for (i, seed), success in zip(work, outcomes, strict=True):
+            ok[i] += int(success)
             if not as_json:
-                typer.echo(
-                    f"  {task.parent.name} seed {seed}: "
-                    f"{'success' if s['task_success'] else 'failed'}"
-                )
-        rows.append({"task": str(task), "successes": ok, "trials": trials})
+                verdict = "success" if success else "failed"
+                typer.echo(f"  {tasks[i].parent.name} seed {seed}: {verdict}")
+
+    if jobs == 1:
+        tally(_eval_trial(plans[i], seed, perturb, ablate) for i, seed in work)
+    else:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        # spawn: a fresh interpreter per worker (no forked MuJoCo / EGL state)
+        ctx = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(jobs, mp_context=ctx) as pool:
+            futures = [pool.submit(_eval_trial, plans[i], s, perturb, ablate) for i, s in work]
+            tally(f.result() for f in futures)
+    rows = [
+        {"task": str(t), "successes": n, "trials": trials} for t, n in zip(tasks, ok, strict=True)
+    ]
     if as_json:
         typer.echo(json.dumps(rows, indent=2))
     else:

@@ -292,6 +292,21 @@ def test_eval_tabulates_world_judged_success(tmp_path: Path) -> None:
 
 
 @pytest.mark.slow
+def test_eval_in_worker_processes_gives_the_same_table(tmp_path: Path) -> None:
+    import shutil
+
+    from tests.conftest import EXAMPLES
+
+    shutil.copytree(EXAMPLES / "press_button", tmp_path / "press_button")  # a short task
+    args = ["eval", str(tmp_path), "--trials", "2"]
+    one = runner.invoke(app, args)
+    two = runner.invoke(app, [*args, "--jobs", "2"])
+    assert one.exit_code == two.exit_code == 0, two.output
+    assert one.output == two.output  # same seeds, same world-judged outcomes, same order
+    assert "press_button seed 1: success" in two.output
+
+
+@pytest.mark.slow
 def test_gpu_insertion_seats_the_card_in_the_slot() -> None:
     from costream_compiler.compiler import compile_task
     from costream_runtime.run import RunOptions, run_plan_sim

@@ -40,5 +40,6 @@ surface_wiping:
   description: Force-controlled surface normal, free tangential motion along the pattern.
   mode: admittance
   compliant_axes: [z]
-  stiffness: {x: medium, y: medium, z: low, rx: medium, ry: medium, rz: high}
+  # z stiff enough to exert the target within the impedance's error clip (lint CS111)
+  stiffness: {x: medium, y: medium, z: high, rx: medium, ry: medium, rz: high}
   force_target: {z: medium}

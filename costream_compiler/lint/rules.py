@@ -210,6 +210,18 @@ RULES: dict[str, Rule] = {
             "(a zero bound: the residual is always clipped away), or bounds are set while no "
             "axis admits a residual (the bounds never apply).",
         ),
+        Rule(
+            "CS111",
+            "force-target-unreachable",
+            "error",
+            "the controller's force target exceeds what its impedance can exert",
+            "The Cartesian impedance clips the pose error (`error_clip` of the platform "
+            "calibration), so along an axis it can exert at most stiffness x clip — however far "
+            "the admittance loop pushes the command. A force target above that is never "
+            "reached: `force_reached` never fires and the stage times out. Pick a controller "
+            "profile whose stiffness on the force axis can exert the target (e.g. "
+            "`force_press`), or a lower target.",
+        ),
     ]
 }
 
@@ -433,6 +445,32 @@ def check_residual_limits(ctx: LintContext) -> Iterator[Finding]:
                 "composition",
                 "residual_bounds",
             )
+
+
+@_check
+def check_force_targets(ctx: LintContext) -> Iterator[Finding]:
+    """CS111: per force-target axis, stiffness x error clip >= target."""
+    from costream_compiler.profiles import controller_profiles, load_calibration
+
+    cal = load_calibration(ctx.lt.task.platform)
+    for k, st in enumerate(ctx.lt.task.stages):
+        name = st.execution.controller_profile
+        prof = controller_profiles()[name]
+        for axis, level in prof.force_target.items():
+            rot = axis.startswith("r")
+            K = cal.stiffness["rotation_nmprad" if rot else "translation_npm"][prof.stiffness[axis]]
+            clip = cal.error_clip.rotation_rad if rot else cal.error_clip.translation_m
+            target, unit = cal.force_target_n[level], "Nm" if rot else "N"
+            if K * clip < target:
+                yield ctx.finding(
+                    "CS111",
+                    f"controller profile '{name}' asks for {target:g} {unit} along {axis}, but "
+                    f"its {axis} stiffness ({K:g}) times the error clip ({clip:g}) can exert at "
+                    f"most {K * clip:.3g} {unit}",
+                    k,
+                    "execution",
+                    "controller_profile",
+                )
 
 
 @_check

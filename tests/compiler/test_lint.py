@@ -81,10 +81,18 @@ def _contradiction(t: dict, fail: bool) -> None:
 
 def _press_under_delicate(t: dict, fail: bool) -> None:
     st = _stage(t, "insert")
-    st["execution"]["controller_profile"] = "high_force_press"
+    st["execution"]["controller_profile"] = "force_press"
     st["guards"]["profile"] = "delicate_placement" if fail else "high_force_locking"
     st["composition"]["ownership"] = {"motion": ["all"]}
     st["composition"]["residual_bounds"] = "none"
+
+
+def _unreachable_force(t: dict, fail: bool) -> None:
+    # high_force_press: 25 N along z at 300 N/m, clipped to 0.01 m of error: at most 3 N
+    _press_under_delicate(t, False)
+    _stage(t, "insert")["execution"]["controller_profile"] = (
+        "high_force_press" if fail else "force_press"
+    )
 
 
 def _unowned(t: dict, fail: bool) -> None:
@@ -180,6 +188,7 @@ CASES: list[tuple[str, str, Callable[..., None], bool]] = [
     ("CS108", "unused", _unused, True),
     ("CS109", "unwatched", _unwatched, False),
     ("CS110", "mismatch", _bounds_mismatch, False),
+    ("CS111", "unreachable-force", _unreachable_force, False),
 ]
 
 

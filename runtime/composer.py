@@ -94,6 +94,16 @@ class Composer:
     def duration_s(self) -> float:
         return self.trajectory.duration_s
 
+    @property
+    def residual_rate(self) -> tuple[float, float] | None:
+        """Slew rates of the applied residual (m/s, rad/s), None when it is stepped."""
+        return self._rate
+
+    @property
+    def has_residual_axes(self) -> bool:
+        """Whether the composition admits a residual on any axis."""
+        return self._has_residual_axes
+
     def world_trajectory(self, T_W_I: SE3) -> SampledTrajectory:
         """The nominal samples anchored in the world, ``T_W_I · T_I_traj(t_k)``.
 

@@ -74,6 +74,11 @@ class CartesianImpedance:
         self._KW = np.diag(self.K)
         self._DW = np.diag(self.D)
 
+    @property
+    def gains_world(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(K_W, D_W)``: the 6x6 stiffness and damping in world axes (see set_gain_frame)."""
+        return self._KW, self._DW
+
     def set_gain_frame(self, R_W_F: np.ndarray) -> None:
         """Rotate the diagonal gains into world axes (once per stage or anchor change)."""
         A = _block_rot(R_W_F)
@@ -143,6 +148,13 @@ class Admittance:
         self._xmax, self._Ft = self.max_corr[i], self.F_target[i]
         self._x = np.zeros(len(i))
         self._v = np.zeros(len(i))
+
+    @property
+    def inverse_mass(self) -> np.ndarray:
+        """``1 / M`` on the admittance axes, 0 elsewhere (6,)."""
+        out = np.zeros(6)
+        out[self._idx] = self._inv_m
+        return out
 
     def reset(self) -> None:
         self.x = np.zeros(6)

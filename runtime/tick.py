@@ -283,14 +283,12 @@ class CompiledTick(StageTick):
         self._p("res_mask", comp.residual_mask)
         self._p("res_max_m", comp.max_residual_m)
         self._p("res_max_rad", comp.max_residual_rad)
-        rate = comp._rate
+        rate = comp.residual_rate
         self._p("rate_t", -1.0 if rate is None else rate[0])
         self._p("rate_r", -1.0 if rate is None else rate[1])
         self._p("adm_active", float(adm.active))
         self._p("adm_axes", adm.axes.astype(float))
-        inv_m = np.zeros(6)
-        inv_m[adm._idx] = adm._inv_m
-        self._p("adm_inv_m", inv_m)
+        self._p("adm_inv_m", adm.inverse_mass)
         self._p("adm_D", adm.Dm)
         self._p("adm_K", adm.Km)
         self._p("adm_xmax", adm.max_corr)
@@ -308,7 +306,7 @@ class CompiledTick(StageTick):
         self._stale_anchor = float(comp.staleness_s["anchor"])
         self._res_hold = comp.fallback["residual"] == "hold_last"
         self._anchor_stop = comp.fallback["anchor"] == "safe_stop"
-        self._has_axes = comp._has_residual_axes
+        self._has_axes = comp.has_residual_axes
         self._res_value: SE3 | None = None
         self._get_F_filt = self._sv("F_filt")
 
@@ -325,34 +323,29 @@ class CompiledTick(StageTick):
         return self.S[o : o + n]
 
     def _load_anchor(self) -> None:
-        self._p("KW", self.impedance._KW)
-        self._p("DW", self.impedance._DW)
+        self._load_gains()
         self._p("R_I", self.T_W_I.rotation)
         self._p("R_W_F", self.R_W_F)
         self._p("z_I", self.z_I)
         self._p("p_W_I", self.p_W_I)
-        w = self.composer.world_trajectory(self.T_W_I)
+        a = self.composer.world_trajectory(self.T_W_I).segment_arrays()
         self.kernel.set_trajectory(
-            w._times,
-            w._pos,
-            w._quat,
-            np.asarray(w._inv_dt, dtype=float),
-            w._dp,
-            np.asarray(w._theta, dtype=float),
-            w._a_coef,
-            w._v,
-            w._w,
+            *(a[k] for k in ("times", "pos", "quat", "inv_dt", "dp", "theta", "a_coef", "v", "w"))
         )
 
     def begin(self, R_W_tcp: np.ndarray) -> None:
         if self.frame == "tool":
             self._set_frames(self.T_W_I, R_W_tcp)
             self.impedance.set_gain_frame(self.R_W_F)
-            self._p("KW", self.impedance._KW)
-            self._p("DW", self.impedance._DW)
+            self._load_gains()
             self._p("R_W_F", self.R_W_F)
         self._s("F_filt", self.F_filt)
         self._s("last_user", self.safety.last_user)
+
+    def _load_gains(self) -> None:
+        K_W, D_W = self.impedance.gains_world
+        self._p("KW", K_W)
+        self._p("DW", D_W)
 
     def sense(self, J: np.ndarray, tau_ext: np.ndarray) -> bool:
         return self.kernel.sense(J, tau_ext)

@@ -197,6 +197,23 @@ class SampledTrajectory:
     def __len__(self) -> int:
         return self._n
 
+    def segment_arrays(self) -> dict[str, np.ndarray]:
+        """What :meth:`sample` and :meth:`velocity` evaluate, as arrays (for a compiled
+        evaluator): ``times (n,)``, ``pos (n, 3)``, ``quat (n, 4)`` and per segment
+        ``inv_dt``, ``dp (·, 3)``, ``theta`` (slerp angle), ``a_coef`` (1 / sin theta, 0 when
+        tiny), ``v (·, 3)``, ``w (·, 3)``."""
+        return {
+            "times": self._times,
+            "pos": self._pos,
+            "quat": self._quat,
+            "inv_dt": np.asarray(self._inv_dt, dtype=float),
+            "dp": self._dp,
+            "theta": np.asarray(self._theta, dtype=float),
+            "a_coef": self._a_coef,
+            "v": self._v,
+            "w": self._w,
+        }
+
     # ---- evaluation --------------------------------------------------------------
     def _segment(self, t: float) -> int:
         """Index k of the segment ``[t_k, t_{k+1}]`` holding ``t`` (already clamped)."""

@@ -18,10 +18,12 @@
 # K_a x = F_ext + F_target (|x| <= 4 mm), so the press settles within K_a x_max = 1.2 N of
 # the target.
 #
-# The stages are written out rather than `template: press_button`, whose defaults cannot
-# run this press: its high_force_press controller asks for 25 N along an axis of 300 N/m,
-# which the impedance's 10 mm error clip limits to 3 N; its no_progress guard fires on the
-# hold; its retreat's delicate_placement limit (10 N) trips on unloading a 10 N press.
+# The stages are written out to show them; `template: press_button` with
+# {target: panel.button, press_depth_m: 0.003, approach_speed: fast} expands to exactly these
+# (tests/compiler/test_templates.py). Why they are as they are: a high_force_press controller
+# (25 N along 300 N/m) could exert only 3 N within the impedance's 10 mm error clip (lint
+# CS111); a no_progress guard would fire on the hold; the retreat's limit must sit above the
+# press force, since lifting off a 10 N press changes the tared wrench by 10 N.
 instruction: Press the push button on the panel.
 platform: franka_panda
 scene:

@@ -193,6 +193,10 @@ def run(
         Optional[str],  # noqa: UP045
         typer.Option(help="sim what-if: move an object in the world only, OBJECT:dx,dy,dz (m)"),
     ] = None,
+    tick: Annotated[
+        Optional[str],  # noqa: UP045
+        typer.Option(help="control tick: 'compiled' (C, the default when built) or 'python'"),
+    ] = None,
 ) -> None:
     """Execute a verified plan (in simulation with --sim) and judge success in the world."""
     from costream_compiler.errors import CostreamError
@@ -219,6 +223,7 @@ def run(
             ablate=ablate,
             verbose=not quiet,
             displace=displace,
+            tick=tick,
         )
     except ValueError as e:
         typer.echo(f"error: {e}", err=True)

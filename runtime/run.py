@@ -48,10 +48,21 @@ class RunOptions:
     verbose: bool = True
     torque_noise_std_Nm: float = 0.05
     displace: str | None = None  # sim what-if, e.g. "fixture:0.003,0,0" (metres, world axes)
+    tick: str | None = None  # "compiled" | "python" | None (compiled when built)
 
     def __post_init__(self) -> None:
         if self.ablate not in (None, "reactive"):
             raise ValueError(f"unknown --ablate {self.ablate!r}; valid choices: reactive")
+        if self.tick not in (None, "compiled", "python"):
+            raise ValueError(f"unknown --tick {self.tick!r}; valid choices: compiled, python")
+        if self.tick == "compiled":
+            from costream_runtime.tick import compiled_available
+
+            if not compiled_available():
+                raise ValueError(
+                    "--tick compiled: the compiled tick is not built (reinstall with a C "
+                    "compiler); valid choices here: python"
+                )
         self.perturbation = Perturbation.parse(self.perturb) if self.perturb else None
         self.displacement = _parse_displace(self.displace) if self.displace else None
 
@@ -193,6 +204,7 @@ def run_plan_sim(
         ablate_reactive=opts.ablate == "reactive",
         hooks=hooks,
         perception=SimPerception(backend, plan["scene"], opts.seed),
+        tick=opts.tick,
     )
     if opts.verbose:
         echo(

@@ -318,3 +318,17 @@ def test_gpu_insertion_seats_the_card_in_the_slot() -> None:
     (chk,) = [c for c in s["world"]["checks"] if c.get("stage") == "insert"]
     assert chk["depth_m"] >= chk["planned_depth_m"] * 0.75 and chk["axis_angle_deg"] < 2.0
     assert [st["outcome"] for st in s["stages"]] == ["done"] * 8  # through `home`
+
+
+@pytest.mark.slow
+def test_run_can_choose_the_python_reference_tick(tmp_path: Path) -> None:
+    from tests.conftest import EXAMPLES
+
+    write_plan(compile_task(EXAMPLES / "press_button" / "task.yaml"), tmp_path / "plan.json")
+    args = ["run", str(tmp_path / "plan.json"), "--sim", "--quiet"]
+    res = runner.invoke(app, [*args, "--tick", "python"])
+    assert res.exit_code == 0, res.output  # the press succeeds in the world on the reference
+    assert "(python tick)" in res.output
+    bad = runner.invoke(app, [*args, "--tick", "fortran"])
+    assert bad.exit_code == 2
+    assert "valid choices: compiled, python" in bad.output

@@ -654,8 +654,12 @@ static int add_layout(PyObject *d, const char *name, int off, int n) {
     return r;
 }
 
-static struct PyModuleDef tick_module = {PyModuleDef_HEAD_INIT, "_tick",
-                                         "The compiled 1 kHz control tick.", -1, NULL};
+static struct PyModuleDef tick_module = {
+    PyModuleDef_HEAD_INIT,
+    .m_name = "_tick",
+    .m_doc = "The compiled 1 kHz control tick.",
+    .m_size = -1,
+};
 
 PyMODINIT_FUNC PyInit__tick(void) {
     if (PyType_Ready(&KernelType) < 0) return NULL;

@@ -307,6 +307,7 @@ static PyObject *Kernel_set_trajectory(Kernel *k, PyObject *args) {
 static Py_ssize_t segment(Kernel *k, double t) {
     const double *tl = k->times;
     Py_ssize_t n = k->n, s = (Py_ssize_t)k->S[S_seg_k];
+    if (!(s >= 0 && s <= n - 2)) s = 0; /* the hint lives in a Python-writable array */
     if (tl[s] <= t && t <= tl[s + 1]) return s;
     if (s + 2 < n && tl[s + 1] <= t && t <= tl[s + 2]) {
         k->S[S_seg_k] = (double)(s + 1);

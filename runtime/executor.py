@@ -168,7 +168,7 @@ class Executor:
         R_W_F = tick.R_W_F
         self.tick_used = tick.kind
         comp = tick.composer
-        broken = 0 if tick.sense(self.model.J_tcp, s.tau_ext) else 1
+        broken = 0 if tick.sense(self.model.raw_terms()[2], s.tau_ext) else 1
         tick.tare()  # the wrench estimate reads zero at stage start (payload, model error)
         sup = Supervisor(stage)
         t0 = t_begin = s.t_s  # t0 restarts with each recovery attempt, t_begin does not

@@ -53,16 +53,17 @@ class RunOptions:
     def __post_init__(self) -> None:
         if self.ablate not in (None, "reactive"):
             raise ValueError(f"unknown --ablate {self.ablate!r}; valid choices: reactive")
-        if self.tick not in (None, "compiled", "python"):
-            raise ValueError(f"unknown --tick {self.tick!r}; valid choices: compiled, python")
-        if self.tick == "compiled":
-            from costream_runtime.tick import compiled_available
+        from costream_runtime.tick import TICK_KINDS, compiled_available
 
-            if not compiled_available():
-                raise ValueError(
-                    "--tick compiled: the compiled tick is not built (reinstall with a C "
-                    "compiler); valid choices here: python"
-                )
+        if self.tick not in (None, *TICK_KINDS):
+            raise ValueError(
+                f"unknown --tick {self.tick!r}; valid choices: {', '.join(TICK_KINDS)}"
+            )
+        if self.tick == "compiled" and not compiled_available():
+            raise ValueError(
+                "--tick compiled: the compiled tick is not built (reinstall with a C "
+                "compiler); valid choices here: python"
+            )
         self.perturbation = Perturbation.parse(self.perturb) if self.perturb else None
         self.displacement = _parse_displace(self.displace) if self.displace else None
 

@@ -79,6 +79,8 @@ OUT_SIZE = _o
 LOG_COLUMNS = 34  # out[:34] is the recorder row from p_cmd to tau
 
 _FRAME_MODE = {"task": 0, "tool": 1, "world": 2}
+#: the implementations :func:`make_tick` can build
+TICK_KINDS: tuple[str, ...] = ("compiled", "python")
 
 
 def compiled_available() -> bool:
@@ -396,4 +398,4 @@ def make_tick(*args: Any, kind: str | None = None, **kw: Any) -> StageTick:
         return CompiledTick(*args, **kw)
     if kind == "python":
         return PythonTick(*args, **kw)
-    raise ValueError(f"unknown tick kind {kind!r}: valid are 'compiled', 'python'")
+    raise ValueError(f"unknown tick kind {kind!r}: valid are {', '.join(map(repr, TICK_KINDS))}")

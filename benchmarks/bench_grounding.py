@@ -3,12 +3,12 @@
 Both methods solve the same random problems (random true anchor pose, 3-8 keypoint
 pairs, with/without an axis term -- sign-aware or sign-free -- and with/without 0.5 mm
 keypoint noise) with the same cost ``Σ w_j J_j`` (from
-:mod:`costream_compiler.grounding.residuals`, 1 = 1 cm or 1 rad).
+:mod:`costream_plan.grounding.residuals`, 1 = 1 cm or 1 rad).
 
 * baseline cold: ``scipy.optimize.basinhopping`` (niter 20, SLSQP local minimiser,
   ftol 1e-12, finite-difference gradients as in ReKep) on ``[t, rotation vector]``, from the
   target centroid with identity rotation; baseline warm: one SLSQP from the warm start.
-* ours: ``costream_compiler.grounding.solve`` cold (closed form / multi-start + LM) and warm.
+* ours: ``costream_plan.grounding.solve`` cold (closed form / multi-start + LM) and warm.
 
 Warm starts are the truth perturbed by ~2 mm / ~2 deg (a re-observation). A solve succeeds
 when the pose is within 1e-5 m / 1e-5 rad of the truth (noise-free) or 2.5 mm / 0.05 rad
@@ -32,15 +32,15 @@ from dataclasses import dataclass  # noqa: E402
 import numpy as np  # noqa: E402
 from scipy.optimize import basinhopping, minimize  # noqa: E402
 
-from costream_compiler.grounding import (  # noqa: E402
+from costream_plan.grounding import (  # noqa: E402
     LENGTH_SCALE_M,
     AxisAlign,
     GroundingError,
     PointAlign,
     solve,
 )
-from costream_compiler.grounding.solver import evaluator  # noqa: E402
-from costream_compiler.se3 import SE3, so3_exp, so3_log  # noqa: E402
+from costream_plan.grounding.solver import evaluator  # noqa: E402
+from costream_plan.se3 import SE3, so3_exp, so3_log  # noqa: E402
 
 NOISE_M = 5e-4
 

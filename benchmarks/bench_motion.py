@@ -16,7 +16,7 @@ import numpy as np
 
 from costream_compiler.motion.templates import build
 from costream_compiler.motion.timing import DEFAULT_LIMITS
-from costream_compiler.se3 import SE3
+from costream_plan.se3 import SE3
 
 START = SE3.from_rpy_deg([0.0, 0.0, 0.0], [180.0, 0.0, 0.0])
 FAR = SE3.from_rpy_deg([0.3, 0.1, -0.05], [180.0, 0.0, 90.0])

@@ -23,7 +23,7 @@ import time
 
 import numpy as np
 
-from costream_compiler.se3 import SE3
+from costream_plan.se3 import SE3
 from costream_runtime.tactile.gelsight_sim import (
     CylinderShape,
     HelicalFlutes,

@@ -12,7 +12,7 @@ import time
 import mujoco
 import numpy as np
 
-from costream_compiler.se3 import SE3
+from costream_plan.se3 import SE3
 from costream_runtime.backend import Command
 from costream_runtime.robot_model import RobotModel
 from costream_runtime.sim.mujoco_backend import MujocoBackend

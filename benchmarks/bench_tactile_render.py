@@ -28,7 +28,7 @@ import time
 
 import numpy as np
 
-from costream_compiler.se3 import SE3
+from costream_plan.se3 import SE3
 from costream_runtime.reactive import INDENTATION_M, shape_for
 from costream_runtime.tactile.gelsight_sim import GELSIGHT_MINI, render
 

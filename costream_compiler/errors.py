@@ -11,9 +11,13 @@ from __future__ import annotations
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
-EXIT_OK = 0
-EXIT_FAILED = 1
-EXIT_INVALID_INPUT = 2
+from costream_plan.errors import (  # noqa: F401  (re-exported: the one root)
+    EXIT_FAILED,
+    EXIT_INVALID_INPUT,
+    EXIT_OK,
+    CostreamError,
+    PlanError,
+)
 
 
 @dataclass(frozen=True)
@@ -43,12 +47,6 @@ def format_yaml_path(parts: Iterable[str | int]) -> str:
         else:
             out += ("." if out else "") + str(p)
     return out
-
-
-class CostreamError(Exception):
-    """Root of every CoStream error."""
-
-    exit_code: int = EXIT_FAILED
 
 
 @dataclass
@@ -97,11 +95,4 @@ class InputError(CostreamError):
         super().__init__("\n".join(d.render() for d in self.diagnostics))
 
 
-class PlanVerificationError(CostreamError):
-    """A plan file failed verification (tampered, wrong platform/calibration, bad version)."""
-
-    exit_code = EXIT_INVALID_INPUT
-
-    def __init__(self, reason: str, message: str) -> None:
-        self.reason = reason
-        super().__init__(message)
+PlanVerificationError = PlanError  # the name earlier releases used

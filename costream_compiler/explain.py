@@ -10,7 +10,7 @@ from costream_compiler.schema.common import AXES
 
 def _pose(d: dict[str, list[float]]) -> str:
     p = d["pos"]
-    from costream_compiler.se3 import SE3
+    from costream_plan.se3 import SE3
 
     T = SE3.from_dict(d)
     R = T.rotation

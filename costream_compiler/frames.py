@@ -11,7 +11,7 @@ from collections.abc import Callable
 
 from costream_compiler.errors import Diagnostic, SourceLocation
 from costream_compiler.schema.scene import Scene, SceneObject
-from costream_compiler.se3 import SE3
+from costream_plan.se3 import SE3
 
 
 class FrameResolver:

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from costream_compiler.se3 import SE3
+from costream_plan.se3 import SE3
 
 PANDA_DH: dict[str, tuple[float, ...] | float] = {
     "a": (0.0, 0.0, 0.0, 0.0825, -0.0825, 0.0, 0.088),

@@ -25,7 +25,7 @@ from costream_compiler.errors import Diagnostic, InputError
 from costream_compiler.frames import FrameResolver
 from costream_compiler.profiles import Calibration, ControllerProfile, GuardProfile
 from costream_compiler.schema.stage import StageBase
-from costream_compiler.se3 import SE3
+from costream_plan.se3 import SE3
 
 
 @dataclass
@@ -71,7 +71,7 @@ def _ground(
     task_frame = stage.frames.task_frame or getattr(stage, "target", None)
     if stage.frames.grounding == "current_pose" or task_frame is None:
         return ctx.T_W_tcp, {"method": "current_pose", "source": "current_pose", "problem": []}
-    from costream_compiler.grounding import problem as gp
+    from costream_plan.grounding import problem as gp
 
     problem = grounding_problem(stage, task_frame, res)
     if not stage.objective.residuals:
@@ -81,7 +81,7 @@ def _ground(
             "frame": task_frame,
             "problem": problem,
         }
-    from costream_compiler import grounding as g
+    from costream_plan import grounding as g
 
     terms = gp.build_terms(problem, res.pose)
     if ctx.prev_task_frame == task_frame:
@@ -260,7 +260,7 @@ def _right_multiply(motion, T_tool_tcp: SE3):  # type: ignore[no-untyped-def]
     """The motion of the TCP given the tool's motion: ``T_I_tcp(t) = T_I_tool(t) T_tool_tcp``."""
     import dataclasses
 
-    from costream_compiler.motion._quat import qmul, qrotate
+    from costream_plan.quat import qmul, qrotate
     from costream_compiler.motion.trajectory import Motion
 
     if T_tool_tcp.allclose(SE3.identity(), atol=1e-15):

@@ -100,7 +100,7 @@ static void mat3t_vec(const double *A, const double *v, double *out) {
 }
 static double norm3(const double *v) { return sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]); }
 
-/* Rodrigues, as costream_compiler.se3.so3_exp */
+/* Rodrigues, as costream_plan.se3.so3_exp */
 static void so3_exp(const double *w, double *R) {
     double x = w[0], y = w[1], z = w[2], th2 = x * x + y * y + z * z, a, b;
     if (th2 < 1e-16) {
@@ -116,7 +116,7 @@ static void so3_exp(const double *w, double *R) {
     R[6] = -a * y + b * x * z; R[7] = a * x + b * y * z; R[8] = 1.0 - b * (x * x + y * y);
 }
 
-/* as costream_compiler.se3.so3_log (|w| <= pi; axis from the symmetric part near pi) */
+/* as costream_plan.se3.so3_log (|w| <= pi; axis from the symmetric part near pi) */
 static void so3_log(const double *R, double *w) {
     double c = (R[0] + R[4] + R[8] - 1.0) * 0.5;
     c = c > 1.0 ? 1.0 : (c < -1.0 ? -1.0 : c);
@@ -148,7 +148,7 @@ static void so3_log(const double *R, double *w) {
     w[0] = th * a[0]; w[1] = th * a[1]; w[2] = th * a[2];
 }
 
-/* as costream_compiler.se3.quat_wxyz_to_matrix */
+/* as costream_plan.se3.quat_wxyz_to_matrix */
 static void quat_to_R(const double *q, double *R) {
     double w = q[0], x = q[1], y = q[2], z = q[3];
     R[0] = 1 - 2 * (y * y + z * z); R[1] = 2 * (x * y - w * z); R[2] = 2 * (x * z + w * y);

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from costream_compiler.se3 import SE3, so3_exp, so3_log
+from costream_plan.se3 import SE3, so3_exp, so3_log
 
 _EPS6 = 1e-6 * np.eye(6)
 _EYE7 = np.eye(7)

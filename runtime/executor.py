@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from costream_compiler.se3 import SE3
+from costream_plan.se3 import SE3
 from costream_runtime.backend import Backend, Command
 from costream_runtime.composer import Composer, Stamped
 from costream_runtime.controllers import CartesianImpedance, TorqueSafety
@@ -340,8 +340,8 @@ class Executor:
         problem = stage["grounding"].get("problem")
         if self.perception is None or not problem:
             return None
-        from costream_compiler.grounding import solve
-        from costream_compiler.grounding.problem import build_terms
+        from costream_plan.grounding import solve
+        from costream_plan.grounding.problem import build_terms
 
         seen: dict[str, SE3] = {}
 

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from costream_compiler.se3 import so3_log
+from costream_plan.se3 import so3_log
 from costream_runtime.executor import Executor, Hooks
 from costream_runtime.supervisor import Event
 

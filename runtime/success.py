@@ -21,7 +21,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from costream_compiler.se3 import SE3
+from costream_plan.se3 import SE3
 
 INSERT_DEPTH_FRACTION = 0.75  # at least 75% of the planned depth
 MAX_AXIS_ANGLE_DEG = 5.0

@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from costream_compiler.se3 import SE3
+from costream_plan.se3 import SE3
 from costream_runtime.composer import Composer, Stamped
 from costream_runtime.controllers import (
     Admittance,

@@ -34,7 +34,7 @@ from typing import Any, Literal, get_args
 
 import numpy as np
 
-from costream_compiler.motion._quat import qexp, qmul
+from costream_plan.quat import qexp, qmul
 from costream_compiler.motion.timing import (
     MotionLimits,
     min_jerk,
@@ -44,7 +44,7 @@ from costream_compiler.motion.timing import (
     timed_path,
 )
 from costream_compiler.motion.trajectory import Motion, Piece, constant_piece
-from costream_compiler.se3 import SE3
+from costream_plan.se3 import SE3
 
 TemplateName = Literal[
     "min_jerk_to",

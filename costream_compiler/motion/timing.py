@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from costream_compiler.motion._quat import (
+from costream_plan.quat import (
     qconj,
     qexp,
     qlog,
@@ -41,7 +41,7 @@ from costream_compiler.motion._quat import (
     spatial_angular_velocity,
 )
 from costream_compiler.motion.trajectory import Motion, Piece, constant_piece
-from costream_compiler.se3 import SE3
+from costream_plan.se3 import SE3
 
 MIN_JERK_PEAK_VEL = 1.875
 """Peak of ds/dτ for the min-jerk profile."""

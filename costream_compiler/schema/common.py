@@ -9,7 +9,7 @@ from typing import Annotated, Literal
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validator
 
-from costream_compiler.se3 import SE3
+from costream_plan.se3 import SE3
 
 
 class StrictModel(BaseModel):

@@ -17,7 +17,7 @@ import numpy as np
 
 from costream_compiler.motion.keypoint_tracks import save_tracks, synthesize_tracks
 from costream_compiler.motion.timing import min_jerk
-from costream_compiler.se3 import SE3
+from costream_plan.se3 import SE3
 
 T_W_BIT0 = SE3.from_pos_quat([0.45, -0.15, 0.125], [1, 0, 0, 0])
 # Ten keypoints on the rigid bit-in-hand assembly, in the bit frame: the tip, the top, and

@@ -13,7 +13,7 @@ import numpy as np
 
 from costream_compiler.motion.keypoint_tracks import save_tracks, synthesize_tracks
 from costream_compiler.motion.timing import min_jerk
-from costream_compiler.se3 import SE3
+from costream_plan.se3 import SE3
 
 T_W_DRILL0 = SE3.from_rpy_deg([0.55, 0.05, 0.25], [0.0, 0.0, 30.0])
 """Drill pose in the world at frame 0 (m, deg)."""

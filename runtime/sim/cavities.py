@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from costream_compiler.se3 import SE3
+from costream_plan.se3 import SE3
 
 _EPS_M = 1e-9
 

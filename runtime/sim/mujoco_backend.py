@@ -37,7 +37,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from costream_compiler.se3 import SE3
+from costream_plan.se3 import SE3
 from costream_runtime.backend import Command, RobotState
 from costream_runtime.sim.world_builder import SceneError, build_world
 

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from costream_compiler.se3 import SE3
+from costream_plan.se3 import SE3
 
 
 class SimPerception:

@@ -40,7 +40,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from costream_compiler.se3 import SE3, matrix_to_quat_wxyz
+from costream_plan.se3 import SE3, matrix_to_quat_wxyz
 from costream_runtime.robot_model import ARM_JOINT_NAMES, FINGER_JOINT_NAMES, panda_asset_path
 from costream_runtime.sim.cavities import BoxPiece, Region, bore_pieces, slot_pieces
 

@@ -44,7 +44,7 @@ from typing import Protocol
 import numpy as np
 from scipy.ndimage import correlate1d
 
-from costream_compiler.se3 import SE3
+from costream_plan.se3 import SE3
 
 __all__ = [
     "GELSIGHT_MINI",

@@ -46,7 +46,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.ndimage import gaussian_filter
 
-from costream_compiler.se3 import SE3, so3_exp
+from costream_plan.se3 import SE3, so3_exp
 
 __all__ = ["NormalFlowTracker", "TrackResult"]
 

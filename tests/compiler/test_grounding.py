@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from costream_compiler.errors import CostreamError
-from costream_compiler.grounding import (
+from costream_plan.grounding import (
     LENGTH_SCALE_M,
     AxisAlign,
     FrameAlign,
@@ -21,8 +21,8 @@ from costream_compiler.grounding import (
     solve,
     term_value,
 )
-from costream_compiler.grounding.solver import evaluator, pack_params
-from costream_compiler.se3 import SE3
+from costream_plan.grounding.solver import evaluator, pack_params
+from costream_plan.se3 import SE3
 
 
 def random_pose(rng: np.random.Generator) -> SE3:
@@ -303,7 +303,7 @@ def test_casadi_function_is_built_once_per_structure() -> None:
 
 
 def test_importing_grounding_does_not_import_casadi() -> None:
-    code = "import sys, costream_compiler.grounding; print('casadi' in sys.modules)"
+    code = "import sys, costream_plan.grounding; print('casadi' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
 

@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from costream_compiler.kinematics import PANDA_DH, PANDA_TCP_OFFSET_M, dh_forward, panda_tcp_pose
-from costream_compiler.se3 import SE3
+from costream_plan.se3 import SE3
 
 Q_HOME = [0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4]
 joint_vectors = st.lists(st.floats(-2.8, 2.8), min_size=7, max_size=7)

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from costream_compiler.motion._quat import qangle, qconj, qlog, qmul
+from costream_plan.quat import qangle, qconj, qlog, qmul
 from costream_compiler.motion.keypoint_tracks import (
     KeypointTracks,
     TrackFileError,
@@ -32,8 +32,9 @@ from costream_compiler.motion.timing import (
     min_jerk_duration,
     min_jerk_path,
 )
-from costream_compiler.motion.trajectory import Motion, SampledTrajectory
-from costream_compiler.se3 import SE3
+from costream_compiler.motion.trajectory import Motion
+from costream_plan.trajectory import SampledTrajectory
+from costream_plan.se3 import SE3
 
 ROOT = Path(__file__).resolve().parents[2]
 LIMITS = MotionLimits(0.25, 1.0, 1.0, 4.0)
@@ -49,7 +50,7 @@ def _rates(m: Motion, dt: float = 1e-3) -> tuple[np.ndarray, ...]:
     v = np.diff(P, axis=0) / dt
     w_body = qlog(qmul(qconj(Q[:-1]), Q[1:])) / dt
     # spatial angular velocity (same norm as body, but differences must be in one frame)
-    from costream_compiler.motion._quat import qrotate
+    from costream_plan.quat import qrotate
 
     w = qrotate(Q[:-1], w_body)
     a = np.diff(v, axis=0) / dt

@@ -11,7 +11,7 @@ from costream_compiler.cli import app
 from costream_compiler.compiler import compile_task
 from costream_compiler.errors import PlanVerificationError
 from costream_compiler.plan import canonical_json, plan_hash, verify_plan
-from costream_compiler.se3 import SE3
+from costream_plan.se3 import SE3
 from tests.conftest import EXAMPLES
 
 runner = CliRunner()

@@ -4,7 +4,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from costream_compiler.se3 import SE3, matrix_to_quat_wxyz, quat_wxyz_to_matrix
+from costream_plan.se3 import SE3, matrix_to_quat_wxyz, quat_wxyz_to_matrix
 
 rng = np.random.default_rng(1234)
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from costream_compiler.se3 import SE3
+from costream_plan.se3 import SE3
 from costream_runtime.backend import Command
 from costream_runtime.robot_model import RobotModel
 

@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from costream_compiler.se3 import SE3, so3_exp
+from costream_plan.se3 import SE3, so3_exp
 from costream_runtime.composer import Composer, Stamped
 
 ALL = [True] * 6

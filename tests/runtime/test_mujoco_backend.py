@@ -10,7 +10,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from costream_compiler.se3 import SE3
+from costream_plan.se3 import SE3
 from costream_runtime.backend import Backend, Command
 from costream_runtime.robot_model import RobotModel
 from costream_runtime.sim.mujoco_backend import MujocoBackend

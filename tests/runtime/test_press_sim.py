@@ -26,7 +26,7 @@ import costream_runtime.success as success
 from costream_compiler.cli import app
 from costream_compiler.compiler import compile_task
 from costream_compiler.schema.scene import Affordance
-from costream_compiler.se3 import SE3
+from costream_plan.se3 import SE3
 from costream_runtime.run import RunOptions, run_plan_sim
 from costream_runtime.sim.world_builder import BUTTON_CAP_MASS_KG, build_world
 from tests.conftest import EXAMPLES

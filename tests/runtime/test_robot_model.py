@@ -8,7 +8,7 @@ import pinocchio as pin
 import pytest
 
 from costream_compiler.kinematics import PANDA_DH, dh_forward, panda_tcp_pose
-from costream_compiler.se3 import SE3
+from costream_plan.se3 import SE3
 from costream_runtime.robot_model import RobotModel, panda_asset_path
 
 N_CONFIGS = 25

@@ -20,7 +20,7 @@ from typer.testing import CliRunner
 from costream_compiler.cli import app
 from costream_compiler.compiler import compile_task
 from costream_compiler.plan import seal, write_plan
-from costream_compiler.se3 import SE3
+from costream_plan.se3 import SE3
 from costream_runtime.run import RunOptions, run_plan_sim
 from tests.conftest import EXAMPLES
 

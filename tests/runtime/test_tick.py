@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from costream_compiler.se3 import SE3, so3_exp
+from costream_plan.se3 import SE3, so3_exp
 from costream_runtime import tick as tick_mod
 from costream_runtime.composer import Stamped
 from costream_runtime.controllers import TorqueSafety

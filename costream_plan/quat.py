@@ -1,8 +1,7 @@
 """Vectorised unit-quaternion helpers (``wxyz``, arrays of shape ``(..., 4)``).
 
-Private to :mod:`costream_compiler.motion`: the scalar SE(3) type lives in
-:mod:`costream_compiler.se3`; these are the batch forms needed to evaluate and sample
-thousands of poses without creating Python objects.
+The batch forms of :mod:`costream_plan.se3`'s rotations, for evaluating and sampling
+thousands of poses without creating Python objects (the scalar SE(3) type lives there).
 
 Conventions: ``qmul(a, b)`` is the Hamilton product (rotation ``a`` then body rotation
 ``b``, i.e. ``R(a) R(b)``); ``qlog(q)`` is the rotation vector ``w`` with

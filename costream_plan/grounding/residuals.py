@@ -50,7 +50,7 @@ from typing import TYPE_CHECKING, Any, ClassVar, Literal
 
 import numpy as np
 
-from costream_compiler.se3 import SE3, so3_log
+from costream_plan.se3 import SE3, so3_log
 
 if TYPE_CHECKING:  # casadi is imported lazily by the solver (import time of the CLI).
     import casadi

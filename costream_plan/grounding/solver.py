@@ -39,8 +39,8 @@ from typing import Any, Literal
 
 import numpy as np
 
-from costream_compiler.errors import CostreamError
-from costream_compiler.grounding.residuals import (
+from costream_plan.errors import CostreamError
+from costream_plan.grounding.residuals import (
     _AXIS_INDEX,
     LENGTH_SCALE_M,
     WAHBA_REDUCIBLE,
@@ -50,7 +50,7 @@ from costream_compiler.grounding.residuals import (
     cayley_np,
     term_value,
 )
-from costream_compiler.se3 import SE3
+from costream_plan.se3 import SE3
 
 GroundingMethod = Literal["exact", "warm", "cold"]
 FailureReason = Literal[
@@ -373,7 +373,7 @@ def solve(
     """Ground the task-frame anchor ``T_W_I`` from residual terms.
 
     Args:
-        terms: the residual terms (see :mod:`costream_compiler.grounding.residuals`).
+        terms: the residual terms (see :mod:`costream_plan.grounding.residuals`).
         warm_start: previous anchor; if given, a single local solve starts there.
         tolerance: largest acceptable final cost (dimensionless; ``1e-8`` ≙ 1 µm / 1 µrad
             on one term). Raise it for noisy observations.

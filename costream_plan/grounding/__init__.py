@@ -2,7 +2,7 @@
 
 Quick start::
 
-    from costream_compiler.grounding import PointAlign, AxisAlign, solve
+    from costream_plan.grounding import PointAlign, AxisAlign, solve
     terms = [PointAlign(p_I, p_W) for p_I, p_W in zip(keypoints_I, keypoints_W)]
     terms.append(AxisAlign((0, 0, 1), bore_axis_W, weight=2.0))
     result = solve(terms)            # cold: closed form / multi-start + local solve
@@ -10,7 +10,7 @@ Quick start::
     T_W_I = result.T_W_I
 """
 
-from costream_compiler.grounding.residuals import (
+from costream_plan.grounding.residuals import (
     LENGTH_SCALE_M,
     AxisAlign,
     FrameAlign,
@@ -23,7 +23,7 @@ from costream_compiler.grounding.residuals import (
     Standoff,
     term_value,
 )
-from costream_compiler.grounding.solver import (
+from costream_plan.grounding.solver import (
     GroundingError,
     GroundingMethod,
     GroundingResult,

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from costream_compiler.grounding.residuals import (
+from costream_plan.grounding.residuals import (
     AxisAlign,
     FrameAlign,
     OrientationAlign,
@@ -22,7 +22,7 @@ from costream_compiler.grounding.residuals import (
     Residual,
     Standoff,
 )
-from costream_compiler.se3 import SE3
+from costream_plan.se3 import SE3
 
 ObjectPoseFn = Callable[[str], SE3]
 _AXIS = {"x": 0, "y": 1, "z": 2}

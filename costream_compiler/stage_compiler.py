@@ -260,8 +260,8 @@ def _right_multiply(motion, T_tool_tcp: SE3):  # type: ignore[no-untyped-def]
     """The motion of the TCP given the tool's motion: ``T_I_tcp(t) = T_I_tool(t) T_tool_tcp``."""
     import dataclasses
 
-    from costream_plan.quat import qmul, qrotate
     from costream_compiler.motion.trajectory import Motion
+    from costream_plan.quat import qmul, qrotate
 
     if T_tool_tcp.allclose(SE3.identity(), atol=1e-15):
         return motion

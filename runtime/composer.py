@@ -33,8 +33,8 @@ from typing import Any
 import numpy as np
 
 from costream_plan.quat import qmul
-from costream_plan.trajectory import SampledTrajectory
 from costream_plan.se3 import SE3, quat_wxyz_to_matrix, so3_exp, so3_log
+from costream_plan.trajectory import SampledTrajectory
 
 
 @dataclass(frozen=True)

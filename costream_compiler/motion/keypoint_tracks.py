@@ -51,9 +51,9 @@ from pathlib import Path
 import numpy as np
 
 from costream_compiler.errors import EXIT_INVALID_INPUT, CostreamError
-from costream_plan.quat import qconj, qexp, qlog, qmul, sign_continuous
 from costream_compiler.motion.timing import MotionLimits
 from costream_compiler.motion.trajectory import Motion
+from costream_plan.quat import qconj, qexp, qlog, qmul, sign_continuous
 from costream_plan.se3 import SE3, matrix_to_quat_wxyz
 
 MIN_VISIBLE_POINTS = 3

@@ -34,7 +34,6 @@ from typing import Any, Literal, get_args
 
 import numpy as np
 
-from costream_plan.quat import qexp, qmul
 from costream_compiler.motion.timing import (
     MotionLimits,
     min_jerk,
@@ -44,6 +43,7 @@ from costream_compiler.motion.timing import (
     timed_path,
 )
 from costream_compiler.motion.trajectory import Motion, Piece, constant_piece
+from costream_plan.quat import qexp, qmul
 from costream_plan.se3 import SE3
 
 TemplateName = Literal[

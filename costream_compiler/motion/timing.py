@@ -32,6 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from costream_compiler.motion.trajectory import Motion, Piece, constant_piece
 from costream_plan.quat import (
     qconj,
     qexp,
@@ -40,7 +41,6 @@ from costream_plan.quat import (
     sign_continuous,
     spatial_angular_velocity,
 )
-from costream_compiler.motion.trajectory import Motion, Piece, constant_piece
 from costream_plan.se3 import SE3
 
 MIN_JERK_PEAK_VEL = 1.875

@@ -10,7 +10,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from costream_plan.quat import qangle, qconj, qlog, qmul
 from costream_compiler.motion.keypoint_tracks import (
     KeypointTracks,
     TrackFileError,
@@ -33,8 +32,9 @@ from costream_compiler.motion.timing import (
     min_jerk_path,
 )
 from costream_compiler.motion.trajectory import Motion
-from costream_plan.trajectory import SampledTrajectory
+from costream_plan.quat import qangle, qconj, qlog, qmul
 from costream_plan.se3 import SE3
+from costream_plan.trajectory import SampledTrajectory
 
 ROOT = Path(__file__).resolve().parents[2]
 LIMITS = MotionLimits(0.25, 1.0, 1.0, 4.0)

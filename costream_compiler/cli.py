@@ -11,7 +11,7 @@ import json
 import sys
 from collections.abc import Iterable
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated, Any, Optional
 
 import typer
 
@@ -55,6 +55,10 @@ def compile(
         ),
     ] = None,
     fmt: Annotated[str, typer.Option("--format", help="error format: text or json")] = "text",
+    sign: Annotated[
+        Optional[Path],  # noqa: UP045
+        typer.Option("--sign", help="Ed25519 private key: also write PLAN.sig (costream keygen)"),
+    ] = None,
 ) -> None:
     """Validate, ground, resolve and freeze TASK into a plan (default: plan.json beside it)."""
     from costream_compiler.compiler import compile_task
@@ -64,46 +68,85 @@ def compile(
     out = output or task.with_name("plan.json")
     try:
         plan = compile_task(task)
+        sig_text = None
+        if sign is not None:
+            from costream_plan.signing import sign_plan
+
+            sig_text = sign_plan(plan.plan_sha256, sign)
     except CostreamError as e:
         _fail(e, fmt)
     write_plan(plan, out)
+    if sig_text is not None:
+        from costream_plan.signing import signature_path
+
+        sig_path = signature_path(out)
+        sig_path.write_text(sig_text, encoding="utf-8")
     if fmt == "json":
         typer.echo(
             json.dumps(
                 {
                     "ok": True,
                     "plan": str(out),
-                    "plan_sha256": plan["plan_sha256"],
-                    "stages": [s["name"] for s in plan["stages"]],
+                    "plan_sha256": plan.plan_sha256,
+                    "stages": plan.stage_names(),
                 }
             )
         )
     else:
+        signed = f", signed -> {out}.sig" if sig_text is not None else ""
         typer.echo(
-            f"compiled {task} -> {out} ({len(plan['stages'])} stages, "
-            f"sha256 {plan['plan_sha256'][:12]})"
+            f"compiled {task} -> {out} ({len(plan.stages)} stages, "
+            f"sha256 {plan.plan_sha256[:12]}{signed})"
         )
 
 
+_REQUIRE_SIGNATURE = typer.Option(
+    "--require-signature",
+    help="Ed25519 public key (PEM): refuse the plan unless PLAN.sig is its valid signature",
+)
+
+
 @app.command()
-def verify(plan: Annotated[Path, typer.Argument(help="plan JSON file")]) -> None:
-    """Check a plan's hash, schema version and platform calibration."""
+def verify(
+    plan: Annotated[Path, typer.Argument(help="plan JSON file")],
+    require_signature: Annotated[Optional[Path], _REQUIRE_SIGNATURE] = None,  # noqa: UP045
+) -> None:
+    """Check a plan as `run` does: hash, structure, safety envelope, calibration (and
+    signature)."""
     from costream_compiler.errors import CostreamError
     from costream_compiler.plan import load_verified_plan
 
     try:
-        p = load_verified_plan(plan)
+        p = load_verified_plan(plan, public_key=require_signature)
     except CostreamError as e:
         _fail(e)
+    signed = ", signature ok" if require_signature is not None else ""
     typer.echo(
-        f"{plan}: ok (schema {p['schema_version']}, platform {p['platform']['id']}, "
-        f"sha256 {p['plan_sha256'][:12]})"
+        f"{plan}: ok (schema {p.schema_version}, platform {p.platform.id}, "
+        f"{len(p.stages)} stages inside the runtime envelope, sha256 {p.plan_sha256[:12]}"
+        f"{signed})"
     )
 
 
 @app.command()
+def keygen(
+    key: Annotated[Path, typer.Argument(help="private key file to create (KEY.pub beside it)")],
+) -> None:
+    """Create an Ed25519 key pair for signing plans (`compile --sign`, `run
+    --require-signature`)."""
+    from costream_compiler.errors import CostreamError
+    from costream_plan.signing import generate_keypair
+
+    try:
+        priv, pub = generate_keypair(key)
+    except CostreamError as e:
+        _fail(e)
+    typer.echo(f"wrote {priv} (private, keep it secret) and {pub} (public)")
+
+
+@app.command()
 def schema(
-    name: Annotated[str, typer.Argument(help="task, scene, stage or all")] = "task",
+    name: Annotated[str, typer.Argument(help="task, scene, stage, plan or all")] = "task",
     out_dir: Annotated[
         Path | None,
         typer.Option(
@@ -197,6 +240,7 @@ def run(
         Optional[str],  # noqa: UP045
         typer.Option(help="control tick: 'compiled' (C, the default when built) or 'python'"),
     ] = None,
+    require_signature: Annotated[Optional[Path], _REQUIRE_SIGNATURE] = None,  # noqa: UP045
 ) -> None:
     """Execute a verified plan (in simulation with --sim) and judge success in the world."""
     from costream_compiler.errors import CostreamError
@@ -209,7 +253,7 @@ def run(
         )
         raise typer.Exit(2)
     try:
-        p = load_verified_plan(plan)
+        p = load_verified_plan(plan, public_key=require_signature)
     except CostreamError as e:
         _fail(e)
     from costream_runtime.run import RunOptions, run_plan_sim
@@ -232,7 +276,7 @@ def run(
     raise typer.Exit(0 if summary["task_success"] else 1)
 
 
-def _eval_trial(plan: dict, seed: int, perturb: str | None, ablate: str | None) -> bool:
+def _eval_trial(plan: Any, seed: int, perturb: str | None, ablate: str | None) -> bool:
     """One world-judged trial (module level, so that worker processes can run it)."""
     from costream_runtime.run import RunOptions, run_plan_sim
 

@@ -14,7 +14,6 @@ import numpy as np
 from costream_compiler import __version__
 from costream_compiler.frames import FrameResolver
 from costream_compiler.loader import LoadedTask, load_task
-from costream_compiler.plan import PLAN_SCHEMA_VERSION, seal
 from costream_compiler.profiles import (
     calibration_sha256,
     controller_profiles,
@@ -24,6 +23,8 @@ from costream_compiler.profiles import (
     profile_source_files,
 )
 from costream_compiler.stage_compiler import HeldObject, StageContext, compile_stage
+from costream_plan.io import seal
+from costream_plan.model import PLAN_SCHEMA_VERSION, Plan
 
 
 def _scene_json(lt: LoadedTask) -> dict[str, Any]:
@@ -51,8 +52,8 @@ def _scene_json(lt: LoadedTask) -> dict[str, Any]:
     }
 
 
-def compile_loaded(lt: LoadedTask) -> dict[str, Any]:
-    from costream_compiler.kinematics import panda_tcp_pose
+def compile_loaded(lt: LoadedTask) -> Plan:
+    from costream_compiler.kinematics import calibrated_tcp_pose
 
     task = lt.task
     cal = load_calibration(task.platform)
@@ -74,7 +75,7 @@ def compile_loaded(lt: LoadedTask) -> dict[str, Any]:
             )
         g = obj.grasps[0]
         held = HeldObject(obj.id, g.id, g.pose.to_se3())
-    ctx = StageContext(panda_tcp_pose(np.array(robot.q)), held, None, None)
+    ctx = StageContext(calibrated_tcp_pose(np.array(robot.q), cal), held, None, None)
     stages = []
     task_dir = lt.task_path.resolve().parent
     for k, st in enumerate(task.stages):
@@ -103,17 +104,8 @@ def compile_loaded(lt: LoadedTask) -> dict[str, Any]:
         "platform": {
             "id": task.platform,
             "calibration_sha256": calibration_sha256(task.platform),
-            "control_rate_hz": cal.hardware.control_rate_hz,
-            "limits": {
-                "joint_torque_nm": cal.hardware.joint_torque_limit_nm,
-                "joint_torque_rate_nmps": cal.hardware.joint_torque_rate_limit_nmps,
-                "joint_position_min_rad": cal.hardware.joint_position_min_rad,
-                "joint_position_max_rad": cal.hardware.joint_position_max_rad,
-                "joint_velocity_radps": cal.hardware.joint_velocity_limit_radps,
-                "safety_margin": cal.safety_margin,
-            },
+            "control_rate_hz": float(cal.hardware.control_rate_hz),
             "gripper": dict(cal.gripper),
-            "tcp_offset_m": cal.hardware.tcp_offset_m,
         },
         "instruction": task.instruction,
         "sources": sources,
@@ -123,6 +115,6 @@ def compile_loaded(lt: LoadedTask) -> dict[str, Any]:
     return seal(plan)
 
 
-def compile_task(path: Path) -> dict[str, Any]:
+def compile_task(path: Path) -> Plan:
     """Load, validate, ground, resolve and freeze ``path``. Raises InputError on bad input."""
     return compile_loaded(load_task(Path(path)))

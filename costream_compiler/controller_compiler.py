@@ -22,7 +22,7 @@ import math
 from typing import Any
 
 from costream_compiler.profiles import Calibration, ControllerProfile, GuardProfile
-from costream_compiler.schema.common import AXES, axis_mask, expand_axes
+from costream_compiler.schema.common import AXES, expand_axes
 from costream_compiler.schema.stage import StageBase
 
 ROT_AXES = ("rx", "ry", "rz")
@@ -51,7 +51,6 @@ def compile_controller(stage: StageBase, profile: ControllerProfile, cal: Calibr
     K = _stiffness(profile, cal)
     D = damping(K, cal)
     compliant = set(profile.compliant_axes)
-    adm_axes = [profile.mode == "admittance" and a in compliant for a in AXES]
     adm = cal.admittance
     force_target = [0.0] * 6
     for a, lvl in profile.force_target.items():
@@ -64,7 +63,6 @@ def compile_controller(stage: StageBase, profile: ControllerProfile, cal: Calibr
         "stiffness": K,
         "damping": D,
         "compliant_axes": [a in compliant for a in AXES],
-        "admittance_axes": adm_axes,
         "admittance": {
             "mass": [
                 adm["mass"]["rotation_kgm2" if a in ROT_AXES else "translation_kg"] for a in AXES
@@ -146,7 +144,7 @@ def compile_guards(
         success.append(g)
     failure = []
     for f in stage.guards.failure:
-        g = {"type": f}
+        g = {"type": f, "implicit": False}
         if f == "excess_force":
             g["force_n"] = bounds["force_n"]
         elif f == "excess_torque":
@@ -192,9 +190,6 @@ def compile_composition(stage: StageBase, cal: Calibration) -> dict:
     c = stage.composition
     return {
         "frame": c.frame,
-        "motion_axes": axis_mask(c.ownership.motion),
-        "residual_axes": axis_mask(c.ownership.residual),
-        "force_axes": axis_mask(c.ownership.force),
         "owned": {
             "motion": list(expand_axes(c.ownership.motion)),
             "residual": list(expand_axes(c.ownership.residual)),

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from costream_compiler.schema.common import AXES
+from costream_plan.model import AXES, Plan
 
 
 def _pose(d: dict[str, list[float]]) -> str:
@@ -23,12 +23,24 @@ def _pose(d: dict[str, list[float]]) -> str:
     )
 
 
-def _axes(mask: list[bool]) -> str:
-    names = [a for a, m in zip(AXES, mask, strict=True) if m]
-    return " ".join(names) if names else "none"
+def _axes(names: list[str]) -> str:
+    return " ".join(a for a in AXES if a in names) or "none"
 
 
-def stage_summaries(plan: dict[str, Any]) -> list[dict[str, Any]]:
+def _admittance_axes(s: dict[str, Any]) -> list[str]:
+    """As the runtime decides: an admittance profile's compliant axes owned by the force loop."""
+    c, force = s["controller"], s["composition"]["owned"]["force"]
+    if c["mode"] != "admittance":
+        return []
+    return [a for a, on in zip(AXES, c["compliant_axes"], strict=True) if on and a in force]
+
+
+def _as_dict(plan: Plan | dict[str, Any]) -> dict[str, Any]:
+    return plan.model_dump(mode="json") if isinstance(plan, Plan) else plan
+
+
+def stage_summaries(plan: Plan | dict[str, Any]) -> list[dict[str, Any]]:
+    plan = _as_dict(plan)
     out = []
     for s in plan["stages"]:
         m = s["motion"]
@@ -53,9 +65,9 @@ def stage_summaries(plan: dict[str, Any]) -> list[dict[str, Any]]:
                 }
                 | {"samples": len(m["t"])},
                 "controller": {
-                    k: s["controller"][k]
-                    for k in ("profile", "mode", "stiffness", "damping", "admittance_axes")
-                },
+                    k: s["controller"][k] for k in ("profile", "mode", "stiffness", "damping")
+                }
+                | {"admittance_axes": _admittance_axes(s)},
                 "bounds": s["bounds"],
                 "guards": s["guards"],
                 "recovery": s["recovery"],
@@ -66,7 +78,8 @@ def stage_summaries(plan: dict[str, Any]) -> list[dict[str, Any]]:
     return out
 
 
-def explain_plan(plan: dict[str, Any]) -> str:
+def explain_plan(plan: Plan | dict[str, Any]) -> str:
+    plan = _as_dict(plan)
     lines = [
         f"Plan for: {plan['instruction']}",
         f"platform {plan['platform']['id']} "
@@ -100,11 +113,12 @@ def explain_plan(plan: dict[str, Any]) -> str:
             f"    controller: {c['profile']} ({c['mode']}), stiffness "
             f"[{', '.join(f'{k:.0f}' for k in K[:3])}] N/m, "
             f"[{', '.join(f'{k:.0f}' for k in K[3:])}] Nm/rad, damping critical; "
-            f"admittance on {_axes(c['admittance_axes'])}"
+            f"admittance on {_axes(_admittance_axes(s))}"
         )
         comp = s["composition"]
         lines.append(
-            f"    composition: {comp['frame']} frame; residual on {_axes(comp['residual_axes'])}"
+            f"    composition: {comp['frame']} frame; motion on {_axes(comp['owned']['motion'])}; "
+            f"residual on {_axes(comp['owned']['residual'])}"
             f" within {b['residual_translation_m'] * 1000:.1f} mm / "
             f"{math.degrees(b['residual_rotation_rad']):.1f} deg; fallback: anchor "
             f"{comp['fallback']['anchor']}, motion {comp['fallback']['motion']}, residual "

@@ -5,11 +5,15 @@ Modified DH (Craig): the transform from link frame ``i-1`` to link frame ``i`` i
     T_{i-1,i} = RotX(alpha_{i-1}) · TransX(a_{i-1}) · RotZ(q_i) · TransZ(d_i),
 
 so ``T_base_flange = T_01 · T_12 · ... · T_67 · TransZ(d_flange)``. Franka's published table
-(DESIGN §5) is :data:`PANDA_DH`. The Franka Hand is mounted at the flange rotated -45° about
-the flange z axis, and the tool centre point (TCP) lies ``tcp_offset_m`` = 0.1034 m further
-along that z axis, so
+(DESIGN §5) is in the platform calibration (``profiles/platforms/franka_panda.yaml``,
+``hardware.dh_*``). The Franka Hand is mounted at the flange rotated ``hand_yaw_rad`` (-45°)
+about the flange z axis, and the tool centre point (TCP) lies ``tcp_offset_m`` (0.1034 m)
+further along that z axis, so
 
-    T_base_tcp = T_base_flange · RotZ(-π/4) · TransZ(tcp_offset_m).
+    T_base_tcp = T_base_flange · RotZ(hand_yaw_rad) · TransZ(tcp_offset_m).
+
+``tests/runtime/test_robot_model.py`` checks that the calibration agrees with the MJCF model
+the simulator and the runtime's Pinocchio model use.
 
 This module deliberately imports neither MuJoCo nor Pinocchio: the compiler uses it to compute
 the robot's start pose from ``robot.q`` and must stay light.
@@ -17,26 +21,12 @@ the robot's start pose from ``robot.q`` and must stay light.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
 from costream_plan.se3 import SE3
-
-PANDA_DH: dict[str, tuple[float, ...] | float] = {
-    "a": (0.0, 0.0, 0.0, 0.0825, -0.0825, 0.0, 0.088),
-    "d": (0.333, 0.0, 0.316, 0.0, 0.384, 0.0, 0.0),
-    "alpha": (0.0, -np.pi / 2, np.pi / 2, np.pi / 2, -np.pi / 2, np.pi / 2, np.pi / 2),
-    "flange_d": 0.107,
-}
-"""Franka Panda (FER) modified-DH table: ``a_{i-1}`` and ``d_i`` in m, ``alpha_{i-1}`` in rad."""
-
-PANDA_HAND_YAW_RAD: float = -np.pi / 4
-"""Rotation of the Franka Hand about the flange z axis."""
-
-PANDA_TCP_OFFSET_M: float = 0.1034
-"""Distance from the flange to the TCP along the flange (and hand) z axis."""
 
 
 def _dh_link(a: float, d: float, alpha: float, theta: float) -> np.ndarray:
@@ -89,25 +79,20 @@ def dh_forward(
     return SE3.from_matrix(T @ T_flange)
 
 
-def panda_tcp_pose(
-    q: Sequence[float] | np.ndarray,
-    dh: Mapping[str, Any] | None = None,
-    tcp_offset_m: float = PANDA_TCP_OFFSET_M,
-) -> SE3:
-    """TCP pose ``T_base_tcp`` of the Panda with the Franka Hand.
+def calibrated_tcp_pose(q: Sequence[float] | np.ndarray, cal: Any) -> SE3:
+    """TCP pose ``T_base_tcp`` from the platform calibration's kinematic parameters.
 
     Args:
-        q: the seven arm joint angles in rad.
-        dh: a DH table like :data:`PANDA_DH` (keys ``a``, ``d``, ``alpha``, ``flange_d``);
-            defaults to the Panda's.
-        tcp_offset_m: TCP distance beyond the flange along its z axis, in m.
+        q: the arm's joint angles in rad.
+        cal: a :class:`costream_compiler.profiles.Calibration`; its ``hardware`` gives the
+            modified-DH table (``dh_a_m``, ``dh_d_m``, ``dh_alpha_rad``, ``flange_d_m``), the
+            hand's yaw on the flange (``hand_yaw_rad``) and the TCP offset (``tcp_offset_m``).
 
     Returns:
         The TCP pose in the robot base frame (x/y as Franka's EE frame, z out of the hand).
     """
-    table = PANDA_DH if dh is None else dh
-    flange_d_m = float(np.asarray(table["flange_d"], dtype=float).reshape(-1)[0])
-    T_base_flange = dh_forward(q, table["a"], table["d"], table["alpha"], flange_d_m)
-    c, s = np.cos(PANDA_HAND_YAW_RAD), np.sin(PANDA_HAND_YAW_RAD)
-    T_flange_tcp = SE3(np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]), [0, 0, tcp_offset_m])
-    return T_base_flange @ T_flange_tcp
+    hw = cal.hardware
+    T_base_flange = dh_forward(q, hw.dh_a_m, hw.dh_d_m, hw.dh_alpha_rad, hw.flange_d_m)
+    c, s = np.cos(hw.hand_yaw_rad), np.sin(hw.hand_yaw_rad)
+    R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    return T_base_flange @ SE3(R, [0.0, 0.0, hw.tcp_offset_m])

@@ -1,139 +1,213 @@
-"""Frozen control plans: canonical JSON, a sha256 over it, and the verifier.
+"""The compiler's side of the plan contract: write a sealed plan, verify one against the
+installed calibration.
 
-A plan holds everything the runtime needs and no reference back to YAML. Its hash is the
-sha256 of the canonical JSON (sorted keys, no whitespace, UTF-8) of the plan without the
-``plan_sha256`` field. The file itself is that canonical JSON plus a newline, so the same
-inputs give byte-identical files.
+The plan itself is defined once, in :mod:`costream_plan.model`; hashing and reading are in
+:mod:`costream_plan.io`; the runtime's safety envelope in ``costream_runtime.envelope``.
+What only the compiler can add is the calibration: a plan must have been compiled against
+the calibration installed here (its sha256), and every gain and threshold in it must be one
+the calibration's levels produce — so a resealed plan that changes a stiffness from 300 to
+310 N/m is refused even though 310 is well inside the envelope.
 """
 
 from __future__ import annotations
 
-import hashlib
-import json
 import math
-import os
-import tempfile
 from pathlib import Path
-from typing import Any
 
-from costream_compiler.errors import PlanVerificationError
+from costream_plan.errors import PlanError
+from costream_plan.io import write_plan_atomic
+from costream_plan.model import AXES, Plan
 
-PLAN_SCHEMA_VERSION = "costream.plan/1"
-SUPPORTED_SCHEMA_VERSIONS = (PLAN_SCHEMA_VERSION,)
-
-
-def _check_finite(obj: Any, path: str = "") -> None:
-    if isinstance(obj, float) and not math.isfinite(obj):
-        raise ValueError(f"non-finite number in plan at {path}")
-    if isinstance(obj, dict):
-        for k, v in obj.items():
-            _check_finite(v, f"{path}.{k}")
-    elif isinstance(obj, list):
-        for i, v in enumerate(obj):
-            _check_finite(v, f"{path}[{i}]")
+_ROT = (False, False, False, True, True, True)
 
 
-def canonical_json(obj: Any) -> str:
-    return json.dumps(
-        obj, sort_keys=True, separators=(",", ":"), ensure_ascii=False, allow_nan=False
+def write_plan(plan: Plan, path: Path) -> None:
+    write_plan_atomic(plan, path)
+
+
+def _close(a: float, b: float) -> bool:
+    return math.isclose(a, b, rel_tol=1e-6, abs_tol=1e-9)
+
+
+def _in(v: float, levels: set[float]) -> bool:
+    return any(_close(v, x) for x in levels)
+
+
+def calibration_problems(plan: Plan) -> list[str]:
+    """Every number of the plan that the installed calibration's levels do not produce."""
+    from costream_compiler.controller_compiler import damping
+    from costream_compiler.profiles import load_calibration
+
+    cal = load_calibration(plan.platform.id)
+    out: list[str] = []
+
+    def level(path: str, v: float | None, levels: set[float], what: str) -> None:
+        if v is not None and not _in(v, levels):
+            shown = ", ".join(f"{x:g}" for x in sorted(levels))
+            out.append(f"{path} = {v:.6g} is not a calibrated {what} (levels: {shown})")
+
+    def equal(path: str, v: float, want: float) -> None:
+        if not _close(v, want):
+            out.append(f"{path} = {v:.6g}; the calibration gives {want:.6g}")
+
+    k_t, k_r = (
+        set(cal.stiffness["translation_npm"].values()),
+        set(cal.stiffness["rotation_nmprad"].values()),
     )
-
-
-def plan_hash(plan: dict[str, Any]) -> str:
-    body = {k: v for k, v in plan.items() if k != "plan_sha256"}
-    return hashlib.sha256(canonical_json(body).encode("utf-8")).hexdigest()
-
-
-def seal(plan: dict[str, Any]) -> dict[str, Any]:
-    _check_finite(plan)
-    out = dict(plan)
-    out["plan_sha256"] = plan_hash(out)
+    adm = cal.admittance
+    forces = {v for v in cal.force_limit_n.values() if v is not None}
+    targets = set(cal.force_target_n.values()) | {0.0}
+    g = cal.gripper
+    for k, s in enumerate(plan.stages):
+        p = f"stages[{k}]"
+        ct = s.controller
+        for i, kv in enumerate(ct.stiffness):
+            level(
+                f"{p}.controller.stiffness[{i}] ({AXES[i]})",
+                kv,
+                k_r if _ROT[i] else k_t,
+                "stiffness",
+            )
+        for i, (d, want) in enumerate(
+            zip(ct.damping, damping(list(ct.stiffness), cal), strict=True)
+        ):
+            equal(f"{p}.controller.damping[{i}] ({AXES[i]})", d, want)
+        for name, unit_t, unit_r in (
+            ("mass", "translation_kg", "rotation_kgm2"),
+            ("damping", "translation_nspm", "rotation_nmsprad"),
+            ("stiffness", "translation_npm", "rotation_nmprad"),
+            ("max_correction", "translation_m", "rotation_rad"),
+        ):
+            for i, v in enumerate(getattr(ct.admittance, name)):
+                equal(
+                    f"{p}.controller.admittance.{name}[{i}]",
+                    v,
+                    adm[name][unit_r if _ROT[i] else unit_t],
+                )
+        for i, v in enumerate(ct.force_target):
+            level(f"{p}.controller.force_target[{i}]", abs(v), targets, "force target")
+        equal(
+            f"{p}.controller.error_clip.translation_m",
+            ct.error_clip.translation_m,
+            cal.error_clip.translation_m,
+        )
+        equal(
+            f"{p}.controller.error_clip.rotation_rad",
+            ct.error_clip.rotation_rad,
+            cal.error_clip.rotation_rad,
+        )
+        equal(
+            f"{p}.controller.nullspace_stiffness",
+            ct.nullspace_stiffness,
+            cal.nullspace_stiffness_nmprad,
+        )
+        b = s.bounds
+        level(f"{p}.bounds.force_n", b.force_n, forces, "force limit")
+        level(
+            f"{p}.bounds.torque_nm", b.torque_nm, set(cal.torque_limit_nm.values()), "torque limit"
+        )
+        level(
+            f"{p}.bounds.residual_translation_m",
+            b.residual_translation_m,
+            {r.translation_m for r in cal.residual_bounds.values()},
+            "residual bound",
+        )
+        level(
+            f"{p}.bounds.residual_rotation_rad",
+            b.residual_rotation_rad,
+            {r.rotation_rad for r in cal.residual_bounds.values()},
+            "residual bound",
+        )
+        st = cal.stage_timeout
+        equal(
+            f"{p}.bounds.timeout_s", b.timeout_s, st["factor"] * s.motion.duration_s + st["extra_s"]
+        )
+        cp = s.composition
+        for key in ("anchor", "motion", "residual"):
+            equal(
+                f"{p}.composition.staleness_s.{key}",
+                getattr(cp.staleness_s, key),
+                cal.staleness_s[key],
+            )
+        for key in ("translation_mps", "rotation_radps"):
+            equal(
+                f"{p}.composition.residual_rate.{key}",
+                getattr(cp.residual_rate, key),
+                cal.residual_rate[key],
+            )
+        for i, gd in enumerate(s.guards.failure):
+            gp = f"{p}.guards.failure[{i}]"
+            if gd.type == "excess_force":
+                equal(f"{gp}.force_n", gd.force_n, b.force_n)
+            elif gd.type == "excess_torque":
+                equal(f"{gp}.torque_nm", gd.torque_nm, b.torque_nm)
+            elif gd.type == "timeout":
+                equal(f"{gp}.timeout_s", gd.timeout_s, b.timeout_s)
+            elif gd.type == "joint_limit":
+                equal(f"{gp}.margin_rad", gd.margin_rad, cal.joint_limit_margin_rad)
+            elif gd.type == "slip":
+                equal(f"{gp}.translation_m", gd.translation_m, cal.slip_threshold.translation_m)
+                equal(f"{gp}.rotation_rad", gd.rotation_rad, cal.slip_threshold.rotation_rad)
+        for i, r in enumerate(s.recovery):
+            if r.action != "safe_stop":
+                equal(f"{p}.recovery[{i}].back_off_m", r.back_off_m, cal.back_off_m)
+                level(
+                    f"{p}.recovery[{i}].max_retries",
+                    r.max_retries,
+                    set(cal.retries.values()),
+                    "retry count",
+                )
+        gr = s.gripper
+        level(
+            f"{p}.gripper.force_n",
+            gr.force_n,
+            {g["grasp_force_n"], g["release_force_n"]},
+            "gripper force",
+        )
+    pg = plan.platform.gripper
+    for key in ("open_width_m", "grasp_force_n", "release_force_n", "holding_min_width_m"):
+        equal(f"platform.gripper.{key}", getattr(pg, key), g[key])
+    equal("platform.control_rate_hz", plan.platform.control_rate_hz, cal.hardware.control_rate_hz)
     return out
 
 
-def write_atomic(path: Path, text: str) -> None:
-    """Write via a temp file in the same folder and rename: never a partial file."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file normal permissions
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+def verify_calibration(plan: Plan, source: str = "plan") -> None:
+    """Refuse a plan for a platform without a calibration here, compiled against another
+    calibration, or carrying numbers its calibration's levels do not produce."""
+    from costream_compiler.profiles import available_platforms, calibration_sha256
 
-
-def write_plan(plan: dict[str, Any], path: Path) -> None:
-    write_atomic(path, canonical_json(plan) + "\n")
-
-
-def read_plan(path: Path) -> dict[str, Any]:
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise PlanVerificationError("missing", f"{path}: plan file not found") from None
-    except UnicodeDecodeError:
-        raise PlanVerificationError("not-json", f"{path}: not a UTF-8 JSON plan") from None
-    try:
-        plan = json.loads(text)
-    except json.JSONDecodeError as e:
-        raise PlanVerificationError(
-            "not-json", f"{path}:{e.lineno}:{e.colno}: not valid JSON: {e.msg}"
-        ) from None
-    if not isinstance(plan, dict):
-        raise PlanVerificationError("not-json", f"{path}: a plan is a JSON object")
-    return plan
-
-
-def verify_plan(
-    plan: dict[str, Any], source: str = "plan", check_calibration: bool = True
-) -> dict[str, Any]:
-    """Refuse an unknown schema version, a tampered plan, or one for another calibration."""
-    version = plan.get("schema_version")
-    if version not in SUPPORTED_SCHEMA_VERSIONS:
-        raise PlanVerificationError(
-            "schema-version",
-            f"{source}: unknown plan schema version {version!r}; this runtime reads "
-            f"{', '.join(SUPPORTED_SCHEMA_VERSIONS)} (recompile the task)",
+    platform = plan.platform.id
+    if platform not in available_platforms():
+        raise PlanError(
+            "platform",
+            f"{source}: plan was compiled for platform {platform!r}, which has no "
+            f"calibration here; available: {', '.join(available_platforms())}",
         )
-    stored = plan.get("plan_sha256")
-    actual = plan_hash(plan)
-    if stored != actual:
-        raise PlanVerificationError(
-            "tampered",
-            f"{source}: plan hash mismatch (stored {str(stored)[:12]}…, content "
-            f"{actual[:12]}…): the plan was modified after compilation; recompile it",
+    want = calibration_sha256(platform)
+    if plan.platform.calibration_sha256 != want:
+        raise PlanError(
+            "calibration",
+            f"{source}: plan was compiled against calibration "
+            f"{plan.platform.calibration_sha256[:12]}… of '{platform}' but the installed "
+            f"calibration is {want[:12]}…; recompile",
         )
-    if check_calibration:
-        from costream_compiler.profiles import available_platforms, calibration_sha256
-
-        platform = plan.get("platform", {}).get("id")
-        if platform not in available_platforms():
-            raise PlanVerificationError(
-                "platform",
-                f"{source}: plan was compiled for platform {platform!r}, which has no "
-                f"calibration here; available: {', '.join(available_platforms())}",
-            )
-        want = calibration_sha256(platform)
-        got = plan["platform"].get("calibration_sha256")
-        if got != want:
-            raise PlanVerificationError(
-                "calibration",
-                f"{source}: plan was compiled against calibration {str(got)[:12]}… of "
-                f"'{platform}' but the installed calibration is {want[:12]}…; recompile",
-            )
-    return plan
-
-
-def load_verified_plan(path: Path, platform: str | None = None) -> dict[str, Any]:
-    plan = verify_plan(read_plan(path), str(path))
-    if platform is not None and plan["platform"]["id"] != platform:
-        raise PlanVerificationError(
-            "platform", f"{path}: plan is for platform '{plan['platform']['id']}', not '{platform}'"
+    problems = calibration_problems(plan)
+    if problems:
+        raise PlanError(
+            "calibration",
+            f"{source}: {len(problems)} number(s) that the calibration of '{platform}' does "
+            "not produce (the plan was edited and resealed?)",
+            problems,
         )
+
+
+def load_verified_plan(
+    path: Path, platform: str | None = None, public_key: Path | None = None
+) -> Plan:
+    """What ``verify``, ``explain`` and ``run`` trust: the runtime's checks (hash, structure,
+    safety envelope, optional signature) and the installed calibration's."""
+    from costream_runtime.trust import load_trusted_plan
+
+    plan = load_trusted_plan(path, platform=platform, public_key=public_key)
+    verify_calibration(plan, str(path))
     return plan

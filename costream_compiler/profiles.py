@@ -74,6 +74,7 @@ class Hardware(StrictModel):
     dh_d_m: Vec7
     dh_alpha_rad: Vec7
     flange_d_m: float
+    hand_yaw_rad: float
     tcp_offset_m: float
 
 

@@ -65,22 +65,32 @@ def grounding_problem(stage: StageBase, task_frame: str, res: FrameResolver) -> 
     return out
 
 
+def _no_solve(method: str, source: str, frame: str | None, problem: list) -> dict[str, Any]:
+    """The grounding record of an anchor that needed no solve (taken as it is)."""
+    return {
+        "method": method,
+        "source": source,
+        "frame": frame,
+        "converged": True,
+        "cost": 0.0,
+        "iterations": 0,
+        "tolerance": 0.0,
+        "terms": [],
+        "problem": problem,
+    }
+
+
 def _ground(
     stage: StageBase, res: FrameResolver, ctx: StageContext, T_W_tool: SE3, locate
 ) -> tuple[SE3, dict[str, Any]]:  # type: ignore[no-untyped-def]
     task_frame = stage.frames.task_frame or getattr(stage, "target", None)
     if stage.frames.grounding == "current_pose" or task_frame is None:
-        return ctx.T_W_tcp, {"method": "current_pose", "source": "current_pose", "problem": []}
+        return ctx.T_W_tcp, _no_solve("current_pose", "current_pose", None, [])
     from costream_plan.grounding import problem as gp
 
     problem = grounding_problem(stage, task_frame, res)
     if not stage.objective.residuals:
-        return res.pose(task_frame), {
-            "method": "exact",
-            "source": stage.frames.grounding,
-            "frame": task_frame,
-            "problem": problem,
-        }
+        return res.pose(task_frame), _no_solve("exact", stage.frames.grounding, task_frame, problem)
     from costream_plan import grounding as g
 
     terms = gp.build_terms(problem, res.pose)
@@ -148,9 +158,9 @@ def _motion(
     dwell = cal.dwell_s[p.dwell or "short"]
     if name == "min_jerk_to":
         if stage.kind == "home":  # type: ignore[attr-defined]
-            from costream_compiler.kinematics import panda_tcp_pose
+            from costream_compiler.kinematics import calibrated_tcp_pose
 
-            goal = T_W_I.inverse() @ panda_tcp_pose(np.array(cal.home_q))
+            goal = T_W_I.inverse() @ calibrated_tcp_pose(np.array(cal.home_q), cal)
         elif stage.kind == "retreat":  # type: ignore[attr-defined]
             goal = T_I_tool_start @ SE3.from_translation([0, 0, -(p.retreat_m or 0.0)])
         else:

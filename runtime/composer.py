@@ -28,11 +28,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
-from costream_plan.quat import qmul
+from costream_plan.model import Fallback, Stage, Staleness
+from costream_plan.quat import qconj, qexp, qlog, qmul, qrotate
 from costream_plan.se3 import SE3, quat_wxyz_to_matrix, so3_exp, so3_log
 from costream_plan.trajectory import SampledTrajectory
 
@@ -56,36 +56,69 @@ class Composed:
     safe_stop: bool
 
 
+def owned_motion(stage: Stage) -> tuple[np.ndarray, np.ndarray]:
+    """The stage's nominal samples restricted to the axes its motion behavior owns.
+
+    Ownership ``O^k`` gives each axis of the composition frame to the nominal motion, the
+    tactile residual or the force loop. On an axis the motion does not own, the nominal
+    motion holds its start: the tool's displacement from its start pose (translation and
+    rotation vector, in the composition frame's axes: the task frame, the world, or the
+    tool at the stage's start) is zeroed there, and the TCP samples are rebuilt from the
+    projected tool poses. Returns TCP positions ``(N, 3)`` and quaternions ``(N, 4)`` in I.
+    """
+    pos = np.asarray(stage.motion.pos, dtype=float)
+    quat = np.asarray(stage.motion.quat_wxyz, dtype=float)
+    mask = np.asarray(stage.composition.owned.mask("motion"), dtype=bool)
+    if mask.all() or len(pos) == 1:
+        return pos, quat
+    T_tcp_tool = stage.T_tool_tcp.to_se3().inverse()
+    t_tcp_tool, q_tcp_tool = T_tcp_tool.translation, T_tcp_tool.quat_wxyz
+    # tool poses in I
+    p_tool = pos + qrotate(quat, np.broadcast_to(t_tcp_tool, pos.shape))
+    q_tool = qmul(quat, np.broadcast_to(q_tcp_tool, quat.shape))
+    frame = stage.composition.frame
+    if frame == "task":
+        R_I_F = np.eye(3)
+    elif frame == "world":
+        R_I_F = stage.anchor.to_se3().rotation.T
+    else:  # the tool's axes at the stage's start
+        R_I_F = quat_wxyz_to_matrix(q_tool[0])
+    dp_F = (p_tool - p_tool[0]) @ R_I_F
+    dp_F[:, ~mask[:3]] = 0.0
+    w_F = qlog(qmul(q_tool, qconj(q_tool[0])[None, :])) @ R_I_F
+    w_F[:, ~mask[3:]] = 0.0
+    p_tool = p_tool[0] + dp_F @ R_I_F.T
+    q_tool = qmul(qexp(w_F @ R_I_F.T), np.broadcast_to(q_tool[0], q_tool.shape))
+    # back to the TCP: T_I_tcp = T_I_tool · T_tool_tcp
+    q_tcp = qmul(q_tool, np.broadcast_to(qconj(q_tcp_tool), q_tool.shape))
+    p_tcp = p_tool - qrotate(q_tcp, np.broadcast_to(t_tcp_tool, p_tool.shape))
+    return p_tcp, q_tcp
+
+
 class Composer:
     """Composes one stage's command from its anchor, nominal motion and residual."""
 
-    def __init__(self, stage: dict[str, Any]) -> None:
-        m = stage["motion"]
-        self.trajectory = SampledTrajectory(
-            np.asarray(m["t"]), np.asarray(m["pos"]), np.asarray(m["quat_wxyz"])
-        )
-        comp = stage["composition"]
-        self.frame: str = comp["frame"]
-        self.residual_mask = np.asarray(comp["residual_axes"], dtype=float)
-        self.fallback: dict[str, str] = comp["fallback"]
-        self.staleness_s: dict[str, float] = comp["staleness_s"]
-        b = stage["bounds"]
-        self.max_residual_m = float(b["residual_translation_m"])
-        self.max_residual_rad = float(b["residual_rotation_rad"])
-        self.T_tcp_tool = SE3.from_dict(stage["T_tool_tcp"]).inverse()
-        self.last_anchor: SE3 = SE3.from_dict(stage["anchor"])
+    def __init__(self, stage: Stage) -> None:
+        pos, quat = owned_motion(stage)
+        self.trajectory = SampledTrajectory(np.asarray(stage.motion.t), pos, quat)
+        comp = stage.composition
+        self.frame: str = comp.frame
+        self.residual_mask = np.asarray(comp.owned.mask("residual"), dtype=float)
+        self.fallback: Fallback = comp.fallback
+        self.staleness_s: Staleness = comp.staleness_s
+        b = stage.bounds
+        self.max_residual_m = float(b.residual_translation_m)
+        self.max_residual_rad = float(b.residual_rotation_rad)
+        self.T_tcp_tool = stage.T_tool_tcp.to_se3().inverse()
+        self.last_anchor: SE3 = stage.anchor.to_se3()
         self.last_residual_F = np.zeros(6)
         self.last_cmd: SE3 | None = None
         self.last_nom: SE3 | None = None
         self._world_for: SE3 | None = None
         self._world: SampledTrajectory | None = None
         self._has_residual_axes = bool(self.residual_mask.any())
-        rate = comp.get("residual_rate")
-        self._rate = (
-            None
-            if rate is None
-            else (float(rate["translation_mps"]), float(rate["rotation_radps"]))
-        )
+        rate = comp.residual_rate
+        self._rate = (float(rate.translation_mps), float(rate.rotation_radps))
         self._xi_applied = np.zeros(6)
         self._t_last: float | None = None
         self._zero6 = np.zeros(6)
@@ -176,10 +209,10 @@ class Composer:
         fallbacks: list[str] = []
         safe_stop = False
         # --- anchor: latched, with staleness ---------------------------------------------
-        if anchor.value is None or now_s - anchor.stamp_s > self.staleness_s["anchor"]:
-            if self.fallback["anchor"] == "safe_stop":
+        if anchor.value is None or now_s - anchor.stamp_s > self.staleness_s.anchor:
+            if self.fallback.anchor == "safe_stop":
                 safe_stop = True
-            fallbacks.append("anchor_stale->" + self.fallback["anchor"])
+            fallbacks.append("anchor_stale->" + self.fallback.anchor)
             T_W_I = self.last_anchor
         else:
             T_W_I = anchor.value
@@ -191,8 +224,8 @@ class Composer:
                 raise ValueError("non-finite motion sample")
             T_W_nom = SE3._fast(quat_wxyz_to_matrix(q), p)
         except (ValueError, IndexError):
-            fallbacks.append("motion_missing->" + self.fallback["motion"])
-            safe_stop = safe_stop or self.fallback["motion"] == "safe_stop"
+            fallbacks.append("motion_missing->" + self.fallback.motion)
+            safe_stop = safe_stop or self.fallback.motion == "safe_stop"
             # hold the last nominal pose (not the last command: a residual re-applied on top
             # of the last command every tick would drift by ΔT per tick)
             T_W_nom = self.last_nom if self.last_nom is not None else T_W_I
@@ -202,11 +235,11 @@ class Composer:
         elif (
             residual is None
             or residual.value is None
-            or (now_s - residual.stamp_s > self.staleness_s["residual"])
+            or (now_s - residual.stamp_s > self.staleness_s.residual)
         ):
             if residual is not None and self.residual_mask.any():
-                fallbacks.append("residual_stale->" + self.fallback["residual"])
-            xi = self.last_residual_F if self.fallback["residual"] == "hold_last" else np.zeros(6)
+                fallbacks.append("residual_stale->" + self.fallback.residual)
+            xi = self.last_residual_F if self.fallback.residual == "hold_last" else np.zeros(6)
         else:
             T_tcp_F = self._frame_in_tcp(T_W_nom, T_W_I)
             xi = self.project(residual.value, T_tcp_F)

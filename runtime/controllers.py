@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from costream_plan.model import Controller, Ownership
 from costream_plan.se3 import SE3, so3_exp, so3_log
 
 _EPS6 = 1e-6 * np.eye(6)
@@ -62,14 +63,14 @@ def _block_rot(R: np.ndarray) -> np.ndarray:
 class CartesianImpedance:
     """Torque-level Cartesian impedance with gains in the composition frame's axes."""
 
-    def __init__(self, ctrl: dict[str, Any]) -> None:
-        self.K = np.asarray(ctrl["stiffness"], dtype=float)
-        self.D = np.asarray(ctrl["damping"], dtype=float)
-        self.clip_m = float(ctrl["error_clip"]["translation_m"])
-        self.clip_rad = float(ctrl["error_clip"]["rotation_rad"])
-        self.k_ns = float(ctrl["nullspace_stiffness"])
+    def __init__(self, ctrl: Controller) -> None:
+        self.K = np.asarray(ctrl.stiffness, dtype=float)
+        self.D = np.asarray(ctrl.damping, dtype=float)
+        self.clip_m = float(ctrl.error_clip.translation_m)
+        self.clip_rad = float(ctrl.error_clip.rotation_rad)
+        self.k_ns = float(ctrl.nullspace_stiffness)
         self.d_ns = 2.0 * math.sqrt(self.k_ns)
-        self.q_ns = np.asarray(ctrl["nullspace_posture_q"], dtype=float)
+        self.q_ns = np.asarray(ctrl.nullspace_posture_q, dtype=float)
         self._R_gain: np.ndarray | None = None
         self._KW = np.diag(self.K)
         self._DW = np.diag(self.D)
@@ -127,17 +128,27 @@ class CartesianImpedance:
         return J.T @ F + nle + tau_ns
 
 
-class Admittance:
-    """Bounded pose correction from the measured wrench on the admittance axes."""
+def admittance_axes(ctrl: Controller, ownership: Ownership) -> np.ndarray:
+    """Where the admittance loop runs: the compliant axes of an admittance profile that the
+    composition's ownership gives to the force loop (paper, Sec. "Controller Compiler")."""
+    if ctrl.mode != "admittance":
+        return np.zeros(6, dtype=bool)
+    return np.asarray(ctrl.compliant_axes, dtype=bool) & np.asarray(ownership.mask("force"))
 
-    def __init__(self, ctrl: dict[str, Any], dt_s: float) -> None:
-        self.axes = np.asarray(ctrl["admittance_axes"], dtype=bool)
-        a = ctrl["admittance"]
-        self.M = np.asarray(a["mass"], dtype=float)
-        self.Dm = np.asarray(a["damping"], dtype=float)
-        self.Km = np.asarray(a["stiffness"], dtype=float)
-        self.max_corr = np.asarray(a["max_correction"], dtype=float)
-        self.F_target = np.asarray(ctrl["force_target"], dtype=float)
+
+class Admittance:
+    """Bounded pose correction from the measured wrench on the admittance axes.
+
+    The force target acts on the force loop's axes only (zero elsewhere)."""
+
+    def __init__(self, ctrl: Controller, ownership: Ownership, dt_s: float) -> None:
+        self.axes = admittance_axes(ctrl, ownership)
+        a = ctrl.admittance
+        self.M = np.asarray(a.mass, dtype=float)
+        self.Dm = np.asarray(a.damping, dtype=float)
+        self.Km = np.asarray(a.stiffness, dtype=float)
+        self.max_corr = np.asarray(a.max_correction, dtype=float)
+        self.F_target = np.where(self.axes, np.asarray(ctrl.force_target, dtype=float), 0.0)
         self.dt = dt_s
         self.x = np.zeros(6)
         self.active = bool(self.axes.any())

@@ -20,10 +20,12 @@ from typing import Any
 
 import numpy as np
 
+from costream_plan.model import Plan, Stage
 from costream_plan.se3 import SE3
 from costream_runtime.backend import Backend, Command
 from costream_runtime.composer import Composer, Stamped
 from costream_runtime.controllers import CartesianImpedance, TorqueSafety
+from costream_runtime.envelope import load_envelope
 from costream_runtime.guards import Observation
 from costream_runtime.recorder import Recorder
 from costream_runtime.robot_model import RobotModel
@@ -65,7 +67,7 @@ def _dist(a: np.ndarray, b: np.ndarray) -> float:
 class Hooks:
     """Optional per-tick callbacks (perturbations in sim, progress display)."""
 
-    def on_tick(self, stage: dict[str, Any], t_stage_s: float, now_s: float) -> None: ...
+    def on_tick(self, stage: Stage, t_stage_s: float, now_s: float) -> None: ...
 
     def on_event(self, event: Event) -> None: ...
 
@@ -75,7 +77,7 @@ class Executor:
 
     def __init__(
         self,
-        plan: dict[str, Any],
+        plan: Plan,
         backend: Backend,
         model: RobotModel,
         recorder: Recorder,
@@ -91,15 +93,19 @@ class Executor:
         self.ablate = ablate_reactive
         self.hooks = hooks or Hooks()
         self.perception = perception  # re-observation for the `reground` recovery
-        self.safety = TorqueSafety(plan["platform"]["limits"], self.dt)
+        #: torque and torque-rate limits from the runtime's safety envelope, never the plan
+        self.envelope = load_envelope(plan.platform.id)
+        self.safety = TorqueSafety(self.envelope.torque_limits(), self.dt)
         self.F_filt = np.zeros(6)
-        g = plan["platform"]["gripper"]
-        w0 = float(plan["scene"]["robot"].get("gripper_width", g["open_width_m"]))
-        self.gripper = {"command": "keep", "width_m": w0, "force_n": g["release_force_n"]}
+        g = plan.platform.gripper
+        w0 = float(plan.scene.robot.gripper_width)
+        self.gripper = {"command": "keep", "width_m": w0, "force_n": g.release_force_n}
         self._width_hist: list[float] = []
         self.result = ExecutionResult()
         self.peak_force = 0.0
-        self._q_min, self._q_max = model.q_min, model.q_max
+        # the tighter of the robot model's and the envelope's joint ranges
+        self._q_min = np.maximum(model.q_min, self.envelope.q_min)
+        self._q_max = np.minimum(model.q_max, self.envelope.q_max)
         self._tick = 0
         self._t_tick_ns = 0
         #: set to a list to record each tick's control time (ns, state in -> command out)
@@ -134,10 +140,10 @@ class Executor:
         # Everything allocated so far (models, plan, world) lives for the whole run: move it
         # out of the garbage collector's reach so collections during the 1 kHz loop stay short.
         # Every stage's tick is built now, so that a stage change costs no control tick.
-        ticks = [self.stage_tick(stage) for stage in self.plan["stages"]]
+        ticks = [self.stage_tick(stage) for stage in self.plan.stages]
         gc.collect()
         gc.freeze()
-        for stage, tick in zip(self.plan["stages"], ticks, strict=True):
+        for stage, tick in zip(self.plan.stages, ticks, strict=True):
             res = self.run_stage(stage, tick)
             self.result.stages.append(res)
             if res.outcome != "done":
@@ -147,7 +153,7 @@ class Executor:
         self.result.completed = True
         return self.result
 
-    def stage_tick(self, stage: dict[str, Any]) -> StageTick:
+    def stage_tick(self, stage: Stage) -> StageTick:
         """The control tick of one stage (compiled or the Python reference)."""
         return make_tick(
             stage,
@@ -159,7 +165,7 @@ class Executor:
             kind=self.tick_kind,
         )
 
-    def run_stage(self, stage: dict[str, Any], tick: StageTick | None = None) -> StageResult:
+    def run_stage(self, stage: Stage, tick: StageTick | None = None) -> StageResult:
         tick = tick or self.stage_tick(stage)
         T_W_I = tick.T_W_I
         frame = tick.frame
@@ -173,36 +179,32 @@ class Executor:
         sup = Supervisor(stage)
         t0 = t_begin = s.t_s  # t0 restarts with each recovery attempt, t_begin does not
         needs_gripper = any(
-            g["type"] in ("object_in_gripper", "released") for g in stage["guards"]["success"]
+            g.type in ("object_in_gripper", "released") for g in stage.guards.success
         )
         T_tcp_tool = tick.T_tcp_tool
         anchor = Stamped(T_W_I, t0)
-        grip = stage["gripper"]
-        if grip["command"] == "open":
-            self.gripper = dict(grip)
-        holding = stage["held_object"] is not None and grip["command"] != "close"
+        grip = stage.gripper
+        if grip.command == "open":
+            self.gripper = grip.model_dump()
+        holding = stage.held_object is not None and grip.command != "close"
         use_tactile = (
             self.reactive is not None
             and not self.ablate
             and holding
             and self.reactive.T_tcp_s is not None
             and (
-                any(stage["composition"]["residual_axes"])
-                or any(g["type"] in ("slip", "lost_track") for g in stage["guards"]["failure"])
+                bool(stage.composition.owned.residual)
+                or bool(stage.guards.failure_types() & {"slip", "lost_track"})
             )
         )
         if use_tactile:
             self.reactive.next_t_s = t0
-        self._event(Event(t0, stage["name"], "stage_start", "", 0.0, stage["kind"]))
+        self._event(Event(t0, stage.name, "stage_start", "", 0.0, stage.kind))
         t_motion, backing_to = 0.0, None
         replay_to = -math.inf
-        has_no_progress = any(g["type"] == "no_progress" for g in stage["guards"]["failure"])
+        has_no_progress = "no_progress" in stage.guards.failure_types()
         min_lag_m = next(
-            (
-                float(g["min_advance_m"])
-                for g in stage["guards"]["failure"]
-                if g["type"] == "no_progress"
-            ),
+            (float(g.min_advance_m) for g in stage.guards.failure if g.type == "no_progress"),
             0.0,
         )
         residual: Stamped | None = None
@@ -229,7 +231,7 @@ class Executor:
         i_perr, i_fmag = OUT_INDEX["pose_err"][0], OUT_INDEX["fmag"][0]
         i_margin = OUT_INDEX["joint_margin"][0]
         rec_row = out[:LOG_COLUMNS]
-        stage_index = stage["index"]
+        stage_index = stage.index
         model, hooks, rec = self.model, self.hooks, self.rec
         while True:
             now = s.t_s
@@ -249,10 +251,10 @@ class Executor:
             # anchored nominal motion's own twist, reversed while backing off)
             tick.step(model, s.q, s.dq, t_motion, now, anchor, residual, backing_to is not None)
             # gripper
-            if grip["command"] == "close" and t_motion >= duration:
+            if grip.command == "close" and t_motion >= duration:
                 if self.gripper.get("command") != "close":
                     self._width_hist.clear()
-                self.gripper = dict(grip)
+                self.gripper = grip.model_dump()
             # guards; progress: the tool's position along the task frame's z (measured)
             progress = float(out[i_prog])
             peak = max(peak, float(out[i_fmag]))
@@ -285,34 +287,34 @@ class Executor:
             for ev in decision.events:
                 self._event(ev)
             if decision.action == "advance":
-                if grip["command"] == "close" and self.reactive is not None:
+                if grip.command == "close" and self.reactive is not None:
                     self.reactive.set_reference(now)
                 break
             if decision.action == "safe_stop":
                 tick.finish()
-                return StageResult(stage["name"], "safe_stop", t_begin, now, retries, peak)
+                return StageResult(stage.name, "safe_stop", t_begin, now, retries, peak)
             if decision.action == "recover":
                 retries += 1
                 rule = decision.rule or {}
-                back = float(rule["back_off_m"])
+                back = float(rule.back_off_m)
                 t_motion = min(t_motion, duration)  # rewind at once, no dead time
                 backing_to = self._rewind_time(comp, t_motion, progress - back, T_tcp_tool)
                 replay_to = progress  # no_progress waits until the replay gets back here
-                if rule.get("on") in STATE_GUARDS:
-                    sup.suppressed.add(rule["on"])
+                if rule.on in STATE_GUARDS:
+                    sup.suppressed.add(rule.on)
                 t0 = now  # each attempt gets the stage's full timeout
                 sup.restart(0.0)
                 tick.reset_admittance()
-                if rule.get("action") == "reground":
+                if rule.action == "reground":
                     new = self._reground(stage, T_W_I)
                     if new is not None:
                         moved_m, moved_rad = T_W_I.distance(new)
                         self._event(
                             Event(
                                 now,
-                                stage["name"],
+                                stage.name,
                                 "reground",
-                                decision.rule["on"],
+                                decision.rule.on,
                                 moved_m,
                                 f"anchor moved {moved_m * 1000:.2f} mm, "
                                 f"{math.degrees(moved_rad):.2f} deg",
@@ -332,12 +334,12 @@ class Executor:
             broken = 0 if tick.sense(model.raw_terms()[2], s.tau_ext) else broken + 1
         tick.finish()
         self.peak_force = max(self.peak_force, peak)
-        return StageResult(stage["name"], "done", t_begin, s.t_s, retries, peak)
+        return StageResult(stage.name, "done", t_begin, s.t_s, retries, peak)
 
-    def _reground(self, stage: dict[str, Any], T_W_I: SE3) -> SE3 | None:
+    def _reground(self, stage: Stage, T_W_I: SE3) -> SE3 | None:
         """Solve the stage's stored grounding problem again on freshly observed object poses
         (warm-started from the current anchor). None without a perception source."""
-        problem = stage["grounding"].get("problem")
+        problem = [t.model_dump(mode="json") for t in stage.grounding.problem]
         if self.perception is None or not problem:
             return None
         from costream_plan.grounding import solve
@@ -353,7 +355,7 @@ class Executor:
         terms = build_terms(problem, observe)
         if len(terms) == 1 and terms[0].kind == "frame_align":
             return terms[0].T_W_target
-        tol = float(stage["grounding"].get("tolerance", 1e-8))
+        tol = float(stage.grounding.tolerance)
         return solve(terms, warm_start=T_W_I, tolerance=max(tol, 1e-6)).T_W_I
 
     @staticmethod
@@ -372,7 +374,7 @@ class Executor:
         """Safe stop: hold the measured pose stiffly, zero residual, no admittance."""
         s = self._read()
         T_hold = self.model.T_W_tcp
-        ctrl = self.plan["stages"][0]["controller"]
+        ctrl = self.plan.stages[0].controller
         imp = CartesianImpedance(ctrl)
         imp.set_gain_frame(np.eye(3))
         n = int(duration_s / self.dt)

@@ -51,7 +51,8 @@ class GuardState:
     extra: dict[str, Any] = field(default_factory=dict)
 
 
-GuardFn = Callable[[Observation, dict[str, Any], GuardState], tuple[bool, float]]
+GuardFn = Callable[[Observation, Any, GuardState], tuple[bool, float]]
+"""A guard: the tick's observation, its plan packet (``costream_plan.model`` guard), its memory."""
 
 
 def _force(o: Observation) -> float:
@@ -60,82 +61,78 @@ def _force(o: Observation) -> float:
 
 
 # ---- success predicates --------------------------------------------------------------------
-def motion_done(o: Observation, g: dict[str, Any], s: GuardState) -> tuple[bool, float]:
+def motion_done(o: Observation, g: Any, s: GuardState) -> tuple[bool, float]:
     done = o.t_motion_s >= o.motion_duration_s and (
-        o.pose_error_m < g["pose_error_m"] or o.t_motion_s > o.motion_duration_s + g["settle_s"]
+        o.pose_error_m < g.pose_error_m or o.t_motion_s > o.motion_duration_s + g.settle_s
     )
     return done, o.t_motion_s
 
 
-def contact_made(o: Observation, g: dict[str, Any], s: GuardState) -> tuple[bool, float]:
+def contact_made(o: Observation, g: Any, s: GuardState) -> tuple[bool, float]:
     f = abs(float(o.F_ext_F[2]))
-    return f >= g["force_n"], f
+    return f >= g.force_n, f
 
 
-def depth_reached(o: Observation, g: dict[str, Any], s: GuardState) -> tuple[bool, float]:
-    return o.progress_m >= g["depth_m"] - g["tolerance_m"], o.progress_m
+def depth_reached(o: Observation, g: Any, s: GuardState) -> tuple[bool, float]:
+    return o.progress_m >= g.depth_m - g.tolerance_m, o.progress_m
 
 
-def object_in_gripper(o: Observation, g: dict[str, Any], s: GuardState) -> tuple[bool, float]:
-    ok = (
-        o.gripper_commanded == "close"
-        and o.gripper_settled
-        and o.gripper_width_m > g["min_width_m"]
-    )
+def object_in_gripper(o: Observation, g: Any, s: GuardState) -> tuple[bool, float]:
+    ok = o.gripper_commanded == "close" and o.gripper_settled and o.gripper_width_m > g.min_width_m
     return ok, o.gripper_width_m
 
 
-def released(o: Observation, g: dict[str, Any], s: GuardState) -> tuple[bool, float]:
-    return o.gripper_width_m >= g["min_width_m"] and o.gripper_settled, o.gripper_width_m
+def released(o: Observation, g: Any, s: GuardState) -> tuple[bool, float]:
+    return o.gripper_width_m >= g.min_width_m and o.gripper_settled, o.gripper_width_m
 
 
-def force_reached(o: Observation, g: dict[str, Any], s: GuardState) -> tuple[bool, float]:
+def force_reached(o: Observation, g: Any, s: GuardState) -> tuple[bool, float]:
     f = abs(float(o.F_ext_F[2]))
-    return f >= g["fraction"] * g["force_n"], f
+    return f >= g.fraction * g.force_n, f
 
 
 # ---- failures --------------------------------------------------------------------------------
-def excess_force(o: Observation, g: dict[str, Any], s: GuardState) -> tuple[bool, float]:
+def excess_force(o: Observation, g: Any, s: GuardState) -> tuple[bool, float]:
     f = _force(o)
-    return f > g["force_n"], f
+    return f > g.force_n, f
 
 
-def excess_torque(o: Observation, g: dict[str, Any], s: GuardState) -> tuple[bool, float]:
+def excess_torque(o: Observation, g: Any, s: GuardState) -> tuple[bool, float]:
     m = float(np.linalg.norm(o.F_ext_F[3:]))
-    return m > g["torque_nm"], m
+    return m > g.torque_nm, m
 
 
-def no_progress(o: Observation, g: dict[str, Any], s: GuardState) -> tuple[bool, float]:
-    if g.get("timeout_s") is None:
+def no_progress(o: Observation, g: Any, s: GuardState) -> tuple[bool, float]:
+    if g.timeout_s is None:
         return False, 0.0
-    if o.progress_m > s.best_progress_m + g["min_advance_m"]:
+    if o.progress_m > s.best_progress_m + g.min_advance_m:
         s.best_progress_m, s.t_best_s = o.progress_m, o.t_stage_s
     stalled = o.t_stage_s - s.t_best_s
-    return stalled > g["timeout_s"], stalled
+    return stalled > g.timeout_s, stalled
 
 
-def slip(o: Observation, g: dict[str, Any], s: GuardState) -> tuple[bool, float]:
-    fired = o.slip_m > g["translation_m"] or o.slip_rad > g["rotation_rad"]
-    return fired, max(o.slip_m / g["translation_m"], o.slip_rad / g["rotation_rad"])
+def slip(o: Observation, g: Any, s: GuardState) -> tuple[bool, float]:
+    fired = o.slip_m > g.translation_m or o.slip_rad > g.rotation_rad
+    return fired, max(o.slip_m / g.translation_m, o.slip_rad / g.rotation_rad)
 
 
-def joint_limit(o: Observation, g: dict[str, Any], s: GuardState) -> tuple[bool, float]:
+def joint_limit(o: Observation, g: Any, s: GuardState) -> tuple[bool, float]:
     margin = o.joint_margin_rad
     if margin is None:
         margin = float(np.minimum(o.q - o.q_min, o.q_max - o.q).min())
-    return margin < g["margin_rad"], margin
+    return margin < g.margin_rad, margin
 
 
-def timeout(o: Observation, g: dict[str, Any], s: GuardState) -> tuple[bool, float]:
-    return o.t_stage_s > g["timeout_s"], o.t_stage_s
+def timeout(o: Observation, g: Any, s: GuardState) -> tuple[bool, float]:
+    return o.t_stage_s > g.timeout_s, o.t_stage_s
 
 
-def lost_track(o: Observation, g: dict[str, Any], s: GuardState) -> tuple[bool, float]:
+def lost_track(o: Observation, g: Any, s: GuardState) -> tuple[bool, float]:
     return o.tactile_lost, float(o.tactile_lost)
 
 
-def grasp_lost(o: Observation, g: dict[str, Any], s: GuardState) -> tuple[bool, float]:
-    return o.holding and o.gripper_width_m < g["min_width_m"], o.gripper_width_m
+def grasp_lost(o: Observation, g: Any, s: GuardState) -> tuple[bool, float]:
+    return o.holding and o.gripper_width_m < g.min_width_m, o.gripper_width_m
 
 
 SUCCESS: dict[str, GuardFn] = {

@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from costream_plan.model import Plan, Stage
 from costream_plan.se3 import so3_log
 from costream_runtime.executor import Executor, Hooks
 from costream_runtime.supervisor import Event
@@ -79,16 +80,14 @@ def _parse_displace(text: str) -> tuple[str, list[float]]:
     return obj, d
 
 
-def world_scene(plan: dict[str, Any], opts: RunOptions) -> dict[str, Any]:
+def world_scene(plan: Plan, opts: RunOptions) -> dict[str, Any]:
     """The scene the simulated world is built from: the plan's, unless ``--displace`` moves
     an object (so the world differs from what the plan believes, as after a perception
     error or a bumped fixture)."""
+    scene = plan.scene.model_dump(mode="json")  # the world description (a fresh copy)
     if opts.displacement is None:
-        return plan["scene"]
-    import copy
-
+        return scene
     obj_id, d = opts.displacement
-    scene = copy.deepcopy(plan["scene"])
     ids = [o["id"] for o in scene["objects"]]
     if obj_id not in ids:
         raise ValueError(f"--displace: no object {obj_id!r}; valid choices: {', '.join(ids)}")
@@ -101,7 +100,7 @@ class _SimHooks(Hooks):
     """Perturbation (a torque pulse on the held object) and progress output."""
 
     def __init__(
-        self, backend: Any, plan: dict[str, Any], opts: RunOptions, echo: Callable[[str], None]
+        self, backend: Any, plan: Plan, opts: RunOptions, echo: Callable[[str], None]
     ) -> None:
         self.backend, self.opts, self.echo = backend, opts, echo
         self.p = opts.perturbation
@@ -117,17 +116,17 @@ class _SimHooks(Hooks):
         #: the world's ground truth the judge needs from during the run (sim only)
         self.record: Any | None = None
 
-    def on_tick(self, stage: dict[str, Any], t_stage_s: float, now_s: float) -> None:
+    def on_tick(self, stage: Stage, t_stage_s: float, now_s: float) -> None:
         if self.record:
-            self.record.sample(stage["index"])
+            self.record.sample(stage.index)
         if self.viewer is not None and now_s >= self._next_sync_s:
             self._next_sync_s = now_s + 1.0 / 60.0  # refresh the viewer at 60 Hz sim time
             self.viewer.sync()
         p = self.p
-        if p is None or self.done or stage["name"] != p.stage:
+        if p is None or self.done or stage.name != p.stage:
             return
-        if not self.active and t_stage_s >= p.t_s and stage["held_object"]:
-            self.obj = stage["held_object"]["id"]
+        if not self.active and t_stage_s >= p.t_s and stage.held_object:
+            self.obj = stage.held_object.id
             T_W_obj = self.backend.true_object_pose(self.obj)
             T_pad_obj = self.backend.true_T_pad_object(self.obj)
             # rotate about the pad normal (the axis through both fingers): the object pivots
@@ -169,7 +168,7 @@ class _SimHooks(Hooks):
 
 
 def run_plan_sim(
-    plan: dict[str, Any], opts: RunOptions, echo: Callable[[str], None] = print
+    plan: Plan, opts: RunOptions, echo: Callable[[str], None] = print
 ) -> dict[str, Any]:
     from costream_runtime.reactive import SimTactileSource, TactileResidual, shape_for
     from costream_runtime.recorder import Recorder
@@ -178,14 +177,13 @@ def run_plan_sim(
     from costream_runtime.sim.perception import SimPerception
     from costream_runtime.success import WorldRecord, judge
 
-    backend = MujocoBackend(
-        world_scene(plan, opts), seed=opts.seed, torque_noise_std_Nm=opts.torque_noise_std_Nm
-    )
+    world = world_scene(plan, opts)
+    backend = MujocoBackend(world, seed=opts.seed, torque_noise_std_Nm=opts.torque_noise_std_Nm)
     model = RobotModel.load()
     reactive = None
-    held_ids = {s["held_object"]["id"] for s in plan["stages"] if s["held_object"]}
+    held_ids = {s.held_object.id for s in plan.stages if s.held_object}
     if held_ids and opts.ablate != "reactive":
-        obj = next(o for o in plan["scene"]["objects"] if o["id"] in held_ids)
+        obj = next(o for o in world["objects"] if o["id"] in held_ids)
         shape = shape_for(obj)
         if shape is not None:
             reactive = TactileResidual(SimTactileSource(backend, obj["id"], shape, opts.seed))
@@ -204,12 +202,12 @@ def run_plan_sim(
         reactive=reactive,
         ablate_reactive=opts.ablate == "reactive",
         hooks=hooks,
-        perception=SimPerception(backend, plan["scene"], opts.seed),
+        perception=SimPerception(backend, world, opts.seed),
         tick=opts.tick,
     )
     if opts.verbose:
         echo(
-            f"running {len(plan['stages'])} stages in simulation (seed {opts.seed}"
+            f"running {len(plan.stages)} stages in simulation (seed {opts.seed}"
             f"{', reactive ablated' if opts.ablate else ''}"
             f"{', perturb ' + opts.perturb if opts.perturb else ''})"
         )
@@ -219,13 +217,13 @@ def run_plan_sim(
     world = judge(plan, backend, hooks.record)
     sim_s = float(backend.read().t_s)
     summary = {
-        "plan_sha256": plan["plan_sha256"],
+        "plan_sha256": plan.plan_sha256,
         "seed": opts.seed,
         "ablate": opts.ablate,
         "perturb": opts.perturb,
         "perturbation_applied_deg": round(math.degrees(hooks.applied_rad), 3),
         "stages_done": sum(1 for s in result.stages if s.outcome == "done"),
-        "stages_total": len(plan["stages"]),
+        "stages_total": len(plan.stages),
         "stages": [
             {
                 "name": s.name,

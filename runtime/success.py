@@ -21,6 +21,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from costream_plan.model import Plan, Stage
 from costream_plan.se3 import SE3
 
 INSERT_DEPTH_FRACTION = 0.75  # at least 75% of the planned depth
@@ -35,10 +36,10 @@ class WorldRecord:
     stage. :meth:`sample` is called by the simulation once per tick (sim only; the
     controller never sees any of it)."""
 
-    def __init__(self, plan: dict[str, Any], backend: Any) -> None:
+    def __init__(self, plan: Plan, backend: Any) -> None:
         self.model, self.data = backend.model, backend.data
         known = getattr(backend.info, "buttons", {})
-        refs = {st["target"] for st in plan["stages"] if st["kind"] == "press"}
+        refs = {st.target for st in plan.stages if st.kind == "press"}
         self.buttons = {ref: known[ref] for ref in sorted(refs) if ref in known}
         self.max_travel_m = dict.fromkeys(self.buttons, -math.inf)
         #: per button: stage index -> peak |contact force| on the cap, N
@@ -82,43 +83,43 @@ def _part(scene: dict[str, Any], ref: str) -> tuple[dict[str, Any], dict[str, An
     return obj, next((p for p in parts if p["id"] == part), None)
 
 
-def _button_check(plan: dict[str, Any], st: dict[str, Any], record: WorldRecord) -> dict:
-    ref = st["target"]
+def _button_check(plan: Plan, st: Stage, record: WorldRecord) -> dict:
+    ref = st.target
     full = record.buttons[ref].travel_m
     travel, final = record.max_travel_m[ref], record.travel_m(ref)
-    stages = plan["stages"]
+    stages = plan.stages
     peaks = record.peak_force_n[ref]
-    over = [i for i, f in peaks.items() if f > stages[i]["bounds"]["force_n"]]
-    at = max(peaks, key=peaks.get) if peaks else st["index"]
+    over = [i for i, f in peaks.items() if f > stages[i].bounds.force_n]
+    at = max(peaks, key=peaks.get) if peaks else st.index
     ok = travel >= BUTTON_TRAVEL_FRACTION * full and final <= BUTTON_RELEASED_FRACTION * full
     return {
-        "stage": st["name"],
+        "stage": st.name,
         "target": ref,
         "travel_m": round(max(travel, final), 6),
         "full_travel_m": full,
         "final_travel_m": round(final, 6),
         "peak_contact_force_n": round(peaks.get(at, 0.0), 3),
-        "force_limit_n": stages[at]["bounds"]["force_n"],
+        "force_limit_n": stages[at].bounds.force_n,
         "ok": bool(ok and not over),
     }
 
 
-def judge(plan: dict[str, Any], backend: Any, record: WorldRecord | None = None) -> dict[str, Any]:
+def judge(plan: Plan, backend: Any, record: WorldRecord | None = None) -> dict[str, Any]:
     """Judge the run from the simulated world. ``record``: what the simulation sampled during
     the run (without it, a spring-loaded button is judged from the final state alone, which
     cannot show a press)."""
-    scene, checks = plan["scene"], []
+    scene, checks = plan.scene.model_dump(mode="json"), []
     if record is None:
         record = WorldRecord(plan, backend)
-        record.sample(len(plan["stages"]) - 1)
-    for st in plan["stages"]:
-        if st["kind"] == "press" and st["target"] in record.buttons:
+        record.sample(len(plan.stages) - 1)
+    for st in plan.stages:
+        if st.kind == "press" and st.target in record.buttons:
             checks.append(_button_check(plan, st, record))
             continue
-        if st["kind"] not in ("insert", "place", "press") or st["tool"] == "tcp":
+        if st.kind not in ("insert", "place", "press") or st.tool == "tcp" or st.target is None:
             continue
-        obj, tool_part = _part(scene, st["tool"])
-        tgt_obj, tgt = _part(scene, st["target"])
+        obj, tool_part = _part(scene, st.tool)
+        tgt_obj, tgt = _part(scene, st.target)
         T_W_obj = backend.true_object_pose(obj["id"])
         T_W_tool = T_W_obj @ SE3.from_dict(tool_part["pose"])
         T_W_tgt = backend.true_object_pose(tgt_obj["id"]) @ SE3.from_dict(tgt["pose"])
@@ -126,7 +127,7 @@ def judge(plan: dict[str, Any], backend: Any, record: WorldRecord | None = None)
         depth = float(rel.translation[2])
         lateral = float(np.linalg.norm(rel.translation[:2]))
         angle = math.degrees(math.acos(np.clip(rel.rotation[2, 2], -1.0, 1.0)))
-        want = float(st["goal_tool_I"]["pos"][2])
+        want = float(st.goal_tool_I.pos[2])
         radius = 0.5 * tgt.get("diameter", tgt.get("width", 0.0) or 0.0)
         ok = (
             depth >= INSERT_DEPTH_FRACTION * want
@@ -135,9 +136,9 @@ def judge(plan: dict[str, Any], backend: Any, record: WorldRecord | None = None)
         )
         checks.append(
             {
-                "stage": st["name"],
+                "stage": st.name,
                 "object": obj["id"],
-                "target": st["target"],
+                "target": st.target,
                 "depth_m": round(depth, 6),
                 "planned_depth_m": want,
                 "lateral_m": round(lateral, 6),
@@ -145,10 +146,10 @@ def judge(plan: dict[str, Any], backend: Any, record: WorldRecord | None = None)
                 "ok": bool(ok),
             }
         )
-    releases = [st for st in plan["stages"] if st["gripper"]["command"] == "open"]
+    releases = [st for st in plan.stages if st.gripper.command == "open"]
     if releases:
-        held = [st for st in plan["stages"] if st["gripper"]["command"] == "close"]
-        obj_id = held[-1]["held_object"]["id"] if held and held[-1]["held_object"] else None
+        held = [st for st in plan.stages if st.gripper.command == "close"]
+        obj_id = held[-1].held_object.id if held and held[-1].held_object else None
         if obj_id:
             in_hand = bool(backend.object_in_contact_with_fingers(obj_id))
             checks.append({"check": "released", "object": obj_id, "ok": not in_hand})

@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+from costream_plan.model import RecoveryRule, Stage
 from costream_runtime.guards import FAILURE, SUCCESS, GuardState, Observation
 
 
@@ -38,7 +39,7 @@ class Event:
 @dataclass(frozen=True)
 class Decision:
     action: str  # "continue" | "advance" | "recover" | "safe_stop"
-    rule: dict[str, Any] | None = None
+    rule: RecoveryRule | None = None
     events: tuple[Event, ...] = ()
 
 
@@ -48,11 +49,11 @@ CONTINUE = Decision("continue")
 class Supervisor:
     """Guards and recovery of one stage (a new one per stage)."""
 
-    def __init__(self, stage: dict[str, Any]) -> None:
-        self.name = stage["name"]
-        self.success = stage["guards"]["success"]
-        self.failure = stage["guards"]["failure"]
-        self.rules = {r["on"]: dict(r) for r in stage["recovery"]}
+    def __init__(self, stage: Stage) -> None:
+        self.name = stage.name
+        self.success = stage.guards.success
+        self.failure = stage.guards.failure
+        self.rules: dict[str, RecoveryRule] = {r.on: r for r in stage.recovery}
         self.retries_used: dict[str, int] = {}
         self.state = GuardState()
         self.last_values: dict[str, float] = {}
@@ -61,8 +62,8 @@ class Supervisor:
         #: retry budget on consecutive ticks
         self.suppressed: set[str] = set()
         # (name, guard function, thresholds), resolved once per stage for the 1 kHz loop
-        self._failure_fns = [(g["type"], FAILURE[g["type"]], g) for g in self.failure]
-        self._success_fns = [(g["type"], SUCCESS[g["type"]], g) for g in self.success]
+        self._failure_fns = [(g.type, FAILURE[g.type], g) for g in self.failure]
+        self._success_fns = [(g.type, SUCCESS[g.type], g) for g in self.success]
 
     def restart(self, t_stage_s: float) -> None:
         """After a recovery: forget progress memory so no_progress measures afresh."""
@@ -87,8 +88,8 @@ class Supervisor:
                 now_s,
                 self.name,
                 "success",
-                "+".join(g["type"] for g in self.success),
-                values[self.success[-1]["type"]],
+                "+".join(g.type for g in self.success),
+                values[self.success[-1].type],
             )
             return Decision("advance", events=(ev,))
         return CONTINUE
@@ -102,13 +103,13 @@ class Supervisor:
     def _on_failure(self, guard: str, value: float, now_s: float) -> Decision:
         fail = Event(now_s, self.name, "failure", guard, value)
         rule = self.rules.get(guard)
-        if rule is None or rule["action"] == "safe_stop":
+        if rule is None or rule.action == "safe_stop":
             why = "no recovery rule" if rule is None else "rule says safe_stop"
             return Decision(
                 "safe_stop", rule, (fail, Event(now_s, self.name, "safe_stop", guard, value, why))
             )
         used = self.retries_used.get(guard, 0)
-        if used >= rule.get("max_retries", 0):
+        if used >= rule.max_retries:
             return Decision(
                 "safe_stop",
                 rule,
@@ -136,7 +137,7 @@ class Supervisor:
                     "recovery",
                     guard,
                     value,
-                    f"{rule['action']} (attempt {used + 1}/{rule['max_retries']})",
+                    f"{rule.action} (attempt {used + 1}/{rule.max_retries})",
                 ),
             ),
         )

@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from costream_plan.model import Stage
 from costream_plan.se3 import SE3
 from costream_runtime.composer import Composer, Stamped
 from costream_runtime.controllers import (
@@ -95,30 +96,30 @@ class StageTick:
 
     def __init__(
         self,
-        stage: dict[str, Any],
+        stage: Stage,
         safety: TorqueSafety,
         F_filt: np.ndarray,
         dt_s: float,
         ablate_admittance: bool = False,
         q_limits: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> None:
-        T_W_I = SE3.from_dict(stage["anchor"])
+        T_W_I = stage.anchor.to_se3()
         inf = np.full(7, np.inf)
         self.q_min, self.q_max = (-inf, inf) if q_limits is None else q_limits
-        self.frame = stage["composition"]["frame"]
+        self.frame = stage.composition.frame
         # the composition frame's axes; a tool frame's are measured at the stage's start
         R_W_F = T_W_I.rotation if self.frame == "task" else np.eye(3)
         self.composer = Composer(stage)
-        self.impedance = CartesianImpedance(stage["controller"])
+        self.impedance = CartesianImpedance(stage.controller)
         self.impedance.set_gain_frame(R_W_F)
-        self.admittance = Admittance(stage["controller"], dt_s)
+        self.admittance = Admittance(stage.controller, stage.composition.owned, dt_s)
         if ablate_admittance:
             self.admittance.active = False
         self.safety = safety
         self.F_filt = F_filt  # carried across stages (the executor's array)
         self.F_bias = np.zeros(6)
         self.dt = dt_s
-        self.T_tcp_tool = SE3.from_dict(stage["T_tool_tcp"]).inverse()
+        self.T_tcp_tool = stage.T_tool_tcp.to_se3().inverse()
         self.out = np.zeros(OUT_SIZE)
         self.safe_stop = False  # the composer's fallback asked for a safe stop this tick
         for name, (o, n) in OUT_INDEX.items():
@@ -304,10 +305,10 @@ class CompiledTick(StageTick):
         self._s("t_last", math.nan)
         self._load_anchor()
         # the residual stream's staleness and fallbacks (decided here, applied in C)
-        self._stale_res = float(comp.staleness_s["residual"])
-        self._stale_anchor = float(comp.staleness_s["anchor"])
-        self._res_hold = comp.fallback["residual"] == "hold_last"
-        self._anchor_stop = comp.fallback["anchor"] == "safe_stop"
+        self._stale_res = float(comp.staleness_s.residual)
+        self._stale_anchor = float(comp.staleness_s.anchor)
+        self._res_hold = comp.fallback.residual == "hold_last"
+        self._anchor_stop = comp.fallback.anchor == "safe_stop"
         self._has_axes = comp.has_residual_axes
         self._res_value: SE3 | None = None
         self._get_F_filt = self._sv("F_filt")

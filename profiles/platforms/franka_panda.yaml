@@ -27,6 +27,7 @@ hardware:
   dh_alpha_rad: [0.0, -1.5707963267948966, 1.5707963267948966, 1.5707963267948966,
                  -1.5707963267948966, 1.5707963267948966, 1.5707963267948966]
   flange_d_m: 0.107
+  hand_yaw_rad: -0.7853981633974483   # the Franka Hand sits at -45 deg about the flange z
   tcp_offset_m: 0.1034
 
 # Cartesian stiffness per level. Ranges seen in practice (DESIGN §5): franka_ros example

@@ -1,4 +1,4 @@
-"""Tests of the numpy modified-DH forward kinematics of the Panda."""
+"""Tests of the numpy modified-DH forward kinematics, with the Panda calibration's table."""
 
 from __future__ import annotations
 
@@ -10,22 +10,26 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from costream_compiler.kinematics import PANDA_DH, PANDA_TCP_OFFSET_M, dh_forward, panda_tcp_pose
+from costream_compiler.kinematics import calibrated_tcp_pose, dh_forward
+from costream_compiler.profiles import load_calibration
 from costream_plan.se3 import SE3
 
 Q_HOME = [0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4]
+CAL = load_calibration("franka_panda")
+HW = CAL.hardware
+PANDA_TCP_OFFSET_M = HW.tcp_offset_m
 joint_vectors = st.lists(st.floats(-2.8, 2.8), min_size=7, max_size=7)
 
 
 def test_home_pose_matches_franka_reference():
     # Franka's O_T_EE at the "ready" pose: (0.3069, 0, 0.4869), EE z pointing down, x = base x.
-    T = panda_tcp_pose(Q_HOME)
+    T = calibrated_tcp_pose(Q_HOME, CAL)
     np.testing.assert_allclose(T.translation, [0.30689, 0.0, 0.48688], atol=2e-5)
     np.testing.assert_allclose(T.rotation, np.diag([1.0, -1.0, -1.0]), atol=1e-9)
 
 
 def test_zero_configuration_is_the_stacked_table():
-    T = dh_forward(np.zeros(7), PANDA_DH["a"], PANDA_DH["d"], PANDA_DH["alpha"], 0.107)
+    T = dh_forward(np.zeros(7), HW.dh_a_m, HW.dh_d_m, HW.dh_alpha_rad, HW.flange_d_m)
     # Arm straight up: x = a4 + a5 + a7 = 0.088, z = d1 + d3 + d5 - flange_d.
     np.testing.assert_allclose(
         T.translation, [0.088, 0.0, 0.333 + 0.316 + 0.384 - 0.107], atol=1e-12
@@ -36,8 +40,8 @@ def test_zero_configuration_is_the_stacked_table():
 @settings(max_examples=50, deadline=None)
 @given(joint_vectors)
 def test_tcp_is_flange_rotated_and_offset(q):
-    T_flange = dh_forward(q, PANDA_DH["a"], PANDA_DH["d"], PANDA_DH["alpha"], 0.107)
-    T_tcp = panda_tcp_pose(q)
+    T_flange = dh_forward(q, HW.dh_a_m, HW.dh_d_m, HW.dh_alpha_rad, HW.flange_d_m)
+    T_tcp = calibrated_tcp_pose(q, CAL)
     T_flange_tcp = T_flange.inverse() @ T_tcp
     np.testing.assert_allclose(T_flange_tcp.translation, [0, 0, PANDA_TCP_OFFSET_M], atol=1e-12)
     expected = SE3.from_rpy_deg([0, 0, 0], [0, 0, -45])
@@ -52,7 +56,7 @@ def test_tcp_is_flange_rotated_and_offset(q):
 def test_last_joint_spins_tcp_about_flange_axis(q, dq7):
     q2 = list(q)
     q2[6] += dq7
-    T1, T2 = panda_tcp_pose(q), panda_tcp_pose(q2)
+    T1, T2 = calibrated_tcp_pose(q, CAL), calibrated_tcp_pose(q2, CAL)
     np.testing.assert_allclose(T1.translation, T2.translation, atol=1e-12)
     np.testing.assert_allclose(T1.rotation[:, 2], T2.rotation[:, 2], atol=1e-12)
     assert T1.distance(T2)[1] == pytest.approx(abs(np.arctan2(np.sin(dq7), np.cos(dq7))), abs=1e-9)
@@ -63,7 +67,7 @@ def test_custom_table_and_length_check():
     T = dh_forward([np.pi / 2, 0.0], dh["a"], dh["d"], dh["alpha"], 0.0)
     np.testing.assert_allclose(T.translation, [0.0, 0.5, 0.0], atol=1e-12)
     with pytest.raises(ValueError, match="same length"):
-        dh_forward([0.0] * 6, PANDA_DH["a"], PANDA_DH["d"], PANDA_DH["alpha"], 0.107)
+        dh_forward([0.0] * 6, HW.dh_a_m, HW.dh_d_m, HW.dh_alpha_rad, HW.flange_d_m)
 
 
 def test_module_stays_light():

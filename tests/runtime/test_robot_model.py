@@ -1,4 +1,4 @@
-"""MuJoCo, Pinocchio and the numpy DH agree on every frame the runtime uses."""
+"""MuJoCo, Pinocchio and the calibration's DH table agree on every frame the runtime uses."""
 
 from __future__ import annotations
 
@@ -7,7 +7,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from costream_compiler.kinematics import PANDA_DH, dh_forward, panda_tcp_pose
+from costream_compiler.kinematics import calibrated_tcp_pose, dh_forward
+from costream_compiler.profiles import load_calibration
 from costream_plan.se3 import SE3
 from costream_runtime.robot_model import RobotModel, panda_asset_path
 
@@ -48,6 +49,7 @@ def test_model_shape_and_limits(robot):
 
 def test_frames_agree_mujoco_pinocchio_dh(mj, robot):
     model, data = mj
+    cal = load_calibration("franka_panda")
     for q in random_configs(robot):
         data.qpos[:] = 0.0
         data.qpos[:7] = q
@@ -57,8 +59,10 @@ def test_frames_agree_mujoco_pinocchio_dh(mj, robot):
         assert_same_pose(robot.T_W_tcp, T_tcp_mj)
         assert_same_pose(robot.T_W_flange(), T_flange_mj)
         assert_same_pose(robot.frame_pose("gelsight_pad"), mj_site(model, data, "gelsight_pad"))
-        assert_same_pose(panda_tcp_pose(q), T_tcp_mj)
-        T_dh = dh_forward(q, PANDA_DH["a"], PANDA_DH["d"], PANDA_DH["alpha"], 0.107)
+        # the compiler's kinematics come from the calibration: it must match the MJCF
+        assert_same_pose(calibrated_tcp_pose(q, cal), T_tcp_mj)
+        hw = cal.hardware
+        T_dh = dh_forward(q, hw.dh_a_m, hw.dh_d_m, hw.dh_alpha_rad, hw.flange_d_m)
         assert_same_pose(T_dh, T_flange_mj)
 
 

@@ -129,7 +129,7 @@ def calibration_problems(plan: Plan) -> list[str]:
                 getattr(cp.staleness_s, key),
                 cal.staleness_s[key],
             )
-        for key in ("translation_mps", "rotation_radps"):
+        for key in ("translation_mps", "rotation_radps") if cp.residual_rate else ():
             equal(
                 f"{p}.composition.residual_rate.{key}",
                 getattr(cp.residual_rate, key),

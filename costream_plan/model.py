@@ -258,7 +258,9 @@ class Composition(Packet):
     owned: Ownership
     fallback: Fallback
     staleness_s: Staleness
-    residual_rate: ResidualRate
+    #: how fast the applied residual may change; null: stepped in at once (the runtime's
+    #: envelope refuses that on a robot: a stepped residual can break a grasp loose)
+    residual_rate: ResidualRate | None
 
 
 # ---- controller --------------------------------------------------------------------------

@@ -118,7 +118,9 @@ class Composer:
         self._world: SampledTrajectory | None = None
         self._has_residual_axes = bool(self.residual_mask.any())
         rate = comp.residual_rate
-        self._rate = (float(rate.translation_mps), float(rate.rotation_radps))
+        self._rate = (
+            None if rate is None else (float(rate.translation_mps), float(rate.rotation_radps))
+        )
         self._xi_applied = np.zeros(6)
         self._t_last: float | None = None
         self._zero6 = np.zeros(6)

@@ -195,18 +195,21 @@ def _stage(c: _Checker, k: int, s: Stage) -> None:
         " s",
     )
     cp = s.composition
-    c.most(
-        f"{p}.composition.residual_rate.translation_mps",
-        cp.residual_rate.translation_mps,
-        lim["residual_rate_translation_mps"],
-        " m/s",
-    )
-    c.most(
-        f"{p}.composition.residual_rate.rotation_radps",
-        cp.residual_rate.rotation_radps,
-        lim["residual_rate_rotation_radps"],
-        " rad/s",
-    )
+    if cp.residual_rate is None:
+        c.problems.append(f"{p}.composition.residual_rate: missing (a stepped residual)")
+    else:
+        c.most(
+            f"{p}.composition.residual_rate.translation_mps",
+            cp.residual_rate.translation_mps,
+            lim["residual_rate_translation_mps"],
+            " m/s",
+        )
+        c.most(
+            f"{p}.composition.residual_rate.rotation_radps",
+            cp.residual_rate.rotation_radps,
+            lim["residual_rate_rotation_radps"],
+            " rad/s",
+        )
     c.most(
         f"{p}.composition.staleness_s.motion",
         cp.staleness_s.motion,

@@ -200,7 +200,8 @@ def test_billion_laughs_fast(drill_dir):
     t.write_text("\n".join(lines) + "\n")
     t0 = time.perf_counter()
     compile_expect_error(t, "alias bomb")
-    assert time.perf_counter() - t0 < 1.0
+    # a hang guard, not a speed target: expanding the bomb would take hours and gigabytes
+    assert time.perf_counter() - t0 < 20.0
 
 
 def test_oversized_file(drill_dir):

@@ -9,8 +9,9 @@ from typer.testing import CliRunner
 from costream_compiler import profiles
 from costream_compiler.cli import app
 from costream_compiler.compiler import compile_task
-from costream_compiler.errors import PlanVerificationError
-from costream_compiler.plan import canonical_json, plan_hash, verify_plan
+from costream_compiler.plan import load_verified_plan, write_plan
+from costream_plan.errors import PlanError
+from costream_plan.io import canonical_json, plan_hash
 from costream_plan.se3 import SE3
 from tests.conftest import EXAMPLES
 
@@ -30,8 +31,8 @@ def test_compile_twice_byte_identical(tmp_path, example):
 
 
 def test_plan_contents(drill_dir):
-    plan = compile_task(drill_dir / "task.yaml")
-    assert plan["schema_version"] == "costream.plan/1"
+    plan = compile_task(drill_dir / "task.yaml").model_dump(mode="json")
+    assert plan["schema_version"] == "costream.plan/2"
     assert plan["platform"]["id"] == "franka_panda"
     assert plan["platform"]["calibration_sha256"] == profiles.calibration_sha256("franka_panda")
     assert set(plan["sources"]) >= {
@@ -47,7 +48,8 @@ def test_plan_contents(drill_dir):
     # numbers come from the calibration through the profile IDs
     cal = profiles.load_calibration("franka_panda")
     assert ins["controller"]["stiffness"][0] == cal.stiffness["translation_npm"]["low"]
-    assert ins["controller"]["admittance_axes"] == [True, True, False, True, True, False]
+    assert ins["controller"]["compliant_axes"] == [True, True, False, True, True, False]
+    assert ins["composition"]["owned"]["force"] == ["x", "y", "rx", "ry"]
     assert ins["bounds"]["force_n"] == cal.force_limit_n["medium"]
     m = cal.effective_inertia["translation_kg"]
     assert ins["controller"]["damping"][2] == pytest.approx(2 * (1000.0 * m) ** 0.5)
@@ -63,45 +65,55 @@ def test_plan_contents(drill_dir):
     assert {t["name"] for t in g["terms"]} >= {"point_align", "axis_align"}
 
 
-def test_verifier_refuses_tampering(drill_dir):
+def _reseal(d: dict) -> dict:
+    d = dict(d)
+    d["plan_sha256"] = plan_hash(d)
+    return d
+
+
+def _write(path, d: dict):
+    path.write_text(canonical_json(d) + "\n", encoding="utf-8")
+    return path
+
+
+def test_verifier_refuses_tampering(drill_dir, tmp_path):
     plan = compile_task(drill_dir / "task.yaml")
-    verify_plan(plan)
-    bad = json.loads(json.dumps(plan))
+    write_plan(plan, tmp_path / "ok.json")
+    load_verified_plan(tmp_path / "ok.json")
+    bad = plan.model_dump(mode="json")
     bad["stages"][4]["bounds"]["force_n"] = 500.0
-    with pytest.raises(PlanVerificationError) as e:
-        verify_plan(bad)
+    with pytest.raises(PlanError) as e:
+        load_verified_plan(_write(tmp_path / "bad.json", bad))
     assert e.value.reason == "tampered" and "modified" in str(e.value)
 
 
-def test_verifier_refuses_unknown_schema_version(drill_dir):
-    plan = compile_task(drill_dir / "task.yaml")
+def test_verifier_refuses_unknown_schema_version(drill_dir, tmp_path):
+    plan = compile_task(drill_dir / "task.yaml").model_dump(mode="json")
     plan["schema_version"] = "costream.plan/99"
-    with pytest.raises(PlanVerificationError) as e:
-        verify_plan(plan)
+    with pytest.raises(PlanError) as e:
+        load_verified_plan(_write(tmp_path / "p.json", _reseal(plan)))
     assert e.value.reason == "schema-version" and "costream.plan/99" in str(e.value)
 
 
-def test_verifier_refuses_other_platform(drill_dir):
-    from costream_compiler.plan import seal
-
-    plan = compile_task(drill_dir / "task.yaml")
-    plan["platform"] = dict(plan["platform"], id="ur5e")
-    plan = seal(plan)
-    with pytest.raises(PlanVerificationError) as e:
-        verify_plan(plan)
+def test_verifier_refuses_other_platform(drill_dir, tmp_path):
+    plan = compile_task(drill_dir / "task.yaml").model_dump(mode="json")
+    plan["platform"]["id"] = "ur5e"
+    with pytest.raises(PlanError) as e:
+        load_verified_plan(_write(tmp_path / "p.json", _reseal(plan)))
     assert e.value.reason == "platform" and "ur5e" in str(e.value)
 
 
 def test_verifier_refuses_other_calibration(drill_dir, tmp_path, monkeypatch):
     plan = compile_task(drill_dir / "task.yaml")
+    write_plan(plan, tmp_path / "p.json")
     prof = tmp_path / "profiles"
     shutil.copytree(profiles.PROFILES_DIR, prof)
     cal = prof / "platforms" / "franka_panda.yaml"
     cal.write_text(cal.read_text().replace("safety_margin: 0.8", "safety_margin: 0.9"))
     monkeypatch.setattr(profiles, "PROFILES_DIR", prof)
     monkeypatch.setattr(profiles, "PLATFORMS_DIR", prof / "platforms")
-    with pytest.raises(PlanVerificationError) as e:
-        verify_plan(plan)
+    with pytest.raises(PlanError) as e:
+        load_verified_plan(tmp_path / "p.json")
     assert e.value.reason == "calibration"
 
 

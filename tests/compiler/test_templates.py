@@ -90,10 +90,10 @@ def test_required_templates_exist_with_documented_params() -> None:
 def test_peg_insertion_expansion_equals_hand_written_drill(tmp_path: Path) -> None:
     hand = compile_task(ROOT / "examples" / "drill_insertion" / "task.yaml")
     tmpl = compile_task(ROOT / "examples" / "templated_peg_insertion" / "task.yaml")
-    assert tmpl["stages"] == hand["stages"]
+    assert tmpl.stages == hand.stages
     src = ROOT / "templates" / "peg_insertion.yaml.j2"
     assert (
-        tmpl["sources"]["templates/peg_insertion.yaml.j2"]
+        tmpl.sources["templates/peg_insertion.yaml.j2"]
         == hashlib.sha256(src.read_bytes()).hexdigest()
     )
 
@@ -103,7 +103,7 @@ def test_every_template_compiles_and_lints(tmp_path: Path, name: str) -> None:
     scene, params = CALLS[name]
     path = _task(tmp_path, name, params, scene)
     plan = compile_task(path)
-    assert len(plan["stages"]) >= 3
+    assert len(plan.stages) >= 3
     rules = {f.rule for f in lint_paths([path]).findings}
     assert rules <= {"CS108"}, rules  # the workcell scene has objects other tasks use
 
@@ -226,7 +226,7 @@ def test_press_button_expansion_equals_the_hand_written_press(tmp_path: Path) ->
         )
     )
     hand = compile_task(ROOT / "examples" / "press_button" / "task.yaml")
-    assert compile_task(path)["stages"] == hand["stages"]
+    assert compile_task(path).stages == hand.stages
 
 
 def test_press_depth_zero_presses_to_the_target_not_the_overshoot(tmp_path: Path) -> None:
@@ -237,7 +237,7 @@ def test_press_depth_zero_presses_to_the_target_not_the_overshoot(tmp_path: Path
         (tmp_path / "task.yaml").write_text(
             src.replace("press_depth_m: 0.003", f"press_depth_m: {d}")
         )
-        press = compile_task(tmp_path / "task.yaml")["stages"][1]
+        press = compile_task(tmp_path / "task.yaml").stages[1].model_dump(mode="json")
         depths.append(max(p[2] for p in press["motion"]["pos"]))  # deepest point along z
     assert depths[0] == pytest.approx(0.0, abs=1e-9)
     assert depths[1] == pytest.approx(0.003, abs=1e-9)

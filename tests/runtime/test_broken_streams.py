@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from costream_compiler.compiler import compile_task
-from costream_compiler.plan import seal
+from costream_plan.io import seal
 from costream_runtime.backend import Command, RobotState
 from costream_runtime.executor import WRENCH_LOST_TICKS, Executor
 from costream_runtime.recorder import Recorder
@@ -50,11 +50,12 @@ class BrokenTorques:
 @pytest.fixture(scope="module")
 def first_stage() -> dict[str, Any]:
     plan = compile_task(EXAMPLES / "drill_insertion" / "task.yaml")
-    return seal(plan | {"stages": plan["stages"][:1]})  # pre_grasp: a free-space motion
+    pd = plan.model_dump(mode="json")
+    return seal(pd | {"stages": pd["stages"][:1]})  # pre_grasp: a free-space motion
 
 
 def _run(plan: dict[str, Any], t_from: float, t_to: float):
-    backend = BrokenTorques(MujocoBackend(plan["scene"], seed=0), t_from, t_to)
+    backend = BrokenTorques(MujocoBackend(plan.scene.model_dump(mode="json"), seed=0), t_from, t_to)
     rec = Recorder()
     ex = Executor(plan, backend, RobotModel.load(), rec)
     return ex.run(), backend, rec

@@ -15,7 +15,6 @@ With every axis owned and loose bounds this is exactly ``T_W_cmd = T_W_I · T_I_
 
 from __future__ import annotations
 
-import copy
 import math
 from typing import Any
 
@@ -23,8 +22,10 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from costream_plan.model import Stage
 from costream_plan.se3 import SE3, so3_exp
 from costream_runtime.composer import Composer, Stamped
+from tests.plan_builders import axes_of, stage_dict, to_stage
 
 ALL = [True] * 6
 LATERAL = [True, True, False, False, False, False]  # x, y only
@@ -56,29 +57,32 @@ def make_stage(
     fallback: dict[str, str] | None = None,
     staleness_s: dict[str, float] | None = None,
     T_tool_tcp: SE3 | None = None,
-) -> dict[str, Any]:
-    """A minimal stage packet with the keys of a compiled plan's stage."""
+) -> Stage:
+    """The compiled insert stage with this anchor, motion and composition (no residual
+    slew: the residual is applied at once, so each tick shows the equation)."""
     times = times_s if times_s is not None else [float(i) for i in range(len(samples))]
-    return {
-        "anchor": anchor.as_dict(ndigits=15),
-        "T_tool_tcp": (T_tool_tcp or SE3.identity()).as_dict(ndigits=15),
-        "motion": {
-            "t": times,
-            "pos": [list(T.translation) for T in samples],
-            "quat_wxyz": [list(T.quat_wxyz) for T in samples],
-        },
-        "composition": {
-            "frame": frame,
-            "residual_axes": residual_axes if residual_axes is not None else ALL,
-            "fallback": fallback
-            or {"anchor": "hold_last", "motion": "hold_pose", "residual": "zero"},
-            "staleness_s": staleness_s or {"anchor": 1e9, "motion": 0.05, "residual": 0.2},
-        },
-        "bounds": {
-            "residual_translation_m": max_residual_m,
-            "residual_rotation_rad": max_residual_rad,
-        },
+    d = stage_dict("insert")
+    d["anchor"] = anchor.as_dict(ndigits=15)
+    d["T_tool_tcp"] = (T_tool_tcp or SE3.identity()).as_dict(ndigits=15)
+    d["motion"] |= {
+        "t": times,
+        "pos": [list(T.translation) for T in samples],
+        "quat_wxyz": [list(T.quat_wxyz) for T in samples],
     }
+    d["composition"] |= {
+        "frame": frame,
+        "fallback": fallback or {"anchor": "hold_last", "motion": "hold_pose", "residual": "zero"},
+        "staleness_s": staleness_s or {"anchor": 1e9, "motion": 0.05, "residual": 0.2},
+        "residual_rate": None,
+    }
+    d["composition"]["owned"]["residual"] = axes_of(
+        residual_axes if residual_axes is not None else ALL
+    )
+    d["bounds"] |= {
+        "residual_translation_m": max_residual_m,
+        "residual_rotation_rad": max_residual_rad,
+    }
+    return to_stage(d)
 
 
 def _T_W_F(frame: str, T_W_I: SE3, T_W_nom: SE3, T_tool_tcp: SE3) -> SE3:
@@ -111,15 +115,15 @@ def _clamp(xi: np.ndarray, max_m: float, max_rad: float) -> np.ndarray:
     return xi
 
 
-def expected_cmd(stage: dict[str, Any], T_W_I: SE3, T_I_traj: SE3, residual: SE3) -> SE3:
+def expected_cmd(stage: Stage, T_W_I: SE3, T_I_traj: SE3, residual: SE3) -> SE3:
     """The hand-computed command (see the module docstring)."""
-    comp, b = stage["composition"], stage["bounds"]
-    T_tool_tcp = SE3.from_dict(stage["T_tool_tcp"])
+    comp, b = stage.composition, stage.bounds
+    T_tool_tcp = stage.T_tool_tcp.to_se3()
     T_W_nom = T_W_I @ T_I_traj
-    T_W_F = _T_W_F(comp["frame"], T_W_I, T_W_nom, T_tool_tcp)
+    T_W_F = _T_W_F(comp.frame, T_W_I, T_W_nom, T_tool_tcp)
     C_F = T_W_F.inverse() @ T_W_nom @ residual @ T_W_nom.inverse() @ T_W_F
-    xi = _xi_of(C_F) * np.asarray(comp["residual_axes"], float)
-    xi = _clamp(xi, b["residual_translation_m"], b["residual_rotation_rad"])
+    xi = _xi_of(C_F) * np.asarray(comp.owned.mask("residual"), float)
+    xi = _clamp(xi, b.residual_translation_m, b.residual_rotation_rad)
     return T_W_F @ _pose_of(xi) @ T_W_F.inverse() @ T_W_nom
 
 
@@ -412,18 +416,18 @@ def test_compiled_plan_packet_composes() -> None:
     from tests.conftest import EXAMPLES
 
     plan = compile_task(EXAMPLES / "drill_insertion" / "task.yaml")
-    stage = copy.deepcopy(next(s for s in plan["stages"] if s["kind"] == "insert"))
+    stage = next(s for s in plan.stages if s.kind == "insert")
     comp = Composer(stage)
-    T_W_I = SE3.from_dict(stage["anchor"])
-    m = stage["motion"]
-    T_I_end = SE3.from_pos_quat(m["pos"][-1], m["quat_wxyz"][-1])
+    T_W_I = stage.anchor.to_se3()
+    m = stage.motion
+    T_I_end = SE3.from_pos_quat(m.pos[-1], m.quat_wxyz[-1])
     # a residual of 3 mm along task z (progress, not owned) and 3 mm along task x (owned)
     T_W_nom = T_W_I @ T_I_end
     C_W = SE3.from_translation(T_W_I.rotation @ [0.003, 0.0, 0.003])
     dT = T_W_nom.inverse() @ C_W @ T_W_nom
     # the compiled packet slews the residual in at the calibrated rate: after the first tick
     # only rate * dt of it is applied, after 0.2 s all of it
-    rate_mps = stage["composition"]["residual_rate"]["translation_mps"]
+    rate_mps = stage.composition.residual_rate.translation_mps
     first = comp.compose(comp.duration_s, 0.0, Stamped(T_W_I, 0.0), Stamped(dT, 0.0))
     step = np.linalg.norm(first.T_W_cmd.translation - T_W_nom.translation)
     assert 0.0 < step <= rate_mps * 0.001 + 1e-12

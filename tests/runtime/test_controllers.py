@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from costream_plan.model import Controller, Ownership
 from costream_plan.se3 import SE3, so3_exp
 from costream_runtime.controllers import (
     Admittance,
@@ -26,6 +27,7 @@ from costream_runtime.controllers import (
     wrench_from_tau_ext,
 )
 from costream_runtime.robot_model import RobotModel
+from tests.plan_builders import axes_of, controller, ownership
 
 TAU_MAX = np.array([87.0, 87, 87, 87, 12, 12, 12])
 LIMITS = {"joint_torque_nm": TAU_MAX.tolist(), "joint_torque_rate_nmps": 1000.0}
@@ -43,7 +45,7 @@ def _random_q(rng: np.random.Generator, m: RobotModel) -> np.ndarray:
     return mid + rng.uniform(-0.6, 0.6, size=7) * half
 
 
-def _ctrl(**over: Any) -> dict[str, Any]:
+def _ctrl(**over: Any) -> Controller:
     K = [2000.0, 1500.0, 1000.0, 120.0, 100.0, 80.0]
     c = {
         "stiffness": K,
@@ -52,7 +54,7 @@ def _ctrl(**over: Any) -> dict[str, Any]:
         "nullspace_stiffness": 10.0,
         "nullspace_posture_q": [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785],
     }
-    return c | over
+    return controller(c | over)
 
 
 # ---- torque safety ----
@@ -126,19 +128,19 @@ def _hand_torque(
         ]
     )
     for sl, lim in (
-        (slice(0, 3), c["error_clip"]["translation_m"]),
-        (slice(3, 6), c["error_clip"]["rotation_rad"]),
+        (slice(0, 3), c.error_clip.translation_m),
+        (slice(3, 6), c.error_clip.rotation_rad),
     ):
         n = np.linalg.norm(e[sl])
         if n > lim:
             e[sl] *= lim / n
     A = np.kron(np.eye(2), R_W_F)
-    K_W = A @ np.diag(c["stiffness"]) @ A.T
-    D_W = A @ np.diag(c["damping"]) @ A.T
+    K_W = A @ np.diag(c.stiffness) @ A.T
+    D_W = A @ np.diag(c.damping) @ A.T
     F = K_W @ e - D_W @ (J @ dq - v_cmd)
     N = np.eye(7) - J.T @ np.linalg.pinv(J.T)
-    k = c["nullspace_stiffness"]
-    tau_ns = N @ (k * (np.asarray(c["nullspace_posture_q"]) - q) - 2 * math.sqrt(k) * dq)
+    k = c.nullspace_stiffness
+    tau_ns = N @ (k * (np.asarray(c.nullspace_posture_q) - q) - 2 * math.sqrt(k) * dq)
     return J.T @ F + nle + tau_ns, tau_ns
 
 
@@ -204,25 +206,28 @@ def _adm_ctrl(
     force_target: list[float] | None = None,
     stiffness: float = 300.0,
     max_m: float = 0.004,
-) -> dict[str, Any]:
-    """Calibration values of profiles/platforms/franka_panda.yaml, as in a packet."""
-    return {
-        "admittance_axes": axes,
+) -> tuple[Controller, Ownership]:
+    """Calibration values of profiles/platforms/franka_panda.yaml, as in a packet: an
+    admittance profile compliant on ``axes``, which the force loop owns."""
+    ctrl = {
+        "mode": "admittance",
+        "compliant_axes": axes,
         "admittance": {
             "mass": [2.0, 2.0, 2.0, 0.02, 0.02, 0.02],
             "damping": [400.0, 400.0, 400.0, 2.0, 2.0, 2.0],
             "stiffness": [stiffness] * 3 + [5.0] * 3,
             "max_correction": [max_m] * 3 + [0.06] * 3,
         },
-        "force_target": force_target or [0.0] * 6,
+        "force_target": [float(f) for f in (force_target or [0.0] * 6)],
     }
+    return controller(ctrl), ownership(force=axes_of(axes))
 
 
 INSERT_AXES = [True, True, False, True, True, False]  # x y rx ry, as the insert stage
 
 
 def test_admittance_moves_only_along_its_axes_and_converges_to_f_over_k() -> None:
-    adm = Admittance(_adm_ctrl(INSERT_AXES), DT_S)
+    adm = Admittance(*_adm_ctrl(INSERT_AXES), DT_S)
     F = np.array([0.6, -0.3, 8.0, 0.1, -0.05, 1.0])  # z and rz are not admittance axes
     for _ in range(15000):
         x = adm.step(F)
@@ -232,7 +237,7 @@ def test_admittance_moves_only_along_its_axes_and_converges_to_f_over_k() -> Non
 
 
 def test_admittance_correction_stays_within_max_correction() -> None:
-    adm = Admittance(_adm_ctrl([True] * 6), DT_S)
+    adm = Admittance(*_adm_ctrl([True] * 6), DT_S)
     F = np.array([50.0, -50.0, 20.0, 5.0, -5.0, 2.0])
     peak = np.zeros(6)
     for _ in range(5000):
@@ -253,7 +258,7 @@ def test_force_target_presses_along_z_until_the_surface_pushes_back() -> None:
     """Pressing (z compliant, 10 N target) on a 5000 N/m surface 1 mm away."""
     F_t, k_env, gap_m, K_a = 10.0, 5000.0, 0.001, 300.0
     adm = Admittance(
-        _adm_ctrl([False, False, True, False, False, False], [0, 0, F_t, 0, 0, 0]), DT_S
+        *_adm_ctrl([False, False, True, False, False, False], [0, 0, F_t, 0, 0, 0]), DT_S
     )
     x = np.zeros(6)
     xs = []

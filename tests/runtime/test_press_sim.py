@@ -43,14 +43,18 @@ def plan() -> dict[str, Any]:
     return compile_task(TASK)
 
 
-def _button(plan: dict[str, Any]) -> dict[str, Any]:
-    (obj,) = [o for o in plan["scene"]["objects"] if o["id"] == BUTTON.split(".")[0]]
+def _d(plan: Any) -> dict[str, Any]:
+    return plan if isinstance(plan, dict) else plan.model_dump(mode="json")
+
+
+def _button(plan: Any) -> dict[str, Any]:
+    (obj,) = [o for o in _d(plan)["scene"]["objects"] if o["id"] == BUTTON.split(".")[0]]
     (aff,) = [a for a in obj["affordances"] if a["id"] == BUTTON.split(".")[1]]
     return aff
 
 
-def _press(plan: dict[str, Any]) -> dict[str, Any]:
-    (st,) = [s for s in plan["stages"] if s["kind"] == "press"]
+def _press(plan: Any) -> dict[str, Any]:
+    (st,) = [s for s in _d(plan)["stages"] if s["kind"] == "press"]
     return st
 
 
@@ -116,7 +120,7 @@ def test_button_is_a_cap_on_a_spring_slide_joint_with_a_travel_stop(plan: dict[s
     travel, and springs back when let go; it never touches its housing."""
     aff = _button(plan)
     k, travel = aff["stiffness"], aff["travel"]
-    model, info = build_world(plan["scene"], include_robot=False)
+    model, info = build_world(_d(plan)["scene"], include_robot=False)
     b = info.buttons[BUTTON]
     assert model.neq == 0  # no weld or other equality constraint anywhere
     assert model.jnt_type[b.joint_id] == mujoco.mjtJoint.mjJNT_SLIDE
@@ -124,7 +128,7 @@ def test_button_is_a_cap_on_a_spring_slide_joint_with_a_travel_stop(plan: dict[s
     assert model.jnt_stiffness[b.joint_id] == pytest.approx(k)
     assert b.travel_m == travel
     data = mujoco.MjData(model)
-    T_W_A = SE3.from_dict(plan["scene"]["objects"][0]["pose"]) @ SE3.from_dict(aff["pose"])
+    T_W_A = SE3.from_dict(_d(plan)["scene"]["objects"][0]["pose"]) @ SE3.from_dict(aff["pose"])
     axis_W = T_W_A.rotation[:, 2]  # into the panel (down)
     weight_n = BUTTON_CAP_MASS_KG * G * float(-axis_W[2])  # the cap's weight along it
 
@@ -175,7 +179,8 @@ def test_estimated_press_force_reaches_the_force_target_while_the_button_is_held
     F_t = ctrl["force_target"][2]
     K_a, x_max = ctrl["admittance"]["stiffness"][2], ctrl["admittance"]["max_correction"][2]
     K_z = ctrl["stiffness"][2]
-    assert ctrl["profile"] == "force_press" and F_t == 10.0 and ctrl["admittance_axes"][2]
+    assert ctrl["profile"] == "force_press" and F_t == 10.0 and ctrl["compliant_axes"][2]
+    assert "z" in st["composition"]["owned"]["force"]  # admittance runs on z
     tol = K_a * x_max
     np.testing.assert_array_equal(world[:, 0], log["t_s"])  # one world sample per tick
     z_I = SE3.from_dict(st["anchor"]).rotation[:, 2]  # the press axis
@@ -208,7 +213,7 @@ def test_a_spring_too_stiff_for_the_force_target_is_not_judged_pressed(
     assert STIFF_SPRING_NPM * aff["travel"] >= 10 * F_t
     real = run_module.world_scene
 
-    def stiffer(p: dict[str, Any], opts: RunOptions) -> dict[str, Any]:
+    def stiffer(p: Any, opts: RunOptions) -> dict[str, Any]:
         scene = copy.deepcopy(real(p, opts))
         for a in scene["objects"][0]["affordances"]:
             a["stiffness"] = STIFF_SPRING_NPM

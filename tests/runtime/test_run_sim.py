@@ -8,7 +8,6 @@ with another seed (different sensor noise), and a world whose bore is smaller th
 
 from __future__ import annotations
 
-import copy
 import json
 from pathlib import Path
 from typing import Any
@@ -19,7 +18,8 @@ from typer.testing import CliRunner
 
 from costream_compiler.cli import app
 from costream_compiler.compiler import compile_task
-from costream_compiler.plan import seal, write_plan
+from costream_compiler.plan import write_plan
+from costream_plan.io import canonical_json, plan_hash, seal
 from costream_plan.se3 import SE3
 from costream_runtime.run import RunOptions, run_plan_sim
 from tests.conftest import EXAMPLES
@@ -36,7 +36,7 @@ def plan() -> dict[str, Any]:
 
 
 @pytest.fixture(scope="module")
-def plan_path(plan: dict[str, Any], tmp_path_factory: pytest.TempPathFactory) -> Path:
+def plan_path(plan: Any, tmp_path_factory: pytest.TempPathFactory) -> Path:
     p = tmp_path_factory.mktemp("plan") / "plan.json"
     write_plan(plan, p)
     return p
@@ -58,7 +58,7 @@ def cli_run(plan_path: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[s
 
 
 @pytest.fixture(scope="module")
-def api_run(plan: dict[str, Any], tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+def api_run(plan: Any, tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     out = tmp_path_factory.mktemp("api") / "run"
     lines: list[str] = []
     summary = run_plan_sim(plan, RunOptions(seed=0, out_dir=out, verbose=False), lines.append)
@@ -67,12 +67,11 @@ def api_run(plan: dict[str, Any], tmp_path_factory: pytest.TempPathFactory) -> d
 
 # ---- the drill insertion succeeds in the world ------------------------------------------------
 @pytest.mark.slow
-def test_cli_run_succeeds_and_writes_a_run_folder(
-    cli_run: dict[str, Any], plan: dict[str, Any]
-) -> None:
+def test_cli_run_succeeds_and_writes_a_run_folder(cli_run: dict[str, Any], plan: Any) -> None:
+    pd = plan.model_dump(mode="json")
     res = cli_run["result"]
     assert res.exit_code == 0, res.output
-    for st in plan["stages"]:
+    for st in pd["stages"]:
         assert f"stage {st['name']} ({st['kind']})" in res.output  # progress per stage
     assert "SUCCESS: 7/7 stages" in res.output
     run_dir: Path = cli_run["dir"]
@@ -80,31 +79,33 @@ def test_cli_run_succeeds_and_writes_a_run_folder(
         assert (run_dir / f).is_file()
     log, events, summary = _load_run(run_dir)
     assert summary["task_success"] is True and summary["completed"] is True
-    assert summary["stages_done"] == summary["stages_total"] == len(plan["stages"])
-    assert summary["plan_sha256"] == plan["plan_sha256"]
+    assert summary["stages_done"] == summary["stages_total"] == len(pd["stages"])
+    assert summary["plan_sha256"] == pd["plan_sha256"]
     # the per-tick log: 1 kHz, every stage, consistent columns
     t = log["t_s"]
     assert np.allclose(np.diff(t), 0.001, atol=1e-9)
-    assert set(np.unique(log["stage"]).astype(int)) == set(range(len(plan["stages"])))
+    assert set(np.unique(log["stage"]).astype(int)) == set(range(len(pd["stages"])))
     assert t[-1] == pytest.approx(summary["duration_s"], abs=0.002)
     for name, width in (("p_cmd", 3), ("p_meas", 3), ("wrench", 6), ("residual", 6), ("tau", 7)):
         assert log[name].shape == (len(t), width) and np.all(np.isfinite(log[name]))
-    assert np.all(np.abs(log["tau"]) <= np.array(plan["platform"]["limits"]["joint_torque_nm"]))
+    # within the runtime envelope's joint torque limits (runtime/envelopes/franka_panda.yaml)
+    assert np.all(np.abs(log["tau"]) <= np.array([87.0] * 4 + [12.0] * 3))
     # events: each stage starts once, in order, and ends in a success
     starts = [e["stage"] for e in events if e["kind"] == "stage_start"]
-    assert starts == [s["name"] for s in plan["stages"]]
+    assert starts == [s["name"] for s in pd["stages"]]
     assert [e["stage"] for e in events if e["kind"] == "success"] == starts
     assert not [e for e in events if e["kind"] in ("failure", "recovery", "safe_stop")]
 
 
 @pytest.mark.slow
-def test_success_is_judged_in_the_world(cli_run: dict[str, Any], plan: dict[str, Any]) -> None:
+def test_success_is_judged_in_the_world(cli_run: dict[str, Any], plan: Any) -> None:
+    pd = plan.model_dump(mode="json")
     _, _, summary = _load_run(cli_run["dir"])
     world = summary["world"]
     assert world["ok"] is True
     (ins,) = [c for c in world["checks"] if c.get("stage") == "insert"]
     bore = next(
-        a for o in plan["scene"]["objects"] for a in o.get("affordances", []) if a["id"] == "bore"
+        a for o in pd["scene"]["objects"] for a in o.get("affordances", []) if a["id"] == "bore"
     )
     # the bit's tip is in the bore: deep, centred within the clearance, aligned
     assert ins["depth_m"] >= 0.75 * ins["planned_depth_m"] > 0.0
@@ -151,10 +152,9 @@ def test_same_plan_and_seed_give_identical_logs(
 
 
 @pytest.mark.slow
-def test_a_different_seed_gives_different_noise(
-    plan: dict[str, Any], api_run: dict[str, Any]
-) -> None:
-    first = seal(plan | {"stages": plan["stages"][:1]})  # pre_grasp only: a short run
+def test_a_different_seed_gives_different_noise(plan: Any, api_run: dict[str, Any]) -> None:
+    pd = plan.model_dump(mode="json")
+    first = seal(pd | {"stages": pd["stages"][:1]})  # pre_grasp only: a short run
     out = api_run["dir"].parent / "seed1"
     s = run_plan_sim(first, RunOptions(seed=1, out_dir=out, verbose=False), lambda _: None)
     assert s["stages_done"] == 1 and s["seed"] == 1
@@ -172,8 +172,8 @@ def test_a_different_seed_gives_different_noise(
 
 # ---- a world that cannot succeed -----------------------------------------------------------
 @pytest.fixture(scope="module")
-def failing_run(plan: dict[str, Any], tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
-    bad = copy.deepcopy(plan)
+def failing_run(plan: Any, tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    bad = plan.model_dump(mode="json")
     for obj in bad["scene"]["objects"]:
         for aff in obj.get("affordances", []):
             if aff["id"] == "bore":
@@ -256,8 +256,8 @@ def test_small_bore_each_back_off_rewinds_then_replays(failing_run: dict[str, An
 
 
 # ---- the plan verifier guards the runtime ----------------------------------------------------
-def test_tampered_plan_is_refused_and_nothing_runs(plan: dict[str, Any], tmp_path: Path) -> None:
-    bad = copy.deepcopy(plan)
+def test_tampered_plan_is_refused_and_nothing_runs(plan: Any, tmp_path: Path) -> None:
+    bad = plan.model_dump(mode="json")
     bad["stages"][4]["controller"]["stiffness"][2] = 5000.0  # edited after compilation
     p = tmp_path / "plan.json"
     p.write_text(json.dumps(bad))
@@ -266,9 +266,12 @@ def test_tampered_plan_is_refused_and_nothing_runs(plan: dict[str, Any], tmp_pat
     assert res.exit_code == 2
     assert "hash mismatch" in res.output
     assert "running" not in res.output and not out.exists()
-    # the same plan re-sealed is accepted by the verifier
-    write_plan(seal(bad), p)
-    assert runner.invoke(app, ["verify", str(p)]).exit_code == 0
+    # re-sealed, its hash is right, but the runtime's envelope still refuses it
+    p.write_text(canonical_json(bad | {"plan_sha256": plan_hash(bad)}))
+    res = runner.invoke(app, ["run", str(p), "--sim", "--out", str(out)])
+    assert res.exit_code == 2 and "runtime safety envelope" in res.output
+    assert "stages[4].controller.stiffness[2] (z) = 5000 N/m exceeds" in res.output
+    assert "running" not in res.output and not out.exists()
 
 
 def test_run_without_sim_is_refused(plan_path: Path, tmp_path: Path) -> None:

@@ -11,6 +11,7 @@ import pytest
 from costream_runtime import guards
 from costream_runtime.guards import FAILURE, SUCCESS, GuardState, Observation
 from costream_runtime.supervisor import Decision, Event, Supervisor
+from tests.plan_builders import failure_guard, stage_dict, success_guard, to_stage
 
 Q_HOME = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
 Q_MIN = np.array([-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973])
@@ -139,6 +140,7 @@ def test_every_guard_has_a_case() -> None:
 @pytest.mark.parametrize("name", sorted(SUCCESS_CASES))
 def test_success_predicate_fires_only_when_it_holds(name: str) -> None:
     params, fire, quiet = SUCCESS_CASES[name]
+    params = success_guard({"type": name, **params})
     fired, _ = SUCCESS[name](fire, params, GuardState())
     assert fired
     for o in quiet:
@@ -148,29 +150,38 @@ def test_success_predicate_fires_only_when_it_holds(name: str) -> None:
 @pytest.mark.parametrize("name", sorted(FAILURE_CASES))
 def test_failure_guard_fires_only_when_it_should(name: str) -> None:
     params, fire, quiet = FAILURE_CASES[name]
+    params = failure_guard({"type": name, **params})
     fired, _ = FAILURE[name](fire, params, GuardState())
     assert fired
     for o in quiet:
         assert not FAILURE[name](o, params, GuardState())[0], o
 
 
+def _fg(kind: str, **params: Any) -> Any:
+    return failure_guard({"type": kind, **params})
+
+
 def test_guard_values_say_what_fired() -> None:
-    assert guards.excess_force(obs(F_ext_F=_F(3.0, 4.0, 12.0)), {"force_n": 1.0}, GuardState()) == (
+    assert guards.excess_force(
+        obs(F_ext_F=_F(3.0, 4.0, 12.0)), _fg("excess_force", force_n=1.0), GuardState()
+    ) == (
         True,
         pytest.approx(13.0),
     )
-    assert guards.joint_limit(obs(q=_q_near_limit(1, 0.02)), {"margin_rad": 0.05}, GuardState())[
-        1
-    ] == pytest.approx(0.02)
-    assert guards.timeout(obs(t_stage_s=3.5), {"timeout_s": 3.0}, GuardState())[1] == 3.5
+    assert guards.joint_limit(
+        obs(q=_q_near_limit(1, 0.02)), _fg("joint_limit", margin_rad=0.05), GuardState()
+    )[1] == pytest.approx(0.02)
+    assert guards.timeout(obs(t_stage_s=3.5), _fg("timeout", timeout_s=3.0), GuardState())[1] == 3.5
     assert (
         guards.depth_reached(
-            obs(progress_m=0.019), {"depth_m": 0.02, "tolerance_m": 0.002}, GuardState()
+            obs(progress_m=0.019),
+            success_guard({"type": "depth_reached", "depth_m": 0.02, "tolerance_m": 0.002}),
+            GuardState(),
         )[1]
         == 0.019
     )
     assert guards.slip(
-        obs(slip_rad=0.18), {"translation_m": 0.003, "rotation_rad": 0.09}, GuardState()
+        obs(slip_rad=0.18), _fg("slip", translation_m=0.003, rotation_rad=0.09), GuardState()
     )[1] == pytest.approx(2.0)
 
 
@@ -181,7 +192,8 @@ def _progress_run(
     state = state or GuardState()
     out = []
     for t, p in profile:
-        fired, v = guards.no_progress(obs(t_stage_s=t, progress_m=p), g, state)
+        packet = _fg("no_progress", **g)
+        fired, v = guards.no_progress(obs(t_stage_s=t, progress_m=p), packet, state)
         out.append((t, fired, v))
     return out
 
@@ -214,12 +226,12 @@ def test_no_progress_is_quiet_while_advancing_or_disabled() -> None:
 # ---- the supervisor ------------------------------------------------------------------------
 def make_stage(
     success: list[dict[str, Any]], failure: list[dict[str, Any]], recovery: list[dict[str, Any]]
-) -> dict[str, Any]:
-    return {
-        "name": "insert",
-        "guards": {"success": success, "failure": failure},
-        "recovery": recovery,
-    }
+) -> Any:
+    """The compiled insert stage with these guards and recovery rules."""
+    d = stage_dict("insert")
+    d["guards"] = {"success": success, "failure": failure}
+    d["recovery"] = recovery
+    return to_stage(d)
 
 
 INSERT = make_stage(
@@ -235,7 +247,7 @@ INSERT = make_stage(
     ],
     recovery=[
         {"on": "excess_force", "action": "back_off_retry", "max_retries": 2, "back_off_m": 0.01},
-        {"on": "slip", "action": "reground", "max_retries": 1},
+        {"on": "slip", "action": "reground", "max_retries": 1, "back_off_m": 0.01},
         {"on": "timeout", "action": "safe_stop"},
     ],
 )
@@ -271,8 +283,8 @@ def test_recovery_while_the_budget_lasts_then_safe_stop() -> None:
     for attempt in (1, 2):
         d = sup.evaluate(bad, 5.0 + attempt)
         assert d.action == "recover"
-        assert d.rule is not None and d.rule["action"] == "back_off_retry"
-        assert d.rule["back_off_m"] == 0.01
+        assert d.rule is not None and d.rule.action == "back_off_retry"
+        assert d.rule.back_off_m == 0.01
         fail, rec = d.events
         _check_event(fail, "failure", "excess_force", 30.0, 5.0 + attempt)
         _check_event(rec, "recovery", "excess_force", 30.0, 5.0 + attempt)
@@ -290,7 +302,7 @@ def test_each_rule_keeps_its_own_budget() -> None:
     sup = Supervisor(INSERT)
     slipped = obs(slip_m=0.004)
     d = sup.evaluate(slipped, 1.0)
-    assert d.action == "recover" and d.rule is not None and d.rule["action"] == "reground"
+    assert d.action == "recover" and d.rule is not None and d.rule.action == "reground"
     assert "reground (attempt 1/1)" in d.events[1].detail
     # the reground budget is spent; back-off still has its own
     assert sup.evaluate(obs(F_ext_F=_F(fx=40.0)), 1.1).action == "recover"
@@ -352,16 +364,16 @@ def test_compiled_plan_guards_evaluate() -> None:
     from tests.conftest import EXAMPLES
 
     plan = compile_task(EXAMPLES / "drill_insertion" / "task.yaml")
-    for stage in plan["stages"]:
+    for stage in plan.stages:
         sup = Supervisor(stage)
         # a quiet tick at the very start of the stage: no failure may fire
         d = sup.evaluate(obs(t_stage_s=0.0, t_motion_s=0.0, progress_m=-0.03), 0.0)
-        assert d.action in ("continue", "advance"), (stage["name"], d.events)
-        assert set(sup.last_values) == {g["type"] for g in stage["guards"]["failure"]} | {
-            g["type"] for g in stage["guards"]["success"]
+        assert d.action in ("continue", "advance"), (stage.name, d.events)
+        assert set(sup.last_values) == stage.guards.failure_types() | {
+            g.type for g in stage.guards.success
         }
-        for rule in stage["recovery"]:
-            assert rule["on"] in FAILURE
+        for rule in stage.recovery:
+            assert rule.on in FAILURE
 
 
 def test_a_suppressed_guard_is_held_off_until_released() -> None:

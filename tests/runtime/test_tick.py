@@ -9,7 +9,6 @@ re-grounded anchor, an admittance reset, a non-finite torque — and must write 
 
 from __future__ import annotations
 
-import copy
 import math
 from typing import Any
 
@@ -22,9 +21,14 @@ from costream_runtime.composer import Stamped
 from costream_runtime.controllers import TorqueSafety
 from costream_runtime.robot_model import RobotModel
 from tests.conftest import EXAMPLES
+from tests.plan_builders import stage_dict, to_stage
 
 # An install without a C compiler falls back to the Python tick; here that is a failure
 # (test_the_compiled_tick_is_built) rather than a silent skip of the comparisons.
+
+
+#: the Panda's torque limits, as the runtime's safety envelope gives them
+LIMITS = {"joint_torque_nm": [87.0] * 4 + [12.0] * 3, "joint_torque_rate_nmps": 1000.0}
 
 
 @pytest.fixture(scope="module")
@@ -48,13 +52,21 @@ def test_the_compiled_tick_is_built() -> None:
     assert got == tick_mod.OUT_INDEX
 
 
-def _insert_stage(plan: dict[str, Any], frame: str, residual_fallback: str) -> dict[str, Any]:
-    stage = copy.deepcopy(next(s for s in plan["stages"] if s["name"] == "insert"))
+def _insert_stage(frame: str, residual_fallback: str, **edit: Any) -> Any:
+    """The compiled insert stage, admittance on x y z rx ry with a 4 N target along z."""
+    stage = stage_dict("insert")
     stage["composition"]["frame"] = frame
     stage["composition"]["fallback"]["residual"] = residual_fallback
     stage["controller"]["force_target"] = [0.0, 0.0, 4.0, 0.0, 0.0, 0.0]
-    stage["controller"]["admittance_axes"] = [True, True, True, True, True, False]
-    return stage
+    stage["controller"]["compliant_axes"] = [True, True, True, True, True, False]
+    stage["composition"]["owned"]["force"] = ["x", "y", "z", "rx", "ry"]
+    for path, value in edit.items():
+        node = stage
+        *head, last = path.split("__")
+        for k in head:
+            node = node[k]
+        node[last] = value
+    return to_stage(stage)
 
 
 def _pair(stage, model, limits):
@@ -78,12 +90,12 @@ def test_compiled_tick_matches_the_reference_every_tick(
     plan, model, frame: str, residual_fallback: str
 ) -> None:
     rng = np.random.default_rng(7)
-    stage = _insert_stage(plan, frame, residual_fallback)
-    T_W_I = SE3.from_dict(stage["anchor"])
+    stage = _insert_stage(frame, residual_fallback)
+    T_W_I = stage.anchor.to_se3()
     q0 = np.array([0.05, -0.3, 0.02, -2.2, 0.01, 1.9, 0.8])
     model.update(q0, np.zeros(7))
     R_W_F = {"task": T_W_I.rotation, "tool": model.T_W_tcp.rotation, "world": np.eye(3)}[frame]
-    ref, fast = _pair(stage, model, plan["platform"]["limits"])
+    ref, fast = _pair(stage, model, LIMITS)
     np.testing.assert_allclose(fast.R_W_F, R_W_F)
     duration = ref.composer.duration_s
     anchor = Stamped(T_W_I, 0.0)
@@ -140,14 +152,17 @@ def test_compiled_tick_matches_the_reference_every_tick(
 
 
 def test_anchor_safe_stop_fallback_is_the_same(plan, model) -> None:
-    stage = _insert_stage(plan, "task", "zero")
-    stage["composition"]["fallback"]["anchor"] = "safe_stop"
-    stage["composition"]["staleness_s"]["anchor"] = 0.05
-    stage["controller"]["admittance_axes"] = [False] * 6  # the command is the composer's
-    T_W_I = SE3.from_dict(stage["anchor"])
+    stage = _insert_stage(
+        "task",
+        "zero",
+        composition__fallback__anchor="safe_stop",
+        composition__staleness_s__anchor=0.05,
+        controller__mode="impedance",  # no admittance: the command is the composer's
+    )
+    T_W_I = stage.anchor.to_se3()
     q = np.array([0.05, -0.3, 0.02, -2.2, 0.01, 1.9, 0.8])
     model.update(q, np.zeros(7))
-    ref, fast = _pair(stage, model, plan["platform"]["limits"])
+    ref, fast = _pair(stage, model, LIMITS)
     anchor = Stamped(T_W_I, 0.0)
     for k in range(120):
         now = k * 0.001
@@ -164,8 +179,8 @@ def test_anchor_safe_stop_fallback_is_the_same(plan, model) -> None:
 
 
 def test_unknown_tick_kind_lists_the_choices(plan, model) -> None:
-    stage = plan["stages"][0]
-    safety = TorqueSafety(plan["platform"]["limits"], 0.001)
+    stage = plan.stages[0]
+    safety = TorqueSafety(LIMITS, 0.001)
     with pytest.raises(ValueError, match="'compiled', 'python'"):
         tick_mod.make_tick(stage, safety, np.zeros(6), 0.001, kind="fortran")
 

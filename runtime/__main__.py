@@ -1,0 +1,68 @@
+"""``python -m costream_runtime``: run or verify a plan with the runtime alone.
+
+The runtime needs only the plan contract (``costream_plan``) and itself, not the compiler:
+a robot computer can execute plans compiled elsewhere. The checks are the runtime's own
+(hash, structure, safety envelope, optional signature); the calibration-level check of
+``costream verify`` needs the compiler's calibration files and is skipped here.
+
+    python -m costream_runtime verify plan.json [--require-signature KEY.pub]
+    python -m costream_runtime run plan.json --sim [--seed N] [--out DIR] [--quiet]
+                                   [--require-signature KEY.pub]
+
+Exit codes as ``costream``: 0 ok, 1 the task failed, 2 invalid input (nothing moved).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(
+        prog="python -m costream_runtime", description=__doc__.split("\n")[0]
+    )
+    sub = ap.add_subparsers(dest="command", required=True)
+    for name in ("verify", "run"):
+        p = sub.add_parser(name)
+        p.add_argument("plan", type=Path)
+        p.add_argument("--require-signature", type=Path, default=None, metavar="KEY.pub")
+        if name == "run":
+            p.add_argument("--sim", action="store_true", help="run in the MuJoCo simulation")
+            p.add_argument("--seed", type=int, default=0)
+            p.add_argument("--out", type=Path, default=None)
+            p.add_argument("--quiet", action="store_true")
+    args = ap.parse_args(argv)
+
+    from costream_plan.errors import CostreamError
+    from costream_runtime.trust import load_trusted_plan
+
+    try:
+        plan = load_trusted_plan(args.plan, public_key=args.require_signature)
+    except CostreamError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return e.exit_code
+    if args.command == "verify":
+        print(
+            f"{args.plan}: ok (schema {plan.schema_version}, platform {plan.platform.id}, "
+            f"{len(plan.stages)} stages inside the runtime envelope, sha256 "
+            f"{plan.plan_sha256[:12]})"
+        )
+        return 0
+    if not args.sim:
+        print("error: only --sim is available on this machine; pass --sim", file=sys.stderr)
+        return 2
+    from costream_runtime.run import RunOptions, run_plan_sim
+
+    try:
+        opts = RunOptions(seed=args.seed, out_dir=args.out, verbose=not args.quiet)
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    summary = run_plan_sim(plan, opts, echo=print)
+    return 0 if summary["task_success"] else 1
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

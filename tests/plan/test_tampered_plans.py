@@ -172,7 +172,7 @@ def _refused(args: list[str], phrase: str, out: Path | None = None) -> str:
     r = runner.invoke(app, args)
     text = r.output
     assert r.exit_code == 2, text
-    assert "Traceback" not in text and r.exception is None or isinstance(r.exception, SystemExit)
+    assert ("Traceback" not in text and r.exception is None) or isinstance(r.exception, SystemExit)
     assert phrase in text, text
     if out is not None:
         assert not out.exists()  # refused before any motion: no run folder

@@ -24,7 +24,7 @@ from scipy.spatial.transform import Rotation
 
 from costream_plan.model import Stage
 from costream_plan.se3 import SE3, so3_exp
-from costream_runtime.composer import Composer, Stamped
+from costream_runtime.composer import Composer, Stamped, owned_motion
 from tests.plan_builders import axes_of, stage_dict, to_stage
 
 ALL = [True] * 6
@@ -461,3 +461,58 @@ def test_rotation_residual_turns_about_the_tcp(frame: str) -> None:
         R_W_F @ Rotation.from_rotvec([0.1, -0.05, 0.0]).as_matrix() @ R_W_F.T,
         atol=1e-12,
     )
+
+
+# ---- motion ownership: the nominal motion drives only the axes it owns ---------------------
+def _moving_stage(owned: list[str], frame: str = "task", T_tool_tcp: SE3 | None = None) -> Stage:
+    samples = [
+        SE3.from_rpy_deg([0.0, 0.0, 0.0], [0.0, 0.0, 0.0]),
+        SE3.from_rpy_deg([0.01, 0.02, 0.03], [5.0, 0.0, 10.0]),
+        SE3.from_rpy_deg([0.02, 0.04, 0.06], [10.0, 0.0, 20.0]),
+    ]
+    stage = make_stage(anchor=SE3.identity(), samples=samples, frame=frame, T_tool_tcp=T_tool_tcp)
+    d = stage.model_dump(mode="json")
+    d["composition"]["owned"]["motion"] = owned
+    return to_stage(d)
+
+
+def test_motion_owning_every_axis_is_the_compiled_motion() -> None:
+    st = _moving_stage(["x", "y", "z", "rx", "ry", "rz"])
+    pos, quat = owned_motion(st)
+    np.testing.assert_array_equal(pos, np.asarray(st.motion.pos))
+    np.testing.assert_array_equal(quat, np.asarray(st.motion.quat_wxyz))
+
+
+def test_axes_the_motion_does_not_own_hold_the_start() -> None:
+    """Without z and rz the TCP keeps its start height and yaw; x, y, roll move as planned."""
+    st = _moving_stage(["x", "y", "rx", "ry"])
+    pos, quat = owned_motion(st)
+    np.testing.assert_allclose(pos[:, 2], 0.0, atol=1e-12)
+    np.testing.assert_allclose(pos[:, :2], np.asarray(st.motion.pos)[:, :2], atol=1e-12)
+    for q, q_in in zip(quat, st.motion.quat_wxyz, strict=True):
+        w = Rotation.from_quat([q[1], q[2], q[3], q[0]]).as_rotvec()
+        w_in = Rotation.from_quat([q_in[1], q_in[2], q_in[3], q_in[0]]).as_rotvec()
+        assert abs(w[2]) < 1e-12  # yaw held
+        assert w[0] == pytest.approx(w_in[0], abs=0.02)  # roll still moves (about 5-10 deg)
+    # the composer runs on the projected motion
+    comp = Composer(st)
+    assert comp.nominal_I(2.0).translation[2] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_ownership_is_of_the_tool_in_the_composition_frame() -> None:
+    """With a tool 0.1 m beyond the TCP, holding z holds the *tool's* z (the TCP may move)."""
+    T_tool_tcp = SE3.from_translation([0.0, 0.0, -0.1])  # the tool tip 0.1 m along TCP z
+    st = _moving_stage(["x", "y", "rx", "ry", "rz"], T_tool_tcp=T_tool_tcp)
+    pos, quat = owned_motion(st)
+    T_tcp_tool = T_tool_tcp.inverse()
+    for p, q in zip(pos, quat, strict=True):
+        tool = SE3.from_pos_quat(p, q) @ T_tcp_tool
+        assert tool.translation[2] == pytest.approx(0.1, abs=1e-12)  # the tool's start z
+    # in the world frame (anchor turned 90 deg about x: task z = world -y), holding world z
+    st_w = _moving_stage(["x", "y", "rx", "ry", "rz"], frame="world")
+    d = st_w.model_dump(mode="json")
+    d["anchor"] = SE3.from_rpy_deg([0, 0, 0], [90.0, 0, 0]).as_dict(ndigits=15)
+    st_w = to_stage(d)
+    pos, _ = owned_motion(st_w)
+    R = st_w.anchor.to_se3().rotation
+    np.testing.assert_allclose((pos @ R.T)[:, 2], 0.0, atol=1e-12)  # world z fixed

@@ -308,3 +308,14 @@ def test_wrench_from_tau_ext_recovers_a_known_wrench(model: RobotModel) -> None:
     np.testing.assert_allclose(
         wrench_from_tau_ext(J, tau), F_ls, atol=1e-6 / s_min**2 * np.linalg.norm(F_ls) + 1e-9
     )
+
+
+def test_admittance_runs_only_on_compliant_axes_the_force_loop_owns() -> None:
+    """Ownership decides: compliant on x y rx ry, but the force loop owns only x and z."""
+    ctrl, _ = _adm_ctrl(INSERT_AXES, [0.0, 0.0, 5.0, 0.0, 0.0, 0.0])
+    adm = Admittance(ctrl, ownership(force=["x", "z"]), DT_S)
+    np.testing.assert_array_equal(adm.axes, [True, False, False, False, False, False])
+    # z is owned but not compliant: no admittance there, so its force target is not applied
+    np.testing.assert_array_equal(adm.F_target, np.zeros(6))
+    impedance = controller({"mode": "impedance", "compliant_axes": INSERT_AXES})
+    assert not Admittance(impedance, ownership(force=["x", "y"]), DT_S).active

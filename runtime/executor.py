@@ -106,6 +106,8 @@ class Executor:
         # the tighter of the robot model's and the envelope's joint ranges
         self._q_min = np.maximum(model.q_min, self.envelope.q_min)
         self._q_max = np.minimum(model.q_max, self.envelope.q_max)
+        #: joint speeds beyond which a stage stops safely, whatever its plan says
+        self._dq_max = np.asarray(self.envelope.hardware["joint_velocity_radps"], dtype=float)
         self._tick = 0
         self._t_tick_ns = 0
         #: set to a list to record each tick's control time (ns, state in -> command out)
@@ -277,6 +279,9 @@ class Executor:
                     decision = sup.fallback_stop("anchor", now)
                 elif broken > WRENCH_LOST_TICKS:
                     decision = sup.fallback_stop("wrench", now)
+                elif (np.abs(s.dq) > self._dq_max).any():  # the envelope's joint speeds
+                    v = float(np.max(np.abs(s.dq) / self._dq_max))
+                    decision = sup.envelope_stop("joint_velocity", v, now)
             if self.tick_ns is not None:
                 self.tick_ns.append(time.perf_counter_ns() - self._t_tick_ns)
                 self.tick_tactile.append(tactile_now)

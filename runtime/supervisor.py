@@ -100,6 +100,12 @@ class Supervisor:
         ev = Event(now_s, self.name, "safe_stop", f"{stream}_fallback", 0.0, why)
         return Decision("safe_stop", None, (ev,))
 
+    def envelope_stop(self, limit: str, ratio: float, now_s: float) -> Decision:
+        """A limit of the runtime's safety envelope was exceeded (``ratio`` > 1 of it)."""
+        why = f"beyond the runtime safety envelope ({ratio:.2f}x its {limit} limit)"
+        ev = Event(now_s, self.name, "safe_stop", limit, ratio, why)
+        return Decision("safe_stop", None, (ev,))
+
     def _on_failure(self, guard: str, value: float, now_s: float) -> Decision:
         fail = Event(now_s, self.name, "failure", guard, value)
         rule = self.rules.get(guard)

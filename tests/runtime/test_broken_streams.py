@@ -85,3 +85,27 @@ def test_a_lost_wrench_stream_stops_the_stage_safely(first_stage) -> None:
     assert np.linalg.norm(hold - hold[0], axis=1).max() < 2e-3
     # ... and is at rest by the end of the hold (no sag: gravity is still compensated)
     assert np.linalg.norm(hold[-1] - hold[-100]) < 1e-4
+
+
+class FastJoints(BrokenTorques):
+    """Reports joint 4 moving at 3 rad/s (beyond the Panda's 2.175) from ``t_from`` on."""
+
+    def read(self) -> RobotState:
+        s = self.inner.read()
+        if self.t_from <= s.t_s < self.t_to:
+            dq = np.array(s.dq)
+            dq[3] = 3.0
+            s = s._replace(dq=dq)
+        return s
+
+
+def test_a_joint_speed_beyond_the_envelope_stops_the_stage(first_stage) -> None:
+    """Whatever the plan says, a joint faster than the envelope's limit is a safe stop."""
+    backend = FastJoints(
+        MujocoBackend(first_stage.scene.model_dump(mode="json"), seed=0), 0.3, 0.31
+    )
+    res = Executor(first_stage, backend, RobotModel.load(), Recorder()).run()
+    assert res.safe_stopped and not res.completed
+    stop = next(e for e in res.events if e.kind == "safe_stop")
+    assert stop.guard == "joint_velocity" and 0.3 <= stop.t_s <= 0.302
+    assert stop.value == pytest.approx(3.0 / 2.175, rel=1e-6)

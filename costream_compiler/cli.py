@@ -33,10 +33,8 @@ def _fail(err: Exception, fmt: str = "text") -> None:
         if isinstance(err, InputError):
             out = {"ok": False, "errors": [d.as_json() for d in err.diagnostics]}
         else:
-            out = {
-                "ok": False,
-                "errors": [{"code": getattr(err, "reason", "error"), "message": str(err)}],
-            }
+            code = getattr(err, "reason", None) or getattr(err, "code", "error")
+            out = {"ok": False, "errors": [{"code": code, "message": str(err)}]}
         typer.echo(json.dumps(out, indent=2))
     else:
         typer.echo(f"error: {err}" if "\n" not in str(err) else f"error:\n{err}", err=True)
@@ -60,13 +58,15 @@ def compile(
     from costream_compiler.compiler import compile_task
     from costream_compiler.errors import CostreamError
     from costream_compiler.plan import write_plan
+    from costream_compiler.safe_io import SafeIOError, check_output_path
 
     out = output or task.with_name("plan.json")
     try:
+        check_output_path(out, what="plan file")  # a bad -o fails before the work, not after
         plan = compile_task(task)
-    except CostreamError as e:
+        write_plan(plan, out)
+    except (CostreamError, SafeIOError) as e:
         _fail(e, fmt)
-    write_plan(plan, out)
     if fmt == "json":
         typer.echo(
             json.dumps(
@@ -126,10 +126,22 @@ def schema(
         for n in names:
             typer.echo(schema_text(n), nl=False)
         return
-    out_dir.mkdir(parents=True, exist_ok=True)
-    for n in names:
-        (out_dir / f"{n}.schema.json").write_text(schema_text(n), encoding="utf-8")
-        typer.echo(f"wrote {out_dir / f'{n}.schema.json'}")
+    from costream_compiler.safe_io import SafeIOError, check_output_path, write_text_atomic
+
+    try:
+        if not out_dir.is_dir():
+            try:
+                out_dir.mkdir(parents=True, exist_ok=True)
+            except OSError as e:
+                raise SafeIOError(out_dir, f"cannot create the folder: {e.strerror}") from None
+        files = [out_dir / f"{n}.schema.json" for n in names]
+        for f in files:
+            check_output_path(f, what="schema file")
+        for n, f in zip(names, files, strict=True):
+            write_text_atomic(f, schema_text(n), what="schema file")
+            typer.echo(f"wrote {f}")
+    except SafeIOError as e:
+        _fail(e)
 
 
 @app.command()

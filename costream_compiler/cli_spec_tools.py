@@ -93,17 +93,20 @@ def prompt(
     ] = None,
 ) -> None:
     """Render the LLM prompt that asks for a task file for INSTRUCTION in SCENE."""
+    from costream_compiler.cli import _fail
     from costream_compiler.errors import CostreamError
     from costream_compiler.prompt import render_prompt
+    from costream_compiler.safe_io import SafeIOError, check_output_path, write_text_atomic
 
     try:
+        if output is not None:
+            check_output_path(output, what="prompt file")
         text = render_prompt(instruction, scene, platform=platform)
-    except CostreamError as e:
-        from costream_compiler.cli import _fail
-
+        if output is not None:
+            write_text_atomic(output, text, what="prompt file")
+    except (CostreamError, SafeIOError) as e:
         _fail(e)
     if output is None:
         typer.echo(text, nl=False)
     else:
-        output.write_text(text, encoding="utf-8")
         typer.echo(f"wrote {output} ({len(text)} characters)")

@@ -61,7 +61,7 @@ def load_task(path: Path) -> LoadedTask:
     """Load, validate and cross-check a task file. Raises InputError (exit code 2)."""
     path = Path(path)
     display = str(path)
-    text = read_text_checked(path, display)
+    text = read_text_checked(path, display, "task file")
     task_yaml = load_yaml_text(text, display)
     if not isinstance(task_yaml.data, dict):
         raise InputError(
@@ -92,7 +92,7 @@ def load_task(path: Path) -> LoadedTask:
                     code="missing-file",
                 )
             )
-        scene_yaml = load_yaml_file(scene_path, scene_display)
+        scene_yaml = load_yaml_file(scene_path, scene_display, "scene file")
         scene = validate_model(Scene, scene_yaml)
         sources[str(scene_path.relative_to(task_dir))] = file_sha256(scene_path)
         scene_prefix: tuple[str | int, ...] = ()

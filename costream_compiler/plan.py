@@ -11,12 +11,11 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 from costream_compiler.errors import PlanVerificationError
+from costream_compiler.safe_io import write_text_atomic
 
 PLAN_SCHEMA_VERSION = "costream.plan/1"
 SUPPORTED_SCHEMA_VERSIONS = (PLAN_SCHEMA_VERSION,)
@@ -52,20 +51,12 @@ def seal(plan: dict[str, Any]) -> dict[str, Any]:
 
 
 def write_atomic(path: Path, text: str) -> None:
-    """Write via a temp file in the same folder and rename: never a partial file."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file normal permissions
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    """Write via a temp file in the same folder and rename: never a partial file.
+
+    Only a regular file or a new name in an existing folder is written
+    (:func:`costream_compiler.safe_io.write_text_atomic`; raises its ``SafeIOError``).
+    """
+    write_text_atomic(path, text, what="plan file")
 
 
 def write_plan(plan: dict[str, Any], path: Path) -> None:

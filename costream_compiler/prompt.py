@@ -46,10 +46,10 @@ def prompt_context(
     from costream_compiler.lint.rules import GUARDS_FOR, RULES
     from costream_compiler.schema.scene import Scene
     from costream_compiler.validation import validate_model
-    from costream_compiler.yaml_loader import load_yaml_file, read_text_checked
+    from costream_compiler.yaml_loader import load_yaml_text, read_text_checked
 
-    scene_text = read_text_checked(Path(scene_path), str(scene_path))
-    validate_model(Scene, load_yaml_file(Path(scene_path), str(scene_path)))
+    scene_text = read_text_checked(Path(scene_path), str(scene_path), "scene file")
+    validate_model(Scene, load_yaml_text(scene_text, str(scene_path)))
     templates = [template_info(n) for n in available_templates()]
     return {
         "instruction": instruction,

@@ -25,12 +25,25 @@ from typing import Any
 import yaml
 
 from costream_compiler.errors import Diagnostic, InputError, SourceLocation, format_yaml_path
+from costream_compiler.safe_io import SafeIOError, read_text_file
 
 #: libyaml's composer when PyYAML was built with it (5-10x faster), else the pure-Python one.
 _COMPOSE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 
 MAX_FILE_BYTES = 1_000_000
 MAX_NODES = 200_000
+#: Deepest nesting of mappings and sequences accepted. A task file needs about 8 levels;
+#: libyaml's C composer segfaults from ~30 000 levels and our walker would exhaust Python's
+#: recursion at ~1000, so depth is checked on the event stream before composing.
+MAX_DEPTH = 40
+
+#: Characters YAML 1.1 does not allow in a stream (C0 controls but tab, LF, CR; DEL; C1 but
+#: NEL; surrogates; U+FFFE/U+FFFF). libyaml refuses them with a character offset only.
+_BAD_STREAM_CHARS = re.compile(
+    "[\x00-\x08\x0b\x0c\x0e-\x1f\x7f-\x84\x86-\x9f\ud800-\udfff\ufffe\uffff]"
+)
+#: Control characters refused inside values (they can arrive through escapes, "\0").
+_BAD_VALUE_CHARS = re.compile("[\x00-\x08\x0b\x0c\x0e-\x1f\x7f-\x9f]")
 
 YamlPath = tuple[str | int, ...]
 
@@ -65,32 +78,17 @@ def _error(
     )
 
 
-def read_text_checked(path: Path, display: str | None = None) -> str:
-    """Read a text input file, refusing missing, oversized, binary and empty files."""
+def read_text_checked(path: Path, display: str | None = None, what: str = "YAML file") -> str:
+    """Read a text input file, refusing missing, special, oversized, binary and empty files.
+
+    Only regular files are read (a directory, FIFO or device is refused without blocking)
+    and the size cap holds while reading (:func:`costream_compiler.safe_io.read_text_file`).
+    """
     name = display or str(path)
     try:
-        size = path.stat().st_size
-    except FileNotFoundError:
-        raise _error(name, "file not found", code="missing-file") from None
-    if path.is_dir():
-        raise _error(name, "is a directory, expected a YAML file", code="missing-file")
-    if size > MAX_FILE_BYTES:
-        raise _error(
-            name,
-            f"file is {size} bytes, over the {MAX_FILE_BYTES}-byte limit for spec files",
-            code="too-large",
-        )
-    raw = path.read_bytes()
-    if b"\x00" in raw:
-        raise _error(
-            name, "binary file (contains NUL bytes), expected UTF-8 YAML text", code="binary"
-        )
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as e:
-        raise _error(
-            name, f"not UTF-8 text (bad byte at offset {e.start}), expected YAML", code="binary"
-        ) from None
+        text = read_text_file(path, what=what, max_bytes=MAX_FILE_BYTES)
+    except SafeIOError as e:
+        raise _error(name, e.message, e.line, e.column, code=e.code) from None
     if not text.strip() or all(
         ln.strip().startswith("#") or not ln.strip() for ln in text.splitlines()
     ):
@@ -109,8 +107,32 @@ class _Builder:
         self.count = 0
         self.marks: dict[YamlPath, tuple[int, int]] = {}
         self._scalar = yaml.SafeLoader("")
+        self._open: set[int] = set()  # ids of the nodes being built (alias cycle check)
 
     def build(self, node: yaml.Node, path: YamlPath) -> Any:
+        if id(node) in self._open:  # an alias to an ancestor of itself: `a: &x [*x]`
+            raise _error(
+                self.file,
+                "recursive alias (a node contains itself); refusing to expand it",
+                *_at(node),
+                path,
+                code="alias-bomb",
+            )
+        if len(path) > MAX_DEPTH:
+            raise _error(
+                self.file,
+                f"nested deeper than {MAX_DEPTH} levels",
+                *_at(node),
+                path[:MAX_DEPTH],
+                code="too-deep",
+            )
+        self._open.add(id(node))
+        try:
+            return self._build(node, path)
+        finally:
+            self._open.discard(id(node))
+
+    def _build(self, node: yaml.Node, path: YamlPath) -> Any:
         self.count += 1
         if self.count > MAX_NODES:
             raise _error(
@@ -122,6 +144,17 @@ class _Builder:
                 code="alias-bomb",
             )
         self.marks.setdefault(path, _at(node))
+        if (
+            isinstance(node, yaml.MappingNode | yaml.SequenceNode)
+            and node.tag not in _SAFE_COLLECTION_TAGS
+        ):
+            raise _error(
+                self.file,
+                f"unsupported YAML tag {node.tag} (only plain mappings and lists)",
+                *_at(node),
+                path,
+                code="yaml-tag",
+            )
         if isinstance(node, yaml.MappingNode):
             out: dict[str, Any] = {}
             for k_node, v_node in node.value:
@@ -140,6 +173,7 @@ class _Builder:
                         path,
                     )
                 key = str(k_node.value)  # keys stay strings: YAML 1.1 would make `on` True
+                self._check_chars(key, k_node, path)
                 if key in out:
                     raise _error(
                         self.file,
@@ -153,13 +187,18 @@ class _Builder:
             return out
         if isinstance(node, yaml.SequenceNode):
             return [self.build(v, (*path, i)) for i, v in enumerate(node.value)]
+        if node.tag == "tag:yaml.org,2002:timestamp" and not node.style:
+            return node.value  # an unquoted date stays the text it is (no datetime objects)
         if node.tag not in _SAFE_SCALAR_TAGS:
             raise _error(
                 self.file,
                 f"unsupported YAML tag {node.tag}",
                 *_at(node),
                 path,
+                code="yaml-tag",
             )
+        if node.tag == "tag:yaml.org,2002:str":
+            self._check_chars(node.value, node, path)
         if (
             node.tag == "tag:yaml.org,2002:str"
             and not node.style  # plain scalar ("" from libyaml, None from PyYAML)
@@ -170,6 +209,19 @@ class _Builder:
             return node.value  # YAML 1.2: `on`, `yes`, `off`, `no` are strings, not booleans
         return self._scalar.construct_object(node)
 
+    def _check_chars(self, value: str, node: yaml.Node, path: YamlPath) -> None:
+        m = _BAD_VALUE_CHARS.search(value)
+        if m:
+            raise _error(
+                self.file,
+                f"control character U+{ord(m.group()):04X} in a string value",
+                *_at(node),
+                path,
+                code="control-char",
+            )
+
+
+_SAFE_COLLECTION_TAGS = {"tag:yaml.org,2002:map", "tag:yaml.org,2002:seq"}
 
 _YAML12_FLOAT = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+$")
 
@@ -182,8 +234,92 @@ _SAFE_SCALAR_TAGS = {
 }
 
 
+def _line_col(text: str, index: int) -> tuple[int, int]:
+    """1-based (line, column) of character ``index`` in ``text``."""
+    line = text.count("\n", 0, index) + 1
+    return line, index - (text.rfind("\n", 0, index) + 1) + 1
+
+
+def _check_stream(text: str, file: str) -> None:
+    """Refuse characters YAML forbids and nesting deeper than MAX_DEPTH, located, before
+    the composer (which gives only a character offset, or crashes on deep nesting)."""
+    m = _BAD_STREAM_CHARS.search(text)
+    if m:
+        raise _error(
+            file,
+            f"control character U+{ord(m.group()):04X} is not allowed in YAML text",
+            *_line_col(text, m.start()),
+            code="control-char",
+        )
+    depth = 0
+    starts = (yaml.SequenceStartEvent, yaml.MappingStartEvent)
+    ends = (yaml.SequenceEndEvent, yaml.MappingEndEvent)
+    try:
+        for ev in yaml.parse(text, Loader=_COMPOSE_LOADER):
+            if isinstance(ev, starts):
+                depth += 1
+                if depth > MAX_DEPTH:
+                    raise _error(
+                        file,
+                        f"nested deeper than {MAX_DEPTH} levels",
+                        ev.start_mark.line + 1,
+                        ev.start_mark.column + 1,
+                        code="too-deep",
+                    )
+            elif isinstance(ev, ends):
+                depth -= 1
+    except yaml.YAMLError:
+        return  # a syntax error: the composer reports it with its position
+
+
+def _check_expansion(root: yaml.Node, file: str) -> None:
+    """Refuse a document whose aliases expand to more than MAX_NODES nodes, or that
+    contains itself, before building anything (sizes of shared nodes are memoised, so a
+    "billion laughs" file costs microseconds, not a walk of the expansion)."""
+    size: dict[int, int] = {}
+    on_stack: set[int] = set()
+    stack: list[tuple[yaml.Node, bool]] = [(root, False)]
+    while stack:
+        node, children_done = stack.pop()
+        key = id(node)
+        if children_done:
+            kids = _children(node)
+            size[key] = 1 + sum(size[id(c)] for c in kids)
+            on_stack.discard(key)
+            if size[key] > MAX_NODES:
+                raise _error(
+                    file,
+                    f"document expands to more than {MAX_NODES} nodes (alias bomb?); "
+                    "refusing to expand it",
+                    *_at(node),
+                    code="alias-bomb",
+                )
+            continue
+        if key in size:
+            continue
+        if key in on_stack:
+            raise _error(
+                file,
+                "recursive alias (a node contains itself); refusing to expand it",
+                *_at(node),
+                code="alias-bomb",
+            )
+        on_stack.add(key)
+        stack.append((node, True))
+        stack.extend((c, False) for c in _children(node) if id(c) not in size)
+
+
+def _children(node: yaml.Node) -> list[yaml.Node]:
+    if isinstance(node, yaml.MappingNode):
+        return [n for kv in node.value for n in kv]
+    if isinstance(node, yaml.SequenceNode):
+        return list(node.value)
+    return []
+
+
 def load_yaml_text(text: str, file: str) -> LoadedYaml:
     """Parse YAML text into data + positions. Raises InputError with file/line/column."""
+    _check_stream(text, file)
     try:
         node = yaml.compose(text, Loader=_COMPOSE_LOADER)
     except yaml.MarkedYAMLError as e:
@@ -201,12 +337,13 @@ def load_yaml_text(text: str, file: str) -> LoadedYaml:
         raise _error(file, f"YAML error: {e}", code="yaml-syntax") from None
     if node is None:
         raise _error(file, "empty document, expected a YAML mapping", 1, 1, code="empty")
+    _check_expansion(node, file)
     b = _Builder(file)
     data = b.build(node, ())
     return LoadedYaml(file, data, b.marks)
 
 
-def load_yaml_file(path: Path, display: str | None = None) -> LoadedYaml:
+def load_yaml_file(path: Path, display: str | None = None, what: str = "YAML file") -> LoadedYaml:
     """Read and parse one YAML file with all the input checks above."""
     name = display or str(path)
-    return load_yaml_text(read_text_checked(path, name), name)
+    return load_yaml_text(read_text_checked(path, name, what), name)

@@ -128,6 +128,18 @@ def _from_input_error(e: InputError, fallback_file: str) -> tuple[list[Finding],
     return findings, unreadable
 
 
+def _read_or_none(path: Path) -> str | None:
+    """The text of a spec file for its suppression comments, or None when unreadable
+    (special files are refused without blocking; load_task reports why)."""
+    from costream_compiler.safe_io import SafeIOError, read_text_file
+    from costream_compiler.yaml_loader import MAX_FILE_BYTES
+
+    try:
+        return read_text_file(path, what="spec file", max_bytes=MAX_FILE_BYTES)
+    except SafeIOError:
+        return None
+
+
 def lint_file(path: Path) -> tuple[list[Finding], bool]:
     """Findings for one task file (before run-level filtering) and whether it was unreadable.
 
@@ -136,10 +148,7 @@ def lint_file(path: Path) -> tuple[list[Finding], bool]:
     from costream_compiler.loader import load_task
 
     display = str(path)
-    try:
-        text: str | None = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError):
-        text = None
+    text = _read_or_none(path)
     try:
         lt = load_task(path)
     except InputError as e:
@@ -153,10 +162,7 @@ def lint_file(path: Path) -> tuple[list[Finding], bool]:
 
     def inline_for(file: str) -> dict[int, set[str]]:
         if file not in inline:  # e.g. the scene file beside the task
-            try:
-                inline[file] = _inline_ignores(Path(file).read_text(encoding="utf-8"))
-            except (OSError, UnicodeDecodeError):
-                inline[file] = {}
+            inline[file] = _inline_ignores(_read_or_none(Path(file)))
         return inline[file]
 
     def keep(f: Finding) -> bool:

@@ -146,6 +146,10 @@ class KeypointTracks:
         return self.points_m.shape[1]
 
 
+#: Largest JSON track file read (a 60 s track of 20 points at 1 kHz is ~30 MB).
+MAX_TRACK_BYTES = 64_000_000
+
+
 def load_tracks(path: str | Path) -> KeypointTracks:
     """Read and validate a ``.json`` or ``.npz`` track file (:class:`TrackFileError` if bad)."""
     path = Path(path)
@@ -154,9 +158,13 @@ def load_tracks(path: str | Path) -> KeypointTracks:
         raise TrackFileError(src, "no such file")
     suffix = path.suffix.lower()
     if suffix == ".json":
+        from costream_compiler.safe_io import SafeIOError, read_text_file
+
         try:
-            data = json.loads(path.read_text(encoding="utf-8"))
-        except (json.JSONDecodeError, UnicodeDecodeError) as e:
+            data = json.loads(read_text_file(path, what="track file", max_bytes=MAX_TRACK_BYTES))
+        except SafeIOError as e:
+            raise TrackFileError(src, e.message) from None
+        except (json.JSONDecodeError, RecursionError) as e:
             raise TrackFileError(src, f"not valid JSON ({e})") from None
         if not isinstance(data, dict):
             raise TrackFileError(src, "expected a JSON object with keys t_s, points_m, visible")

@@ -9,6 +9,7 @@ from typing import Annotated, Literal
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validator
 
+from costream_compiler.schema.bounds import AngleDeg, Coordinate, Size
 from costream_compiler.se3 import SE3
 
 
@@ -21,9 +22,13 @@ class StrictModel(BaseModel):
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
-Vec3 = Annotated[list[Finite], Field(min_length=3, max_length=3)]
+#: A point or position in metres, each coordinate within bounds.MAX_POSITION_M.
+Vec3 = Annotated[list[Coordinate], Field(min_length=3, max_length=3)]
 Vec4 = Annotated[list[Finite], Field(min_length=4, max_length=4)]
-PositiveVec3 = Annotated[list[PositiveFloat], Field(min_length=3, max_length=3)]
+#: Roll, pitch, yaw in degrees.
+AnglesDeg3 = Annotated[list[AngleDeg], Field(min_length=3, max_length=3)]
+#: Full extents of a part, each within bounds.MIN_SIZE_M..MAX_SIZE_M.
+PositiveVec3 = Annotated[list[Size], Field(min_length=3, max_length=3)]
 Identifier = Annotated[str, Field(pattern=r"^[A-Za-z_][A-Za-z0-9_\-]*$", max_length=64)]
 
 #: A reference to a frame: ``world``, a scene frame id, an object id, or
@@ -102,7 +107,7 @@ class Pose(StrictModel):
 
     pos: Vec3
     quat_wxyz: Annotated[Vec4, AfterValidator(_check_quat)] | None = None
-    rpy_deg: Vec3 | None = None
+    rpy_deg: AnglesDeg3 | None = None
 
     @model_validator(mode="after")
     def _one_rotation(self) -> "Pose":

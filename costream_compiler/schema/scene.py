@@ -10,14 +10,26 @@ from typing import Annotated, Literal
 
 from pydantic import Field, model_validator
 
+from costream_compiler.schema.bounds import (
+    MAX_FRAMES,
+    MAX_OBJECTS,
+    MAX_PARTS_PER_OBJECT,
+    MAX_PREDICATES,
+    JointRad,
+    Mass,
+    MeshScale,
+    NonNegSize,
+    PoseSigmaDeg,
+    PoseSigmaM,
+    Size,
+    Stiffness,
+)
 from costream_compiler.schema.common import (
     IDENTITY_POSE,
     FrameRef,
     GeometrySourceKind,
     Identifier,
-    NonNegFloat,
     Pose,
-    PositiveFloat,
     PositiveVec3,
     StrictModel,
 )
@@ -30,8 +42,8 @@ class BoxGeometry(StrictModel):
 
 class CylinderGeometry(StrictModel):
     type: Literal["cylinder"]
-    radius: PositiveFloat
-    height: PositiveFloat = Field(description="length along the local z axis, centred")
+    radius: Size
+    height: Size = Field(description="length along the local z axis, centred")
 
 
 class MeshGeometry(StrictModel):
@@ -39,7 +51,7 @@ class MeshGeometry(StrictModel):
     path: Annotated[str, Field(min_length=1, max_length=256)] = Field(
         description="convex mesh file (OBJ/STL) relative to the task file's folder"
     )
-    scale: PositiveFloat = 1.0
+    scale: MeshScale = 1.0
 
 
 Geometry = Annotated[BoxGeometry | CylinderGeometry | MeshGeometry, Field(discriminator="type")]
@@ -49,8 +61,8 @@ class GeometrySource(StrictModel):
     """Where an object's geometry and pose come from, and how far to trust them."""
 
     kind: GeometrySourceKind
-    pose_sigma_m: NonNegFloat = 0.0
-    pose_sigma_deg: NonNegFloat = 0.0
+    pose_sigma_m: PoseSigmaM = 0.0
+    pose_sigma_deg: PoseSigmaDeg = 0.0
 
 
 AffordanceType = Literal[
@@ -82,15 +94,15 @@ class Affordance(StrictModel):
     id: Identifier
     type: AffordanceType
     pose: Pose = IDENTITY_POSE
-    diameter: PositiveFloat | None = None
-    depth: PositiveFloat | None = None
-    chamfer: NonNegFloat | None = None
-    width: PositiveFloat | None = None
-    length: PositiveFloat | None = None
-    travel: PositiveFloat | None = Field(
+    diameter: Size | None = None
+    depth: Size | None = None
+    chamfer: NonNegSize | None = None
+    width: Size | None = None
+    length: Size | None = None
+    travel: Size | None = Field(
         None, description="button: how far the cap moves in before its stop, m"
     )
-    stiffness: PositiveFloat | None = Field(
+    stiffness: Stiffness | None = Field(
         None, description="button: spring stiffness along the frame's z, N/m"
     )
 
@@ -132,10 +144,14 @@ class SceneObject(StrictModel):
     fixed: bool = False
     pose: Pose
     geometry: Geometry
-    mass: PositiveFloat
+    mass: Mass
     geometry_source: GeometrySource
-    grasps: list[Grasp] = Field(default_factory=list)
-    affordances: list[Affordance] = Field(default_factory=list)
+    grasps: Annotated[list[Grasp], Field(max_length=MAX_PARTS_PER_OBJECT)] = Field(
+        default_factory=list
+    )
+    affordances: Annotated[list[Affordance], Field(max_length=MAX_PARTS_PER_OBJECT)] = Field(
+        default_factory=list
+    )
 
     model_config = StrictModel.model_config | {"populate_by_name": True}
 
@@ -166,9 +182,7 @@ class Predicate(StrictModel):
 
 
 class RobotState(StrictModel):
-    q: Annotated[
-        list[Annotated[float, Field(allow_inf_nan=False)]], Field(min_length=7, max_length=7)
-    ]
+    q: Annotated[list[JointRad], Field(min_length=7, max_length=7)]
     gripper_width: Annotated[float, Field(ge=0.0, le=0.08, allow_inf_nan=False)] = 0.08
     held_object: Identifier | None = None
 
@@ -176,7 +190,9 @@ class RobotState(StrictModel):
 class Scene(StrictModel):
     """The Scene Summary X̂."""
 
-    frames: list[SceneFrame] = Field(default_factory=list)
-    objects: Annotated[list[SceneObject], Field(min_length=1)]
-    predicates: list[Predicate] = Field(default_factory=list)
+    frames: Annotated[list[SceneFrame], Field(max_length=MAX_FRAMES)] = Field(default_factory=list)
+    objects: Annotated[list[SceneObject], Field(min_length=1, max_length=MAX_OBJECTS)]
+    predicates: Annotated[list[Predicate], Field(max_length=MAX_PREDICATES)] = Field(
+        default_factory=list
+    )
     robot: RobotState

@@ -17,15 +17,20 @@ from pydantic import Field, create_model, model_validator
 
 from costream_compiler.motion.templates import SearchPattern
 from costream_compiler.motion.templates import TemplateName as MotionTemplateName
+from costream_compiler.schema.bounds import (
+    MAX_RECOVERY_RULES,
+    MAX_RESIDUALS,
+    MotionLength,
+    PositiveMotionLength,
+    SignedMotionLength,
+)
 from costream_compiler.schema.common import (
     AxisName,
     AxisRef,
     ControllerProfileId,
-    Finite,
     FrameRef,
     GuardProfileId,
     Identifier,
-    NonNegFloat,
     PositiveFloat,
     SpeedLevel,
     StrictModel,
@@ -85,7 +90,7 @@ class StandoffTerm(StrictModel):
     target: FrameRef
     point_target: Vec3 = Field(default_factory=lambda: [0.0, 0.0, 0.0])
     axis: Literal["x", "y", "z", "-x", "-y", "-z"] = "-z"
-    distance_m: Finite
+    distance_m: SignedMotionLength
     weight: Weight = 1.0
 
 
@@ -131,7 +136,9 @@ class Objective(StrictModel):
     """
 
     relation: Relation
-    residuals: list[ObjectiveTerm] = Field(default_factory=list)
+    residuals: Annotated[list[ObjectiveTerm], Field(max_length=MAX_RESIDUALS)] = Field(
+        default_factory=list
+    )
     tolerance: Literal["tight", "medium", "loose"] = "tight"
 
 
@@ -169,15 +176,15 @@ DwellLevel = Literal["short", "medium", "long"]
 class ExecutionParams(StrictModel):
     """Geometric parameters of a template (metres). Timing comes from the calibration."""
 
-    standoff_m: NonNegFloat | None = None
-    overshoot_m: NonNegFloat | None = None
-    depth_m: NonNegFloat | None = None
-    height_m: NonNegFloat | None = None
-    clearance_m: NonNegFloat | None = None
-    retreat_m: NonNegFloat | None = None
-    press_depth_m: NonNegFloat | None = None
-    region_m: Annotated[list[PositiveFloat], Field(min_length=2, max_length=2)] | None = None
-    lane_spacing_m: PositiveFloat | None = None
+    standoff_m: MotionLength | None = None
+    overshoot_m: MotionLength | None = None
+    depth_m: MotionLength | None = None
+    height_m: MotionLength | None = None
+    clearance_m: MotionLength | None = None
+    retreat_m: MotionLength | None = None
+    press_depth_m: MotionLength | None = None
+    region_m: Annotated[list[PositiveMotionLength], Field(min_length=2, max_length=2)] | None = None
+    lane_spacing_m: PositiveMotionLength | None = None
     search: SearchPattern = "none"
     pattern: Literal["zigzag", "spiral"] = "zigzag"
     dwell: DwellLevel | None = None
@@ -288,7 +295,9 @@ class StageBase(StrictModel):
     frames: StageFrames = Field(default_factory=StageFrames)
     execution: Execution
     guards: Guards
-    recovery: list[RecoveryRule] = Field(default_factory=list)
+    recovery: Annotated[list[RecoveryRule], Field(max_length=MAX_RECOVERY_RULES)] = Field(
+        default_factory=list
+    )
     composition: Composition = Field(default_factory=Composition)
     gripper: GripperAction = "keep"
 

@@ -4,6 +4,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import Field, model_validator
 
+from costream_compiler.schema.bounds import MAX_STAGES
 from costream_compiler.schema.common import Identifier, StrictModel
 from costream_compiler.schema.scene import Scene
 from costream_compiler.schema.stage import Stage
@@ -30,7 +31,7 @@ class TaskFile(StrictModel):
     instruction: Annotated[str, Field(min_length=1, max_length=2000)]
     platform: PlatformId
     scene: Scene | Annotated[str, Field(min_length=1, max_length=256)]
-    stages: list[Stage] | None = None
+    stages: Annotated[list[Stage], Field(max_length=MAX_STAGES)] | None = None
     template: TemplateCall | None = None
     lint: LintConfig = Field(default_factory=LintConfig)
 
@@ -49,5 +50,5 @@ class ResolvedTask(StrictModel):
     instruction: str
     platform: PlatformId
     scene: Scene
-    stages: Annotated[list[Stage], Field(min_length=1)]
+    stages: Annotated[list[Stage], Field(min_length=1, max_length=MAX_STAGES)]
     lint: LintConfig = Field(default_factory=LintConfig)

@@ -1,6 +1,7 @@
 """The ``costream`` command line.
 
-Exit codes: 0 ok, 1 task/run failed (or lint findings), 2 invalid input. Heavy modules
+Exit codes: 0 ok, 1 task/run failed (or lint findings), 2 invalid input, 3 internal error
+(one line from :func:`main`; ``COSTREAM_DEBUG=1`` shows the traceback). Heavy modules
 (pydantic models, casadi, mujoco) are imported inside the commands that need them so
 ``costream --help`` stays fast.
 """
@@ -189,7 +190,9 @@ def explain(
 def run(
     plan: Annotated[Path, typer.Argument(help="plan JSON file")],
     sim: Annotated[bool, typer.Option("--sim", help="run in the MuJoCo simulation")] = False,
-    seed: Annotated[int, typer.Option(help="seed for noise and perturbations")] = 0,
+    seed: Annotated[
+        int, typer.Option(min=0, max=2**32 - 1, help="seed for noise and perturbations")
+    ] = 0,
     out: Annotated[Optional[Path], typer.Option("--out", help="run folder")] = None,  # noqa: UP045
     viewer: Annotated[bool, typer.Option("--viewer", help="open the MuJoCo viewer")] = False,
     perturb: Annotated[
@@ -237,9 +240,15 @@ def run(
             displace=displace,
             tick=tick,
         )
+        from costream_runtime.run_checks import check_run_arguments
+
+        check_run_arguments(p, opts)  # before the simulation starts, not after
     except ValueError as e:
         typer.echo(f"error: {e}", err=True)
         raise typer.Exit(2) from None
+    from costream_compiler.internal_error import note
+
+    note(run_folder=out)
     summary = run_plan_sim(p, opts, echo=typer.echo)
     raise typer.Exit(0 if summary["task_success"] else 1)
 
@@ -317,11 +326,11 @@ def report(
     run_dir: Annotated[Path, typer.Argument(help="run folder written by costream run")],
 ) -> None:
     """Plot force and pose error against time with stage boundaries and guard events."""
-    from costream_runtime.report import make_report
+    from costream_runtime.report import RunFolderError, make_report
 
     try:
         files = make_report(run_dir)
-    except FileNotFoundError as e:
+    except RunFolderError as e:
         typer.echo(f"error: {e}", err=True)
         raise typer.Exit(2) from None
     for f in files:
@@ -332,10 +341,17 @@ from costream_compiler import cli_spec_tools  # noqa: E402,F401  (registers lint
 
 
 def main() -> None:
+    """The ``costream`` entry point: exit 0 ok, 1 task failed, 2 invalid input, 3 internal
+    error (one line instead of a traceback; ``COSTREAM_DEBUG=1`` shows the traceback)."""
     try:
         app()
     except KeyboardInterrupt:  # pragma: no cover
         sys.exit(130)
+    except Exception as e:  # the last line of defence: a bug, never a raw traceback
+        from costream_compiler.internal_error import report
+
+        command = next((a for a in sys.argv[1:] if not a.startswith("-")), None)
+        sys.exit(report(e, command))
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -85,6 +85,7 @@ def _check_path_text(path: str | os.PathLike[str], what: str) -> str:
 def _kind(mode: int) -> str:
     """A human name for a non-regular file type."""
     for test, name in (
+        (stat.S_ISREG, "a regular file"),
         (stat.S_ISDIR, "a directory"),
         (stat.S_ISFIFO, "a named pipe (FIFO)"),
         (stat.S_ISCHR, "a character device"),
@@ -109,21 +110,20 @@ def _locate_offset(raw: bytes, offset: int) -> tuple[int, int]:
     return line, column
 
 
-def read_text_file(path: str | os.PathLike[str], *, what: str, max_bytes: int) -> str:
-    """Read a UTF-8 text file that must be a regular file of at most ``max_bytes``.
+def read_bytes_file(path: str | os.PathLike[str], *, what: str, max_bytes: int) -> bytes:
+    """Read a regular file of at most ``max_bytes`` without ever blocking on a special file.
 
     Args:
         path: The file to read.
-        what: What the file is, for messages ("task file", "scene file", ...).
+        what: What the file is, for messages ("run log", ...).
         max_bytes: Refuse files longer than this (counted while reading).
 
     Returns:
-        The decoded text.
+        The file's bytes.
 
     Raises:
         SafeIOError: The path is missing, not a regular file (directory, FIFO, device,
-            socket), unreadable, longer than ``max_bytes``, contains NUL bytes or is not
-            UTF-8. Decoding problems carry their line and column.
+            socket), unreadable or longer than ``max_bytes``.
     """
     s = _check_path_text(path, what)
     flags = os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0)
@@ -169,7 +169,25 @@ def read_text_file(path: str | os.PathLike[str], *, what: str, max_bytes: int) -
                 )
     finally:
         os.close(fd)
-    raw = b"".join(chunks)
+    return b"".join(chunks)
+
+
+def read_text_file(path: str | os.PathLike[str], *, what: str, max_bytes: int) -> str:
+    """Read a UTF-8 text file that must be a regular file of at most ``max_bytes``.
+
+    Args:
+        path: The file to read.
+        what: What the file is, for messages ("task file", "scene file", ...).
+        max_bytes: Refuse files longer than this (counted while reading).
+
+    Returns:
+        The decoded text.
+
+    Raises:
+        SafeIOError: As :func:`read_bytes_file`, and for NUL bytes or text that is not
+            UTF-8; decoding problems carry their line and column.
+    """
+    raw = read_bytes_file(path, what=what, max_bytes=max_bytes)
     nul = raw.find(b"\x00")
     if nul >= 0:
         line, col = _locate_offset(raw, nul)
@@ -295,3 +313,38 @@ def write_text_atomic(
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         raise
+
+
+def check_output_folder(path: str | os.PathLike[str], *, what: str = "output folder") -> Path:
+    """Refuse a folder that cannot be created or written, before any work.
+
+    An existing path must be a directory (a symlink to one is followed) that is writable;
+    a missing one must have a writable directory as its nearest existing ancestor (the
+    folder is created later, when there is something to write). Nothing is created here.
+
+    Raises:
+        SafeIOError: The path is a file, a device, inside a file, or in a read-only place.
+    """
+    s = _check_path_text(path, what)
+    p = Path(s)
+    probe = p
+    while True:
+        try:
+            st = os.stat(probe)
+            break
+        except (FileNotFoundError, NotADirectoryError):
+            if probe.parent == probe:
+                raise SafeIOError(path, f"no existing folder above the {what}") from None
+            probe = probe.parent
+        except OSError as e:
+            raise SafeIOError(
+                path, f"cannot use as the {what}: {_os_reason(e)}", code="unwritable"
+            ) from None
+    if not stat.S_ISDIR(st.st_mode):
+        where = "is" if probe == p else f"is inside '{_display(probe)}', which is"
+        raise SafeIOError(
+            path, f"{where} {_kind(st.st_mode)}; the {what} must be a folder", code="not-folder"
+        )
+    if not st.st_mode & 0o222 or not os.access(probe, os.W_OK | os.X_OK):
+        raise SafeIOError(path, f"folder '{_display(probe)}' is not writable", code="unwritable")
+    return p

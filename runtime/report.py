@@ -7,24 +7,94 @@
 
 from __future__ import annotations
 
+import io
 import json
+import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+#: Largest run log read (a 10 min run is ~20 MB compressed).
+MAX_LOG_BYTES = 500_000_000
+MAX_EVENTS_BYTES = 50_000_000
+#: Log columns the plots read, with their widths (1: a vector of ticks).
+_NEEDED = {"t_s": 1, "wrench": 6, "p_cmd": 3, "p_meas": 3, "rot_err": 3}
+
+
+class RunFolderError(ValueError):
+    """RUN_DIR is not a readable run folder (missing, truncated or corrupt files)."""
+
+
+def load_run(run_dir: Path) -> tuple[dict[str, np.ndarray], list[dict[str, Any]]]:
+    """The log arrays and events of a run folder, checked, or a clear RunFolderError."""
+    from costream_compiler.safe_io import SafeIOError, read_bytes_file, read_text_file
+
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        what = "does not exist" if not run_dir.exists() else "is not a folder"
+        raise RunFolderError(f"{run_dir} {what}; give a run folder written by costream run --out")
+    log_path, events_path = run_dir / "log.npz", run_dir / "events.json"
+    if not log_path.exists() and not events_path.exists():
+        raise RunFolderError(
+            f"{run_dir} is not a run folder (no log.npz or events.json; "
+            "write one with costream run --out)"
+        )
+    try:
+        raw = read_bytes_file(log_path, what="run log", max_bytes=MAX_LOG_BYTES)
+        text = read_text_file(events_path, what="event list", max_bytes=MAX_EVENTS_BYTES)
+    except SafeIOError as e:
+        raise RunFolderError(str(e)) from None
+    try:
+        with np.load(io.BytesIO(raw), allow_pickle=False) as npz:
+            log = {k: np.asarray(npz[k]) for k in _NEEDED if k in npz.files}
+    except Exception as e:  # numpy/zipfile raise many types for a damaged archive
+        raise RunFolderError(
+            f"{log_path}: truncated or corrupt run log ({type(e).__name__}: {e})"
+        ) from None
+    missing = [k for k in _NEEDED if k not in log]
+    if missing:
+        raise RunFolderError(f"{log_path}: run log lacks {', '.join(missing)}")
+    n = len(log["t_s"])
+    for k, width in _NEEDED.items():
+        a = log[k]
+        want = (n,) if width == 1 else (n, width)
+        if a.shape != want or not np.issubdtype(a.dtype, np.number):
+            raise RunFolderError(
+                f"{log_path}: column {k} has shape {a.shape} {a.dtype}, expected {want} numbers"
+            )
+    try:
+        events = json.loads(text)
+    except (json.JSONDecodeError, RecursionError) as e:
+        raise RunFolderError(f"{events_path}: not valid JSON ({e})") from None
+    if not isinstance(events, list) or not all(
+        isinstance(ev, dict)
+        and isinstance(ev.get("kind"), str)
+        and isinstance(ev.get("t_s"), int | float)
+        and math.isfinite(ev["t_s"])
+        and isinstance(ev.get("stage", ""), str)
+        for ev in events
+    ):
+        raise RunFolderError(f"{events_path}: expected a list of events with kind, t_s and stage")
+    return log, events
+
 
 def make_report(run_dir: Path) -> list[Path]:
+    """Write force.png and pose_error.png into ``run_dir`` (RunFolderError if unreadable)."""
+    from costream_compiler.safe_io import SafeIOError, check_output_path
+
+    run_dir = Path(run_dir)
+    log, events = load_run(run_dir)
+    try:
+        for name in ("force.png", "pose_error.png"):
+            check_output_path(run_dir / name, what="plot")
+    except SafeIOError as e:
+        raise RunFolderError(str(e)) from None
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    run_dir = Path(run_dir)
-    log_path = run_dir / "log.npz"
-    if not log_path.is_file():
-        raise FileNotFoundError(f"{log_path} not found (is {run_dir} a run folder?)")
-    log = np.load(log_path)
-    events = json.loads((run_dir / "events.json").read_text())
     t = log["t_s"]
     F = log["wrench"]
     err_m = np.linalg.norm(log["p_cmd"] - log["p_meas"], axis=1)
@@ -37,7 +107,7 @@ def make_report(run_dir: Path) -> list[Path]:
                 ax.text(
                     ev["t_s"],
                     1.0,
-                    " " + ev["stage"],
+                    " " + ev.get("stage", ""),
                     transform=ax.get_xaxis_transform(),
                     rotation=90,
                     va="top",

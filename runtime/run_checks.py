@@ -1,0 +1,50 @@
+"""Checks of ``costream run`` arguments against the plan, before the simulation starts.
+
+A run takes seconds to minutes; an argument that cannot work (a ``--displace`` of an
+object the plan does not have, a displacement of NaN or a kilometre, an ``--out`` that is
+a file or in a read-only place) must fail at once with a clear message, not after the run
+or with a traceback from inside it.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+#: Largest ``--displace`` accepted, m: a what-if of a perception error or a bumped
+#: fixture, not a teleport (a larger move puts parts inside the table or out of reach).
+MAX_DISPLACE_M = 0.1
+
+
+def check_run_arguments(plan: dict[str, Any], opts: Any) -> None:
+    """Refuse run options that cannot apply to ``plan``.
+
+    Args:
+        plan: A verified plan.
+        opts: The :class:`costream_runtime.run.RunOptions` of the run.
+
+    Raises:
+        ValueError: With a message naming the option, what is wrong and the valid choices.
+    """
+    from costream_compiler.safe_io import SafeIOError, check_output_folder
+
+    if opts.displacement is not None:
+        obj_id, d = opts.displacement
+        ids = [o["id"] for o in plan["scene"]["objects"]]
+        if obj_id not in ids:
+            raise ValueError(
+                f"--displace: the plan has no object {obj_id!r}; valid choices: {', '.join(ids)}"
+            )
+        if not all(math.isfinite(v) for v in d):
+            raise ValueError(f"--displace: {d} is not a finite displacement (metres)")
+        norm = math.sqrt(sum(v * v for v in d))
+        if norm > MAX_DISPLACE_M:
+            raise ValueError(
+                f"--displace: {norm:g} m is more than the {MAX_DISPLACE_M:g} m a what-if "
+                "displacement may move an object"
+            )
+    if opts.out_dir is not None:
+        try:
+            check_output_folder(opts.out_dir, what="run folder (--out)")
+        except SafeIOError as e:
+            raise ValueError(f"--out: {e}") from None

@@ -84,7 +84,7 @@ def load_task(path: Path) -> LoadedTask:
                 )
             )
         scene_display = str(path.parent / tf.scene)
-        if not scene_path.is_file():
+        if not scene_path.exists():  # special files: the safe reader says what they are
             raise InputError(
                 Diagnostic(
                     f"scene file '{tf.scene}' not found",

@@ -35,6 +35,12 @@ UNREADABLE_CODES = {
     "alias-bomb",
     "yaml",
     "duplicate-key",
+    "not-regular",  # a directory, FIFO or device given as a spec file (safe_io)
+    "unreadable",
+    "bad-path",
+    "too-deep",
+    "control-char",
+    "yaml-tag",
 }
 _FRAME_CODES = {"unknown-ref", "frame-cycle"}
 _INLINE = re.compile(r"#\s*lint:\s*ignore\[([A-Z0-9,\s]+)\]")

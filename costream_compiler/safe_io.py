@@ -162,10 +162,14 @@ def read_bytes_file(path: str | os.PathLike[str], *, what: str, max_bytes: int) 
             chunks.append(chunk)
             total += len(chunk)
             if total > max_bytes:
+                head = b"".join(chunks)[:max_bytes]
+                line, col = _locate_offset(head, len(head))
                 raise SafeIOError(
                     path,
-                    f"the {what} is over the {max_bytes}-byte limit",
+                    f"the {what} is over the {max_bytes}-byte limit (reached here)",
                     code="too-large",
+                    line=line,
+                    column=col,
                 )
     finally:
         os.close(fd)

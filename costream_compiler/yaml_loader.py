@@ -207,7 +207,17 @@ class _Builder:
             return float(node.value)  # YAML 1.2 float such as 1e9, which PyYAML reads as str
         if node.tag == "tag:yaml.org,2002:bool" and node.value.lower() not in ("true", "false"):
             return node.value  # YAML 1.2: `on`, `yes`, `off`, `no` are strings, not booleans
-        return self._scalar.construct_object(node)
+        try:
+            return self._scalar.construct_object(node)
+        except (ValueError, OverflowError, yaml.YAMLError):  # e.g. `!!int x`, `!!float y`
+            kind = node.tag.rsplit(":", 1)[-1]
+            raise _error(
+                self.file,
+                f"{node.value[:40]!r} is not a valid {kind}",
+                *_at(node),
+                path,
+                code="yaml-tag",
+            ) from None
 
     def _check_chars(self, value: str, node: yaml.Node, path: YamlPath) -> None:
         m = _BAD_VALUE_CHARS.search(value)

@@ -74,9 +74,15 @@ def compile_loaded(lt: LoadedTask) -> dict[str, Any]:
             )
         g = obj.grasps[0]
         held = HeldObject(obj.id, g.id, g.pose.to_se3())
+    task_dir = lt.task_path.resolve().parent
+    from costream_compiler.errors import InputError
+    from costream_compiler.feasibility import scene_diagnostics, stage_diagnostics
+
+    diags = scene_diagnostics(task.scene, lt.scene_location, cal, task_dir)
+    if diags:  # before grounding and sampling: an impossible scene is refused at once
+        raise InputError(diags)
     ctx = StageContext(panda_tcp_pose(np.array(robot.q)), held, None, None)
     stages = []
-    task_dir = lt.task_path.resolve().parent
     for k, st in enumerate(task.stages):
 
         def locate(*path, _k=k):  # type: ignore[no-untyped-def]
@@ -94,6 +100,9 @@ def compile_loaded(lt: LoadedTask) -> dict[str, Any]:
             task_dir,
         )
         stages.append(packet)
+    diags = stage_diagnostics(task.stages, stages, res, cal, robot.q, lt.stage_location)
+    if diags:
+        raise InputError(diags)
     sources = dict(sorted(lt.sources.items()))
     for name, path in profile_source_files(task.platform).items():
         sources[name] = file_sha256(path)

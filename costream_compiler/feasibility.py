@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from costream_compiler.errors import Diagnostic, SourceLocation
+from costream_compiler.schema.bounds import MAX_STAGE_PATH_M
 from costream_compiler.se3 import SE3
 
 #: Cavity types the simulated world can cut, and into which geometry.
@@ -39,12 +40,12 @@ CAVITY_WALL_M = 1e-3
 BORE_SIDES = 24
 #: Penetration tolerated between resting solids (contact, rounding), m.
 OVERLAP_TOL_M = 1e-3
-#: Longest path one stage's nominal motion may follow, m (a coverage pass over a 0.5 m
-#: square at 2.5 cm lanes is ~10 m); beyond it the motion is a typing mistake.
-MAX_STAGE_PATH_M = 20.0
 #: Mesh formats MuJoCo reads from a file.
 MESH_SUFFIXES = (".obj", ".stl")
 MAX_MESH_BYTES = 50_000_000
+#: A TCP pose whose best IK solution stays farther than this is refused as unreachable.
+REACH_REFUSE_M = 0.004
+REACH_REFUSE_RAD = float(np.radians(3.0))
 #: TCP poses checked for reachability along each stage's motion (start and end included).
 REACH_SAMPLES = 5
 
@@ -500,7 +501,10 @@ def _check_reach(
         if n == 0 and k > 0:
             continue  # where stage k starts, stage k-1 ended: already checked
         r = solve_ik(arm, T_W_tcp, seeds)
-        if not r.ok:
+        # refuse only what is clearly out of reach: a pose within the runtime's motion
+        # tolerance of one the arm can take is not worth a refusal
+        near = r.position_error_m <= REACH_REFUSE_M and r.rotation_error_rad <= REACH_REFUSE_RAD
+        if not r.ok and not near:
             p = ", ".join(f"{v:.3f}" for v in T_W_tcp.translation)
             return [
                 _diag(

@@ -33,9 +33,13 @@ POSITION_TOL_M = 1e-3
 ROTATION_TOL_RAD = np.radians(1.0)
 MAX_ITERATIONS = 150
 WARM_ITERATIONS = 25
+#: A restart that has not improved for this many iterations is stuck.
+STALL_ITERATIONS = 8
 DAMPING = 0.05
 MAX_STEP_RAD = 0.3
-N_RANDOM_SEEDS = 4
+#: Fixed pseudo-random restarts: a first round, and a larger one before giving up (a
+#: local minimum must not make a reachable target look unreachable).
+RANDOM_SEEDS_PER_ROUND = (12, 24)
 
 
 @dataclass(frozen=True)
@@ -142,8 +146,9 @@ def _batch_rot_log(R: np.ndarray) -> np.ndarray:
 def solve_ik(arm: Arm, goal: SE3, seeds: Sequence[np.ndarray]) -> IKResult:
     """A configuration within the joint limits that puts the TCP at ``goal``, if found.
 
-    All of ``seeds`` and :data:`N_RANDOM_SEEDS` fixed pseudo-random configurations
-    (deterministic: the same targets always give the same answer) iterate together.
+    The first of ``seeds`` alone, then all of them with fixed pseudo-random
+    configurations (:data:`RANDOM_SEEDS_PER_ROUND`; deterministic: the same targets always
+    give the same answer), each batch iterating together.
 
     Returns:
         The solution found (``ok``) from the earliest seed that converged, else the
@@ -162,17 +167,38 @@ def solve_ik(arm: Arm, goal: SE3, seeds: Sequence[np.ndarray]) -> IKResult:
         r = _iterate(arm, goal, np.asarray(seeds[:1], float), WARM_ITERATIONS)
         if r.ok:
             return r
-    rng = np.random.default_rng(0)
-    randoms = [rng.uniform(arm.q_min, arm.q_max) for _ in range(N_RANDOM_SEEDS)]
-    return _iterate(arm, goal, np.array([*seeds, *randoms], float), MAX_ITERATIONS)
+    best: IKResult | None = None
+    for round_, n_random in enumerate(RANDOM_SEEDS_PER_ROUND):
+        rng = np.random.default_rng(round_)
+        randoms = [rng.uniform(arm.q_min, arm.q_max) for _ in range(n_random)]
+        starts = [*seeds, *randoms] if round_ == 0 else randoms
+        r = _iterate(arm, goal, np.array(starts, float), MAX_ITERATIONS)
+        if r.ok:
+            return r
+        if best is None or r.position_error_m < best.position_error_m:
+            best = r
+    assert best is not None
+    return best
+
+
+def _dls_step(J: np.ndarray, e: np.ndarray, lam2: np.ndarray) -> np.ndarray:
+    """Batched damped least squares ``Jᵀ (J Jᵀ + λ² I)⁻¹ e``."""
+    JJt = J @ J.transpose(0, 2, 1) + lam2
+    return (J.transpose(0, 2, 1) @ np.linalg.solve(JJt, e[:, :, None]))[:, :, 0]
 
 
 def _iterate(arm: Arm, goal: SE3, Q: np.ndarray, iterations: int) -> IKResult:
-    """Damped least squares from every row of ``Q`` at once; the first to converge wins."""
+    """Damped least squares from every row of ``Q`` at once; the first to converge wins.
+
+    Joints at a limit that the step would push further out are frozen for that step (their
+    Jacobian column zeroed and the step solved again), so the other joints make up the
+    motion instead of the clamp eating it.
+    """
     Q = np.clip(Q, arm.q_min, arm.q_max)
     p_goal, R_goal = goal.translation, goal.rotation
     lam2 = DAMPING**2 * np.eye(6)
     best_err = np.full(len(Q), np.inf)
+    stalled = np.zeros(len(Q), int)
     best = IKResult(False, Q[0].copy(), np.inf, np.inf)
     for _ in range(iterations):
         p, R, J = _batch_fk_jacobian(arm, Q)
@@ -186,12 +212,14 @@ def _iterate(arm: Arm, goal: SE3, Q: np.ndarray, iterations: int) -> IKResult:
         k = int(np.argmin(score))
         if score[k] < best.position_error_m + 0.1 * best.rotation_error_rad:
             best = IKResult(False, Q[k].copy(), float(ep[k]), float(er[k]))
-        improving = score < best_err - 1e-6
+        stalled = np.where(score < best_err - 1e-7, 0, stalled + 1)
         best_err = np.minimum(best_err, score)
-        if not improving.any():  # every restart is stuck at a limit or a local minimum
+        if np.all(stalled >= STALL_ITERATIONS):  # every restart is stuck in a local minimum
             break
-        JJt = J @ J.transpose(0, 2, 1) + lam2
-        dq = (J.transpose(0, 2, 1) @ np.linalg.solve(JJt, e[:, :, None]))[:, :, 0]
+        dq = _dls_step(J, e, lam2)
+        blocked = ((arm.q_min + 1e-9 >= Q) & (dq < 0)) | ((arm.q_max - 1e-9 <= Q) & (dq > 0))
+        if blocked.any():
+            dq = _dls_step(J * ~blocked[:, None, :], e, lam2) * ~blocked
         step = np.max(np.abs(dq), axis=1, keepdims=True)
         dq *= np.minimum(1.0, MAX_STEP_RAD / np.maximum(step, 1e-12))
         Q = np.clip(Q + dq, arm.q_min, arm.q_max)

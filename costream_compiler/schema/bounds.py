@@ -24,6 +24,10 @@ MIN_SIZE_M = 1e-4
 MAX_SIZE_M = 2.0
 #: Largest geometric motion parameter of a stage (lift height, standoff, depth, ...), m.
 MAX_MOTION_M = 1.0
+#: Longest path one stage's nominal motion may follow, m (a coverage pass over a 0.5 m
+#: square at 2.5 cm lanes is ~10 m); beyond it the motion is a typing mistake, and sampling
+#: it would take the compiler minutes.
+MAX_STAGE_PATH_M = 20.0
 #: Mass of one object, kg (the Panda's payload is 3 kg; heavier fixtures are fixed).
 MIN_MASS_KG = 1e-4
 MAX_MASS_KG = 20.0

@@ -20,6 +20,7 @@ from costream_compiler.motion.templates import TemplateName as MotionTemplateNam
 from costream_compiler.schema.bounds import (
     MAX_RECOVERY_RULES,
     MAX_RESIDUALS,
+    MAX_STAGE_PATH_M,
     MotionLength,
     PositiveMotionLength,
     SignedMotionLength,
@@ -189,6 +190,19 @@ class ExecutionParams(StrictModel):
     pattern: Literal["zigzag", "spiral"] = "zigzag"
     dwell: DwellLevel | None = None
     track_file: Annotated[str, Field(min_length=1, max_length=256)] | None = None
+
+    @model_validator(mode="after")
+    def _coverage_path(self) -> "ExecutionParams":
+        if self.region_m is not None and self.lane_spacing_m is not None:
+            lx, ly = self.region_m
+            path_m = lx * ly / self.lane_spacing_m + lx + ly  # lanes x length, plus turns
+            if path_m > MAX_STAGE_PATH_M:
+                raise ValueError(
+                    f"a coverage of {lx:g} m x {ly:g} m at {self.lane_spacing_m:g} m lanes is "
+                    f"a {path_m:.3g} m path, more than the {MAX_STAGE_PATH_M:g} m one stage may "
+                    "move; use a wider lane_spacing_m or a smaller region_m"
+                )
+        return self
 
 
 class Execution(StrictModel):

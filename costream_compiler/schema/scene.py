@@ -81,8 +81,10 @@ class Affordance(StrictModel):
     """An interaction part of an object, with its task frame relative to the object.
 
     Cavities are cut in the simulated world: a ``bore`` (``diameter``, ``depth``, optional
-    ``chamfer``) along the frame's z; a ``slot`` / ``socket`` with ``width`` along the
-    frame's x, ``length`` along its y and ``depth`` along z (into the part).
+    ``chamfer``) along the frame's z; a ``slot`` with ``width`` along the
+    frame's x, ``length`` along its y and ``depth`` along z (into the part). A ``socket``
+    has the dimensions of a slot but the simulated world cannot cut it, so a task with one
+    is refused when it compiles (costream_compiler/feasibility.py).
 
     A ``button`` with ``travel`` and ``stiffness`` is a spring-loaded push button: a round
     cap of ``diameter`` whose top face is the frame's origin at rest, on a prismatic joint

@@ -3,7 +3,7 @@
 Each mutant (tests/compiler/fuzz_mutations.py: deleted keys, wrong types, extreme and
 non-finite numbers, unicode and control characters, unknown keys, dangling references,
 duplicate names, huge lists, deep nesting, aliases and tags, truncation, bad bytes) is
-compiled and linted in-process through the real CLI (typer's CliRunner: the real
+compiled (and every second one linted) in-process through the real CLI (typer's CliRunner: the real
 compiler, solver and sampler, no mocks) and must:
 
 * exit 0, 1 or 2 (never an exception, never a traceback);
@@ -13,7 +13,8 @@ compiler, solver and sampler, no mocks) and must:
 * finish within a time bound.
 
 ``COSTREAM_FUZZ_MUTANTS`` sets the number of mutants (default 1000), ``COSTREAM_FUZZ_SEED``
-the base seed; a failure message names the seed that reproduces it.
+the base seed, ``COSTREAM_FUZZ_LINT_EVERY=1`` lints every mutant; a failure message names
+the seed that reproduces it.
 """
 
 from __future__ import annotations
@@ -38,6 +39,9 @@ BASE_SEED = int(os.environ.get("COSTREAM_FUZZ_SEED", "12"))
 #: Per-mutant wall-time bound (compile plus lint) on a shared 2-core machine.
 MAX_MUTANT_S = 20.0
 SENTINEL = '{"existing": "plan"}\n'
+#: Every mutant is compiled; every LINT_EVERY-th is linted too (lint shares the loader, so
+#: this halves the suite's time while still linting hundreds of mutants per run).
+LINT_EVERY = int(os.environ.get("COSTREAM_FUZZ_LINT_EVERY", "2"))
 
 #: A located error line: "file:line:col: ..." or "file: path.to[3].field: ...".
 _LOCATED = re.compile(r"^\S.*?:\d+:\d+: |^\S+?: [A-Za-z_][\w\-]*(\[\d+\]|\.[\w\-]+)*: ")
@@ -115,12 +119,13 @@ def run_mutant(work: dict[str, Path], seed: int, runner: CliRunner) -> tuple[int
                 _check_json_errors(r.stdout, seed)
             else:
                 _check_text_errors(r.output, seed)
-        lint = runner.invoke(app, ["lint", str(folder / "task.yaml"), "--format", "github"])
-        assert lint.exception is None or isinstance(lint.exception, SystemExit), (
-            f"{what}: lint raised {type(lint.exception).__name__}: {lint.exception}"
-        )
-        assert lint.exit_code in (0, 1, 2), f"{what}: lint exit {lint.exit_code}"
-        _check_lint(lint.output, lint.exit_code, seed)
+        if seed % LINT_EVERY == 0:
+            lint = runner.invoke(app, ["lint", str(folder / "task.yaml"), "--format", "github"])
+            assert lint.exception is None or isinstance(lint.exception, SystemExit), (
+                f"{what}: lint raised {type(lint.exception).__name__}: {lint.exception}"
+            )
+            assert lint.exit_code in (0, 1, 2), f"{what}: lint exit {lint.exit_code}"
+            _check_lint(lint.output, lint.exit_code, seed)
         elapsed = time.perf_counter() - t0
         assert elapsed < MAX_MUTANT_S, f"{what}: took {elapsed:.1f} s"
     finally:

@@ -42,6 +42,22 @@ def _fail(err: Exception, fmt: str = "text") -> None:
     raise typer.Exit(code)
 
 
+def _refuse_special_plan_path(plan: Path) -> None:
+    """Exit 2 for a plan path that is a directory, FIFO or device: reading one would hang
+    (a FIFO with no writer, /dev/zero) or raise. Missing files are read_plan's to report."""
+    import os
+    import stat
+
+    from costream_compiler.safe_io import SafeIOError, file_kind
+
+    try:
+        st = os.stat(plan)
+    except (OSError, ValueError):  # missing, or a NUL in the path: read_plan reports it
+        return
+    if not stat.S_ISREG(st.st_mode):
+        _fail(SafeIOError(plan, f"is {file_kind(st.st_mode)}, expected a regular plan file"))
+
+
 @app.command()
 def compile(
     task: Annotated[Path, typer.Argument(help="task YAML file")],
@@ -93,6 +109,7 @@ def verify(plan: Annotated[Path, typer.Argument(help="plan JSON file")]) -> None
     from costream_compiler.plan import load_verified_plan
 
     try:
+        _refuse_special_plan_path(plan)
         p = load_verified_plan(plan)
     except CostreamError as e:
         _fail(e)
@@ -177,6 +194,7 @@ def explain(
     from costream_compiler.plan import load_verified_plan
 
     try:
+        _refuse_special_plan_path(plan)
         p = load_verified_plan(plan)
     except CostreamError as e:
         _fail(e)
@@ -224,6 +242,7 @@ def run(
         )
         raise typer.Exit(2)
     try:
+        _refuse_special_plan_path(plan)
         p = load_verified_plan(plan)
     except CostreamError as e:
         _fail(e)

@@ -82,7 +82,7 @@ def _check_path_text(path: str | os.PathLike[str], what: str) -> str:
     return s
 
 
-def _kind(mode: int) -> str:
+def file_kind(mode: int) -> str:
     """A human name for a non-regular file type."""
     for test, name in (
         (stat.S_ISREG, "a regular file"),
@@ -144,7 +144,7 @@ def read_bytes_file(path: str | os.PathLike[str], *, what: str, max_bytes: int) 
         if not stat.S_ISREG(st.st_mode):
             raise SafeIOError(
                 path,
-                f"is {_kind(st.st_mode)}, expected a regular file as the {what}",
+                f"is {file_kind(st.st_mode)}, expected a regular file as the {what}",
                 code="not-regular",
             )
         os.set_blocking(fd, True)  # a regular file: ordinary blocking reads from here on
@@ -245,7 +245,7 @@ def check_output_path(path: str | os.PathLike[str], *, what: str = "output file"
         if not stat.S_ISREG(st.st_mode):
             raise SafeIOError(
                 path,
-                f"is {_kind(st.st_mode)}; the {what} must be a regular file or a new name "
+                f"is {file_kind(st.st_mode)}; the {what} must be a regular file or a new name "
                 "in an existing folder",
                 code="not-regular",
             )
@@ -347,7 +347,7 @@ def check_output_folder(path: str | os.PathLike[str], *, what: str = "output fol
     if not stat.S_ISDIR(st.st_mode):
         where = "is" if probe == p else f"is inside '{_display(probe)}', which is"
         raise SafeIOError(
-            path, f"{where} {_kind(st.st_mode)}; the {what} must be a folder", code="not-folder"
+            path, f"{where} {file_kind(st.st_mode)}; the {what} must be a folder", code="not-folder"
         )
     if not st.st_mode & 0o222 or not os.access(probe, os.W_OK | os.X_OK):
         raise SafeIOError(path, f"folder '{_display(probe)}' is not writable", code="unwritable")

@@ -167,3 +167,10 @@ def test_output_folder_checks(tmp_path: Path) -> None:
         check_output_folder(tmp_path / "f")
     with pytest.raises(SafeIOError, match="is inside"):
         check_output_folder(tmp_path / "f" / "sub")
+
+
+@pytest.mark.parametrize("command", ["verify", "explain"])
+def test_plan_commands_refuse_special_files(tmp_path: Path, command: str) -> None:
+    os.mkfifo(tmp_path / "plan.json")
+    for plan in (tmp_path / "plan.json", "/dev/zero", tmp_path):
+        assert_refused(costream(command, plan), "expected a regular plan file")

@@ -1,6 +1,7 @@
 """The ``costream`` command line.
 
-Exit codes: 0 ok, 1 task/run failed (or lint findings), 2 invalid input. Heavy modules
+Exit codes: 0 ok, 1 task/run failed (or lint findings), 2 invalid input, 3 internal error
+(one line from :func:`main`; ``COSTREAM_DEBUG=1`` shows the traceback). Heavy modules
 (pydantic models, casadi, mujoco) are imported inside the commands that need them so
 ``costream --help`` stays fast.
 """
@@ -33,10 +34,8 @@ def _fail(err: Exception, fmt: str = "text") -> None:
         if isinstance(err, InputError):
             out = {"ok": False, "errors": [d.as_json() for d in err.diagnostics]}
         else:
-            out = {
-                "ok": False,
-                "errors": [{"code": getattr(err, "reason", "error"), "message": str(err)}],
-            }
+            code = getattr(err, "reason", None) or getattr(err, "code", "error")
+            out = {"ok": False, "errors": [{"code": code, "message": str(err)}]}
         typer.echo(json.dumps(out, indent=2))
     else:
         typer.echo(f"error: {err}" if "\n" not in str(err) else f"error:\n{err}", err=True)
@@ -64,23 +63,24 @@ def compile(
     from costream_compiler.compiler import compile_task
     from costream_compiler.errors import CostreamError
     from costream_compiler.plan import write_plan
+    from costream_plan.safe_io import SafeIOError, check_output_path, write_text_atomic
 
     out = output or task.with_name("plan.json")
     try:
+        check_output_path(out, what="plan file")  # a bad -o fails before the work, not after
         plan = compile_task(task)
         sig_text = None
         if sign is not None:
             from costream_plan.signing import sign_plan
 
             sig_text = sign_plan(plan.plan_sha256, sign)
-    except CostreamError as e:
-        _fail(e, fmt)
-    write_plan(plan, out)
-    if sig_text is not None:
-        from costream_plan.signing import signature_path
+        write_plan(plan, out)
+        if sig_text is not None:
+            from costream_plan.signing import signature_path
 
-        sig_path = signature_path(out)
-        sig_path.write_text(sig_text, encoding="utf-8")
+            write_text_atomic(signature_path(out), sig_text, what="signature file")
+    except (CostreamError, SafeIOError) as e:
+        _fail(e, fmt)
     if fmt == "json":
         typer.echo(
             json.dumps(
@@ -169,10 +169,22 @@ def schema(
         for n in names:
             typer.echo(schema_text(n), nl=False)
         return
-    out_dir.mkdir(parents=True, exist_ok=True)
-    for n in names:
-        (out_dir / f"{n}.schema.json").write_text(schema_text(n), encoding="utf-8")
-        typer.echo(f"wrote {out_dir / f'{n}.schema.json'}")
+    from costream_plan.safe_io import SafeIOError, check_output_path, write_text_atomic
+
+    try:
+        if not out_dir.is_dir():
+            try:
+                out_dir.mkdir(parents=True, exist_ok=True)
+            except OSError as e:
+                raise SafeIOError(out_dir, f"cannot create the folder: {e.strerror}") from None
+        files = [out_dir / f"{n}.schema.json" for n in names]
+        for f in files:
+            check_output_path(f, what="schema file")
+        for n, f in zip(names, files, strict=True):
+            write_text_atomic(f, schema_text(n), what="schema file")
+            typer.echo(f"wrote {f}")
+    except SafeIOError as e:
+        _fail(e)
 
 
 @app.command()
@@ -220,7 +232,9 @@ def explain(
 def run(
     plan: Annotated[Path, typer.Argument(help="plan JSON file")],
     sim: Annotated[bool, typer.Option("--sim", help="run in the MuJoCo simulation")] = False,
-    seed: Annotated[int, typer.Option(help="seed for noise and perturbations")] = 0,
+    seed: Annotated[
+        int, typer.Option(min=0, max=2**32 - 1, help="seed for noise and perturbations")
+    ] = 0,
     out: Annotated[Optional[Path], typer.Option("--out", help="run folder")] = None,  # noqa: UP045
     viewer: Annotated[bool, typer.Option("--viewer", help="open the MuJoCo viewer")] = False,
     perturb: Annotated[
@@ -269,9 +283,15 @@ def run(
             displace=displace,
             tick=tick,
         )
+        from costream_runtime.run_checks import check_run_arguments
+
+        check_run_arguments(p, opts)  # before the simulation starts, not after
     except ValueError as e:
         typer.echo(f"error: {e}", err=True)
         raise typer.Exit(2) from None
+    from costream_compiler.internal_error import note
+
+    note(run_folder=out)
     summary = run_plan_sim(p, opts, echo=typer.echo)
     raise typer.Exit(0 if summary["task_success"] else 1)
 
@@ -349,11 +369,11 @@ def report(
     run_dir: Annotated[Path, typer.Argument(help="run folder written by costream run")],
 ) -> None:
     """Plot force and pose error against time with stage boundaries and guard events."""
-    from costream_runtime.report import make_report
+    from costream_runtime.report import RunFolderError, make_report
 
     try:
         files = make_report(run_dir)
-    except FileNotFoundError as e:
+    except RunFolderError as e:
         typer.echo(f"error: {e}", err=True)
         raise typer.Exit(2) from None
     for f in files:
@@ -364,10 +384,17 @@ from costream_compiler import cli_spec_tools  # noqa: E402,F401  (registers lint
 
 
 def main() -> None:
+    """The ``costream`` entry point: exit 0 ok, 1 task failed, 2 invalid input, 3 internal
+    error (one line instead of a traceback; ``COSTREAM_DEBUG=1`` shows the traceback)."""
     try:
         app()
     except KeyboardInterrupt:  # pragma: no cover
         sys.exit(130)
+    except Exception as e:  # the last line of defence: a bug, never a raw traceback
+        from costream_compiler.internal_error import report
+
+        command = next((a for a in sys.argv[1:] if not a.startswith("-")), None)
+        sys.exit(report(e, command))
 
 
 if __name__ == "__main__":  # pragma: no cover

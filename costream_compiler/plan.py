@@ -15,14 +15,17 @@ import math
 from pathlib import Path
 
 from costream_plan.errors import PlanError
-from costream_plan.io import write_plan_atomic
+from costream_plan.io import plan_json
 from costream_plan.model import AXES, Plan
+from costream_plan.safe_io import write_text_atomic
 
 _ROT = (False, False, False, True, True, True)
 
 
 def write_plan(plan: Plan, path: Path) -> None:
-    write_plan_atomic(plan, path)
+    """Write the plan file atomically (only a regular file or a new name in an existing
+    folder: :func:`costream_plan.safe_io.write_text_atomic`)."""
+    write_text_atomic(path, plan_json(plan), what="plan file")
 
 
 def _close(a: float, b: float) -> bool:

@@ -17,10 +17,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import re
-import stat
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -28,6 +25,7 @@ from pydantic import ValidationError
 
 from costream_plan.errors import PlanError
 from costream_plan.model import PLAN_SCHEMA_VERSION, Plan
+from costream_plan.safe_io import SafeIOError, read_text_file
 
 MAX_PLAN_BYTES = 64 * 1024 * 1024
 """A plan is a few hundred kB; anything beyond this is not a plan (and is not read)."""
@@ -66,60 +64,15 @@ def plan_json(plan: Plan) -> str:
     return canonical_json(plan.model_dump(mode="json")) + "\n"
 
 
-def write_plan_atomic(plan: Plan, path: Path) -> None:
-    """Write via a temp file in the same folder and rename: never a partial file."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(plan_json(plan))
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file normal permissions
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def read_text_capped(path: Path, what: str = "plan", max_bytes: int = MAX_PLAN_BYTES) -> str:
-    """UTF-8 text of a regular file, refusing special files and reading at most ``max_bytes``."""
-    name = str(path)
-    if "\x00" in name:
-        raise PlanError("not-a-file", f"{name!r}: a path cannot contain a NUL byte")
+    """UTF-8 text of a regular file of at most ``max_bytes``, read with
+    :func:`costream_plan.safe_io.read_text_file` (no special files, the cap counted while
+    reading); every problem becomes a :class:`PlanError`."""
     try:
-        fd = os.open(name, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
-    except FileNotFoundError:
-        raise PlanError("missing", f"{name}: {what} file not found") from None
-    except OSError as e:
-        raise PlanError(
-            "not-a-file", f"{name}: cannot open the {what} file: {e.strerror}"
-        ) from None
-    try:
-        if not stat.S_ISREG(os.fstat(fd).st_mode):
-            raise PlanError("not-a-file", f"{name}: not a regular file (a {what} is a JSON file)")
-        chunks, size = [], 0
-        while True:
-            chunk = os.read(fd, 1 << 20)
-            if not chunk:
-                break
-            size += len(chunk)
-            if size > max_bytes:
-                raise PlanError(
-                    "too-large", f"{name}: larger than {max_bytes >> 20} MiB; not a {what}"
-                )
-            chunks.append(chunk)
-    except OSError as e:
-        raise PlanError(
-            "not-a-file", f"{name}: cannot read the {what} file: {e.strerror}"
-        ) from None
-    finally:
-        os.close(fd)
-    try:
-        return b"".join(chunks).decode("utf-8")
-    except UnicodeDecodeError as e:
-        raise PlanError("not-json", f"{name}: not UTF-8 text (byte {e.start})") from None
+        return read_text_file(path, what=f"{what} file", max_bytes=max_bytes)
+    except SafeIOError as e:
+        reason = {"missing-file": "missing", "not-regular": "not-a-file"}.get(e.code, e.code)
+        raise PlanError(reason, str(e)) from None
 
 
 def _nesting_depth(text: str) -> int:

@@ -188,3 +188,16 @@ def test_python_dash_m_runs_the_whole_cli() -> None:
     ).stdout
     for command in ("compile", "run", "lint", "prompt", "eval"):
         assert command in out, command
+
+
+def test_the_runtime_never_imports_the_compiler() -> None:
+    """The runtime depends on the plan contract (costream_plan) only; the compiler is an
+    optional neighbour (tests/runtime/test_envelope.py runs a plan with it unimportable)."""
+    import re
+
+    offenders = []
+    for f in sorted((REPO / "runtime").rglob("*.py")):
+        for n, line in enumerate(f.read_text(encoding="utf-8").splitlines(), 1):
+            if re.match(r"\s*(from|import)\s+costream_compiler\b", line):
+                offenders.append(f"{f.relative_to(REPO)}:{n}: {line.strip()}")
+    assert not offenders, "\n".join(offenders)

@@ -17,15 +17,21 @@ from pydantic import Field, create_model, model_validator
 
 from costream_compiler.motion.templates import SearchPattern
 from costream_compiler.motion.templates import TemplateName as MotionTemplateName
+from costream_compiler.schema.bounds import (
+    MAX_RECOVERY_RULES,
+    MAX_RESIDUALS,
+    MAX_STAGE_PATH_M,
+    MotionLength,
+    PositiveMotionLength,
+    SignedMotionLength,
+)
 from costream_compiler.schema.common import (
     AxisName,
     AxisRef,
     ControllerProfileId,
-    Finite,
     FrameRef,
     GuardProfileId,
     Identifier,
-    NonNegFloat,
     PositiveFloat,
     SpeedLevel,
     StrictModel,
@@ -85,7 +91,7 @@ class StandoffTerm(StrictModel):
     target: FrameRef
     point_target: Vec3 = Field(default_factory=lambda: [0.0, 0.0, 0.0])
     axis: Literal["x", "y", "z", "-x", "-y", "-z"] = "-z"
-    distance_m: Finite
+    distance_m: SignedMotionLength
     weight: Weight = 1.0
 
 
@@ -131,7 +137,9 @@ class Objective(StrictModel):
     """
 
     relation: Relation
-    residuals: list[ObjectiveTerm] = Field(default_factory=list)
+    residuals: Annotated[list[ObjectiveTerm], Field(max_length=MAX_RESIDUALS)] = Field(
+        default_factory=list
+    )
     tolerance: Literal["tight", "medium", "loose"] = "tight"
 
 
@@ -169,19 +177,32 @@ DwellLevel = Literal["short", "medium", "long"]
 class ExecutionParams(StrictModel):
     """Geometric parameters of a template (metres). Timing comes from the calibration."""
 
-    standoff_m: NonNegFloat | None = None
-    overshoot_m: NonNegFloat | None = None
-    depth_m: NonNegFloat | None = None
-    height_m: NonNegFloat | None = None
-    clearance_m: NonNegFloat | None = None
-    retreat_m: NonNegFloat | None = None
-    press_depth_m: NonNegFloat | None = None
-    region_m: Annotated[list[PositiveFloat], Field(min_length=2, max_length=2)] | None = None
-    lane_spacing_m: PositiveFloat | None = None
+    standoff_m: MotionLength | None = None
+    overshoot_m: MotionLength | None = None
+    depth_m: MotionLength | None = None
+    height_m: MotionLength | None = None
+    clearance_m: MotionLength | None = None
+    retreat_m: MotionLength | None = None
+    press_depth_m: MotionLength | None = None
+    region_m: Annotated[list[PositiveMotionLength], Field(min_length=2, max_length=2)] | None = None
+    lane_spacing_m: PositiveMotionLength | None = None
     search: SearchPattern = "none"
     pattern: Literal["zigzag", "spiral"] = "zigzag"
     dwell: DwellLevel | None = None
     track_file: Annotated[str, Field(min_length=1, max_length=256)] | None = None
+
+    @model_validator(mode="after")
+    def _coverage_path(self) -> "ExecutionParams":
+        if self.region_m is not None and self.lane_spacing_m is not None:
+            lx, ly = self.region_m
+            path_m = lx * ly / self.lane_spacing_m + lx + ly  # lanes x length, plus turns
+            if path_m > MAX_STAGE_PATH_M:
+                raise ValueError(
+                    f"a coverage of {lx:g} m x {ly:g} m at {self.lane_spacing_m:g} m lanes is "
+                    f"a {path_m:.3g} m path, more than the {MAX_STAGE_PATH_M:g} m one stage may "
+                    "move; use a wider lane_spacing_m or a smaller region_m"
+                )
+        return self
 
 
 class Execution(StrictModel):
@@ -288,7 +309,9 @@ class StageBase(StrictModel):
     frames: StageFrames = Field(default_factory=StageFrames)
     execution: Execution
     guards: Guards
-    recovery: list[RecoveryRule] = Field(default_factory=list)
+    recovery: Annotated[list[RecoveryRule], Field(max_length=MAX_RECOVERY_RULES)] = Field(
+        default_factory=list
+    )
     composition: Composition = Field(default_factory=Composition)
     gripper: GripperAction = "keep"
 

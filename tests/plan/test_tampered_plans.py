@@ -213,7 +213,7 @@ def test_a_small_edit_inside_the_envelope_is_caught_by_the_calibration(tmp_path:
         ("", "1:1: not valid JSON"),
         ("[1, 2]", "a plan is a JSON object"),
         ('{"schema_version": "costream.plan/2"}', "plan hash mismatch"),
-        ("\x00\xff\xfe garbage", "not valid JSON"),
+        ("\x00\xff\xfe garbage", "binary file (NUL byte)"),
     ],
 )
 def test_broken_files_are_refused_with_a_message(tmp_path: Path, text: str, phrase: str) -> None:
@@ -240,7 +240,7 @@ def test_special_files_are_not_read(tmp_path: Path) -> None:
     fifo = tmp_path / "fifo.json"
     os.mkfifo(fifo)  # opening a FIFO for reading would block forever
     for path in (str(fifo), str(tmp_path), "/dev/zero"):
-        _refused(["verify", path], "not a regular file")
+        _refused(["verify", path], "expected a regular file as the plan file")
     _refused(["verify", str(tmp_path / "missing.json")], "plan file not found")
 
 

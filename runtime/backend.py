@@ -17,6 +17,8 @@ from typing import NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
+from costream_runtime.gripper import GripperGoal
+
 
 class RobotState(NamedTuple):
     """Robot state sensed at time ``t_s``.
@@ -29,6 +31,8 @@ class RobotState(NamedTuple):
         tau_ext: estimated external joint torques (7,), Nm (sensed minus model).
         gripper_width_m: opening between the fingertip pads, m.
         gripper_force_n: estimated squeeze force of the gripper, N.
+        gripper_is_grasped: libfranka's ``GripperState.is_grasped``: the last grasp goal
+            stopped within its width tolerance (False after a move).
     """
 
     t_s: float
@@ -38,6 +42,7 @@ class RobotState(NamedTuple):
     tau_ext: np.ndarray
     gripper_width_m: float
     gripper_force_n: float
+    gripper_is_grasped: bool = False
 
 
 class Command(NamedTuple):
@@ -49,11 +54,15 @@ class Command(NamedTuple):
         gripper_width_m: desired opening width, m (0 .. 0.08).
         gripper_force_n: maximum squeeze force, N (0 .. 70); values <= 0 select the default
             moving force of the backend.
+        gripper: the hand's current goal (``move`` / ``grasp``, :mod:`costream_runtime.gripper`),
+            as the real hand is commanded; when given it supersedes the two fields above.
+            Without it the width and force act as ``move(width, max speed)`` with that force.
     """
 
     tau_Nm: np.ndarray
     gripper_width_m: float
     gripper_force_n: float
+    gripper: GripperGoal | None = None
 
 
 @runtime_checkable

@@ -24,6 +24,7 @@ from costream_compiler.se3 import SE3
 from costream_runtime.backend import Backend, Command
 from costream_runtime.composer import Composer, Stamped
 from costream_runtime.controllers import CartesianImpedance, TorqueSafety
+from costream_runtime.gripper import GripperGoal, grasp_goal_for, move
 from costream_runtime.guards import Observation
 from costream_runtime.recorder import Recorder
 from costream_runtime.robot_model import RobotModel
@@ -96,6 +97,9 @@ class Executor:
         g = plan["platform"]["gripper"]
         w0 = float(plan["scene"]["robot"].get("gripper_width", g["open_width_m"]))
         self.gripper = {"command": "keep", "width_m": w0, "force_n": g["release_force_n"]}
+        self.gripper_speed_mps = float(g.get("speed_mps", 0.05))
+        #: the hand's goal, as the real hand is commanded (franka::Gripper move / grasp)
+        self.gripper_goal: GripperGoal = move(w0, self.gripper_speed_mps)
         self._width_hist: list[float] = []
         self.result = ExecutionResult()
         self.peak_force = 0.0
@@ -180,6 +184,7 @@ class Executor:
         grip = stage["gripper"]
         if grip["command"] == "open":
             self.gripper = dict(grip)
+            self.gripper_goal = move(float(grip["width_m"]), self.gripper_speed_mps)
         holding = stage["held_object"] is not None and grip["command"] != "close"
         use_tactile = (
             self.reactive is not None
@@ -252,6 +257,7 @@ class Executor:
             if grip["command"] == "close" and t_motion >= duration:
                 if self.gripper.get("command") != "close":
                     self._width_hist.clear()
+                    self.gripper_goal = self._grasp_goal(stage, grip)
                 self.gripper = dict(grip)
             # guards; progress: the tool's position along the task frame's z (measured)
             progress = float(out[i_prog])
@@ -280,7 +286,12 @@ class Executor:
                 self.tick_tactile.append(tactile_now)
             rec.tick_row(now, stage_index, rec_row, s.gripper_width_m, progress)
             self.backend.apply(
-                Command(tick.tau, float(self.gripper["width_m"]), float(self.gripper["force_n"]))
+                Command(
+                    tick.tau,
+                    float(self.gripper["width_m"]),
+                    float(self.gripper["force_n"]),
+                    self.gripper_goal,
+                )
             )
             for ev in decision.events:
                 self._event(ev)
@@ -334,6 +345,15 @@ class Executor:
         self.peak_force = max(self.peak_force, peak)
         return StageResult(stage["name"], "done", t_begin, s.t_s, retries, peak)
 
+    def _grasp_goal(self, stage: dict[str, Any], grip: dict[str, Any]) -> GripperGoal:
+        """``grasp(width, speed, force, epsilon)`` for the object this stage closes on: the
+        width the believed geometry predicts (any width when it cannot be predicted)."""
+        obj_id, _, part = (stage.get("target") or "").partition(".")
+        obj = next((o for o in self.plan["scene"]["objects"] if o["id"] == obj_id), None)
+        pose = next((g["pose"] for g in (obj or {}).get("grasps", []) if g["id"] == part), None)
+        eps = float(self.plan["platform"]["gripper"].get("grasp_epsilon_m", 0.005))
+        return grasp_goal_for(obj, pose, self.gripper_speed_mps, float(grip["force_n"]), eps)
+
     def _reground(self, stage: dict[str, Any], T_W_I: SE3) -> SE3 | None:
         """Solve the stage's stored grounding problem again on freshly observed object poses
         (warm-started from the current anchor). None without a perception source."""
@@ -386,6 +406,7 @@ class Executor:
                     self.safety(tau - g, g),
                     float(self.gripper["width_m"]),
                     float(self.gripper["force_n"]),
+                    self.gripper_goal,
                 )
             )
             s = self._read()

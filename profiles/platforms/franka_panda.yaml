@@ -101,6 +101,10 @@ gripper:
   grasp_force_n: 60.0          # below the 70 N continuous rating
   release_force_n: 20.0
   holding_min_width_m: 0.001   # narrower than this means the hand closed on nothing
+  # franka::Gripper::move/grasp speed (opening width, m/s): the hand allows about 0.1 m/s
+  # (franka_ros Grasp action, "speed of gripper, default 0.1"); half of it for grasps
+  speed_mps: 0.05
+  grasp_epsilon_m: 0.005       # libfranka's default grasp tolerance either side
 
 home_q: [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]
 motion_resolution:

@@ -16,9 +16,12 @@ world applies to the robot, with a one-tick lag. Gaussian noise of ``torque_nois
 from a generator seeded with ``seed`` is added to both, so the same scene and seed give
 identical trajectories.
 
-The gripper is a force-limited position servo on the opening width (``panda_gripper``): the
-command's ``gripper_force_n`` (clipped to 0..70 N; <= 0 selects ``default_gripper_force_n``)
-sets the actuator's force range for the tick.
+The gripper is a force-limited position servo on the opening width (``panda_gripper``),
+driven by :class:`~costream_runtime.sim.franka_hand.SimFrankaHand` with the real hand's
+semantics and limits: the command's :class:`~costream_runtime.gripper.GripperGoal`
+(``move`` / ``grasp``; without one, the width and force fields act as a move at the hand's
+speed limit) moves the servo's reference at most at 0.1 m/s and limits the squeeze to the
+goal's force (at most 70 N; <= 0 selects ``default_gripper_force_n``).
 
 Methods whose names start with ``true_`` or that say *object* (``true_object_pose``,
 ``true_T_pad_object``, ``object_in_contact_with_fingers``, ``apply_object_wrench``) are
@@ -39,6 +42,8 @@ import numpy as np
 
 from costream_compiler.se3 import SE3
 from costream_runtime.backend import Command, RobotState
+from costream_runtime.gripper import GripperGoal
+from costream_runtime.sim.franka_hand import SimFrankaHand
 from costream_runtime.sim.world_builder import SceneError, build_world
 
 GRIPPER_MAX_FORCE_N: float = 70.0
@@ -109,13 +114,15 @@ class MujocoBackend:
         d = self.data
         d.qpos[self._arm_q] = q0
         d.qpos[self._fin_q] = width / 2
-        d.ctrl[self._grip_act] = width
-        self._set_gripper_force(self._default_force_n)
+        kp = float(self.model.actuator_gainprm[self._grip_act, 0])
         held = robot.get("held_object")
+        goal = None
         if held is not None:
             self._place_held(held)
-            d.ctrl[self._grip_act] = 0.0
-            self._set_gripper_force(GRIPPER_MAX_FORCE_N)
+            goal = GripperGoal("grasp", width, 0.1, GRIPPER_MAX_FORCE_N, width, 0.08)
+        self.hand = SimFrankaHand(width, kp, self._default_force_n, goal)
+        d.ctrl[self._grip_act] = self.hand.ref_m
+        self._set_gripper_force(self.hand.force_n)
         mujoco.mj_forward(self.model, d)
         # views into MjData / MjModel, fetched once (each attribute access builds a new array)
         self._qpos, self._qvel, self._qacc, self._ctrl = d.qpos, d.qvel, d.qacc, d.ctrl
@@ -126,14 +133,16 @@ class MujocoBackend:
     # ---- Backend protocol --------------------------------------------------------------
     def read(self) -> RobotState:
         """State at the current time (torques sensed over the last step)."""
+        width = self._width()
         return RobotState(
             float(self.data.time),
             self._qpos[self._arm_q].copy(),
             self._qvel[self._arm_v].copy(),
             self._tau_J.copy(),
             self._tau_ext.copy(),
-            self._width(),
+            width,
             max(0.0, -float(self._actuator_force[self._grip_act])),
+            self.hand.is_grasped(width, self._width_rate()),
         )
 
     def apply(self, cmd: Command) -> None:
@@ -148,11 +157,14 @@ class MujocoBackend:
         d = self.data
         ctrl = self._ctrl
         ctrl[self._arm_act] = np.minimum(np.maximum(tau, self._ctrl_lo), self._ctrl_hi)
-        ctrl[self._grip_act] = min(max(float(cmd.gripper_width_m), 0.0), GRIPPER_MAX_WIDTH_M)
-        force = min(max(float(cmd.gripper_force_n), 0.0), GRIPPER_MAX_FORCE_N)
-        force = force if force > 0 else self._default_force_n
-        if force != self._gripper_force:
-            self._set_gripper_force(force)
+        hand = self.hand
+        if len(cmd) > 3 and cmd.gripper is not None:
+            hand.set_goal(cmd.gripper)
+        else:
+            hand.set_servo(float(cmd.gripper_width_m), float(cmd.gripper_force_n))
+        ctrl[self._grip_act] = hand.step(self._width(), self.dt_s)
+        if hand.force_n != self._gripper_force:
+            self._set_gripper_force(hand.force_n)
         if self._wrenches or self._xfrc_dirty:
             d.xfrc_applied[:] = 0.0
             self._xfrc_dirty = False
@@ -172,6 +184,11 @@ class MujocoBackend:
         if isinstance(f, slice):
             return float(self._qpos[f.start]) + float(self._qpos[f.start + 1])
         return float(self._qpos[f].sum())
+
+    def _width_rate(self) -> float:
+        """Opening speed, m/s."""
+        v = self._qvel[self._fin_v]
+        return float(np.sum(v))
 
     def _set_gripper_force(self, force_n: float) -> None:
         self._gripper_force = force_n

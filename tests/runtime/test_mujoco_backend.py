@@ -77,7 +77,8 @@ def test_friction_grasp_lifts_drill_bit_10cm(robot):
     b = MujocoBackend(scene, seed=1)
     hold(b, robot, q_grasp, 200, 0.08, 20.0)
     assert not any(b.fingers_in_contact("drill_bit"))
-    hold(b, robot, q_grasp, 400, 0.0, 70.0)  # close with the 70 N class force
+    # close with the 70 N class force; the hand closes at most 0.1 m/s (72 mm: 0.72 s)
+    hold(b, robot, q_grasp, 900, 0.0, 70.0)
     s = b.read()
     assert b.object_in_contact_with_fingers("drill_bit")
     assert s.gripper_width_m == pytest.approx(0.008, abs=2e-4)

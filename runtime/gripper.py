@@ -63,10 +63,8 @@ class GripperGoal(NamedTuple):
 
     def grasped(self, width_m: float) -> bool:
         """libfranka's ``is_grasped`` for a hand that stopped at ``width_m``."""
-        return (
-            self.action == "grasp"
-            and self.width_m - self.epsilon_inner_m <= width_m <= self.width_m + self.epsilon_outer_m
-        )
+        lo, hi = self.width_m - self.epsilon_inner_m, self.width_m + self.epsilon_outer_m
+        return self.action == "grasp" and lo <= width_m <= hi
 
 
 def _speed(speed_mps: float) -> float:

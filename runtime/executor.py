@@ -211,6 +211,7 @@ class Executor:
             0.0,
         )
         residual: Stamped | None = None
+        min_hold_w = float(self.plan["platform"]["gripper"].get("holding_min_width_m", 0.001))
         retries = 0
         peak = 0.0
         duration = comp.duration_s
@@ -266,6 +267,7 @@ class Executor:
             obs.pose_error_m = float(out[i_perr])
             obs.joint_margin_rad = float(out[i_margin])
             obs.q, obs.gripper_width_m = s.q, s.gripper_width_m
+            obs.part_in_hand = not holding or s.gripper_width_m >= min_hold_w
             obs.gripper_commanded = self.gripper.get("command", "keep")
             obs.gripper_settled = needs_gripper and self._gripper_settled()
             # no_progress measures a stall only while the part lags its own nominal motion:

@@ -40,6 +40,9 @@ class Observation:
     t_best_progress_s: float = 0.0
     #: min over joints of the distance to a limit, when the control tick computed it
     joint_margin_rad: float | None = None
+    #: the held part is still between the fingers (from the gripper width: a hand that
+    #: closed past the holding width has lost it); True when nothing is held
+    part_in_hand: bool = True
 
 
 @dataclass
@@ -61,9 +64,9 @@ def _force(o: Observation) -> float:
 
 # ---- success predicates --------------------------------------------------------------------
 def motion_done(o: Observation, g: dict[str, Any], s: GuardState) -> tuple[bool, float]:
-    done = o.t_motion_s >= o.motion_duration_s and (
-        o.pose_error_m < g["pose_error_m"] or o.t_motion_s > o.motion_duration_s + g["settle_s"]
-    )
+    # the goal must hold: the TCP tracks the nominal end within tolerance (a target out of
+    # reach never gets there, and the stage runs into its timeout instead of "done")
+    done = o.t_motion_s >= o.motion_duration_s and o.pose_error_m < g["pose_error_m"]
     return done, o.t_motion_s
 
 
@@ -73,7 +76,8 @@ def contact_made(o: Observation, g: dict[str, Any], s: GuardState) -> tuple[bool
 
 
 def depth_reached(o: Observation, g: dict[str, Any], s: GuardState) -> tuple[bool, float]:
-    return o.progress_m >= g["depth_m"] - g["tolerance_m"], o.progress_m
+    # a part that left the hand cannot be pushed to depth, whatever the arm's progress says
+    return o.part_in_hand and o.progress_m >= g["depth_m"] - g["tolerance_m"], o.progress_m
 
 
 def object_in_gripper(o: Observation, g: dict[str, Any], s: GuardState) -> tuple[bool, float]:

@@ -168,6 +168,26 @@ class _SimHooks(Hooks):
             )
 
 
+def failure_of(result: Any, world: dict[str, Any]) -> dict[str, Any]:
+    """The failing stage and why: the stage that stopped safely (and the guard event that
+    stopped it), else the first world-judge reason (None, None on success)."""
+    stopped = next((s for s in result.stages if s.outcome != "done"), None)
+    if stopped is not None:
+        ev = next(
+            (
+                e
+                for e in reversed(result.events)
+                if e.stage == stopped.name and e.kind in ("safe_stop", "failure")
+            ),
+            None,
+        )
+        why = f"{ev.kind}: {ev.guard} = {ev.value:.4g}" if ev else "safe stop"
+        return {"failed_stage": stopped.name, "failure_reason": why}
+    if world["reasons"]:
+        return {"failed_stage": world["failed_stage"], "failure_reason": world["reasons"][0]}
+    return {"failed_stage": None, "failure_reason": None}
+
+
 def run_plan_sim(
     plan: dict[str, Any], opts: RunOptions, echo: Callable[[str], None] = print
 ) -> dict[str, Any]:
@@ -176,6 +196,7 @@ def run_plan_sim(
     from costream_runtime.robot_model import RobotModel
     from costream_runtime.sim.mujoco_backend import MujocoBackend
     from costream_runtime.sim.perception import SimPerception
+    from costream_runtime.evaluation.profile import judge_tolerances
     from costream_runtime.success import WorldRecord, judge
 
     backend = MujocoBackend(
@@ -191,7 +212,7 @@ def run_plan_sim(
             reactive = TactileResidual(SimTactileSource(backend, obj["id"], shape, opts.seed))
     rec = Recorder()
     hooks = _SimHooks(backend, plan, opts, echo)
-    hooks.record = WorldRecord(plan, backend)
+    hooks.record = WorldRecord(plan, backend, judge_tolerances(plan))
     viewer = backend.viewer() if opts.viewer else None
     if opts.viewer and viewer is None:
         echo("note: no display for the viewer; running headless")
@@ -216,7 +237,7 @@ def run_plan_sim(
     wall0 = time.perf_counter()
     result = ex.run()
     wall = time.perf_counter() - wall0
-    world = judge(plan, backend, hooks.record)
+    world = judge(plan, backend, hooks.record, completed=result.completed)
     sim_s = float(backend.read().t_s)
     summary = {
         "plan_sha256": plan["plan_sha256"],
@@ -240,6 +261,7 @@ def run_plan_sim(
         "completed": result.completed,
         "world": world,
         "task_success": bool(result.completed and world["ok"]),
+        **failure_of(result, world),
         "duration_s": round(sim_s, 4),
         "peak_force_n": round(max((s.peak_force_n for s in result.stages), default=0.0), 3),
     }
@@ -260,7 +282,9 @@ def run_plan_sim(
         f", real-time factor {timing['real_time_factor']:.1f}x ({ex.tick_used} tick)"
     )
     for c in world["checks"]:
-        echo("  world check: " + ", ".join(f"{k}={v}" for k, v in c.items()))
+        echo("  world check: " + ", ".join(f"{k}={v}" for k, v in c.items() if k != "reasons"))
+    for r in world["reasons"]:
+        echo(f"  world: {r}")
     if opts.out_dir is not None:
         echo(f"run folder: {opts.out_dir}")
     if viewer is not None:

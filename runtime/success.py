@@ -1,32 +1,67 @@
-"""Task success judged in the simulated world, never from the plan or the controller.
+"""Task success judged on the true simulated world, never from the plan or the controller.
 
-For every insertion-like stage (insert, place, press) the held object's tool part is
-located in the world from the simulator's true object pose, and compared with the target
-affordance: depth along the affordance's z, lateral offset and axis misalignment. The
-gripper must have released when the plan releases.
+Insertion-like stages (insert, place, press with a held part) are judged twice, on the
+simulator's true object poses:
+
+- **in place**: at the end of the stage, *before* the gripper opens (the moment the task says
+  the part is in place): the tool part's depth along the target affordance's z within
+  ``depth_m`` of the planned depth, its lateral offset within ``lateral_m``, its axis tilt
+  within ``tilt_deg``, and, for a target that is not a round bore, its yaw about the axis
+  within ``yaw_deg`` of the planned one;
+- **after release** (when a later stage opened the hand and the run finished): it stayed
+  seated (lateral and tilt still within tolerance, not pulled out by more than ``depth_m``),
+  it did not fall further than the target lets it (a bore's stated ``depth`` below the
+  planned depth, else ``depth_m``), and the hand let go (no finger touches it).
+
+True contact forces between the robot (with its held part) and the world are recorded per
+stage (:class:`~costream_runtime.sim.true_forces.TrueForceMeter`); a stage whose true force
+exceeded its guard limit fails the task, whatever the guards saw. Only stages that ran are
+checked. The tolerances are :class:`JudgeTolerances`, stated in the platform's evaluation
+profile (``profiles/evaluation/<platform>.yaml``, ``judge:``).
 
 A press stage whose target is a spring-loaded button (a cap on a slide joint in the world,
-:mod:`costream_runtime.sim.world_builder`) is judged on the button itself, from a
-:class:`WorldRecord` the simulation samples every tick: the cap must have travelled to
-within :data:`BUTTON_TRAVEL_FRACTION` of its full travel, be back out (released) at the end,
-and the true contact force on the cap (MuJoCo's contact forces — the world's truth, which no
-controller ever reads) must have stayed under the force limit of every stage it occurred in.
+:mod:`costream_runtime.sim.world_builder`) is judged on the button itself: the cap must have
+travelled to within :data:`BUTTON_TRAVEL_FRACTION` of its full travel, be back out (released)
+at the end, and the true contact force on the cap must have stayed under the force limit of
+every stage it occurred in.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, fields
 from typing import Any
 
 import mujoco
 import numpy as np
 
-from costream_compiler.se3 import SE3
+from costream_compiler.se3 import SE3, so3_log
+from costream_runtime.sim.true_forces import TrueForceMeter
 
-INSERT_DEPTH_FRACTION = 0.75  # at least 75% of the planned depth
-MAX_AXIS_ANGLE_DEG = 5.0
 BUTTON_TRAVEL_FRACTION = 0.95  # pressed: the cap went at least this far of its full travel
 BUTTON_RELEASED_FRACTION = 0.1  # released: at the end the cap is back within this fraction
+
+
+@dataclass(frozen=True)
+class JudgeTolerances:
+    """How close to the plan the true world must be (defaults: the Franka evaluation
+    profile's values; see ``profiles/evaluation/franka_panda.yaml`` for their reasons)."""
+
+    depth_m: float = 0.0008
+    lateral_m: float = 0.001
+    tilt_deg: float = 3.0
+    yaw_deg: float = 5.0
+    force_window_s: float = 0.01
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any] | None) -> JudgeTolerances:
+        """From an evaluation profile's ``judge:`` block (unknown keys are an error)."""
+        d = dict(d or {})
+        names = {f.name for f in fields(cls)}
+        bad = sorted(set(d) - names)
+        if bad:
+            raise ValueError(f"judge: unknown {bad}; valid choices: {', '.join(sorted(names))}")
+        return cls(**{k: float(v) for k, v in d.items()})
 
 
 class WorldRecord:
@@ -35,8 +70,27 @@ class WorldRecord:
     stage. :meth:`sample` is called by the simulation once per tick (sim only; the
     controller never sees any of it)."""
 
-    def __init__(self, plan: dict[str, Any], backend: Any) -> None:
+    def __init__(
+        self, plan: dict[str, Any], backend: Any, tolerances: JudgeTolerances | None = None
+    ) -> None:
         self.model, self.data = backend.model, backend.data
+        self.backend, self.plan = backend, plan
+        self.tol = tolerances or JudgeTolerances()
+        m = self.model
+        root = m.body_rootid[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "panda_link0")]
+        robot_geoms = np.flatnonzero(m.body_rootid[m.geom_bodyid] == root)
+        self.forces = TrueForceMeter(m, self.data, robot_geoms, self.tol.force_window_s)
+        geoms = backend.info.object_geom_ids
+        self._held_geoms = [
+            tuple(geoms.get(st["held_object"]["id"], ())) if st["held_object"] else ()
+            for st in plan["stages"]
+        ]
+        #: stage indices that ran, in order
+        self.ran: list[int] = []
+        #: stage index -> true poses at the end of the stage, before the next one started:
+        #: {object id: T_W_obj} for the held part and the target object
+        self.at_end: dict[int, dict[str, SE3]] = {}
+        self._watch = {st["index"]: _watched(plan["scene"], st) for st in plan["stages"]}
         known = getattr(backend.info, "buttons", {})
         refs = {st["target"] for st in plan["stages"] if st["kind"] == "press"}
         self.buttons = {ref: known[ref] for ref in sorted(refs) if ref in known}
@@ -45,8 +99,15 @@ class WorldRecord:
         self.peak_force_n: dict[str, dict[int, float]] = {ref: {} for ref in self.buttons}
         self._f6 = np.zeros(6)
 
-    def __bool__(self) -> bool:
-        return bool(self.buttons)
+    def snapshot(self, stage_index: int) -> None:
+        """Keep the true poses a stage is judged on, as they are now (its end)."""
+        ids = self._watch.get(stage_index, ())
+        self.at_end[stage_index] = {i: self.backend.true_object_pose(i) for i in ids}
+
+    def finish(self) -> None:
+        """The run ended: the last stage that ran ends now."""
+        if self.ran:
+            self.snapshot(self.ran[-1])
 
     def travel_m(self, ref: str) -> float:
         """The cap's travel now (0 at rest, the button's ``travel`` at its stop)."""
@@ -67,6 +128,11 @@ class WorldRecord:
         return float(np.linalg.norm(total))
 
     def sample(self, stage_index: int) -> None:
+        if not self.ran or self.ran[-1] != stage_index:
+            if self.ran:
+                self.snapshot(self.ran[-1])  # the previous stage's end: nothing moved since
+            self.ran.append(stage_index)
+        self.forces.sample(stage_index, self._held_geoms[stage_index])
         for ref in self.buttons:
             self.max_travel_m[ref] = max(self.max_travel_m[ref], self.travel_m(ref))
             peaks = self.peak_force_n[ref]
@@ -103,53 +169,181 @@ def _button_check(plan: dict[str, Any], st: dict[str, Any], record: WorldRecord)
     }
 
 
-def judge(plan: dict[str, Any], backend: Any, record: WorldRecord | None = None) -> dict[str, Any]:
-    """Judge the run from the simulated world. ``record``: what the simulation sampled during
-    the run (without it, a spring-loaded button is judged from the final state alone, which
-    cannot show a press)."""
-    scene, checks = plan["scene"], []
+
+
+def _watched(scene: dict[str, Any], st: dict[str, Any]) -> tuple[str, ...]:
+    """Objects whose true pose a stage is judged on: its held part and target object."""
+    if st["kind"] not in JUDGED_KINDS or st.get("tool", "tcp") == "tcp" or not st["target"]:
+        return ()
+    ids = {o["id"] for o in scene["objects"]}
+    out = [st["tool"].partition(".")[0], st["target"].partition(".")[0]]
+    return tuple(i for i in out if i in ids)
+
+
+#: stage kinds whose end is "the part is in place"
+JUDGED_KINDS = ("insert", "place", "press")
+
+
+def _yaw_deg(R: np.ndarray) -> float:
+    """Rotation about z of a rotation matrix (after removing its tilt), degrees."""
+    return math.degrees(math.atan2(R[1, 0] - R[0, 1], R[0, 0] + R[1, 1]))
+
+
+def _pose_check(
+    T_W_tool: SE3, T_W_tgt: SE3, goal: SE3, round_target: bool, tol: JudgeTolerances
+) -> tuple[dict[str, float], list[str]]:
+    """Depth, lateral offset, tilt and yaw of the tool in the target frame vs the plan."""
+    rel = T_W_tgt.inverse() @ T_W_tool
+    R_err = goal.rotation.T @ rel.rotation
+    m = {
+        "depth_m": round(float(rel.translation[2]), 6),
+        "lateral_m": round(float(np.linalg.norm(rel.translation[:2] - goal.translation[:2])), 6),
+        "tilt_deg": round(math.degrees(math.acos(np.clip(R_err[2, 2], -1.0, 1.0))), 3),
+        "yaw_deg": round(_yaw_deg(R_err), 3),
+    }
+    bad = []
+    if m["lateral_m"] > tol.lateral_m:
+        bad.append(f"lateral offset {m['lateral_m'] * 1e3:.2f} mm > {tol.lateral_m * 1e3:.2f} mm")
+    if m["tilt_deg"] > tol.tilt_deg:
+        bad.append(f"tilt {m['tilt_deg']:.2f} deg > {tol.tilt_deg:.2f} deg")
+    if not round_target and abs(m["yaw_deg"]) > tol.yaw_deg:
+        bad.append(f"yaw {m['yaw_deg']:.2f} deg > {tol.yaw_deg:.2f} deg")
+    return m, bad
+
+
+def _placement_check(
+    plan: dict[str, Any], st: dict[str, Any], record: WorldRecord, released: bool
+) -> dict[str, Any]:
+    scene, tol, i = plan["scene"], record.tol, st["index"]
+    obj, tool_part = _part(scene, st["tool"])
+    tgt_obj, tgt = _part(scene, st["target"])
+    goal = SE3.from_dict(st["goal_tool_I"])
+    want = float(goal.translation[2])
+    round_target = tgt is not None and "diameter" in tgt
+
+    def poses(T: dict[str, SE3]) -> tuple[SE3, SE3]:
+        return (
+            T[obj["id"]] @ SE3.from_dict(tool_part["pose"]),
+            T[tgt_obj["id"]] @ SE3.from_dict(tgt["pose"]),
+        )
+
+    at = record.at_end.get(i) or {k: record.backend.true_object_pose(k) for k in _watched(scene, st)}
+    m, reasons = _pose_check(*poses(at), goal, round_target, tol)
+    if abs(m["depth_m"] - want) > tol.depth_m:
+        reasons.insert(
+            0,
+            f"depth {m['depth_m'] * 1e3:.2f} mm, planned {want * 1e3:.2f} ± "
+            f"{tol.depth_m * 1e3:.2f} mm",
+        )
+    check: dict[str, Any] = {
+        "stage": st["name"],
+        "object": obj["id"],
+        "target": st["target"],
+        "planned_depth_m": want,
+        "in_place": m | {"ok": not reasons},
+    }
+    reasons = [f"{st['name']} in place: {r}" for r in reasons]
+    if released:
+        now = {k: record.backend.true_object_pose(k) for k in _watched(scene, st)}
+        f, after = _pose_check(*poses(now), goal, round_target, tol)
+        # it may drop to a bore's stated floor (the part rests on it), never further
+        floor_m = float(tgt.get("depth", want)) if tgt else want
+        fall = f["depth_m"] - m["depth_m"]
+        if fall < -tol.depth_m:
+            after.insert(0, f"pulled out {-fall * 1e3:.2f} mm with the hand")
+        elif f["depth_m"] > max(floor_m, want) + tol.depth_m:
+            after.insert(0, f"fell {fall * 1e3:.2f} mm further, past the target's floor")
+        let_go = not any(record.backend.fingers_in_contact(obj["id"]))
+        if not let_go:
+            after.append("the hand did not let go")
+        check["after_release"] = f | {"fell_m": round(fall, 6), "let_go": let_go} | {
+            "ok": not after
+        }
+        reasons += [f"{st['name']} after release: {r}" for r in after]
+    check["ok"] = not reasons
+    check["reasons"] = reasons
+    return check
+
+
+def judge(
+    plan: dict[str, Any],
+    backend: Any,
+    record: WorldRecord | None = None,
+    completed: bool = True,
+) -> dict[str, Any]:
+    """Judge the run from the simulated world.
+
+    Args:
+        plan: the plan that ran.
+        backend: the simulation, in its final state.
+        record: what the simulation sampled during the run (without it, the final state is
+            all there is: every stage is taken to have ran and ended now).
+        completed: every stage ran to its end (else the after-release checks are skipped:
+            the run stopped before it could release).
+
+    Returns:
+        ``{"checks": [...], "ok": bool, "reasons": [str], "stage_forces": [...],
+        "true_peak_force_n": float}``.
+    """
+    stages = plan["stages"]
     if record is None:
         record = WorldRecord(plan, backend)
-        record.sample(len(plan["stages"]) - 1)
-    for st in plan["stages"]:
+        for st in stages:
+            record.sample(st["index"])
+    record.finish()
+    ran = set(record.ran)
+    checks: list[dict[str, Any]] = []
+    reasons: list[str] = []
+    failed_stage: str | None = None
+    for st in stages:
+        if st["index"] not in ran:
+            continue
         if st["kind"] == "press" and st["target"] in record.buttons:
-            checks.append(_button_check(plan, st, record))
+            c = _button_check(plan, st, record)
+            checks.append(c)
+            if not c["ok"]:
+                failed_stage = failed_stage or st["name"]
+                reasons.append(f"{st['name']}: button not pressed and released within limits")
             continue
-        if st["kind"] not in ("insert", "place", "press") or st["tool"] == "tcp":
+        if not _watched(plan["scene"], st):
             continue
-        obj, tool_part = _part(scene, st["tool"])
-        tgt_obj, tgt = _part(scene, st["target"])
-        T_W_obj = backend.true_object_pose(obj["id"])
-        T_W_tool = T_W_obj @ SE3.from_dict(tool_part["pose"])
-        T_W_tgt = backend.true_object_pose(tgt_obj["id"]) @ SE3.from_dict(tgt["pose"])
-        rel = T_W_tgt.inverse() @ T_W_tool
-        depth = float(rel.translation[2])
-        lateral = float(np.linalg.norm(rel.translation[:2]))
-        angle = math.degrees(math.acos(np.clip(rel.rotation[2, 2], -1.0, 1.0)))
-        want = float(st["goal_tool_I"]["pos"][2])
-        radius = 0.5 * tgt.get("diameter", tgt.get("width", 0.0) or 0.0)
-        ok = (
-            depth >= INSERT_DEPTH_FRACTION * want
-            and angle <= MAX_AXIS_ANGLE_DEG
-            and (radius == 0.0 or lateral <= radius)
+        opened_later = any(
+            s["gripper"]["command"] == "open" and s["index"] in ran
+            for s in stages[st["index"] + 1 :]
         )
-        checks.append(
+        c = _placement_check(plan, st, record, released=completed and opened_later)
+        checks.append(c)
+        if c["reasons"]:
+            failed_stage = failed_stage or st["name"]
+        reasons += c["reasons"]
+    forces = []
+    for i in record.ran:
+        st = stages[i]
+        limit = float(st["bounds"]["force_n"])
+        peak = record.forces.peak_n.get(i, 0.0)
+        over = peak > limit
+        forces.append(
             {
                 "stage": st["name"],
-                "object": obj["id"],
-                "target": st["target"],
-                "depth_m": round(depth, 6),
-                "planned_depth_m": want,
-                "lateral_m": round(lateral, 6),
-                "axis_angle_deg": round(angle, 3),
-                "ok": bool(ok),
+                "true_peak_force_n": round(peak, 3),
+                "true_peak_raw_force_n": round(record.forces.peak_raw_n.get(i, 0.0), 3),
+                "guard_limit_n": limit,
+                "ok": not over,
             }
         )
-    releases = [st for st in plan["stages"] if st["gripper"]["command"] == "open"]
-    if releases:
-        held = [st for st in plan["stages"] if st["gripper"]["command"] == "close"]
-        obj_id = held[-1]["held_object"]["id"] if held and held[-1]["held_object"] else None
-        if obj_id:
-            in_hand = bool(backend.object_in_contact_with_fingers(obj_id))
-            checks.append({"check": "released", "object": obj_id, "ok": not in_hand})
-    return {"checks": checks, "ok": bool(checks) and all(c["ok"] for c in checks)}
+        if over:
+            failed_stage = failed_stage or st["name"]
+            reasons.append(
+                f"{st['name']}: true contact force {peak:.1f} N above the guard limit "
+                f"{limit:.1f} N"
+            )
+    if not checks:
+        reasons.append("no stage that places a part ran to be judged")
+    return {
+        "checks": checks,
+        "stage_forces": forces,
+        "true_peak_force_n": round(max((f["true_peak_force_n"] for f in forces), default=0.0), 3),
+        "reasons": reasons,
+        "failed_stage": failed_stage,
+        "ok": not reasons,
+    }

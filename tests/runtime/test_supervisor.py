@@ -59,7 +59,11 @@ SUCCESS_CASES: dict[str, tuple[dict[str, Any], Observation, list[Observation]]] 
     "motion_done": (
         {"pose_error_m": 0.004, "settle_s": 0.5},
         obs(t_motion_s=2.0, pose_error_m=0.001),
-        [obs(t_motion_s=1.99, pose_error_m=0.0), obs(t_motion_s=2.2, pose_error_m=0.01)],
+        [
+            obs(t_motion_s=1.99, pose_error_m=0.0),
+            obs(t_motion_s=2.2, pose_error_m=0.01),
+            obs(t_motion_s=9.0, pose_error_m=0.01),  # long past the end, still off target
+        ],
     ),
     "contact_made": (
         {"force_n": 3.0},
@@ -69,7 +73,11 @@ SUCCESS_CASES: dict[str, tuple[dict[str, Any], Observation, list[Observation]]] 
     "depth_reached": (
         {"depth_m": 0.02, "tolerance_m": 0.002},
         obs(progress_m=0.0185),
-        [obs(progress_m=0.0175), obs(progress_m=-0.03)],
+        [
+            obs(progress_m=0.0175),
+            obs(progress_m=-0.03),
+            obs(progress_m=0.02, holding=True, part_in_hand=False),  # the part left the hand
+        ],
     ),
     "object_in_gripper": (
         {"min_width_m": 0.001},

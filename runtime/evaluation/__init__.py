@@ -1,0 +1,1 @@
+"""Honest randomised evaluation: draw a true world, perceive it, compile, run, judge, tabulate."""

@@ -1,0 +1,82 @@
+"""True contact forces between the robot (with the part it holds) and the rest of the world.
+
+For the world judge only (sim ground truth; no controller or estimator ever reads it): per
+tick, the sum of MuJoCo's contact forces (``mujoco.mj_contactForce``) on every contact with
+exactly one side in the robot's geoms or the held part's geoms — i.e. what the environment
+pushes back with, the force the part is really pressed with. Contacts between the fingers and
+the held part are internal and left out.
+
+A contact solver's single-step impact peak is not a force a guard could ever see: the
+runtime's guards act on a filtered wrench estimate, and Franka's own collision reflexes on a
+filtered ``tau_ext``. :class:`TrueForceMeter` therefore reports both the raw per-tick peak and
+the peak of the mean over a short window (``window_s``, stated in the evaluation profile);
+the judge compares the windowed peak with each stage's guard limit.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+import mujoco
+import numpy as np
+
+
+class TrueForceMeter:
+    """Per-stage peaks of the true environment contact force on robot + held part.
+
+    Args:
+        model: the MuJoCo model.
+        data: its data (sampled in place).
+        robot_geom_ids: every geom of the arm and hand.
+        window_s: averaging window for the windowed peak, s.
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        data: mujoco.MjData,
+        robot_geom_ids: np.ndarray,
+        window_s: float = 0.01,
+    ) -> None:
+        self.model, self.data = model, data
+        self._robot = np.zeros(model.ngeom, dtype=bool)
+        self._robot[np.asarray(robot_geom_ids, dtype=int)] = True
+        self._n = max(1, round(window_s / model.opt.timestep))
+        self._win: deque[float] = deque(maxlen=self._n)
+        self._sum = 0.0
+        self._f6 = np.zeros(6)
+        #: stage index -> peak per-tick magnitude, N
+        self.peak_raw_n: dict[int, float] = {}
+        #: stage index -> peak of the windowed mean magnitude, N
+        self.peak_n: dict[int, float] = {}
+
+    def force_n(self, held_geom_ids: tuple[int, ...] = ()) -> float:
+        """Magnitude of the total environment contact force on robot + held part now."""
+        d = self.data
+        if d.ncon == 0:
+            return 0.0
+        side = self._robot.copy() if held_geom_ids else self._robot
+        if held_geom_ids:
+            side[list(held_geom_ids)] = True
+        pairs = d.contact.geom
+        ours = side[pairs]
+        total = np.zeros(3)
+        for i in np.flatnonzero(ours[:, 0] != ours[:, 1]):
+            mujoco.mj_contactForce(self.model, d, int(i), self._f6)
+            f_W = d.contact.frame[i].reshape(3, 3).T @ self._f6[:3]  # on geom2, from geom1
+            total += f_W if ours[i, 1] else -f_W
+        return float(np.linalg.norm(total))
+
+    def sample(self, stage_index: int, held_geom_ids: tuple[int, ...] = ()) -> float:
+        """Record this tick's force for ``stage_index``; returns the magnitude."""
+        f = self.force_n(held_geom_ids)
+        if len(self._win) == self._n:
+            self._sum -= self._win[0]
+        self._win.append(f)
+        self._sum += f
+        mean = self._sum / len(self._win)
+        if f > self.peak_raw_n.get(stage_index, 0.0):
+            self.peak_raw_n[stage_index] = f
+        if mean > self.peak_n.get(stage_index, 0.0):
+            self.peak_n[stage_index] = mean
+        return f

@@ -191,12 +191,12 @@ def failure_of(result: Any, world: dict[str, Any]) -> dict[str, Any]:
 def run_plan_sim(
     plan: dict[str, Any], opts: RunOptions, echo: Callable[[str], None] = print
 ) -> dict[str, Any]:
+    from costream_runtime.evaluation.profile import judge_tolerances
     from costream_runtime.reactive import SimTactileSource, TactileResidual, shape_for
     from costream_runtime.recorder import Recorder
     from costream_runtime.robot_model import RobotModel
     from costream_runtime.sim.mujoco_backend import MujocoBackend
     from costream_runtime.sim.perception import SimPerception
-    from costream_runtime.evaluation.profile import judge_tolerances
     from costream_runtime.success import WorldRecord, judge
 
     backend = MujocoBackend(

@@ -35,7 +35,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from costream_compiler.se3 import SE3, so3_log
+from costream_compiler.se3 import SE3
 from costream_runtime.sim.true_forces import TrueForceMeter
 
 BUTTON_TRAVEL_FRACTION = 0.95  # pressed: the cap went at least this far of its full travel
@@ -169,8 +169,6 @@ def _button_check(plan: dict[str, Any], st: dict[str, Any], record: WorldRecord)
     }
 
 
-
-
 def _watched(scene: dict[str, Any], st: dict[str, Any]) -> tuple[str, ...]:
     """Objects whose true pose a stage is judged on: its held part and target object."""
     if st["kind"] not in JUDGED_KINDS or st.get("tool", "tcp") == "tcp" or not st["target"]:
@@ -227,7 +225,9 @@ def _placement_check(
             T[tgt_obj["id"]] @ SE3.from_dict(tgt["pose"]),
         )
 
-    at = record.at_end.get(i) or {k: record.backend.true_object_pose(k) for k in _watched(scene, st)}
+    at = record.at_end.get(i) or {
+        k: record.backend.true_object_pose(k) for k in _watched(scene, st)
+    }
     m, reasons = _pose_check(*poses(at), goal, round_target, tol)
     if abs(m["depth_m"] - want) > tol.depth_m:
         reasons.insert(
@@ -256,9 +256,9 @@ def _placement_check(
         let_go = not any(record.backend.fingers_in_contact(obj["id"]))
         if not let_go:
             after.append("the hand did not let go")
-        check["after_release"] = f | {"fell_m": round(fall, 6), "let_go": let_go} | {
-            "ok": not after
-        }
+        check["after_release"] = (
+            f | {"fell_m": round(fall, 6), "let_go": let_go} | {"ok": not after}
+        )
         reasons += [f"{st['name']} after release: {r}" for r in after]
     check["ok"] = not reasons
     check["reasons"] = reasons
@@ -334,8 +334,7 @@ def judge(
         if over:
             failed_stage = failed_stage or st["name"]
             reasons.append(
-                f"{st['name']}: true contact force {peak:.1f} N above the guard limit "
-                f"{limit:.1f} N"
+                f"{st['name']}: true contact force {peak:.1f} N above the guard limit {limit:.1f} N"
             )
     if not checks:
         reasons.append("no stage that places a part ran to be judged")

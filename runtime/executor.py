@@ -234,6 +234,10 @@ class Executor:
         i_prog, i_lag = OUT_INDEX["progress"][0], OUT_INDEX["lag"][0]
         i_perr, i_fmag = OUT_INDEX["pose_err"][0], OUT_INDEX["fmag"][0]
         i_margin = OUT_INDEX["joint_margin"][0]
+        i_pnom, i_pmeas = OUT_INDEX["p_nom"][0], OUT_INDEX["p_meas"][0]
+        # axes (composition frame) whose position the force loop, not the motion, decides
+        force_xyz = np.asarray(stage["composition"]["force_axes"][:3], dtype=float)
+        free_F = 1.0 - force_xyz if force_xyz.any() else None
         rec_row = out[:LOG_COLUMNS]
         stage_index = stage["index"]
         model, hooks, rec = self.model, self.hooks, self.rec
@@ -264,7 +268,11 @@ class Executor:
             progress = float(out[i_prog])
             peak = max(peak, float(out[i_fmag]))
             obs.t_stage_s, obs.t_motion_s, obs.progress_m = t_stage, t_motion, progress
-            obs.pose_error_m = float(out[i_perr])
+            if free_F is None:
+                obs.pose_error_m = float(out[i_perr])
+            else:  # tracking error on the motion's own axes (not those the force loop owns)
+                d_F = (out[i_pnom : i_pnom + 3] - out[i_pmeas : i_pmeas + 3]) @ R_W_F
+                obs.pose_error_m = float(np.linalg.norm(d_F * free_F))
             obs.joint_margin_rad = float(out[i_margin])
             obs.q, obs.gripper_width_m = s.q, s.gripper_width_m
             obs.part_in_hand = not holding or s.gripper_width_m >= min_hold_w

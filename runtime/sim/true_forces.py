@@ -44,6 +44,7 @@ class TrueForceMeter:
         self._n = max(1, round(window_s / model.opt.timestep))
         self._win: deque[float] = deque(maxlen=self._n)
         self._sum = 0.0
+        self._stage = -1
         self._f6 = np.zeros(6)
         #: stage index -> peak per-tick magnitude, N
         self.peak_raw_n: dict[int, float] = {}
@@ -70,6 +71,9 @@ class TrueForceMeter:
     def sample(self, stage_index: int, held_geom_ids: tuple[int, ...] = ()) -> float:
         """Record this tick's force for ``stage_index``; returns the magnitude."""
         f = self.force_n(held_geom_ids)
+        if stage_index != self._stage:  # each stage's window starts empty
+            self._stage, self._sum = stage_index, 0.0
+            self._win.clear()
         if len(self._win) == self._n:
             self._sum -= self._win[0]
         self._win.append(f)

@@ -1,0 +1,138 @@
+"""The world judge fails what did not happen in the true world (real compiler, real MuJoCo).
+
+The judge's world states are made physically: the drill bit is put where a failed insertion
+would leave it, the hand opens, MuJoCo lets the bit fall or pushes it, and the judge reads
+only the simulated world (never the plan's claims) — at the end of the insertion, before the
+hand opens, and after release.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from costream_compiler.compiler import compile_task
+from costream_compiler.se3 import SE3
+from costream_runtime.backend import Command
+from costream_runtime.robot_model import RobotModel
+from costream_runtime.run import RunOptions, run_plan_sim
+from costream_runtime.sim.mujoco_backend import MujocoBackend
+from costream_runtime.success import JudgeTolerances, WorldRecord, judge
+
+from .panda_sim_utils import pd_tau
+
+TASK = Path(__file__).parents[2] / "examples" / "drill_insertion" / "task.yaml"
+
+
+@pytest.fixture(scope="module")
+def plan() -> dict[str, Any]:
+    return compile_task(TASK)
+
+
+@pytest.fixture(scope="module")
+def robot() -> RobotModel:
+    return RobotModel.load()
+
+
+def _stage(plan: dict[str, Any], name: str) -> dict[str, Any]:
+    return next(s for s in plan["stages"] if s["name"] == name)
+
+
+def _place_bit(b: MujocoBackend, plan: dict[str, Any], depth_m: float, tilt_deg: float) -> None:
+    """Put the bit's tip ``depth_m`` into the true bore, tilted about the bore's x axis."""
+    scene = plan["scene"]
+    fixture = next(o for o in scene["objects"] if o["id"] == "fixture")
+    bit = next(o for o in scene["objects"] if o["id"] == "drill_bit")
+    T_W_bore = b.true_object_pose("fixture") @ SE3.from_dict(fixture["affordances"][0]["pose"])
+    T_obj_tip = SE3.from_dict(bit["affordances"][0]["pose"])
+    T_bore_tip = SE3.from_rpy_deg([0, 0, depth_m], [tilt_deg, 0, 0])
+    T_W_obj = T_W_bore @ T_bore_tip @ T_obj_tip.inverse()
+    a = b.info.object_qposadr["drill_bit"]
+    b.data.qpos[a : a + 3] = T_W_obj.translation
+    b.data.qpos[a + 3 : a + 7] = T_W_obj.quat_wxyz
+    b.data.qvel[b.info.object_dofadr["drill_bit"] :][:6] = 0.0
+
+
+def _tick(b: MujocoBackend, robot: RobotModel, q: np.ndarray, rec: WorldRecord, i: int) -> None:
+    s = b.read()
+    robot.update(s.q, s.dq)
+    rec.sample(i)
+    b.apply(Command(pd_tau(robot, s.q, s.dq, q), 0.08, 0.0))
+
+
+def _world(plan, robot, depth_m: float, tilt_deg: float, push_n: float = 0.0) -> dict[str, Any]:
+    """Stages up to the insertion end with the bit where a failed insertion left it (pushed
+    down with ``push_n`` during the insertion); then the release and retreat stages let the
+    world run on with the hand open."""
+    b = MujocoBackend(plan["scene"], seed=0, torque_noise_std_Nm=0.0)
+    q = b.read().q
+    rec = WorldRecord(plan, b, JudgeTolerances())
+    insert, release = _stage(plan, "insert")["index"], _stage(plan, "release")["index"]
+    for i in range(insert):
+        _tick(b, robot, q, rec, i)
+    _place_bit(b, plan, depth_m, tilt_deg)
+    # the insertion ends now (one tick: the bit has no time to fall before the hand would
+    # open), or after 60 ms of pushing the bit down
+    for _ in range(60 if push_n else 1):
+        if push_n:
+            b.apply_object_wrench("drill_bit", [0, 0, -push_n, 0, 0, 0], 0.001)
+        _tick(b, robot, q, rec, insert)
+    for i in range(release, len(plan["stages"])):
+        for _ in range(400):
+            _tick(b, robot, q, rec, i)
+    return judge(plan, b, rec, completed=True)
+
+
+def test_a_bit_stopped_short_and_dropped_fails(plan, robot):
+    w = _world(plan, robot, depth_m=0.0007, tilt_deg=0.0)
+    (c,) = w["checks"]
+    assert not w["ok"] and w["failed_stage"] == "insert"
+    assert c["in_place"]["depth_m"] < 0.002 and not c["in_place"]["ok"]
+    # after release it fell to the bottom of the bore: the final state alone looked fine
+    assert c["after_release"]["depth_m"] == pytest.approx(0.03, abs=1e-3)
+    assert c["after_release"]["fell_m"] > 0.02
+    assert any("depth 0.70 mm, planned 20.00" in r for r in w["reasons"])
+
+
+def test_a_bit_at_depth_passes(plan, robot):
+    w = _world(plan, robot, depth_m=0.0198, tilt_deg=0.0)
+    assert w["ok"], w["reasons"]
+    assert w["checks"][0]["after_release"]["let_go"]
+
+
+def test_a_bit_released_tilted_fails(plan, robot):
+    w = _world(plan, robot, depth_m=-0.002, tilt_deg=10.0)
+    c = w["checks"][0]
+    assert not w["ok"]
+    assert c["in_place"]["tilt_deg"] == pytest.approx(10.0, abs=0.5)
+    assert any("in place: tilt 10." in r for r in w["reasons"])
+    assert not c["after_release"]["ok"]  # it fell over at the mouth of the bore
+
+
+def test_a_true_force_above_the_guard_limit_fails(plan, robot):
+    limit = _stage(plan, "insert")["bounds"]["force_n"]
+    w = _world(plan, robot, depth_m=0.0299, tilt_deg=0.0, push_n=2.5 * limit)
+    f = next(f for f in w["stage_forces"] if f["stage"] == "insert")
+    assert f["true_peak_force_n"] > limit and not f["ok"]
+    assert any("true contact force" in r and "insert" in r for r in w["reasons"])
+    # the other stages' true forces stayed under their limits
+    assert all(f["ok"] for f in w["stage_forces"] if f["stage"] != "insert")
+
+
+def test_a_stage_out_of_reach_is_not_done_and_only_stages_that_ran_are_judged(plan):
+    far = copy.deepcopy(plan)
+    st = far["stages"][0]
+    st["anchor"]["pos"][0] += 10.0  # 10 m away: the arm can never get there
+    far["stages"] = [st]
+    summary = run_plan_sim(far, RunOptions(seed=0, verbose=False), echo=lambda _m: None)
+    (stage,) = summary["stages"]
+    assert stage["outcome"] == "safe_stop" and not summary["task_success"]
+    assert summary["failed_stage"] == "pre_grasp" and "timeout" in summary["failure_reason"]
+    assert [f["stage"] for f in summary["world"]["stage_forces"]] == ["pre_grasp"]
+    assert summary["world"]["checks"] == []
+    assert math.isfinite(summary["world"]["true_peak_force_n"])

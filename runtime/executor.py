@@ -238,6 +238,7 @@ class Executor:
         # axes (composition frame) whose position the force loop, not the motion, decides
         force_xyz = np.asarray(stage["composition"]["force_axes"][:3], dtype=float)
         free_F = 1.0 - force_xyz if force_xyz.any() else None
+        obs.force_owned = free_F is not None and not self.ablate
         rec_row = out[:LOG_COLUMNS]
         stage_index = stage["index"]
         model, hooks, rec = self.model, self.hooks, self.rec

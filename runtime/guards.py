@@ -43,6 +43,8 @@ class Observation:
     #: the held part is still between the fingers (from the gripper width: a hand that
     #: closed past the holding width has lost it); True when nothing is held
     part_in_hand: bool = True
+    #: the force loop owns a translation axis of this stage (it needs time to settle)
+    force_owned: bool = False
 
 
 @dataclass
@@ -65,8 +67,10 @@ def _force(o: Observation) -> float:
 # ---- success predicates --------------------------------------------------------------------
 def motion_done(o: Observation, g: dict[str, Any], s: GuardState) -> tuple[bool, float]:
     # the goal must hold: the TCP tracks the nominal end within tolerance (a target out of
-    # reach never gets there, and the stage runs into its timeout instead of "done")
-    done = o.t_motion_s >= o.motion_duration_s and o.pose_error_m < g["pose_error_m"]
+    # reach never gets there, and the stage runs into its timeout instead of "done"); where
+    # the force loop owns an axis, it also gets settle_s past the end to settle its force
+    t_end = o.motion_duration_s + (g["settle_s"] if o.force_owned else 0.0)
+    done = o.t_motion_s >= t_end and o.pose_error_m < g["pose_error_m"]
     return done, o.t_motion_s
 
 

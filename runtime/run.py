@@ -49,6 +49,12 @@ class RunOptions:
     torque_noise_std_Nm: float = 0.05
     displace: str | None = None  # sim what-if, e.g. "fixture:0.003,0,0" (metres, world axes)
     tick: str | None = None  # "compiled" | "python" | None (compiled when built)
+    #: an evaluation trial's true world (a scene in plan form) when it differs from the plan's
+    world: dict[str, Any] | None = None
+    #: an evaluation trial's physics and model mismatch (evaluation.variation.draw_physics)
+    variation: dict[str, Any] | None = None
+    #: re-observation for the ``reground`` recovery (off: one perceived snapshot only)
+    reobserve: bool = True
 
     def __post_init__(self) -> None:
         if self.ablate not in (None, "reactive"):
@@ -83,6 +89,8 @@ def world_scene(plan: dict[str, Any], opts: RunOptions) -> dict[str, Any]:
     """The scene the simulated world is built from: the plan's, unless ``--displace`` moves
     an object (so the world differs from what the plan believes, as after a perception
     error or a bumped fixture)."""
+    if opts.world is not None:
+        return opts.world
     if opts.displacement is None:
         return plan["scene"]
     import copy
@@ -203,6 +211,11 @@ def run_plan_sim(
         world_scene(plan, opts), seed=opts.seed, torque_noise_std_Nm=opts.torque_noise_std_Nm
     )
     model = RobotModel.load()
+    if opts.variation is not None:
+        from costream_runtime.evaluation.variation import apply_physics, mismatched_model
+
+        apply_physics(backend, model, opts.variation)
+        model = mismatched_model(opts.variation)
     reactive = None
     held_ids = {s["held_object"]["id"] for s in plan["stages"] if s["held_object"]}
     if held_ids and opts.ablate != "reactive":
@@ -225,7 +238,7 @@ def run_plan_sim(
         reactive=reactive,
         ablate_reactive=opts.ablate == "reactive",
         hooks=hooks,
-        perception=SimPerception(backend, plan["scene"], opts.seed),
+        perception=SimPerception(backend, plan["scene"], opts.seed) if opts.reobserve else None,
         tick=opts.tick,
     )
     if opts.verbose:

@@ -105,6 +105,10 @@ class MujocoBackend:
         self._xfrc_dirty = False
         self._gripper_force = float("nan")
         self._renderer: mujoco.Renderer | None = None
+        #: joint-torque sensor bias (7,) and its drift rate (7,) per second, Nm: None = none
+        #: (an evaluation trial's model mismatch, on both tau_J and tau_ext as on a Franka)
+        self.tau_bias_Nm: np.ndarray | None = None
+        self.tau_drift_Nm_per_s: np.ndarray | None = None
 
         robot = scene.get("robot", {}) or {}
         q0 = np.asarray(robot.get("q", [0, -0.785, 0, -2.356, 0, 1.571, 0.785]), dtype=float)
@@ -207,6 +211,12 @@ class MujocoBackend:
             self._noise_i += 1
             tau_act += noise[:7]
             tau_ext += noise[7:]
+        if self.tau_bias_Nm is not None:
+            bias = self.tau_bias_Nm
+            if self.tau_drift_Nm_per_s is not None:
+                bias = bias + self.tau_drift_Nm_per_s * float(self.data.time)
+            tau_act += bias
+            tau_ext += bias
         return tau_act, tau_ext
 
     def _object(self, object_id: str) -> int:

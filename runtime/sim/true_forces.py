@@ -46,6 +46,7 @@ class TrueForceMeter:
         self._sum = 0.0
         self._stage = -1
         self._f6 = np.zeros(6)
+        self._sides: dict[tuple[int, ...], np.ndarray] = {(): self._robot}
         #: stage index -> peak per-tick magnitude, N
         self.peak_raw_n: dict[int, float] = {}
         #: stage index -> peak of the windowed mean magnitude, N
@@ -56,15 +57,20 @@ class TrueForceMeter:
         d = self.data
         if d.ncon == 0:
             return 0.0
-        side = self._robot.copy() if held_geom_ids else self._robot
-        if held_geom_ids:
+        side = self._sides.get(held_geom_ids)
+        if side is None:
+            side = self._robot.copy()
             side[list(held_geom_ids)] = True
-        pairs = d.contact.geom
-        ours = side[pairs]
+            self._sides[held_geom_ids] = side
+        ours = side[d.contact.geom]
+        hits = np.flatnonzero(ours[:, 0] != ours[:, 1])
+        if not len(hits):
+            return 0.0
+        frames = d.contact.frame
         total = np.zeros(3)
-        for i in np.flatnonzero(ours[:, 0] != ours[:, 1]):
+        for i in hits:
             mujoco.mj_contactForce(self.model, d, int(i), self._f6)
-            f_W = d.contact.frame[i].reshape(3, 3).T @ self._f6[:3]  # on geom2, from geom1
+            f_W = self._f6[:3] @ frames[i].reshape(3, 3)  # on geom2, from geom1 (frame^T f)
             total += f_W if ours[i, 1] else -f_W
         return float(np.linalg.norm(total))
 

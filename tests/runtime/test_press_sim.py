@@ -59,8 +59,8 @@ class _TracedRecord(success.WorldRecord):
 
     last: _TracedRecord | None = None
 
-    def __init__(self, plan: dict[str, Any], backend: Any) -> None:
-        super().__init__(plan, backend)
+    def __init__(self, plan: dict[str, Any], backend: Any, *args: Any) -> None:
+        super().__init__(plan, backend, *args)
         self.rows: list[tuple[float, int, float, float]] = []
         _TracedRecord.last = self
 

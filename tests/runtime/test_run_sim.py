@@ -102,17 +102,21 @@ def test_success_is_judged_in_the_world(cli_run: dict[str, Any], plan: dict[str,
     _, _, summary = _load_run(cli_run["dir"])
     world = summary["world"]
     assert world["ok"] is True
-    (ins,) = [c for c in world["checks"] if c.get("stage") == "insert"]
+    (chk,) = [c for c in world["checks"] if c.get("stage") == "insert"]
     bore = next(
         a for o in plan["scene"]["objects"] for a in o.get("affordances", []) if a["id"] == "bore"
     )
-    # the bit's tip is in the bore: deep, centred within the clearance, aligned
-    assert ins["depth_m"] >= 0.75 * ins["planned_depth_m"] > 0.0
-    assert ins["depth_m"] <= bore["depth"] + 1e-3
+    # at the end of the insertion, before the hand opened, the bit's tip is in the bore at
+    # the planned depth (sub-millimetre), centred within the clearance, aligned
+    ins = chk["in_place"]
+    assert abs(ins["depth_m"] - chk["planned_depth_m"]) <= 0.8e-3
     assert ins["lateral_m"] <= 0.5 * (bore["diameter"] - BIT_DIAMETER_M) + 1e-4
-    assert ins["axis_angle_deg"] <= 5.0
-    (rel,) = [c for c in world["checks"] if c.get("check") == "released"]
-    assert rel["ok"] is True and rel["object"] == "drill_bit"
+    assert ins["tilt_deg"] <= 3.0
+    # after release it rests in the bore (at most down to its floor) and the hand let go
+    rel = chk["after_release"]
+    assert rel["ok"] and rel["let_go"] and rel["depth_m"] <= bore["depth"] + 1e-3
+    assert chk["object"] == "drill_bit"
+    assert all(f["ok"] for f in world["stage_forces"])
 
 
 @pytest.mark.slow
@@ -198,7 +202,8 @@ def test_small_bore_ends_in_a_safe_stop(failing_run: dict[str, Any]) -> None:
     budget = {r["on"]: r.get("max_retries", 0) for r in plan_ins["recovery"]}
     # the world says the bit did not go in
     (chk,) = [c for c in summary["world"]["checks"] if c.get("stage") == "insert"]
-    assert chk["ok"] is False and chk["depth_m"] < 0.5 * chk["planned_depth_m"]
+    assert chk["ok"] is False and chk["in_place"]["depth_m"] < 0.5 * chk["planned_depth_m"]
+    assert "after_release" not in chk  # the run stopped before any release
     # events of the insert stage: failure -> recovery (until the budget is spent) -> safe stop;
     # a `reground` recovery also reports how far the re-observed anchor moved
     ev = [e for e in _insert_events(events) if e["kind"] != "reground"]
@@ -316,7 +321,9 @@ def test_gpu_insertion_seats_the_card_in_the_slot() -> None:
     s = run_plan_sim(gpu, RunOptions(seed=0, verbose=False), echo=lambda _m: None)
     assert s["task_success"], s["world"]
     (chk,) = [c for c in s["world"]["checks"] if c.get("stage") == "insert"]
-    assert chk["depth_m"] >= chk["planned_depth_m"] * 0.75 and chk["axis_angle_deg"] < 2.0
+    ins = chk["in_place"]
+    assert abs(ins["depth_m"] - chk["planned_depth_m"]) <= 0.8e-3 and ins["tilt_deg"] < 2.0
+    assert abs(ins["yaw_deg"]) < 5.0  # a slot is not round: the card's yaw is judged too
     assert [st["outcome"] for st in s["stages"]] == ["done"] * 8  # through `home`
 
 

@@ -63,6 +63,7 @@ SUCCESS_CASES: dict[str, tuple[dict[str, Any], Observation, list[Observation]]] 
             obs(t_motion_s=1.99, pose_error_m=0.0),
             obs(t_motion_s=2.2, pose_error_m=0.01),
             obs(t_motion_s=9.0, pose_error_m=0.01),  # long past the end, still off target
+            obs(t_motion_s=2.2, pose_error_m=0.001, force_owned=True),  # force still settling
         ],
     ),
     "contact_made": (

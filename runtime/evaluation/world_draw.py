@@ -1,0 +1,120 @@
+"""One trial's true world and what simulated perception reports of it.
+
+From the Scene Summary as written (the nominal belief, every pose ``{pos, quat_wxyz}`` as in a
+plan's ``scene``) and the evaluation profile's ``placement`` and ``perception`` blocks:
+
+- a fixture (``fixed: true``) lies within its calibration tolerance: its pose perturbed with
+  the noise its ``geometry_source`` states, truncated at ``fixture_sigma_clip`` sigma;
+- a movable object ``in`` another object (a predicate) moves rigidly with its container and
+  sits within the seat's play (``placement.contained``: lateral, yaw about the world z);
+- any other movable object rests on the table, placed anew within ``placement.table``
+  (x, y uniform within +-xy_m, yaw about the table normal within +-yaw_deg);
+- perception reports every object's true pose perturbed with the noise its
+  ``geometry_source`` states (``pose_sigma_m`` per axis, ``pose_sigma_deg`` about a random
+  axis, as :class:`~costream_runtime.sim.perception.SimPerception`), truncated at
+  ``perception.sigma_clip`` sigma.
+
+The drawn offsets (truth minus belief, perceived minus truth) are returned for the record.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from typing import Any
+
+import numpy as np
+
+from costream_compiler.se3 import SE3
+
+
+def _rz(deg: float) -> SE3:
+    return SE3.from_rpy_deg([0.0, 0.0, 0.0], [0.0, 0.0, deg])
+
+
+def _noise(rng: np.random.Generator, src: dict[str, Any], clip: float) -> SE3:
+    """A pose error with the geometry source's sigmas (the SimPerception model), truncated."""
+    s_m = float(src.get("pose_sigma_m", 0.0))
+    s_rad = math.radians(float(src.get("pose_sigma_deg", 0.0)))
+    axis = rng.normal(size=3)
+    axis /= np.linalg.norm(axis)
+    t = np.clip(rng.normal(0.0, 1.0, 3), -clip, clip) * s_m
+    a = float(np.clip(rng.normal(0.0, 1.0), -clip, clip)) * s_rad
+    return SE3.exp(np.concatenate([t, axis * a]))
+
+
+def _offset(T_belief: SE3, T_true: SE3) -> dict[str, Any]:
+    d = T_belief.inverse() @ T_true
+    R = d.rotation
+    return {
+        "dxyz_m": (T_true.translation - T_belief.translation).round(6).tolist(),
+        "angle_deg": round(math.degrees(d.distance(SE3.identity())[1]), 4),
+        "yaw_deg": round(math.degrees(math.atan2(R[1, 0] - R[0, 1], R[0, 0] + R[1, 1])), 4),
+    }
+
+
+def draw_world(
+    rng: np.random.Generator, scene: dict[str, Any], profile: dict[str, Any]
+) -> tuple[dict[str, Any], dict[str, SE3], dict[str, Any]]:
+    """Draw the true world of one trial.
+
+    Args:
+        rng: the trial's generator.
+        scene: the believed Scene Summary (plan form: poses ``{pos, quat_wxyz}``).
+        profile: the evaluation profile.
+
+    Returns:
+        ``(true_scene, perceived_poses, record)``: the scene the simulated world is built
+        from, the pose perception reports per object id, and the drawn offsets per object.
+    """
+    pl, clip = profile["placement"], float(profile["perception"]["sigma_clip"])
+    objs = {o["id"]: o for o in scene["objects"]}
+    belief = {i: SE3.from_dict(o["pose"]) for i, o in objs.items()}
+    container = {
+        p["args"][0]: p["args"][1]
+        for p in scene.get("predicates", [])
+        if p.get("relation") == "in" and len(p.get("args", [])) == 2
+    }
+    truth: dict[str, SE3] = {}
+
+    def true_pose(oid: str, seen: tuple[str, ...] = ()) -> SE3:
+        if oid in truth:
+            return truth[oid]
+        o, T = objs[oid], belief[oid]
+        if o.get("fixed", False):
+            T = T @ _noise(rng, o.get("geometry_source", {}), float(pl["fixture_sigma_clip"]))
+        elif container.get(oid) in objs and container[oid] not in seen:
+            c = container[oid]
+            T_c = true_pose(c, (*seen, oid))
+            T_rel = belief[c].inverse() @ T  # the seat relation the belief states
+            play = pl["contained"]
+            dx, dy = rng.uniform(-play["xy_m"], play["xy_m"], 2)
+            yaw = rng.uniform(-play["yaw_deg"], play["yaw_deg"])
+            T = T_c @ T_rel
+            T = SE3.from_translation([dx, dy, 0.0]) @ SE3(T.rotation, T.translation)
+            T = SE3(_rz(yaw).rotation @ T.rotation, T.translation)
+        else:
+            tb = pl["table"]
+            dx, dy = rng.uniform(-tb["xy_m"], tb["xy_m"], 2)
+            yaw = rng.uniform(-tb["yaw_deg"], tb["yaw_deg"])
+            # turn about the object's own vertical axis, shift on the table
+            T = SE3(_rz(yaw).rotation @ T.rotation, T.translation + np.array([dx, dy, 0.0]))
+        truth[oid] = T
+        return T
+
+    for oid in objs:  # in file order, so the same seed draws the same world
+        true_pose(oid)
+    perceived = {
+        oid: truth[oid] @ _noise(rng, objs[oid].get("geometry_source", {}), clip) for oid in objs
+    }
+    true_scene = copy.deepcopy(scene)
+    for o in true_scene["objects"]:
+        o["pose"] = truth[o["id"]].as_dict()
+    record = {
+        oid: {
+            "true_minus_belief": _offset(belief[oid], truth[oid]),
+            "perceived_minus_true": _offset(truth[oid], perceived[oid]),
+        }
+        for oid in objs
+    }
+    return true_scene, perceived, record

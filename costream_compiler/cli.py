@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import sys
-from collections.abc import Iterable
 from pathlib import Path
 from typing import Annotated, Optional
 
@@ -232,72 +231,43 @@ def run(
     raise typer.Exit(0 if summary["task_success"] else 1)
 
 
-def _eval_trial(plan: dict, seed: int, perturb: str | None, ablate: str | None) -> bool:
-    """One world-judged trial (module level, so that worker processes can run it)."""
-    from costream_runtime.run import RunOptions, run_plan_sim
-
-    opts = RunOptions(seed=seed, perturb=perturb, ablate=ablate, verbose=False)
-    return bool(run_plan_sim(plan, opts, echo=lambda _m: None)["task_success"])
-
-
 @app.command(name="eval")
 def eval_tasks(
     paths: Annotated[list[Path], typer.Argument(help="task files or folders of examples")],
-    trials: Annotated[int, typer.Option(help="seeded trials per task")] = 15,
+    trials: Annotated[
+        int, typer.Option(min=1, help="randomised trials per task and condition")
+    ] = 15,
+    conditions: Annotated[
+        str, typer.Option(help="comma-separated: full, ablate-reactive, open-loop")
+    ] = "full",
     perturb: Annotated[Optional[str], typer.Option(help="as for run")] = None,  # noqa: UP045
-    ablate: Annotated[Optional[str], typer.Option(help="as for run")] = None,  # noqa: UP045
+    ablate: Annotated[
+        Optional[str],  # noqa: UP045
+        typer.Option(help="'reactive': the same as --conditions ablate-reactive"),
+    ] = None,
     jobs: Annotated[
         int, typer.Option(min=1, help="trials run at once, in worker processes (seeded alike)")
     ] = 1,
-    as_json: Annotated[bool, typer.Option("--json", help="machine-readable output")] = False,
+    out: Annotated[
+        Path, typer.Option("--out", help="output folder: trials.jsonl, table.md, table.json")
+    ] = Path("evals/latest"),
+    resume: Annotated[
+        bool, typer.Option("--resume", help="skip trials already in OUT/trials.jsonl")
+    ] = False,
+    as_json: Annotated[bool, typer.Option("--json", help="print the table as JSON")] = False,
 ) -> None:
-    """Run every task N times in simulation (seeds 0..N-1) and tabulate world-judged success."""
-    from costream_compiler.compiler import compile_task
-    from costream_compiler.errors import CostreamError
+    """Randomised trials: per trial draw a true world, perceive it, compile from the
+    perception, run against the truth and judge it; tabulate successes with 95 % intervals."""
+    from costream_runtime.evaluation.cli_support import prepare_eval, run_eval
 
-    tasks: list[Path] = []
-    for p in paths:
-        tasks += sorted(p.glob("*/task.yaml")) + sorted(p.glob("task.yaml")) if p.is_dir() else [p]
-    if not tasks:
-        typer.echo("error: no task.yaml found in the given paths", err=True)
-        raise typer.Exit(2)
-    plans = []
-    for task in tasks:
-        try:
-            plans.append(compile_task(task))
-        except CostreamError as e:
-            _fail(e)
-    work = [(i, seed) for i in range(len(tasks)) for seed in range(trials)]
-    ok = [0] * len(tasks)
-
-    def tally(outcomes: Iterable[bool]) -> None:  # in submission order, whatever --jobs is
-        for (i, seed), success in zip(work, outcomes, strict=True):
-            ok[i] += int(success)
-            if not as_json:
-                verdict = "success" if success else "failed"
-                typer.echo(f"  {tasks[i].parent.name} seed {seed}: {verdict}")
-
-    if jobs == 1:
-        tally(_eval_trial(plans[i], seed, perturb, ablate) for i, seed in work)
-    else:
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor
-
-        # spawn: a fresh interpreter per worker (no forked MuJoCo / EGL state)
-        ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(jobs, mp_context=ctx) as pool:
-            futures = [pool.submit(_eval_trial, plans[i], s, perturb, ablate) for i, s in work]
-            tally(f.result() for f in futures)
-    rows = [
-        {"task": str(t), "successes": n, "trials": trials} for t, n in zip(tasks, ok, strict=True)
-    ]
+    try:
+        spec = prepare_eval(paths, trials, conditions, perturb, ablate)
+    except ValueError as e:
+        typer.echo(f"error: {e}", err=True)
+        raise typer.Exit(2) from None
+    table = run_eval(spec, out, jobs, resume, as_json, echo=typer.echo)
     if as_json:
-        typer.echo(json.dumps(rows, indent=2))
-    else:
-        typer.echo("")
-        for r in rows:
-            typer.echo(f"{Path(r['task']).parent.name:32s} {r['successes']}/{r['trials']}")
-    raise typer.Exit(0 if all(r["successes"] == r["trials"] for r in rows) else 1)
+        typer.echo(json.dumps(table, indent=2))
 
 
 @app.command()

@@ -1,0 +1,149 @@
+"""What ``costream eval`` does around the sweep: check every input before any trial runs,
+show progress (rich: count, rate, ETA), write ``table.md`` / ``table.json``."""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from costream_runtime.evaluation.profile import load_profile, profile_path
+from costream_runtime.evaluation.runner import (
+    EvalSpec,
+    parse_conditions,
+    run_trials,
+    table_markdown,
+    tabulate,
+)
+
+
+def find_tasks(paths: list[Path]) -> list[Path]:
+    """Task files named directly, or ``*/task.yaml`` / ``task.yaml`` inside folders."""
+    tasks: list[Path] = []
+    for p in paths:
+        if p.is_dir():
+            tasks += sorted(p.glob("*/task.yaml")) + sorted(p.glob("task.yaml"))
+        elif p.is_file():
+            tasks.append(p)
+        else:
+            raise ValueError(f"{p}: no such file or folder")
+    if not tasks:
+        raise ValueError("no task.yaml found in the given paths")
+    return tasks
+
+
+def prepare_eval(
+    paths: list[Path],
+    trials: int,
+    conditions: str,
+    perturb: str | None,
+    ablate: str | None,
+) -> EvalSpec:
+    """Validate everything a sweep needs; raises ValueError (exit 2) before any trial runs."""
+    from costream_compiler.errors import CostreamError
+    from costream_runtime.evaluation.trial import _nominal
+    from costream_runtime.run import Perturbation
+
+    if trials < 1:
+        raise ValueError(f"--trials must be at least 1, got {trials}")
+    if ablate not in (None, "reactive"):
+        raise ValueError(f"unknown --ablate {ablate!r}; valid choices: reactive")
+    conds = parse_conditions("ablate-reactive" if ablate else conditions)
+    tasks = [str(t) for t in find_tasks(paths)]
+    spec = EvalSpec(tasks, conds, trials)
+    stage_names: dict[str, list[str]] = {}
+    for t in tasks:
+        try:
+            plan = _nominal(t)
+        except CostreamError as e:
+            raise ValueError(str(e)) from None
+        stage_names[t] = [st["name"] for st in plan["stages"]]
+        spec.profiles[t] = load_profile(plan["platform"]["id"])
+    if perturb:
+        p = Perturbation.parse(perturb)
+        having = [t for t in tasks if p.stage in stage_names[t]]
+        if not having:
+            names = sorted({n for ns in stage_names.values() for n in ns})
+            raise ValueError(
+                f"--perturb: no task has a stage {p.stage!r}; valid choices: {', '.join(names)}"
+            )
+        spec.perturb = {t: perturb for t in having}
+    return spec
+
+
+def run_eval(
+    spec: EvalSpec,
+    out: Path,
+    jobs: int,
+    resume: bool,
+    quiet: bool,
+    echo: Callable[[str], None] = print,
+) -> dict[str, Any]:
+    """Run the sweep with a progress bar and write the tables; returns the table."""
+    from rich.console import Console
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    platforms = sorted({_platform(t) for t in spec.tasks})
+    profiles = [str(profile_path(p)) for p in platforms]
+    if not quiet:
+        echo(f"evaluation profile: {', '.join(profiles)}")
+    work = spec.work()
+    console = Console(stderr=True)
+    t0 = time.perf_counter()
+    with Progress(
+        TextColumn("trials"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("{task.fields[rate]}"),
+        TimeElapsedColumn(),
+        TextColumn("ETA"),
+        TimeRemainingColumn(),
+        console=console,
+        disable=quiet,
+        transient=False,
+    ) as bar:
+        job = bar.add_task("eval", total=len(work), rate="")
+        if resume:
+            from costream_runtime.evaluation.runner import read_done
+
+            have = set(read_done(out / "trials.jsonl"))
+            bar.update(job, completed=sum(1 for t in work if t.key in have))
+        n_new = [0]
+
+        def on_result(rec: dict[str, Any]) -> None:
+            n_new[0] += 1
+            per_min = 60.0 * n_new[0] / max(time.perf_counter() - t0, 1e-9)
+            bar.update(job, advance=1, rate=f"{per_min:.1f} trials/min")
+            if not quiet:
+                verdict = "success" if rec["success"] else f"failed at {rec['failed_stage']}"
+                bar.console.print(
+                    f"  {rec['task']} {rec['condition']} seed {rec['seed']}: {verdict}"
+                )
+
+        records = run_trials(spec, out, jobs, resume, on_result)
+    table = tabulate(records, spec.conditions)
+    table["profiles"] = profiles
+    table["trials_per_cell"] = spec.trials
+    (out / "table.json").write_text(json.dumps(table, indent=2, sort_keys=True) + "\n")
+    md = table_markdown(table, profiles)
+    (out / "table.md").write_text(md)
+    if not quiet:
+        echo("")
+        echo(md.rstrip())
+        echo(f"wrote {out / 'trials.jsonl'}, {out / 'table.md'}, {out / 'table.json'}")
+    return table
+
+
+def _platform(task: str) -> str:
+    from costream_runtime.evaluation.trial import _nominal
+
+    return str(_nominal(task)["platform"]["id"])

@@ -1,0 +1,182 @@
+"""``costream eval``: trials over tasks x conditions x seeds, in local worker processes.
+
+Each trial is :func:`~costream_runtime.evaluation.trial.run_trial` (module level, so a
+``spawn`` worker can run it); results are written by the driver only (one JSON line per trial
+to ``trials.jsonl``, flushed as each arrives), so an interrupted sweep resumes with
+``--resume`` by skipping the (task, condition, seed, perturb) keys already there. The table is
+computed from the records sorted by key, so it is the same whatever the order trials finish
+in, sequentially or with ``--jobs``. Worker processes get ``OMP_NUM_THREADS=1`` (a 2-core Pool
+of multi-threaded BLAS oversubscribes; DESIGN.md section 7).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from costream_runtime.evaluation.trial import CONDITIONS, run_trial, task_name, wilson_interval
+
+
+@dataclass(frozen=True)
+class Trial:
+    """One unit of work."""
+
+    task: str
+    condition: str
+    seed: int
+    perturb: str | None = None
+
+    @property
+    def key(self) -> tuple[str, str, int, str]:
+        return (task_name(self.task), self.condition, self.seed, self.perturb or "")
+
+
+def record_key(rec: dict[str, Any]) -> tuple[str, str, int, str]:
+    return (rec["task"], rec["condition"], int(rec["seed"]), rec.get("perturb") or "")
+
+
+@dataclass
+class EvalSpec:
+    """What a sweep runs (validated before any trial starts)."""
+
+    tasks: list[str]
+    conditions: list[str]
+    trials: int
+    perturb: dict[str, str | None] = field(default_factory=dict)  # per task
+    profiles: dict[str, dict[str, Any]] = field(default_factory=dict)  # per task
+
+    def work(self) -> list[Trial]:
+        return [
+            Trial(t, c, s, self.perturb.get(t))
+            for t in self.tasks
+            for c in self.conditions
+            for s in range(self.trials)
+        ]
+
+
+def parse_conditions(text: str) -> list[str]:
+    """``full,ablate-reactive`` -> names; raises ValueError listing the valid choices."""
+    names = [c.strip() for c in text.split(",") if c.strip()]
+    bad = [c for c in names if c not in CONDITIONS]
+    if bad or not names:
+        raise ValueError(
+            f"unknown condition {', '.join(bad) or repr(text)}; valid choices: "
+            f"{', '.join(CONDITIONS)}"
+        )
+    return list(dict.fromkeys(names))
+
+
+def read_done(path: Path) -> dict[tuple[str, str, int, str], dict[str, Any]]:
+    """Records already in ``trials.jsonl`` (a torn last line from a killed run is skipped)."""
+    done: dict[tuple[str, str, int, str], dict[str, Any]] = {}
+    if not path.is_file():
+        return done
+    for line in path.read_text().splitlines():
+        try:
+            rec = json.loads(line)
+        except json.JSONDecodeError:
+            continue
+        done[record_key(rec)] = rec
+    return done
+
+
+def _run(t: Trial, profile: dict[str, Any]) -> dict[str, Any]:
+    return run_trial(t.task, t.condition, t.seed, profile, t.perturb)
+
+
+def run_trials(
+    spec: EvalSpec,
+    out_dir: Path,
+    jobs: int = 1,
+    resume: bool = False,
+    on_result: Callable[[dict[str, Any]], None] | None = None,
+) -> list[dict[str, Any]]:
+    """Run the sweep's missing trials, appending each to ``out_dir/trials.jsonl``."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / "trials.jsonl"
+    done = read_done(path) if resume else {}
+    if not resume and path.exists():
+        path.unlink()
+    todo = [t for t in spec.work() if t.key not in done]
+    results = dict(done)
+    with path.open("a") as f:
+
+        def keep(rec: dict[str, Any]) -> None:
+            results[record_key(rec)] = rec
+            f.write(json.dumps(rec, sort_keys=True) + "\n")
+            f.flush()
+            if on_result is not None:
+                on_result(rec)
+
+        if jobs <= 1:
+            for t in todo:
+                keep(_run(t, spec.profiles[t.task]))
+        else:
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor, as_completed
+
+            os.environ["OMP_NUM_THREADS"] = "1"  # inherited by the spawned workers
+            ctx = multiprocessing.get_context("spawn")  # no forked MuJoCo / EGL state
+            with ProcessPoolExecutor(jobs, mp_context=ctx) as pool:
+                futs = [pool.submit(_run, t, spec.profiles[t.task]) for t in todo]
+                for fut in as_completed(futs):
+                    keep(fut.result())
+    wanted = {t.key for t in spec.work()}
+    return [results[k] for k in sorted(results) if k in wanted]
+
+
+def tabulate(records: Iterable[dict[str, Any]], conditions: list[str]) -> dict[str, Any]:
+    """Table 1: per task x condition, successes / trials with a 95 % Wilson interval."""
+    cells: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for r in records:
+        cells.setdefault((r["task"], r["condition"]), []).append(r)
+    tasks = sorted({t for t, _ in cells})
+    rows = []
+    for t in tasks:
+        row: dict[str, Any] = {"task": t}
+        for c in conditions:
+            rs = cells.get((t, c), [])
+            n, k = len(rs), sum(bool(r["success"]) for r in rs)
+            lo, hi = wilson_interval(k, n)
+            failures: dict[str, int] = {}
+            for r in rs:
+                if not r["success"]:
+                    key = f"{r['failed_stage']}"
+                    failures[key] = failures.get(key, 0) + 1
+            row[c] = {
+                "successes": k,
+                "trials": n,
+                "wilson95": [round(lo, 3), round(hi, 3)],
+                "failures_by_stage": dict(sorted(failures.items())),
+                "perturbation_not_reached": sum(
+                    1 for r in rs if r.get("perturbation_reached") is False
+                ),
+            }
+        rows.append(row)
+    return {"conditions": conditions, "rows": rows}
+
+
+def table_markdown(table: dict[str, Any], profile_paths: list[str]) -> str:
+    """The table as Markdown, shaped like the paper's Table 1."""
+    conds = table["conditions"]
+    lines = [
+        "| task | " + " | ".join(conds) + " |",
+        "|---|" + "---|" * len(conds),
+    ]
+    for row in table["rows"]:
+        cells = []
+        for c in conds:
+            x = row[c]
+            lo, hi = x["wilson95"]
+            cells.append(f"{x['successes']}/{x['trials']} [{lo:.2f}, {hi:.2f}]")
+        lines.append(f"| {row['task']} | " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        "successes/trials [95 % Wilson interval]; randomised worlds from "
+        + ", ".join(profile_paths),
+    ]
+    return "\n".join(lines) + "\n"

@@ -281,34 +281,7 @@ def test_run_without_sim_is_refused(plan_path: Path, tmp_path: Path) -> None:
     assert res.exit_code == 2 and not (tmp_path / "run").exists()
 
 
-@pytest.mark.slow
-def test_eval_tabulates_world_judged_success(tmp_path: Path) -> None:
-    import shutil
-
-    from tests.conftest import EXAMPLES
-
-    shutil.copytree(EXAMPLES / "drill_insertion", tmp_path / "drill_insertion")
-    res = runner.invoke(app, ["eval", str(tmp_path), "--trials", "1", "--json"])
-    assert res.exit_code == 0, res.output
-    rows = json.loads(res.output)
-    assert rows == [
-        {"task": str(tmp_path / "drill_insertion" / "task.yaml"), "successes": 1, "trials": 1}
-    ]
-
-
-@pytest.mark.slow
-def test_eval_in_worker_processes_gives_the_same_table(tmp_path: Path) -> None:
-    import shutil
-
-    from tests.conftest import EXAMPLES
-
-    shutil.copytree(EXAMPLES / "press_button", tmp_path / "press_button")  # a short task
-    args = ["eval", str(tmp_path), "--trials", "2"]
-    one = runner.invoke(app, args)
-    two = runner.invoke(app, [*args, "--jobs", "2"])
-    assert one.exit_code == two.exit_code == 0, two.output
-    assert one.output == two.output  # same seeds, same world-judged outcomes, same order
-    assert "press_button seed 1: success" in two.output
+# `costream eval` (randomised trials, tables, --jobs, --resume): tests/runtime/test_eval.py
 
 
 @pytest.mark.slow

@@ -1,0 +1,168 @@
+"""Randomised evaluation: world draws, per-trial compile from perception, the sweep, the CLI."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from costream_compiler.cli import app
+from costream_compiler.se3 import SE3
+from costream_runtime.evaluation import trial as T
+from costream_runtime.evaluation.profile import load_profile
+from costream_runtime.evaluation.variation import apply_physics, draw_physics, mismatched_model
+from costream_runtime.evaluation.world_draw import draw_world
+from costream_runtime.robot_model import RobotModel
+from costream_runtime.sim.mujoco_backend import MujocoBackend
+
+EXAMPLES = Path(__file__).parents[2] / "examples"
+DRILL = str(EXAMPLES / "drill_insertion" / "task.yaml")
+runner = CliRunner()
+
+
+@pytest.fixture(scope="module")
+def profile() -> dict:
+    return load_profile("franka_panda")
+
+
+@pytest.fixture(scope="module")
+def nominal() -> dict:
+    return T._nominal(DRILL)
+
+
+def test_wilson_interval_known_values():
+    assert T.wilson_interval(0, 15) == pytest.approx((0.0, 0.2039), abs=1e-4)
+    assert T.wilson_interval(15, 15) == pytest.approx((0.7961, 1.0), abs=1e-4)
+    assert T.wilson_interval(12, 15) == pytest.approx((0.5481, 0.9295), abs=1e-4)
+
+
+def test_world_draws_stay_in_the_declared_ranges(profile, nominal):
+    scene = nominal["scene"]
+    belief = {o["id"]: SE3.from_dict(o["pose"]) for o in scene["objects"]}
+    src = {o["id"]: o["geometry_source"] for o in scene["objects"]}
+    play = profile["placement"]["contained"]
+    clip = profile["perception"]["sigma_clip"]
+    moved = []
+    for seed in range(20):
+        true, seen, rec = draw_world(T.trial_rng(DRILL, seed), scene, profile)
+        truth = {o["id"]: SE3.from_dict(o["pose"]) for o in true["objects"]}
+        for oid in ("fixture", "bit_holder"):  # fixtures: within 3 sigma of calibration
+            d = truth[oid].translation - belief[oid].translation
+            assert np.abs(d).max() <= 3 * src[oid]["pose_sigma_m"] + 1e-12
+        # the bit sits in its holder: it moves with the holder, within the seat's play
+        holder_shift = truth["bit_holder"].translation - belief["bit_holder"].translation
+        d_bit = truth["drill_bit"].translation - belief["drill_bit"].translation - holder_shift
+        assert np.abs(d_bit[:2]).max() <= play["xy_m"] + 2e-5
+        for oid, T_seen in seen.items():  # perception: within its stated sigma (3-sigma clip)
+            dm, dr = truth[oid].distance(T_seen)
+            assert dm <= math.sqrt(3) * clip * src[oid]["pose_sigma_m"] + 1e-12
+            assert math.degrees(dr) <= clip * src[oid]["pose_sigma_deg"] + 1e-9
+        moved.append(rec["drill_bit"]["perceived_minus_true"]["dxyz_m"])
+    assert np.std(np.array(moved), axis=0).min() > 1e-4  # perception errs, trial to trial
+    again = draw_world(T.trial_rng(DRILL, 3), scene, profile)[2]
+    assert again == draw_world(T.trial_rng(DRILL, 3), scene, profile)[2]  # seeded
+
+
+def test_a_movable_object_on_the_table_is_placed_within_range(profile):
+    gpu = str(EXAMPLES / "gpu_insertion" / "task.yaml")
+    scene = T._nominal(gpu)["scene"]
+    tb = profile["placement"]["table"]
+    offs = [
+        draw_world(T.trial_rng(gpu, s), scene, profile)[2]["gpu"]["true_minus_belief"]
+        for s in range(20)
+    ]
+    xy = np.array([o["dxyz_m"][:2] for o in offs])
+    yaw = np.array([o["yaw_deg"] for o in offs])
+    assert np.abs(xy).max() <= tb["xy_m"] and np.abs(xy).max() > 0.5 * tb["xy_m"]
+    assert np.abs(yaw).max() <= tb["yaw_deg"] + 1e-9 and np.abs(yaw).max() > 5.0
+    assert all(abs(o["dxyz_m"][2]) < 1e-9 for o in offs)  # it still rests on the table
+
+
+def test_the_plan_is_compiled_from_what_perception_saw(profile, nominal):
+    _, seen, _ = draw_world(T.trial_rng(DRILL, 1), nominal["scene"], profile)
+    plan = T.compile_perceived(DRILL, seen)
+    for o in plan["scene"]["objects"]:
+        assert SE3.from_dict(o["pose"]).distance(seen[o["id"]])[0] < 1e-9
+    pre = next(s for s in plan["stages"] if s["name"] == "pre_grasp")
+    pre0 = next(s for s in nominal["stages"] if s["name"] == "pre_grasp")
+    moved = SE3.from_dict(pre["anchor"]).distance(SE3.from_dict(pre0["anchor"]))[0]
+    assert moved > 1e-4  # grounding ran on the perceived bit, not the belief
+
+
+def test_physics_and_model_mismatch_are_applied(profile, nominal):
+    phys = draw_physics(np.random.default_rng(0), profile, nominal["scene"])
+    b = MujocoBackend(nominal["scene"], torque_noise_std_Nm=0.0)
+    mu0 = b.model.geom_friction[:, 0].copy()
+    m0 = b.model.body_mass[b.info.object_body_id["drill_bit"]]
+    model = RobotModel.load()
+    apply_physics(b, model, phys)
+    bit = b.info.object_body_id["drill_bit"]
+    assert b.model.body_mass[bit] == pytest.approx(m0 * phys["mass_factor"]["drill_bit"])
+    assert not np.allclose(b.model.geom_friction[:, 0], mu0)
+    dof = np.asarray(b.info.robot.arm_dofadr)
+    np.testing.assert_allclose(b.model.dof_frictionloss[dof], phys["joint_friction_nm"])
+    # the sensor bias is what the drawn end-effector wrench amounts to at the joints
+    s = b.read()
+    model.update(s.q, s.dq)
+    F = np.linalg.lstsq(model.J_tcp.T, b.tau_bias_Nm, rcond=None)[0]
+    np.testing.assert_allclose(F, phys["tau_bias_wrench"], atol=1e-6)
+    # the controller's model carries the payload error the world does not have
+    mm = mismatched_model(phys)
+    mm.update(s.q, s.dq)
+    dg = mm.gravity - model.gravity
+    assert np.abs(dg).max() > 0.05 * abs(phys["payload_mass_error_kg"]) > 0
+
+
+@pytest.mark.parametrize(
+    "args, says",
+    [
+        (["--trials", "0"], "--trials"),
+        (["--trials", "-3"], "--trials"),
+        (["--conditions", "full,bogus"], "valid choices: full, ablate-reactive, open-loop"),
+        (["--perturb", "rotate:10deg@nope+0.5s"], "valid choices:"),
+        (["--perturb", "rotate:ten"], "expected e.g."),
+    ],
+)
+def test_bad_eval_input_exits_2_before_any_trial(tmp_path, args, says):
+    out = tmp_path / "ev"
+    res = runner.invoke(app, ["eval", str(EXAMPLES), *args, "--out", str(out)])
+    assert res.exit_code == 2, res.output
+    assert says in res.output
+    assert not out.exists()
+
+
+@pytest.mark.slow
+def test_sweep_same_table_with_jobs_and_resume(tmp_path):
+    shutil.copytree(EXAMPLES / "press_button", tmp_path / "tasks" / "press_button")
+    tasks = str(tmp_path / "tasks")
+    one, two = tmp_path / "one", tmp_path / "two"
+    base = ["eval", tasks, "--trials", "2", "--conditions", "full", "--json"]
+    r1 = runner.invoke(app, [*base, "--out", str(one)])
+    r2 = runner.invoke(app, [*base, "--out", str(two), "--jobs", "2"])
+    assert r1.exit_code == r2.exit_code == 0, r2.output
+    t1, t2 = json.loads((one / "table.json").read_text()), json.loads((two / "table.json").read_text())
+    assert t1 == t2
+    (row,) = t1["rows"]
+    assert row["task"] == "press_button" and row["full"]["trials"] == 2
+    recs = [json.loads(x) for x in (one / "trials.jsonl").read_text().splitlines()]
+    assert sorted(r["seed"] for r in recs) == [0, 1]
+    for r in recs:  # what each trial drew and ran with is on record
+        assert r["world"]["panel"]["true_minus_belief"]["dxyz_m"] != [0.0, 0.0, 0.0]
+        assert set(r["physics"]) >= {"pad_friction_factor", "tau_bias_wrench"}
+        assert r["wall_s"] > 0 and r["duration_s"] > 0 and "true_peak_force_n" in r
+    # the same seeds draw the same worlds and give the same outcomes, whatever the order
+    by_seed = {r["seed"]: r for r in recs}
+    recs2 = [json.loads(x) for x in (two / "trials.jsonl").read_text().splitlines()]
+    for r in recs2:
+        a = {k: v for k, v in by_seed[r["seed"]].items() if k != "wall_s"}
+        assert a == {k: v for k, v in r.items() if k != "wall_s"}
+    # --resume runs nothing that is already there
+    before = (one / "trials.jsonl").read_text()
+    r3 = runner.invoke(app, [*base, "--out", str(one), "--resume"])
+    assert r3.exit_code == 0 and (one / "trials.jsonl").read_text() == before
+    assert (one / "table.md").read_text().startswith("| task | full |")

@@ -13,7 +13,7 @@ from typer.testing import CliRunner
 
 from costream_compiler.cli import app
 from costream_compiler.se3 import SE3
-from costream_runtime.evaluation import trial as T
+from costream_runtime.evaluation import trial as tr
 from costream_runtime.evaluation.profile import load_profile
 from costream_runtime.evaluation.variation import apply_physics, draw_physics, mismatched_model
 from costream_runtime.evaluation.world_draw import draw_world
@@ -32,13 +32,13 @@ def profile() -> dict:
 
 @pytest.fixture(scope="module")
 def nominal() -> dict:
-    return T._nominal(DRILL)
+    return tr._nominal(DRILL)
 
 
 def test_wilson_interval_known_values():
-    assert T.wilson_interval(0, 15) == pytest.approx((0.0, 0.2039), abs=1e-4)
-    assert T.wilson_interval(15, 15) == pytest.approx((0.7961, 1.0), abs=1e-4)
-    assert T.wilson_interval(12, 15) == pytest.approx((0.5481, 0.9295), abs=1e-4)
+    assert tr.wilson_interval(0, 15) == pytest.approx((0.0, 0.2039), abs=1e-4)
+    assert tr.wilson_interval(15, 15) == pytest.approx((0.7961, 1.0), abs=1e-4)
+    assert tr.wilson_interval(12, 15) == pytest.approx((0.5481, 0.9295), abs=1e-4)
 
 
 def test_world_draws_stay_in_the_declared_ranges(profile, nominal):
@@ -49,7 +49,7 @@ def test_world_draws_stay_in_the_declared_ranges(profile, nominal):
     clip = profile["perception"]["sigma_clip"]
     moved = []
     for seed in range(20):
-        true, seen, rec = draw_world(T.trial_rng(DRILL, seed), scene, profile)
+        true, seen, rec = draw_world(tr.trial_rng(DRILL, seed), scene, profile)
         truth = {o["id"]: SE3.from_dict(o["pose"]) for o in true["objects"]}
         for oid in ("fixture", "bit_holder"):  # fixtures: within 3 sigma of calibration
             d = truth[oid].translation - belief[oid].translation
@@ -64,16 +64,16 @@ def test_world_draws_stay_in_the_declared_ranges(profile, nominal):
             assert math.degrees(dr) <= clip * src[oid]["pose_sigma_deg"] + 1e-9
         moved.append(rec["drill_bit"]["perceived_minus_true"]["dxyz_m"])
     assert np.std(np.array(moved), axis=0).min() > 1e-4  # perception errs, trial to trial
-    again = draw_world(T.trial_rng(DRILL, 3), scene, profile)[2]
-    assert again == draw_world(T.trial_rng(DRILL, 3), scene, profile)[2]  # seeded
+    again = draw_world(tr.trial_rng(DRILL, 3), scene, profile)[2]
+    assert again == draw_world(tr.trial_rng(DRILL, 3), scene, profile)[2]  # seeded
 
 
 def test_a_movable_object_on_the_table_is_placed_within_range(profile):
     gpu = str(EXAMPLES / "gpu_insertion" / "task.yaml")
-    scene = T._nominal(gpu)["scene"]
+    scene = tr._nominal(gpu)["scene"]
     tb = profile["placement"]["table"]
     offs = [
-        draw_world(T.trial_rng(gpu, s), scene, profile)[2]["gpu"]["true_minus_belief"]
+        draw_world(tr.trial_rng(gpu, s), scene, profile)[2]["gpu"]["true_minus_belief"]
         for s in range(20)
     ]
     xy = np.array([o["dxyz_m"][:2] for o in offs])
@@ -84,8 +84,8 @@ def test_a_movable_object_on_the_table_is_placed_within_range(profile):
 
 
 def test_the_plan_is_compiled_from_what_perception_saw(profile, nominal):
-    _, seen, _ = draw_world(T.trial_rng(DRILL, 1), nominal["scene"], profile)
-    plan = T.compile_perceived(DRILL, seen)
+    _, seen, _ = draw_world(tr.trial_rng(DRILL, 1), nominal["scene"], profile)
+    plan = tr.compile_perceived(DRILL, seen)
     for o in plan["scene"]["objects"]:
         assert SE3.from_dict(o["pose"]).distance(seen[o["id"]])[0] < 1e-9
     pre = next(s for s in plan["stages"] if s["name"] == "pre_grasp")
@@ -145,8 +145,8 @@ def test_sweep_same_table_with_jobs_and_resume(tmp_path):
     r1 = runner.invoke(app, [*base, "--out", str(one)])
     r2 = runner.invoke(app, [*base, "--out", str(two), "--jobs", "2"])
     assert r1.exit_code == r2.exit_code == 0, r2.output
-    t1, t2 = json.loads((one / "table.json").read_text()), json.loads((two / "table.json").read_text())
-    assert t1 == t2
+    t1 = json.loads((one / "table.json").read_text())
+    assert t1 == json.loads((two / "table.json").read_text())
     (row,) = t1["rows"]
     assert row["task"] == "press_button" and row["full"]["trials"] == 2
     recs = [json.loads(x) for x in (one / "trials.jsonl").read_text().splitlines()]

@@ -211,7 +211,7 @@ def run(
         p = load_verified_plan(plan)
     except CostreamError as e:
         _fail(e)
-    from costream_runtime.run import RunOptions, run_plan_sim
+    from costream_runtime.run import RunOptions, check_perturbation, run_plan_sim
 
     try:
         opts = RunOptions(
@@ -224,6 +224,7 @@ def run(
             displace=displace,
             tick=tick,
         )
+        check_perturbation(p, opts)
     except ValueError as e:
         typer.echo(f"error: {e}", err=True)
         raise typer.Exit(2) from None

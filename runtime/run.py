@@ -20,6 +20,29 @@ _PERTURB = re.compile(r"^rotate:(?P<deg>[0-9.]+)deg@(?P<stage>[A-Za-z_][\w\-]*)\
 
 
 PERTURB_TORQUE_NM = 0.9  # near the grasp's break-away torque about the pad normal
+#: the perturbation's ramp-following gains were set on the examples' drill bit (30 g, 8 mm x
+#: 70 mm, about a diameter: m (3 r^2 + h^2) / 12); they scale with the held part's inertia
+PERTURB_REF_INERTIA_KGM2 = 1.237e-5
+#: a perturbation counts as reached within this of the requested in-hand angle
+PERTURB_TOLERANCE_DEG = 1.0
+
+
+def check_perturbation(plan: dict[str, Any], opts: RunOptions) -> None:
+    """Refuse a ``--perturb`` whose stage the plan does not have, or holds nothing in."""
+    p = opts.perturbation
+    if p is None:
+        return
+    holding = [st["name"] for st in plan["stages"] if st["held_object"]]
+    if p.stage not in holding:
+        what = (
+            "has no stage"
+            if p.stage not in [st["name"] for st in plan["stages"]]
+            else ("holds nothing in stage")
+        )
+        raise ValueError(
+            f"--perturb: the plan {what} {p.stage!r}; valid choices (stages that hold a "
+            f"part): {', '.join(holding) or 'none'}"
+        )
 
 
 @dataclass(frozen=True)
@@ -120,6 +143,7 @@ class _SimHooks(Hooks):
         self.obj: str | None = None
         self.applied_rad = 0.0
         self.torque_nm = PERTURB_TORQUE_NM
+        self.gain = 1.0
         self.viewer: Any | None = None
         self._next_sync_s = 0.0
         #: the world's ground truth the judge needs from during the run (sim only)
@@ -143,6 +167,7 @@ class _SimHooks(Hooks):
             self.axis_W = (T_W_obj @ T_pad_obj.inverse()).rotation[:, 2]
             self.R0 = T_pad_obj.rotation
             self.active = True
+            self.gain = self._inertia_about(self.obj, self.axis_W) / PERTURB_REF_INERTIA_KGM2
         if self.active:
             # the in-hand rotation: the object's orientation relative to the finger pad
             T_pad_obj = self.backend.true_T_pad_object(self.obj)
@@ -157,12 +182,21 @@ class _SimHooks(Hooks):
             # follows a 20 deg/s ramp of the in-hand angle (friction makes an open-loop
             # torque either stick or spin the part out of the grasp)
             target = min(p.angle_rad, math.radians(20.0) * elapsed)
-            torque = PERTURB_TORQUE_NM + 30.0 * (target - ang) - 1.0 * rate
-            torque = min(max(torque, 0.0), 3.0)
+            k = self.gain  # the ramp-following terms scale with the part's inertia
+            torque = PERTURB_TORQUE_NM + k * (30.0 * (target - ang) - 1.0 * rate)
+            torque = min(max(torque, 0.0), 3.0 * max(1.0, k))
             T_W_pad = self.backend.true_object_pose(self.obj) @ T_pad_obj.inverse()
             w = np.zeros(6)
             w[3:] = torque * T_W_pad.rotation[:, 2]
             self.backend.apply_object_wrench(self.obj, w, duration_s=0.001)
+
+    def _inertia_about(self, obj: str, axis_W: np.ndarray) -> float:
+        """The held part's moment of inertia about ``axis_W`` through its centre of mass."""
+        m, d = self.backend.model, self.backend.data
+        b = self.backend.info.object_body_id[obj]
+        R = d.ximat[b].reshape(3, 3)  # principal axes of the body's inertia, world axes
+        a = R.T @ axis_W
+        return float(a @ (m.body_inertia[b] * a))
 
     def on_event(self, event: Event) -> None:
         if not self.opts.verbose:
@@ -174,6 +208,19 @@ class _SimHooks(Hooks):
             self.echo(
                 f"  [{event.t_s:7.3f} s]   {event.kind}: {event.guard} = {event.value:.4g}{extra}"
             )
+
+
+def _perturbation_report(opts: RunOptions, hooks: _SimHooks) -> dict[str, Any]:
+    """Requested vs achieved in-hand angle (a perturbation that fell short is said so)."""
+    p = opts.perturbation
+    if p is None:
+        return {"perturbation_requested_deg": None, "perturbation_reached": None}
+    want = math.degrees(p.angle_rad)
+    got = math.degrees(hooks.applied_rad)
+    return {
+        "perturbation_requested_deg": round(want, 3),
+        "perturbation_reached": bool(got >= want - PERTURB_TOLERANCE_DEG),
+    }
 
 
 def failure_of(result: Any, world: dict[str, Any]) -> dict[str, Any]:
@@ -207,6 +254,7 @@ def run_plan_sim(
     from costream_runtime.sim.perception import SimPerception
     from costream_runtime.success import WorldRecord, judge
 
+    check_perturbation(plan, opts)
     backend = MujocoBackend(
         world_scene(plan, opts), seed=opts.seed, torque_noise_std_Nm=opts.torque_noise_std_Nm
     )
@@ -258,6 +306,7 @@ def run_plan_sim(
         "ablate": opts.ablate,
         "perturb": opts.perturb,
         "perturbation_applied_deg": round(math.degrees(hooks.applied_rad), 3),
+        **_perturbation_report(opts, hooks),
         "stages_done": sum(1 for s in result.stages if s.outcome == "done"),
         "stages_total": len(plan["stages"]),
         "stages": [
@@ -298,6 +347,12 @@ def run_plan_sim(
         echo("  world check: " + ", ".join(f"{k}={v}" for k, v in c.items() if k != "reasons"))
     for r in world["reasons"]:
         echo(f"  world: {r}")
+    if opts.perturbation is not None:
+        reached = "reached" if summary["perturbation_reached"] else "NOT reached"
+        echo(
+            f"  perturbation: requested {summary['perturbation_requested_deg']:.1f} deg in hand, "
+            f"achieved {summary['perturbation_applied_deg']:.1f} deg ({reached})"
+        )
     if opts.out_dir is not None:
         echo(f"run folder: {opts.out_dir}")
     if viewer is not None:

@@ -146,6 +146,8 @@ def run_trial(
         "stages_done": s["stages_done"],
         "stages_total": s["stages_total"],
         "perturbation_applied_deg": s["perturbation_applied_deg"],
+        "perturbation_requested_deg": s["perturbation_requested_deg"],
+        "perturbation_reached": s["perturbation_reached"],
         "duration_s": s["duration_s"],
         "wall_s": round(time.perf_counter() - wall0, 3),
         "judge": {"checks": world["checks"], "reasons": world["reasons"]},

@@ -33,6 +33,9 @@ class TaskFile(StrictModel):
     stages: list[Stage] | None = None
     template: TemplateCall | None = None
     lint: LintConfig = Field(default_factory=LintConfig)
+    #: overrides of the platform's evaluation profile for ``costream eval`` (same shape as
+    #: ``profiles/evaluation/<platform>.yaml``; checked by ``costream eval``, not compiled)
+    evaluation: dict[str, Any] | None = None
 
     @model_validator(mode="after")
     def _stages_or_template(self) -> "TaskFile":

@@ -9,7 +9,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from costream_runtime.evaluation.profile import load_profile, profile_path
+from costream_runtime.evaluation.profile import load_task_profile, profile_path
 from costream_runtime.evaluation.runner import (
     EvalSpec,
     parse_conditions,
@@ -60,7 +60,7 @@ def prepare_eval(
         except CostreamError as e:
             raise ValueError(str(e)) from None
         stage_names[t] = [st["name"] for st in plan["stages"]]
-        spec.profiles[t] = load_profile(plan["platform"]["id"])
+        spec.profiles[t] = load_task_profile(Path(t), plan["platform"]["id"])
     if perturb:
         p = Perturbation.parse(perturb)
         having = [t for t in tasks if p.stage in stage_names[t]]

@@ -25,12 +25,32 @@ def available() -> list[str]:
     return sorted(p.stem for p in (data_dir("profiles") / "evaluation").glob("*.yaml"))
 
 
-def _merge(base: dict[str, Any], over: dict[str, Any], where: str) -> dict[str, Any]:
+class OverrideError(ValueError):
+    """A bad key or value in a task's ``evaluation:`` block, with its YAML path."""
+
+    def __init__(self, path: tuple[str, ...], message: str) -> None:
+        super().__init__(message)
+        self.path = path
+
+
+def _merge(base: dict[str, Any], over: Any, where: tuple[str, ...]) -> dict[str, Any]:
+    if not isinstance(over, dict):
+        raise OverrideError(where, "expected a mapping like the evaluation profile's")
     out = copy.deepcopy(base)
     for k, v in over.items():
+        path = (*where, k)
         if k not in base:
-            raise ValueError(f"{where}.{k}: unknown key; valid choices: {', '.join(sorted(base))}")
-        out[k] = _merge(base[k], v, f"{where}.{k}") if isinstance(base[k], dict) else v
+            raise OverrideError(path, f"unknown key; valid choices: {', '.join(sorted(base))}")
+        if isinstance(base[k], dict):
+            out[k] = _merge(base[k], v, path)
+        elif not isinstance(v, type(base[k])) and not (
+            isinstance(base[k], float) and isinstance(v, int) and not isinstance(v, bool)
+        ):
+            raise OverrideError(path, f"expected {type(base[k]).__name__} like {base[k]!r}")
+        elif isinstance(v, list) and len(v) != len(base[k]):
+            raise OverrideError(path, f"expected {len(base[k])} values like {base[k]!r}")
+        else:
+            out[k] = v
     return out
 
 
@@ -43,7 +63,19 @@ def load_profile(platform: str, override: dict[str, Any] | None = None) -> dict[
             f"{', '.join(available())}"
         )
     prof = load_yaml_file(path).data
-    return _merge(prof, override or {}, "evaluation") if override else prof
+    return _merge(prof, override, ("evaluation",)) if override is not None else prof
+
+
+def load_task_profile(task: Path, platform: str) -> dict[str, Any]:
+    """The evaluation profile for one task file: the platform's, with the task's optional
+    ``evaluation:`` block applied. A bad block raises ValueError naming file, line, column
+    and YAML path."""
+    ly = load_yaml_file(Path(task))
+    try:
+        return load_profile(platform, ly.data.get("evaluation"))
+    except OverrideError as e:
+        loc = ly.location(e.path)
+        raise ValueError(f"{loc}: {loc.yaml_path}: {e}") from None
 
 
 def judge_tolerances(plan: dict[str, Any]) -> JudgeTolerances:

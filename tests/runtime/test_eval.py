@@ -166,3 +166,34 @@ def test_sweep_same_table_with_jobs_and_resume(tmp_path):
     r3 = runner.invoke(app, [*base, "--out", str(one), "--resume"])
     assert r3.exit_code == 0 and (one / "trials.jsonl").read_text() == before
     assert (one / "table.md").read_text().startswith("| task | full |")
+
+
+def _task_with_evaluation(tmp_path: Path, block: str) -> Path:
+    d = tmp_path / "tasks" / "gpu_insertion"
+    shutil.copytree(EXAMPLES / "gpu_insertion", d)
+    (d / "task.yaml").write_text((d / "task.yaml").read_text() + block)
+    return d / "task.yaml"
+
+
+def test_a_tasks_evaluation_block_overrides_the_profile(tmp_path):
+    from costream_runtime.evaluation.cli_support import prepare_eval
+
+    task = _task_with_evaluation(
+        tmp_path, "evaluation:\n  placement:\n    table: {xy_m: 0.0, yaw_deg: 40}\n"
+    )
+    spec = prepare_eval([task], 1, "full", None, None)
+    prof = spec.profiles[str(task)]
+    assert prof["placement"]["table"] == {"xy_m": 0.0, "yaw_deg": 40}
+    assert prof["judge"] == load_profile("franka_panda")["judge"]  # the rest as declared
+    scene = tr._nominal(str(task))["scene"]
+    off = draw_world(tr.trial_rng(task, 0), scene, prof)[2]["gpu"]["true_minus_belief"]
+    assert off["dxyz_m"][:2] == [0.0, 0.0]
+
+
+def test_a_bad_evaluation_block_names_file_line_and_path(tmp_path):
+    task = _task_with_evaluation(tmp_path, "evaluation:\n  placement:\n    tabel: {xy_m: 0.1}\n")
+    out = tmp_path / "ev"
+    res = runner.invoke(app, ["eval", str(task), "--trials", "1", "--out", str(out)])
+    assert res.exit_code == 2 and not out.exists()
+    assert "task.yaml:" in res.output and "evaluation.placement.tabel" in res.output
+    assert "valid choices: contained, fixture_sigma_clip, table" in res.output

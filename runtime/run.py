@@ -19,11 +19,14 @@ from costream_runtime.supervisor import Event
 _PERTURB = re.compile(r"^rotate:(?P<deg>[0-9.]+)deg@(?P<stage>[A-Za-z_][\w\-]*)\+(?P<t>[0-9.]+)s$")
 
 
-PERTURB_TORQUE_NM = 0.9  # near the grasp's break-away torque about the pad normal
+#: no feed-forward torque: a fixed one (0.9 N m, set on a grasp that overshot 2.2 mm into the
+#: part) exceeds the torsional break-away of the physical grasp (60 N, shallow pad contact)
+#: and spins the part far past the request; the ramp-following term breaks it away instead
+PERTURB_TORQUE_NM = 0.0
 #: the perturbation's ramp-following gains were set on the examples' drill bit (30 g, 8 mm x
 #: 70 mm, about a diameter: m (3 r^2 + h^2) / 12); they scale with the held part's inertia
 PERTURB_REF_INERTIA_KGM2 = 1.237e-5
-#: a perturbation counts as reached within this of the requested in-hand angle
+#: a perturbation counts as reached within this of the requested in-hand angle (either way)
 PERTURB_TOLERANCE_DEG = 1.0
 
 
@@ -219,7 +222,7 @@ def _perturbation_report(opts: RunOptions, hooks: _SimHooks) -> dict[str, Any]:
     got = math.degrees(hooks.applied_rad)
     return {
         "perturbation_requested_deg": round(want, 3),
-        "perturbation_reached": bool(got >= want - PERTURB_TOLERANCE_DEG),
+        "perturbation_reached": bool(abs(got - want) <= PERTURB_TOLERANCE_DEG),
     }
 
 

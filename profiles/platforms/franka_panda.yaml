@@ -66,7 +66,7 @@ success_tolerance:
   depth_m: 0.0005             # depth_reached fires this close to the planned depth (the
                               # world judge wants it within 0.8 mm: evaluation profile)
   motion_pose_error_m: 0.004  # motion_done needs the TCP this close to the nominal end
-  motion_settle_s: 0.5        # (unused by motion_done since the error must hold; kept for plans)
+  motion_settle_s: 0.5        # ... and, where the force loop owns an axis, this long past its end
   released_width_fraction: 0.5  # released: fingers opened past this fraction of full width
   force_fraction: 0.8         # force_reached: this fraction of the force target
 slip_threshold: {translation_m: 0.012, rotation_rad: 0.26}  # slip beyond what the residual can cancel

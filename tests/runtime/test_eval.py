@@ -197,3 +197,20 @@ def test_a_bad_evaluation_block_names_file_line_and_path(tmp_path):
     assert res.exit_code == 2 and not out.exists()
     assert "task.yaml:" in res.output and "evaluation.placement.tabel" in res.output
     assert "valid choices: contained, fixture_sigma_clip, table" in res.output
+
+
+@pytest.mark.parametrize(
+    "stage, says",
+    [("nope", "has no stage 'nope'"), ("pre_grasp", "holds nothing in stage 'pre_grasp'")],
+)
+def test_run_refuses_a_perturbation_of_an_unknown_or_empty_handed_stage(tmp_path, stage, says):
+    plan = tmp_path / "plan.json"
+    assert runner.invoke(app, ["compile", DRILL, "-o", str(plan)]).exit_code == 0
+    out = tmp_path / "run"
+    res = runner.invoke(
+        app,
+        ["run", str(plan), "--sim", "--perturb", f"rotate:10deg@{stage}+0.5s", "--out", str(out)],
+    )
+    assert res.exit_code == 2 and not out.exists()
+    assert says in res.output
+    assert "valid choices (stages that hold a part): grasp, lift, approach, insert" in res.output

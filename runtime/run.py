@@ -326,6 +326,7 @@ def run_plan_sim(
         "completed": result.completed,
         "world": world,
         "task_success": bool(result.completed and world["ok"]),
+        "sim_unstable": backend.unstable(),
         **failure_of(result, world),
         "duration_s": round(sim_s, 4),
         "peak_force_n": round(max((s.peak_force_n for s in result.stages), default=0.0), 3),
@@ -350,6 +351,8 @@ def run_plan_sim(
         echo("  world check: " + ", ".join(f"{k}={v}" for k, v in c.items() if k != "reasons"))
     for r in world["reasons"]:
         echo(f"  world: {r}")
+    if summary["sim_unstable"]:
+        echo("  warning: the simulation went unstable (MuJoCo reset it); this run is not evidence")
     if opts.perturbation is not None:
         reached = "reached" if summary["perturbation_reached"] else "NOT reached"
         echo(

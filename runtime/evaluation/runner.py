@@ -139,7 +139,10 @@ def tabulate(records: Iterable[dict[str, Any]], conditions: list[str]) -> dict[s
     for t in tasks:
         row: dict[str, Any] = {"task": t}
         for c in conditions:
-            rs = cells.get((t, c), [])
+            every = cells.get((t, c), [])
+            # a trial whose simulation went unstable is no evidence either way: reported
+            # beside the cell, not counted in it
+            rs = [r for r in every if not r.get("sim_unstable")]
             n, k = len(rs), sum(bool(r["success"]) for r in rs)
             lo, hi = wilson_interval(k, n)
             failures: dict[str, int] = {}
@@ -155,6 +158,7 @@ def tabulate(records: Iterable[dict[str, Any]], conditions: list[str]) -> dict[s
                 "perturbation_not_reached": sum(
                     1 for r in rs if r.get("perturbation_reached") is False
                 ),
+                "sim_unstable": len(every) - len(rs),
             }
         rows.append(row)
     return {"conditions": conditions, "rows": rows}
@@ -172,7 +176,12 @@ def table_markdown(table: dict[str, Any], profile_paths: list[str]) -> str:
         for c in conds:
             x = row[c]
             lo, hi = x["wilson95"]
-            cells.append(f"{x['successes']}/{x['trials']} [{lo:.2f}, {hi:.2f}]")
+            cell = f"{x['successes']}/{x['trials']} [{lo:.2f}, {hi:.2f}]"
+            if x["sim_unstable"]:
+                cell += f" ({x['sim_unstable']} unstable, not counted)"
+            if x["perturbation_not_reached"]:
+                cell += f" ({x['perturbation_not_reached']} perturbation not reached)"
+            cells.append(cell)
         lines.append(f"| {row['task']} | " + " | ".join(cells) + " |")
     lines += [
         "",

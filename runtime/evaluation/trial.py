@@ -139,6 +139,7 @@ def run_trial(
     world = s["world"]
     return rec | {
         "success": bool(s["task_success"]),
+        "sim_unstable": bool(s["sim_unstable"]),
         "failed_stage": s["failed_stage"],
         "failure_reason": s["failure_reason"],
         "true_peak_force_n": world["true_peak_force_n"],
@@ -157,6 +158,7 @@ def run_trial(
 def _failed(stage: str, reason: str, wall0: float) -> dict[str, Any]:
     return {
         "success": False,
+        "sim_unstable": False,
         "failed_stage": stage,
         "failure_reason": reason,
         "true_peak_force_n": 0.0,

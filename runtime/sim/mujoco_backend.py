@@ -291,6 +291,11 @@ class MujocoBackend:
         w = np.asarray(wrench_W, dtype=float).reshape(6)
         self._wrenches[self._object(object_id)] = (w, float(self.data.time) + float(duration_s))
 
+    def unstable(self) -> bool:
+        """MuJoCo found the simulation unstable (NaN / huge accelerations) and reset it:
+        what follows is not physics, so a run with this set proves nothing either way."""
+        return int(self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number) > 0
+
     # ---- visualisation -----------------------------------------------------------------
     def render(self, camera: str = "overview", width: int = 640, height: int = 480) -> np.ndarray:
         """RGB image (height, width, 3) from a named camera (set MUJOCO_GL=egl when headless)."""

@@ -350,6 +350,26 @@ def _check_grasps(scene: Any, loc: Locate, cal: Any) -> list[Diagnostic]:
     return out
 
 
+#: How many of an object's stated pose sigmas a believed overlap may come from.
+POSE_SIGMAS = 3.0
+
+
+def _pose_slack_m(o: Any, reach_m: float) -> float:
+    """How far a believed pose may be off by the object's own stated uncertainty
+    (``geometry_source``): a perceived part 1 mm inside the table is noise, not an error."""
+    src = getattr(o, "geometry_source", None)
+    s_m = float(getattr(src, "pose_sigma_m", 0.0) or 0.0)
+    s_rad = float(np.radians(getattr(src, "pose_sigma_deg", 0.0) or 0.0))
+    return POSE_SIGMAS * (s_m + s_rad * abs(reach_m))
+
+
+def _extent(o: Any) -> float:
+    """The largest half-extent of an object (m; 0 for meshes), the lever of a rotation error."""
+    R = o.pose.to_se3().rotation
+    vals = [support(o.geometry, R, e) for e in np.eye(3)]
+    return max((v for v in vals if v is not None), default=0.0)
+
+
 def _check_placement(scene: Any, loc: Locate) -> list[Diagnostic]:
     out = []
     held = scene.robot.held_object
@@ -357,7 +377,7 @@ def _check_placement(scene: Any, loc: Locate) -> list[Diagnostic]:
     for i, o in objs:
         T = o.pose.to_se3()
         s = support(o.geometry, T.rotation, np.array([0.0, 0.0, 1.0]))
-        if s is not None and T.translation[2] - s < -OVERLAP_TOL_M:
+        if s is not None and T.translation[2] - s < -(OVERLAP_TOL_M + _pose_slack_m(o, s)):
             out.append(
                 _diag(
                     f"object '{o.id}' reaches {(s - T.translation[2]) * 1000:.1f} mm below "
@@ -368,7 +388,8 @@ def _check_placement(scene: Any, loc: Locate) -> list[Diagnostic]:
     for n, (_, a) in enumerate(objs):
         for j, b in objs[n + 1 :]:
             pen = penetration(a, b)
-            if pen is None or pen <= OVERLAP_TOL_M:
+            slack = _pose_slack_m(a, _extent(a)) + _pose_slack_m(b, _extent(b))
+            if pen is None or pen <= OVERLAP_TOL_M + slack:
                 continue
             if _in_cavity(a, b) or _in_cavity(b, a):
                 continue

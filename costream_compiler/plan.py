@@ -168,7 +168,14 @@ def calibration_problems(plan: Plan) -> list[str]:
             "gripper force",
         )
     pg = plan.platform.gripper
-    for key in ("open_width_m", "grasp_force_n", "release_force_n", "holding_min_width_m"):
+    for key in (
+        "open_width_m",
+        "grasp_force_n",
+        "release_force_n",
+        "holding_min_width_m",
+        "speed_mps",
+        "grasp_epsilon_m",
+    ):
         equal(f"platform.gripper.{key}", getattr(pg, key), g[key])
     equal("platform.control_rate_hz", plan.platform.control_rate_hz, cal.hardware.control_rate_hz)
     return out

@@ -57,10 +57,15 @@ class Pose(Packet):
 
 # ---- platform -----------------------------------------------------------------------------
 class GripperCalibration(Packet):
+    """The hand as calibrated: widths (m), forces (N), and how it is commanded
+    (``franka::Gripper::move``/``grasp`` speed, m/s, and grasp tolerance, m)."""
+
     open_width_m: Positive
     grasp_force_n: Positive
     release_force_n: Positive
     holding_min_width_m: NonNeg
+    speed_mps: Positive
+    grasp_epsilon_m: NonNeg
 
 
 class Platform(Packet):

@@ -331,6 +331,7 @@ def check_plan(plan: Plan, env: Envelope | None = None) -> list[str]:
         " N",
     )
     c.most("platform.gripper.open_width_m", g.open_width_m, hw["gripper_max_width_m"], " m")
+    c.most("platform.gripper.speed_mps", g.speed_mps, hw["gripper_max_speed_mps"], " m/s")
     q0 = np.asarray(plan.scene.robot.q)
     bad = np.flatnonzero((q0 < env.q_min) | (q0 > env.q_max))
     for j in bad:

@@ -26,6 +26,7 @@ from costream_runtime.backend import Backend, Command
 from costream_runtime.composer import Composer, Stamped
 from costream_runtime.controllers import CartesianImpedance, TorqueSafety
 from costream_runtime.envelope import load_envelope
+from costream_runtime.gripper import GripperGoal, grasp_goal_for, move
 from costream_runtime.guards import Observation
 from costream_runtime.recorder import Recorder
 from costream_runtime.robot_model import RobotModel
@@ -100,6 +101,9 @@ class Executor:
         g = plan.platform.gripper
         w0 = float(plan.scene.robot.gripper_width)
         self.gripper = {"command": "keep", "width_m": w0, "force_n": g.release_force_n}
+        self.gripper_speed_mps = float(g.speed_mps)
+        #: the hand's goal, as the real hand is commanded (franka::Gripper move / grasp)
+        self.gripper_goal: GripperGoal = move(w0, self.gripper_speed_mps)
         self._width_hist: list[float] = []
         self.result = ExecutionResult()
         self.peak_force = 0.0
@@ -188,6 +192,7 @@ class Executor:
         grip = stage.gripper
         if grip.command == "open":
             self.gripper = grip.model_dump()
+            self.gripper_goal = move(float(grip.width_m), self.gripper_speed_mps)
         holding = stage.held_object is not None and grip.command != "close"
         use_tactile = (
             self.reactive is not None
@@ -210,6 +215,7 @@ class Executor:
             0.0,
         )
         residual: Stamped | None = None
+        min_hold_w = float(self.plan.platform.gripper.holding_min_width_m)
         retries = 0
         peak = 0.0
         duration = comp.duration_s
@@ -232,6 +238,11 @@ class Executor:
         i_prog, i_lag = OUT_INDEX["progress"][0], OUT_INDEX["lag"][0]
         i_perr, i_fmag = OUT_INDEX["pose_err"][0], OUT_INDEX["fmag"][0]
         i_margin = OUT_INDEX["joint_margin"][0]
+        i_pnom, i_pmeas = OUT_INDEX["p_nom"][0], OUT_INDEX["p_meas"][0]
+        # axes (composition frame) whose position the force loop, not the motion, decides
+        force_xyz = np.asarray(stage.composition.owned.mask("force")[:3], dtype=float)
+        free_F = 1.0 - force_xyz if force_xyz.any() else None
+        obs.force_owned = free_F is not None and not self.ablate
         rec_row = out[:LOG_COLUMNS]
         stage_index = stage.index
         model, hooks, rec = self.model, self.hooks, self.rec
@@ -256,14 +267,20 @@ class Executor:
             if grip.command == "close" and t_motion >= duration:
                 if self.gripper.get("command") != "close":
                     self._width_hist.clear()
+                    self.gripper_goal = self._grasp_goal(stage)
                 self.gripper = grip.model_dump()
             # guards; progress: the tool's position along the task frame's z (measured)
             progress = float(out[i_prog])
             peak = max(peak, float(out[i_fmag]))
             obs.t_stage_s, obs.t_motion_s, obs.progress_m = t_stage, t_motion, progress
-            obs.pose_error_m = float(out[i_perr])
+            if free_F is None:
+                obs.pose_error_m = float(out[i_perr])
+            else:  # tracking error on the motion's own axes (not those the force loop owns)
+                d_F = (out[i_pnom : i_pnom + 3] - out[i_pmeas : i_pmeas + 3]) @ R_W_F
+                obs.pose_error_m = float(np.linalg.norm(d_F * free_F))
             obs.joint_margin_rad = float(out[i_margin])
             obs.q, obs.gripper_width_m = s.q, s.gripper_width_m
+            obs.part_in_hand = not holding or s.gripper_width_m >= min_hold_w
             obs.gripper_commanded = self.gripper.get("command", "keep")
             obs.gripper_settled = needs_gripper and self._gripper_settled()
             # no_progress measures a stall only while the part lags its own nominal motion:
@@ -287,7 +304,12 @@ class Executor:
                 self.tick_tactile.append(tactile_now)
             rec.tick_row(now, stage_index, rec_row, s.gripper_width_m, progress)
             self.backend.apply(
-                Command(tick.tau, float(self.gripper["width_m"]), float(self.gripper["force_n"]))
+                Command(
+                    tick.tau,
+                    float(self.gripper["width_m"]),
+                    float(self.gripper["force_n"]),
+                    self.gripper_goal,
+                )
             )
             for ev in decision.events:
                 self._event(ev)
@@ -341,6 +363,22 @@ class Executor:
         self.peak_force = max(self.peak_force, peak)
         return StageResult(stage.name, "done", t_begin, s.t_s, retries, peak)
 
+    def _grasp_goal(self, stage: Stage) -> GripperGoal:
+        """``grasp(width, speed, force, epsilon)`` for the object this stage closes on: the
+        width the believed geometry predicts (any width when it cannot be predicted)."""
+        obj_id, _, part = (stage.target or "").partition(".")
+        obj = next((o for o in self.plan.scene.objects if o.id == obj_id), None)
+        pose = next((g.pose for g in (obj.grasps if obj else ()) if g.id == part), None)
+        eps = float(self.plan.platform.gripper.grasp_epsilon_m)
+        force = float(stage.gripper.force_n or self.plan.platform.gripper.grasp_force_n)
+        return grasp_goal_for(
+            None if obj is None else obj.model_dump(mode="json"),
+            None if pose is None else pose.model_dump(mode="json"),
+            self.gripper_speed_mps,
+            force,
+            eps,
+        )
+
     def _reground(self, stage: Stage, T_W_I: SE3) -> SE3 | None:
         """Solve the stage's stored grounding problem again on freshly observed object poses
         (warm-started from the current anchor). None without a perception source."""
@@ -393,6 +431,7 @@ class Executor:
                     self.safety(tau - g, g),
                     float(self.gripper["width_m"]),
                     float(self.gripper["force_n"]),
+                    self.gripper_goal,
                 )
             )
             s = self._read()

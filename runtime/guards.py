@@ -40,6 +40,11 @@ class Observation:
     t_best_progress_s: float = 0.0
     #: min over joints of the distance to a limit, when the control tick computed it
     joint_margin_rad: float | None = None
+    #: the held part is still between the fingers (from the gripper width: a hand that
+    #: closed past the holding width has lost it); True when nothing is held
+    part_in_hand: bool = True
+    #: the force loop owns a translation axis of this stage (it needs time to settle)
+    force_owned: bool = False
 
 
 @dataclass
@@ -62,9 +67,11 @@ def _force(o: Observation) -> float:
 
 # ---- success predicates --------------------------------------------------------------------
 def motion_done(o: Observation, g: Any, s: GuardState) -> tuple[bool, float]:
-    done = o.t_motion_s >= o.motion_duration_s and (
-        o.pose_error_m < g.pose_error_m or o.t_motion_s > o.motion_duration_s + g.settle_s
-    )
+    # the goal must hold: the TCP tracks the nominal end within tolerance (a target out of
+    # reach never gets there, and the stage runs into its timeout instead of "done"); where
+    # the force loop owns an axis, it also gets settle_s past the end to settle its force
+    t_end = o.motion_duration_s + (g.settle_s if o.force_owned else 0.0)
+    done = o.t_motion_s >= t_end and o.pose_error_m < g.pose_error_m
     return done, o.t_motion_s
 
 
@@ -74,7 +81,8 @@ def contact_made(o: Observation, g: Any, s: GuardState) -> tuple[bool, float]:
 
 
 def depth_reached(o: Observation, g: Any, s: GuardState) -> tuple[bool, float]:
-    return o.progress_m >= g.depth_m - g.tolerance_m, o.progress_m
+    # a part that left the hand cannot be pushed to depth, whatever the arm's progress says
+    return o.part_in_hand and o.progress_m >= g.depth_m - g.tolerance_m, o.progress_m
 
 
 def object_in_gripper(o: Observation, g: Any, s: GuardState) -> tuple[bool, float]:

@@ -20,7 +20,38 @@ from costream_runtime.supervisor import Event
 _PERTURB = re.compile(r"^rotate:(?P<deg>[0-9.]+)deg@(?P<stage>[A-Za-z_][\w\-]*)\+(?P<t>[0-9.]+)s$")
 
 
-PERTURB_TORQUE_NM = 0.9  # near the grasp's break-away torque about the pad normal
+def _scene_dict(plan: Plan) -> dict[str, Any]:
+    """The plan's Scene Summary as the world builder's description (a fresh copy)."""
+    return plan.scene.model_dump(mode="json")
+
+
+#: no feed-forward torque: a fixed one (0.9 N m, set on a grasp that overshot 2.2 mm into the
+#: part) exceeds the torsional break-away of the physical grasp (60 N, shallow pad contact)
+#: and spins the part far past the request; the ramp-following term breaks it away instead
+PERTURB_TORQUE_NM = 0.0
+#: the perturbation's ramp-following gains were set on the examples' drill bit (30 g, 8 mm x
+#: 70 mm, about a diameter: m (3 r^2 + h^2) / 12); they scale with the held part's inertia
+PERTURB_REF_INERTIA_KGM2 = 1.237e-5
+#: a perturbation counts as reached within this of the requested in-hand angle (either way)
+PERTURB_TOLERANCE_DEG = 1.0
+
+
+def check_perturbation(plan: Plan, opts: RunOptions) -> None:
+    """Refuse a ``--perturb`` whose stage the plan does not have, or holds nothing in."""
+    p = opts.perturbation
+    if p is None:
+        return
+    holding = [st.name for st in plan.stages if st.held_object]
+    if p.stage not in holding:
+        what = (
+            "has no stage"
+            if p.stage not in [st.name for st in plan.stages]
+            else ("holds nothing in stage")
+        )
+        raise ValueError(
+            f"--perturb: the plan {what} {p.stage!r}; valid choices (stages that hold a "
+            f"part): {', '.join(holding) or 'none'}"
+        )
 
 
 @dataclass(frozen=True)
@@ -50,6 +81,15 @@ class RunOptions:
     torque_noise_std_Nm: float = 0.05
     displace: str | None = None  # sim what-if, e.g. "fixture:0.003,0,0" (metres, world axes)
     tick: str | None = None  # "compiled" | "python" | None (compiled when built)
+    #: an evaluation trial's true world (a scene in plan form) when it differs from the plan's
+    world: dict[str, Any] | None = None
+    #: an evaluation trial's physics and model mismatch (evaluation.variation.draw_physics)
+    variation: dict[str, Any] | None = None
+    #: re-observation for the ``reground`` recovery (off: one perceived snapshot only)
+    reobserve: bool = True
+    #: how close to the plan the true world must be (the evaluation profile's ``judge:``
+    #: block, given by the caller; None: the defaults of JudgeTolerances)
+    judge: Any | None = None
 
     def __post_init__(self) -> None:
         if self.ablate not in (None, "reactive"):
@@ -84,10 +124,14 @@ def world_scene(plan: Plan, opts: RunOptions) -> dict[str, Any]:
     """The scene the simulated world is built from: the plan's, unless ``--displace`` moves
     an object (so the world differs from what the plan believes, as after a perception
     error or a bumped fixture)."""
-    scene = plan.scene.model_dump(mode="json")  # the world description (a fresh copy)
+    if opts.world is not None:
+        return opts.world
     if opts.displacement is None:
-        return scene
+        return _scene_dict(plan)
+    import copy
+
     obj_id, d = opts.displacement
+    scene = copy.deepcopy(_scene_dict(plan))
     ids = [o["id"] for o in scene["objects"]]
     if obj_id not in ids:
         raise ValueError(f"--displace: no object {obj_id!r}; valid choices: {', '.join(ids)}")
@@ -111,6 +155,7 @@ class _SimHooks(Hooks):
         self.obj: str | None = None
         self.applied_rad = 0.0
         self.torque_nm = PERTURB_TORQUE_NM
+        self.gain = 1.0
         self.viewer: Any | None = None
         self._next_sync_s = 0.0
         #: the world's ground truth the judge needs from during the run (sim only)
@@ -134,6 +179,7 @@ class _SimHooks(Hooks):
             self.axis_W = (T_W_obj @ T_pad_obj.inverse()).rotation[:, 2]
             self.R0 = T_pad_obj.rotation
             self.active = True
+            self.gain = self._inertia_about(self.obj, self.axis_W) / PERTURB_REF_INERTIA_KGM2
         if self.active:
             # the in-hand rotation: the object's orientation relative to the finger pad
             T_pad_obj = self.backend.true_T_pad_object(self.obj)
@@ -148,12 +194,21 @@ class _SimHooks(Hooks):
             # follows a 20 deg/s ramp of the in-hand angle (friction makes an open-loop
             # torque either stick or spin the part out of the grasp)
             target = min(p.angle_rad, math.radians(20.0) * elapsed)
-            torque = PERTURB_TORQUE_NM + 30.0 * (target - ang) - 1.0 * rate
-            torque = min(max(torque, 0.0), 3.0)
+            k = self.gain  # the ramp-following terms scale with the part's inertia
+            torque = PERTURB_TORQUE_NM + k * (30.0 * (target - ang) - 1.0 * rate)
+            torque = min(max(torque, 0.0), 3.0 * max(1.0, k))
             T_W_pad = self.backend.true_object_pose(self.obj) @ T_pad_obj.inverse()
             w = np.zeros(6)
             w[3:] = torque * T_W_pad.rotation[:, 2]
             self.backend.apply_object_wrench(self.obj, w, duration_s=0.001)
+
+    def _inertia_about(self, obj: str, axis_W: np.ndarray) -> float:
+        """The held part's moment of inertia about ``axis_W`` through its centre of mass."""
+        m, d = self.backend.model, self.backend.data
+        b = self.backend.info.object_body_id[obj]
+        R = d.ximat[b].reshape(3, 3)  # principal axes of the body's inertia, world axes
+        a = R.T @ axis_W
+        return float(a @ (m.body_inertia[b] * a))
 
     def on_event(self, event: Event) -> None:
         if not self.opts.verbose:
@@ -167,6 +222,39 @@ class _SimHooks(Hooks):
             )
 
 
+def _perturbation_report(opts: RunOptions, hooks: _SimHooks) -> dict[str, Any]:
+    """Requested vs achieved in-hand angle (a perturbation that fell short is said so)."""
+    p = opts.perturbation
+    if p is None:
+        return {"perturbation_requested_deg": None, "perturbation_reached": None}
+    want = math.degrees(p.angle_rad)
+    got = math.degrees(hooks.applied_rad)
+    return {
+        "perturbation_requested_deg": round(want, 3),
+        "perturbation_reached": bool(abs(got - want) <= PERTURB_TOLERANCE_DEG),
+    }
+
+
+def failure_of(result: Any, world: dict[str, Any]) -> dict[str, Any]:
+    """The failing stage and why: the stage that stopped safely (and the guard event that
+    stopped it), else the first world-judge reason (None, None on success)."""
+    stopped = next((s for s in result.stages if s.outcome != "done"), None)
+    if stopped is not None:
+        ev = next(
+            (
+                e
+                for e in reversed(result.events)
+                if e.stage == stopped.name and e.kind in ("safe_stop", "failure")
+            ),
+            None,
+        )
+        why = f"{ev.kind}: {ev.guard} = {ev.value:.4g}" if ev else "safe stop"
+        return {"failed_stage": stopped.name, "failure_reason": why}
+    if world["reasons"]:
+        return {"failed_stage": world["failed_stage"], "failure_reason": world["reasons"][0]}
+    return {"failed_stage": None, "failure_reason": None}
+
+
 def run_plan_sim(
     plan: Plan, opts: RunOptions, echo: Callable[[str], None] = print
 ) -> dict[str, Any]:
@@ -175,21 +263,28 @@ def run_plan_sim(
     from costream_runtime.robot_model import RobotModel
     from costream_runtime.sim.mujoco_backend import MujocoBackend
     from costream_runtime.sim.perception import SimPerception
-    from costream_runtime.success import WorldRecord, judge
+    from costream_runtime.success import JudgeTolerances, WorldRecord, judge
 
-    world = world_scene(plan, opts)
-    backend = MujocoBackend(world, seed=opts.seed, torque_noise_std_Nm=opts.torque_noise_std_Nm)
+    check_perturbation(plan, opts)
+    backend = MujocoBackend(
+        world_scene(plan, opts), seed=opts.seed, torque_noise_std_Nm=opts.torque_noise_std_Nm
+    )
     model = RobotModel.load()
+    if opts.variation is not None:
+        from costream_runtime.sim.variation import apply_physics, mismatched_model
+
+        apply_physics(backend, model, opts.variation)
+        model = mismatched_model(opts.variation)
     reactive = None
     held_ids = {s.held_object.id for s in plan.stages if s.held_object}
     if held_ids and opts.ablate != "reactive":
-        obj = next(o for o in world["objects"] if o["id"] in held_ids)
+        obj = next(o for o in _scene_dict(plan)["objects"] if o["id"] in held_ids)
         shape = shape_for(obj)
         if shape is not None:
             reactive = TactileResidual(SimTactileSource(backend, obj["id"], shape, opts.seed))
     rec = Recorder()
     hooks = _SimHooks(backend, plan, opts, echo)
-    hooks.record = WorldRecord(plan, backend)
+    hooks.record = WorldRecord(plan, backend, opts.judge or JudgeTolerances())
     viewer = backend.viewer() if opts.viewer else None
     if opts.viewer and viewer is None:
         echo("note: no display for the viewer; running headless")
@@ -202,7 +297,7 @@ def run_plan_sim(
         reactive=reactive,
         ablate_reactive=opts.ablate == "reactive",
         hooks=hooks,
-        perception=SimPerception(backend, world, opts.seed),
+        perception=SimPerception(backend, _scene_dict(plan), opts.seed) if opts.reobserve else None,
         tick=opts.tick,
     )
     if opts.verbose:
@@ -214,7 +309,7 @@ def run_plan_sim(
     wall0 = time.perf_counter()
     result = ex.run()
     wall = time.perf_counter() - wall0
-    world = judge(plan, backend, hooks.record)
+    world = judge(plan, backend, hooks.record, completed=result.completed)
     sim_s = float(backend.read().t_s)
     summary = {
         "plan_sha256": plan.plan_sha256,
@@ -222,6 +317,7 @@ def run_plan_sim(
         "ablate": opts.ablate,
         "perturb": opts.perturb,
         "perturbation_applied_deg": round(math.degrees(hooks.applied_rad), 3),
+        **_perturbation_report(opts, hooks),
         "stages_done": sum(1 for s in result.stages if s.outcome == "done"),
         "stages_total": len(plan.stages),
         "stages": [
@@ -238,6 +334,8 @@ def run_plan_sim(
         "completed": result.completed,
         "world": world,
         "task_success": bool(result.completed and world["ok"]),
+        "sim_unstable": backend.unstable(),
+        **failure_of(result, world),
         "duration_s": round(sim_s, 4),
         "peak_force_n": round(max((s.peak_force_n for s in result.stages), default=0.0), 3),
     }
@@ -258,7 +356,17 @@ def run_plan_sim(
         f", real-time factor {timing['real_time_factor']:.1f}x ({ex.tick_used} tick)"
     )
     for c in world["checks"]:
-        echo("  world check: " + ", ".join(f"{k}={v}" for k, v in c.items()))
+        echo("  world check: " + ", ".join(f"{k}={v}" for k, v in c.items() if k != "reasons"))
+    for r in world["reasons"]:
+        echo(f"  world: {r}")
+    if summary["sim_unstable"]:
+        echo("  warning: the simulation went unstable (MuJoCo reset it); this run is not evidence")
+    if opts.perturbation is not None:
+        reached = "reached" if summary["perturbation_reached"] else "NOT reached"
+        echo(
+            f"  perturbation: requested {summary['perturbation_requested_deg']:.1f} deg in hand, "
+            f"achieved {summary['perturbation_applied_deg']:.1f} deg ({reached})"
+        )
     if opts.out_dir is not None:
         echo(f"run folder: {opts.out_dir}")
     if viewer is not None:

@@ -64,9 +64,10 @@ retries: {few: 1, some: 2, many: 3}
 back_off_m: 0.01
 contact_force_threshold_n: 3.0       # "contact made"
 success_tolerance:
-  depth_m: 0.002              # depth_reached fires this close to the planned depth
-  motion_pose_error_m: 0.004  # motion_done needs the TCP this close to the nominal end ...
-  motion_settle_s: 0.5        # ... or this long past the end of the nominal motion
+  depth_m: 0.0005             # depth_reached fires this close to the planned depth (the
+                              # world judge wants it within 0.8 mm: evaluation profile)
+  motion_pose_error_m: 0.004  # motion_done needs the TCP this close to the nominal end
+  motion_settle_s: 0.5        # ... and, where the force loop owns an axis, this long past its end
   released_width_fraction: 0.5  # released: fingers opened past this fraction of full width
   force_fraction: 0.8         # force_reached: this fraction of the force target
 slip_threshold: {translation_m: 0.012, rotation_rad: 0.26}  # slip beyond what the residual can cancel
@@ -102,6 +103,10 @@ gripper:
   grasp_force_n: 60.0          # below the 70 N continuous rating
   release_force_n: 20.0
   holding_min_width_m: 0.001   # narrower than this means the hand closed on nothing
+  # franka::Gripper::move/grasp speed (opening width, m/s): the hand allows about 0.1 m/s
+  # (franka_ros Grasp action, "speed of gripper, default 0.1"); half of it for grasps
+  speed_mps: 0.05
+  grasp_epsilon_m: 0.005       # libfranka's default grasp tolerance either side
 
 home_q: [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]
 motion_resolution:

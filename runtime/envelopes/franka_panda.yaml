@@ -18,6 +18,7 @@ hardware:
   cartesian_angular_velocity_radps: 2.5
   gripper_max_width_m: 0.08
   gripper_continuous_force_n: 70
+  gripper_max_speed_mps: 0.1      # franka::Gripper move/grasp (franka_ros: "default 0.1")
 
 # A plan's nominal motion may use at most this fraction of the Cartesian velocity limits.
 speed_margin: 0.8

@@ -35,7 +35,7 @@ sys.path.insert(0, str(REPO))
 
 def _runs(plan, kind: str, runs: int, first_seed: int):
     from costream_runtime.executor import Executor
-    from costream_runtime.reactive import SimTactileSource, TactileResidual, shape_for
+    from costream_runtime.reactive import SimTactileSource, TactileResidual, tactile_shape
     from costream_runtime.recorder import Recorder
     from costream_runtime.robot_model import RobotModel
     from costream_runtime.sim.mujoco_backend import MujocoBackend
@@ -44,7 +44,8 @@ def _runs(plan, kind: str, runs: int, first_seed: int):
     for seed in range(first_seed, first_seed + runs):
         backend = MujocoBackend(plan["scene"], seed=seed)
         bit = next(o for o in plan["scene"]["objects"] if o["id"] == "drill_bit")
-        reactive = TactileResidual(SimTactileSource(backend, "drill_bit", shape_for(bit), seed))
+        shape = tactile_shape(backend, bit)
+        reactive = TactileResidual(SimTactileSource(backend, "drill_bit", shape, seed))
         ex = Executor(plan, backend, RobotModel.load(), Recorder(), reactive=reactive, tick=kind)
         ex.tick_ns = []
         t0 = time.perf_counter()

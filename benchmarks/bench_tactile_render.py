@@ -1,12 +1,13 @@
 """Render time of one simulated GelSight Mini frame of the drill bit (one core).
 
-The drill bit of the drill-insertion scene (8 mm, 70 mm long, helical flutes with the
-run-out of ``reactive.shape_for``) lies across the 320x240 pad as the simulated grasp
-holds it: axis along the pad's y (down the image rows), the pad 18.8 mm up the bit from
-its centre (so it sees the flutes and, near one edge, the run-out), pressed
-``INDENTATION_M`` = 0.8 mm into the gel. Over the sequence the bit turns 12 deg about the
-pad normal (the in-hand rotation of the reactive trials), creeps 1 mm along its axis and
-0.3 mm sideways, and rocks 10 um on the pad. Each frame is rendered as
+The drill bit of the drill-insertion scene (8 mm, 70 mm long, the helical flutes with the
+run-out its ``scene.yaml`` declares as its ``surface``) lies across the 320x240 pad as
+the simulated grasp holds it: axis along the pad's y (down the image rows), the pad
+18.8 mm up the bit from its centre (so it sees the flutes and, near one edge, the
+run-out), pressed into the gel by the 60 N grasp force (the indentation, ~0.8 mm, is
+solved from the gel model). Over the sequence the bit turns 12 deg about the pad normal
+(the in-hand rotation of the reactive trials), creeps 1 mm along its axis and 0.3 mm
+sideways, and rocks 10 um on the pad. Each frame is rendered as
 :class:`costream_runtime.reactive.SimTactileSource` renders it (normal noise 0.01, seeded
 generator): that is the RESULT line. Also printed: the same frames without noise, and the
 noise draws alone (numpy's Gaussian sampler, the same stream whatever the renderer does).
@@ -29,10 +30,20 @@ import time
 import numpy as np
 
 from costream_compiler.se3 import SE3
-from costream_runtime.reactive import INDENTATION_M, shape_for
-from costream_runtime.tactile.gelsight_sim import GELSIGHT_MINI, render
+from costream_runtime.tactile.gelsight_sim import GELSIGHT_MINI, CylinderShape, render
+from costream_runtime.tactile.surface import texture_from_surface
 
-BIT = {"geometry": {"type": "cylinder", "radius": 0.004, "height": 0.07}}  # scene.yaml
+BIT = {  # examples/drill_insertion/scene.yaml
+    "geometry": {"type": "cylinder", "radius": 0.004, "height": 0.07},
+    "surface": {
+        "relief": "flutes",
+        "amplitude_mm": 0.25,
+        "period_mm": 45,
+        "starts": 2,
+        "runout_z_mm": 10.5,
+    },
+}
+GRIP_FORCE_N = 60.0  # the platform calibration's grasp force
 
 
 def slip_sequence(n_frames: int, rate_hz: float = 25.0):
@@ -54,7 +65,7 @@ def time_renders(shape, poses, passes: int, noise_std: float) -> np.ndarray:
     for p in range(passes + 1):
         for T in poses:
             t0 = time.perf_counter()
-            render(shape, T, indentation_m=INDENTATION_M, noise_std=noise_std, rng=rng)
+            render(shape, T, grip_force_n=GRIP_FORCE_N, noise_std=noise_std, rng=rng)
             if p > 0:
                 times.append(time.perf_counter() - t0)
     return np.array(times) * 1e3
@@ -78,9 +89,10 @@ def main() -> None:
     ap.add_argument("--passes", type=int, default=2)
     args = ap.parse_args()
 
-    bit = shape_for(BIT)
+    g = BIT["geometry"]
+    bit = CylinderShape(g["radius"], g["height"], texture_from_surface(BIT["surface"]))
     poses = list(slip_sequence(args.frames))
-    contact = [int(render(bit, T, indentation_m=INDENTATION_M).mask.sum()) for T in poses]
+    contact = [int(render(bit, T, grip_force_n=GRIP_FORCE_N).mask.sum()) for T in poses]
     print(
         f"{bit}\n{args.frames} poses, {args.passes} timed passes, 320x240; contact pixels "
         f"{min(contact)}-{max(contact)}"

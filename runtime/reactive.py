@@ -22,16 +22,14 @@ import numpy as np
 
 from costream_compiler.se3 import SE3
 from costream_runtime.tactile import (
-    CylinderShape,
-    HelicalFlutes,
     NormalFlowTracker,
     TactileFrame,
     object_motion_from_contact,
     render,
 )
+from costream_runtime.tactile.surface import texture_from_surface
 
 TACTILE_RATE_HZ = 25.0
-INDENTATION_M = 0.0008  # gel indentation under a 60-70 N grasp
 
 
 @dataclass(frozen=True)
@@ -51,35 +49,47 @@ class SlipEstimate:
         return float(np.linalg.norm(self.D.log()[3:]))
 
 
-def shape_for(obj: dict[str, Any]) -> CylinderShape | None:
-    """The tactile shape of a held object (drill bits carry flutes with a run-out)."""
-    g = obj["geometry"]
-    if g["type"] != "cylinder":
-        return None
-    runout = g["height"] * 0.5 * 0.3  # flutes end 30% of the half-length above the centre
-    return CylinderShape(g["radius"], g["height"], texture=HelicalFlutes(runout_z_m=runout))
+def tactile_shape(backend: Any, obj: dict[str, Any]) -> Any:
+    """The held object's shape as the simulated GelSight sees it.
+
+    Its geometry is the simulated world's (every geom of the object's body, at its pose
+    in the body frame); its relief is exactly the plan's ``surface`` entry (absent:
+    smooth). Nothing depends on the object's class or name.
+
+    Raises:
+        ValueError: on a geom type or relief the renderer cannot draw.
+    """
+    texture = texture_from_surface(obj.get("surface"), f"scene.objects[{obj['id']!r}].surface")
+    return backend.tactile_shape(obj["id"], texture)
 
 
 class SimTactileSource:
-    """Renders GelSight Mini frames from the simulated contact (sim-only)."""
+    """Renders GelSight Mini frames from the simulated contact (sim-only).
+
+    The object lies at its true pose in the pad frame and is pressed into the gel by the
+    gripper's true squeeze force (the indentation follows from the gel model).
+    """
 
     def __init__(
-        self, backend: Any, object_id: str, shape: CylinderShape, seed: int, noise_std: float = 0.01
+        self, backend: Any, object_id: str, shape: Any, seed: int, noise_std: float = 0.01
     ) -> None:
         self.backend, self.object_id, self.shape = backend, object_id, shape
         self.rng = np.random.default_rng(seed + 7919)
         self.noise_std = noise_std
 
-    def frame(self, t_s: float) -> TactileFrame:
-        T = self.backend.true_T_pad_object(self.object_id)
+    def capture(self) -> tuple[SE3, float]:
+        """The world state a frame is drawn from: ``(T_pad_obj, grip_force_n)``."""
+        return self.backend.true_T_pad_object(self.object_id), self.backend.true_grip_force_n()
+
+    def draw(self, state: tuple[SE3, float], t_s: float) -> TactileFrame:
+        """Render the frame of a captured state (touches no simulator data)."""
+        T, force_n = state
         return render(
-            self.shape,
-            T,
-            indentation_m=INDENTATION_M,
-            noise_std=self.noise_std,
-            rng=self.rng,
-            t_s=t_s,
+            self.shape, T, grip_force_n=force_n, noise_std=self.noise_std, rng=self.rng, t_s=t_s
         )
+
+    def frame(self, t_s: float) -> TactileFrame:
+        return self.draw(self.capture(), t_s)
 
     def T_tcp_sensor(self) -> SE3:
         """Sensor (pad) pose in the TCP frame: robot kinematics at the current width."""
@@ -97,6 +107,7 @@ class TactileResidual:
         self.period_s = 1.0 / TACTILE_RATE_HZ
         self.next_t_s = 0.0
         self.T_tcp_s: SE3 | None = None
+        self.indentation_m = 0.0
         self.last: SlipEstimate | None = None
         self._init: SE3 | None = None
 
@@ -106,6 +117,7 @@ class TactileResidual:
         if not f.mask.any():
             return False
         self.tracker.set_reference(f.normal, f.depth, f.mask)
+        self.indentation_m = f.indentation_m
         self.T_tcp_s = self.source.T_tcp_sensor()
         self._init = None
         self.next_t_s = t_s + self.period_s
@@ -130,7 +142,7 @@ class TactileResidual:
             est = SlipEstimate(t_s, r.T_ref_cur, SE3.identity(), False, True)
         else:
             self._init = r.T_ref_cur
-            D = object_motion_from_contact(r.T_ref_cur, INDENTATION_M)
+            D = object_motion_from_contact(r.T_ref_cur, self.indentation_m)
             dT = self.T_tcp_s @ D.inverse() @ self.T_tcp_s.inverse()
             est = SlipEstimate(t_s, D, dT, r.ok, False)
         self.last = est

@@ -171,7 +171,7 @@ class _SimHooks(Hooks):
 def run_plan_sim(
     plan: dict[str, Any], opts: RunOptions, echo: Callable[[str], None] = print
 ) -> dict[str, Any]:
-    from costream_runtime.reactive import SimTactileSource, TactileResidual, shape_for
+    from costream_runtime.reactive import SimTactileSource, TactileResidual, tactile_shape
     from costream_runtime.recorder import Recorder
     from costream_runtime.robot_model import RobotModel
     from costream_runtime.sim.mujoco_backend import MujocoBackend
@@ -186,9 +186,8 @@ def run_plan_sim(
     held_ids = {s["held_object"]["id"] for s in plan["stages"] if s["held_object"]}
     if held_ids and opts.ablate != "reactive":
         obj = next(o for o in plan["scene"]["objects"] if o["id"] in held_ids)
-        shape = shape_for(obj)
-        if shape is not None:
-            reactive = TactileResidual(SimTactileSource(backend, obj["id"], shape, opts.seed))
+        shape = tactile_shape(backend, obj)
+        reactive = TactileResidual(SimTactileSource(backend, obj["id"], shape, opts.seed))
     rec = Recorder()
     hooks = _SimHooks(backend, plan, opts, echo)
     hooks.record = WorldRecord(plan, backend)

@@ -45,6 +45,65 @@ class MeshGeometry(StrictModel):
 Geometry = Annotated[BoxGeometry | CylinderGeometry | MeshGeometry, Field(discriminator="type")]
 
 
+SurfaceReliefKind = Literal["smooth", "flutes", "knurl", "grain"]
+
+
+class SurfaceRelief(StrictModel):
+    """The relief of an object's surface, as a tactile sensor would feel it.
+
+    The simulated GelSight draws exactly this (an absent ``surface`` is ``smooth``).
+    ``flutes``: helical grooves of a drill bit on a cylinder, ``starts`` grooves, each
+    advancing ``period_mm`` (the lead) per turn, optionally only above the object-frame
+    ``z = runout_z_mm`` (the run-out to the smooth shank). ``knurl``: a diamond knurl,
+    two families of grooves at ``±angle_deg``, ``period_mm`` apart. ``grain``: an
+    irregular relief (the sum of several groove families at spread angles and periods
+    around ``period_mm``, fixed by ``seed``). ``amplitude_mm`` is the groove depth.
+    """
+
+    relief: SurfaceReliefKind = "smooth"
+    amplitude_mm: PositiveFloat | None = Field(None, description="groove depth, mm")
+    period_mm: PositiveFloat | None = Field(
+        None, description="flutes: lead per turn; knurl: pitch; grain: mean period (mm)"
+    )
+    angle_deg: Annotated[float, Field(gt=0.0, lt=90.0)] | None = Field(
+        None, description="knurl: groove angle to the circumferential axis (default 30)"
+    )
+    starts: Annotated[int, Field(ge=1, le=8)] | None = Field(
+        None, description="flutes: number of grooves (default 2)"
+    )
+    runout_z_mm: Annotated[float, Field(allow_inf_nan=False)] | None = Field(
+        None, description="flutes: the relief starts above this object-frame z (mm)"
+    )
+    seed: Annotated[int, Field(ge=0)] | None = Field(None, description="grain: pattern seed")
+
+    @model_validator(mode="after")
+    def _params(self) -> "SurfaceRelief":
+        if self.relief == "smooth":
+            given = [k for k, v in self.model_dump(exclude={"relief"}).items() if v is not None]
+            if given:
+                raise ValueError(f"a smooth surface takes no parameters; got {', '.join(given)}")
+            return self
+        missing = [k for k in ("amplitude_mm", "period_mm") if getattr(self, k) is None]
+        if missing:
+            raise ValueError(f"relief '{self.relief}' needs {' and '.join(missing)}")
+        allowed = {
+            "flutes": {"starts", "runout_z_mm"},
+            "knurl": {"angle_deg"},
+            "grain": {"seed"},
+        }[self.relief]
+        extra = [
+            k
+            for k in ("angle_deg", "starts", "runout_z_mm", "seed")
+            if getattr(self, k) is not None and k not in allowed
+        ]
+        if extra:
+            raise ValueError(
+                f"relief '{self.relief}' does not take {', '.join(extra)}; "
+                f"it takes amplitude_mm, period_mm{''.join(', ' + a for a in sorted(allowed))}"
+            )
+        return self
+
+
 class GeometrySource(StrictModel):
     """Where an object's geometry and pose come from, and how far to trust them."""
 
@@ -134,6 +193,9 @@ class SceneObject(StrictModel):
     geometry: Geometry
     mass: PositiveFloat
     geometry_source: GeometrySource
+    surface: SurfaceRelief | None = Field(
+        None, description="surface relief felt by a tactile sensor; absent = smooth"
+    )
     grasps: list[Grasp] = Field(default_factory=list)
     affordances: list[Affordance] = Field(default_factory=list)
 
@@ -146,6 +208,15 @@ class SceneObject(StrictModel):
             if part.id in seen:
                 raise ValueError(f"object '{self.id}' has two grasps/affordances named '{part.id}'")
             seen.add(part.id)
+        if (
+            self.surface is not None
+            and self.surface.relief == "flutes"
+            and self.geometry.type != "cylinder"
+        ):
+            raise ValueError(
+                f"object '{self.id}': relief 'flutes' needs a cylinder geometry, "
+                f"got '{self.geometry.type}' (use knurl, grain or smooth)"
+            )
         return self
 
 

@@ -29,6 +29,9 @@ objects:
     geometry: {type: cylinder, radius: 0.004, height: 0.07}
     mass: 0.03
     geometry_source: {kind: estimated, pose_sigma_m: 0.001, pose_sigma_deg: 1.0}
+    # Two helical flutes (45 mm lead, 0.25 mm deep) that run out 10.5 mm above the
+    # centre: the smooth shank below breaks the helix's screw symmetry under the pad.
+    surface: {relief: flutes, amplitude_mm: 0.25, period_mm: 45, starts: 2, runout_z_mm: 10.5}
     grasps:
       # TCP 20 mm above the bit's centre, TCP z pointing down the bit.
       - {id: shank, pose: {pos: [0, 0, 0.02], quat_wxyz: [0, 1, 0, 0]}}

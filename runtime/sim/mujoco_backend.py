@@ -236,6 +236,17 @@ class MujocoBackend:
         T_W_pad = self._site_pose(self.info.robot.gelsight_site_id)
         return T_W_pad.inverse() @ self.true_object_pose(object_id)
 
+    def tactile_shape(self, object_id: str, texture: Any = None) -> Any:
+        """The object's geoms (type, size, pose in its body frame, mesh hull) as the
+        simulated GelSight's shape, with ``texture`` on its box/cylinder/capsule parts."""
+        from costream_runtime.tactile.solids import shape_from_mujoco
+
+        return shape_from_mujoco(self.model, self.info.object_geom_ids[object_id], texture)
+
+    def true_grip_force_n(self) -> float:
+        """Force the jaws squeeze with now: the gripper actuator's force (sim only)."""
+        return abs(float(self._actuator_force[self._grip_act]))
+
     def fingers_in_contact(self, object_id: str) -> tuple[bool, bool]:
         """Whether the (left, right) finger touches the object (contact geometry; sim only)."""
         m, d = self.model, self.data

@@ -70,12 +70,25 @@ _ROWS_PER_BLOCK = 64  # full-image passes run on blocks of rows (~0.5 MB of norm
 
 @dataclass(frozen=True)
 class GelSightSpec:
-    """Sensor geometry: image size (pixels), pixel pitch and frame rate."""
+    """Sensor geometry (image size in pixels, pixel pitch, frame rate) and the gel.
+
+    The gel window is the image: ``width_px x height_px`` at ``mm_per_pixel`` (20.3 x
+    15.2 mm for the Mini's calibration). The gel is modelled as a Winkler foundation
+    (independent springs): a pixel of area ``a`` pressed ``p`` deep carries
+    ``gel_stiffness_n_per_m3 · a · p``, so a grip force ``F`` sets the indentation ``d``
+    by ``F = k a Σ max(0, d - h)`` over the object's height field ``h`` — a flat face
+    spreads the force and sinks less than a thin rod. ``k`` is chosen so that the
+    project's reference figure holds: an 8 mm rod across the window sinks 0.8 mm under
+    a 60 N grasp (the runtime's former fixed indentation). The indentation is capped at
+    ``max_indentation_m`` (the gel bottoms out).
+    """
 
     width_px: int = 320
     height_px: int = 240
     mm_per_pixel: float = 0.0634
     rate_hz: float = 25.0
+    gel_stiffness_n_per_m3: float = 1.1e9
+    max_indentation_m: float = 1.5e-3
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -509,12 +522,15 @@ class TactileFrame:
         depth: ``(H, W)`` gel indentation in metres (>= 0 in contact).
         mask: ``(H, W)`` bool contact mask.
         t_s: capture time in seconds, if known.
+        indentation_m: how far the object was pushed into the gel (0 without contact;
+            ground truth, for :func:`contact_motion`).
     """
 
     normal: np.ndarray
     depth: np.ndarray
     mask: np.ndarray
     t_s: float | None = None
+    indentation_m: float = 0.0
 
 
 @cache
@@ -575,7 +591,8 @@ def render(
     shape: Shape,
     T_sensor_obj: SE3,
     *,
-    indentation_m: float,
+    indentation_m: float | None = None,
+    grip_force_n: float | None = None,
     noise_std: float = 0.0,
     rng: np.random.Generator | None = None,
     depth_noise_std_m: float | None = None,
@@ -594,6 +611,9 @@ def render(
         T_sensor_obj: object pose in the sensor frame, as the physics engine gives it
             (surface touching ``z = 0`` when in contact).
         indentation_m: how far the object is pushed into the gel (0.3-1 mm at 70 N).
+        grip_force_n: instead of ``indentation_m``: the force pressing the object onto
+            the gel; the indentation follows from the gel model (see
+            :class:`GelSightSpec`) and the object's geometry under the pad.
         noise_std: std of the Gaussian noise added to each normal component
             (the normals are renormalised).
         rng: random generator for the noise (default: ``np.random.default_rng()``).
@@ -608,8 +628,11 @@ def render(
     """
     if not isinstance(T_sensor_obj, SE3):
         raise ValueError(f"T_sensor_obj must be an SE3, got {type(T_sensor_obj).__name__}")
+    if (indentation_m is None) == (grip_force_n is None):
+        raise ValueError("give exactly one of indentation_m and grip_force_n")
+    load = {"indentation_m": indentation_m, "grip_force_n": grip_force_n}
     _require_nonneg(
-        indentation_m=indentation_m,
+        **{k: v for k, v in load.items() if v is not None},
         noise_std=noise_std,
         blur_sigma_px=blur_sigma_px,
         mask_threshold_m=mask_threshold_m,
@@ -619,9 +642,10 @@ def render(
     depth = np.zeros(spec.shape)
     normal = np.zeros((*spec.shape, 3))
     normal[..., 2] = 1.0
-    contact = _contact_depth(shape, T_sensor_obj, indentation_m, blur_sigma_px, spec)
+    contact = _contact_depth(shape, T_sensor_obj, indentation_m, blur_sigma_px, spec, grip_force_n)
+    used_m = 0.0
     if contact is not None:
-        window, depth_win = contact
+        window, depth_win, used_m = contact
         depth[window] = depth_win
         # 4. Gel normals from the central differences of the depth (metres).
         gy, gx = np.gradient(depth_win, spec.mm_per_pixel * 1e-3)
@@ -641,14 +665,23 @@ def render(
             block = normal[r : r + _ROWS_PER_BLOCK]
             block += noise[r : r + _ROWS_PER_BLOCK]
             _normalize(block)
-    return TactileFrame(normal=normal, depth=depth, mask=depth > mask_threshold_m, t_s=t_s)
+    return TactileFrame(
+        normal=normal, depth=depth, mask=depth > mask_threshold_m, t_s=t_s, indentation_m=used_m
+    )
 
 
 def _contact_depth(
-    shape: Shape, T_sensor_obj: SE3, indentation_m: float, blur_sigma_px: float, spec: GelSightSpec
-) -> tuple[tuple[slice, slice], np.ndarray] | None:
-    """Steps 1-3 of the model on the contact window: ``(window, depth)``, or None when
-    nothing over the pad reaches into the gel. The depth is exactly 0 outside the window.
+    shape: Shape,
+    T_sensor_obj: SE3,
+    indentation_m: float | None,
+    blur_sigma_px: float,
+    spec: GelSightSpec,
+    grip_force_n: float | None = None,
+) -> tuple[tuple[slice, slice], np.ndarray, float] | None:
+    """Steps 1-3 of the model on the contact window: ``(window, depth, indentation_m)``,
+    or None when nothing over the pad reaches into the gel. The depth is exactly 0
+    outside the window. With ``grip_force_n`` the indentation is solved from the gel
+    model on the height field cast to the gel's ``max_indentation_m``.
 
     The height field is ray-cast on the footprint box of the solid below
     ``z = indentation_m`` (:func:`_footprint_xy`): no other line can have penetration.
@@ -661,14 +694,17 @@ def _contact_depth(
     H, W = spec.shape
     x, y = spec.pixel_axes_m()
     s_m = spec.mm_per_pixel * 1e-3
-    fp = _footprint_xy(shape, T_sensor_obj, indentation_m, (x[0], x[-1], y[0], y[-1]))
+    z_cast = spec.max_indentation_m if grip_force_n is not None else indentation_m
+    fp = _footprint_xy(shape, T_sensor_obj, z_cast, (x[0], x[-1], y[0], y[-1]))
     if fp is None:
         return None
     (c0, c1), (r0, r1) = _pixel_span(fp[0], fp[1], W, s_m), _pixel_span(fp[2], fp[3], H, s_m)
     if c0 >= c1 or r0 >= r1:
         return None
     # 1-2. Height field on the footprint box, then the penetration.
-    pen = shape.height_field(T_sensor_obj, x[None, c0:c1], y[r0:r1, None], indentation_m)
+    pen = shape.height_field(T_sensor_obj, x[None, c0:c1], y[r0:r1, None], z_cast)
+    if grip_force_n is not None:
+        indentation_m = _indentation_for_force(pen, grip_force_n, spec)
     np.subtract(indentation_m, pen, out=pen)
     np.maximum(pen, 0.0, out=pen)
     in_rows, in_cols = np.flatnonzero(pen.any(axis=1)), np.flatnonzero(pen.any(axis=0))
@@ -688,7 +724,26 @@ def _contact_depth(
         kernel = _blur_kernel(blur_sigma_px, radius)
         rows_blurred = correlate1d(depth, kernel, axis=0, mode="nearest")
         correlate1d(rows_blurred, kernel, axis=1, output=depth, mode="nearest")
-    return (slice(wr0, wr1), slice(wc0, wc1)), depth
+    return (slice(wr0, wr1), slice(wc0, wc1)), depth, float(indentation_m)
+
+
+def _indentation_for_force(h: np.ndarray, force_n: float, spec: GelSightSpec) -> float:
+    """Indentation ``d`` with ``force_n = k a Σ max(0, d - h_i)`` (Winkler gel, see
+    :class:`GelSightSpec`), capped at ``spec.max_indentation_m``.
+
+    ``F(d)`` is piecewise linear and increasing: with the heights sorted, on the piece
+    where the ``j`` lowest lines touch, ``F = k a (j d - Σ_{i<j} h_i)``.
+    """
+    cap = spec.max_indentation_m
+    hs = np.sort(h[h < cap], axis=None)
+    if hs.size == 0:
+        return cap
+    c = force_n / (spec.gel_stiffness_n_per_m3 * (spec.mm_per_pixel * 1e-3) ** 2)
+    j = np.arange(1, hs.size + 1)
+    d = (c + np.cumsum(hs)) / j  # the d of each piece, valid where h_{j-1} <= d <= h_j
+    upper = np.append(hs[1:], np.inf)
+    ok = np.flatnonzero(d <= upper)
+    return float(min(d[ok[0]], cap)) if ok.size else cap
 
 
 @cache

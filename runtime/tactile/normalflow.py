@@ -37,6 +37,26 @@ The depth translation is then the mean depth discrepancy over the shared patch,
 Tracking is lost when fewer than ``max(min_shared_pixels, min_shared_fraction * N)``
 samples (``N`` = reference samples) remain shared, e.g. when the object slid off the pad
 or contact was lost.
+
+Quality check (the reference NormalFlow rejects a fit whose shared curvature ratio is
+below 0.3 or whose curvature cosine similarity is below 0.85). A converged fit is
+rejected when
+
+* the shared curvature ratio ``Σ_shared |κ(u)| / Σ |κ(u)|`` (``κ`` the reference's
+  normal Laplacian at the samples, precomputed) is below ``min_shared_curvature`` (0.3,
+  the reference's threshold): the fit moved most of the relief off the contact; or
+* the fit does not explain the target: its mean squared normal residual exceeds both
+  ``max_noise_ratio`` times the residual a correct fit leaves (``6 σ²``: the normal noise
+  of reference and target, ``σ`` estimated from the reference frame's flat gel, or its
+  high-pass part when the contact fills the image) and ``max_unexplained`` (0.15, i.e.
+  85 % explained, as the reference's similarity threshold) of the variance of the
+  reference normals over the shared samples.
+
+Calibrated on rendered frames (normal noise 0.01; fluted bit, smooth rod, knurled,
+grained and plain box faces; ``tests/runtime/test_normalflow_quality.py``): correct fits
+leave 0.1-0.4 times the noise residual, converged wrong ones (unrelated contacts,
+motions beyond the basin) 10-50 times. Fits that appearance cannot tell apart (a shift
+by a knurl's period, the screw motion of a helix) pass, as they do in the reference.
 """
 
 from __future__ import annotations
@@ -69,6 +89,11 @@ class TrackResult:
         iterations: Gauss-Newton iterations run.
         shared_pixels: reference samples whose warp lies in the current contact.
         cost: mean squared normal residual over the shared samples at the solution.
+        rejected: the quality check says the fit does not explain the target (``ok`` is
+            then False and ``reason`` says why).
+        reason: why the result is not ok ("" when it is).
+        shared_curvature: shared curvature ratio of the fit (see the module docstring).
+        noise_ratio: the fit's residual over the residual a correct fit leaves.
     """
 
     T_ref_cur: SE3
@@ -77,6 +102,10 @@ class TrackResult:
     iterations: int
     shared_pixels: int
     cost: float
+    rejected: bool = False
+    reason: str = ""
+    shared_curvature: float = float("nan")
+    noise_ratio: float = float("nan")
 
 
 def _check_frame(
@@ -106,6 +135,26 @@ def _check_frame(
     if not np.isfinite(depth).all():
         raise ValueError("depth contains NaN or infinite values")
     return normal, depth, mask
+
+
+def _normal_noise_var(
+    N: np.ndarray, Ns: np.ndarray, mask: np.ndarray, interior: np.ndarray
+) -> float:
+    """Per-component variance of the normal noise in a frame.
+
+    Off the contact the gel is flat (true normal ``e_z``), so the in-plane components are
+    pure noise there. When the contact fills (almost) the whole image, the high-pass part
+    ``N - G_σ N`` of the contact interior is used instead (it slightly underestimates).
+    A floor of ``1e-6`` (0.001 noise) keeps noise-free frames meaningful.
+    """
+    free = ~mask
+    if free.sum() >= 1000:
+        sub = N[free][::7, :2]  # a subsample is plenty
+        var = float(np.mean(sub * sub))
+    else:
+        hp = (N - Ns)[interior][::7, :2]
+        var = float(np.mean(hp * hp)) if hp.size else 0.0
+    return max(var, 1e-6)
 
 
 def _erode(mask: np.ndarray, k: int) -> np.ndarray:
@@ -144,6 +193,10 @@ class NormalFlowTracker:
         seed: seed of the pixel sampling (deterministic estimates).
         grad_sigma_px: Gaussian smoothing (pixels) of the reference before its gradients
             are taken (noise robustness); the residuals use the unsmoothed maps.
+        min_shared_curvature: quality check, least shared curvature ratio.
+        max_noise_ratio: quality check, residual allowed over that of a correct fit.
+        max_unexplained: quality check, residual allowed relative to the variance of
+            the reference normals (either bound suffices to accept).
     """
 
     def __init__(
@@ -158,6 +211,9 @@ class NormalFlowTracker:
         erode_px: int = 5,
         damping: float = 1e-6,
         grad_sigma_px: float = 1.5,
+        min_shared_curvature: float = 0.3,
+        max_noise_ratio: float = 4.0,
+        max_unexplained: float = 0.15,
     ) -> None:
         if not np.isfinite(mm_per_pixel) or mm_per_pixel <= 0:
             raise ValueError(f"mm_per_pixel must be positive, got {mm_per_pixel!r}")
@@ -173,6 +229,9 @@ class NormalFlowTracker:
         self.erode_px = int(erode_px)
         self.damping = float(damping)
         self.grad_sigma_px = float(grad_sigma_px)
+        self.min_shared_curvature = float(min_shared_curvature)
+        self.max_noise_ratio = float(max_noise_ratio)
+        self.max_unexplained = float(max_unexplained)
         self._rng = np.random.default_rng(seed)
         self._shape: tuple[int, int] | None = None
 
@@ -233,6 +292,8 @@ class NormalFlowTracker:
         J[:, :, 2] = np.stack([-ny, nx, zero], axis=1) + qy * Gx - qx * Gy
         J[:, :, 3] = -Gx
         J[:, :, 4] = -Gy
+        self._curv = np.abs(lap[rows, cols]).sum(-1)  # |κ| per sample (quality check)
+        self._noise_var = _normal_noise_var(N, Ns, mask, interior)
         self._shape = (H, W)
         self._q = q
         self._n = n
@@ -347,4 +408,37 @@ class NormalFlowTracker:
         t[2] = float(np.mean(-d_obs_mm - p[shared, 2]))
         res = gather(nrm, idx, wts)[shared] @ R - n_ref[shared]
         cost = float(np.mean(np.einsum("nc,nc->n", res, res)))
-        return TrackResult(SE3(R, t * 1e-3), converged, False, it, m, cost)
+        T = SE3(R, t * 1e-3)
+        scr, noise_ratio, reason = self._quality(shared, cost)
+        rejected = bool(reason)
+        if not converged and not rejected:
+            reason = f"no convergence in {it} iterations"
+        return TrackResult(
+            T, converged and not rejected, False, it, m, cost, rejected, reason, scr, noise_ratio
+        )
+
+    def _quality(self, shared: np.ndarray, cost: float) -> tuple[float, float, str]:
+        """``(shared curvature ratio, noise ratio, reason)``; reason "" if the fit passes."""
+        total = float(self._curv.sum())
+        scr = float(self._curv[shared].sum()) / total if total > 0.0 else 1.0
+        noise_ratio = cost / (6.0 * self._noise_var)
+        if scr < self.min_shared_curvature:
+            return (
+                scr,
+                noise_ratio,
+                (f"shared curvature ratio {scr:.2f} < {self.min_shared_curvature:g}"),
+            )
+        if noise_ratio > self.max_noise_ratio:
+            nr = self._n[shared]
+            var = float(np.mean(np.sum((nr - nr.mean(axis=0)) ** 2, axis=1)))
+            if cost > self.max_unexplained * var:
+                return (
+                    scr,
+                    noise_ratio,
+                    (
+                        f"fit leaves {noise_ratio:.1f}x the noise residual and explains "
+                        f"{max(0.0, 1.0 - cost / var) * 100:.0f} % of the reference's normal "
+                        f"variation (< {(1.0 - self.max_unexplained) * 100:.0f} %)"
+                    ),
+                )
+        return scr, noise_ratio, ""

@@ -239,7 +239,8 @@ class Executor:
             tactile_now = use_tactile and self.reactive.due(now)
             if tactile_now:
                 est = self.reactive.update(now)
-                residual = Stamped(est.residual_tcp if est.ok else None, now)
+                # stamped with the frame's capture time: the staleness rule sees its age
+                residual = Stamped(est.residual_tcp if est.ok else None, est.t_s)
                 obs.slip_m, obs.slip_rad, obs.tactile_lost = (
                     est.slip_m,
                     est.slip_rad,

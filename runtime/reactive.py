@@ -99,7 +99,13 @@ class SimTactileSource:
 
 
 class TactileResidual:
-    """NormalFlow slip tracking and the residual that cancels it, at 25 Hz."""
+    """NormalFlow slip tracking and the residual that cancels it, at 25 Hz (inline).
+
+    :meth:`update` captures and processes a frame on the caller's thread;
+    :class:`costream_runtime.async_estimator.AsyncTactileResidual` runs :meth:`process`
+    on its own thread instead. ``unavailable`` says why no residual can run ("" while one
+    can): no contact at the reference, or a contact without trackable relief.
+    """
 
     def __init__(self, source: SimTactileSource) -> None:
         self.source = source
@@ -109,17 +115,32 @@ class TactileResidual:
         self.T_tcp_s: SE3 | None = None
         self.indentation_m = 0.0
         self.last: SlipEstimate | None = None
+        self.unavailable = ""
         self._init: SE3 | None = None
+        self._last_D = SE3.identity()  # the worker's own copy (process may run off-thread)
 
     def set_reference(self, t_s: float) -> bool:
-        """Take the current contact as the nominal in-hand pose. False if no contact."""
+        """Take the current contact as the nominal in-hand pose.
+
+        False (with the reason in ``unavailable``) when there is no contact to track or
+        the contact offers no trackable relief; the stage then runs without a residual.
+        """
         f = self.source.frame(t_s)
-        if not f.mask.any():
+        self.T_tcp_s = None
+        try:
+            if not f.mask.any():
+                raise ValueError("the pad does not touch the object")
+            self.tracker.set_reference(f.normal, f.depth, f.mask)
+        except ValueError as e:
+            self.unavailable = f"no tactile reference at t={t_s:.3f} s: {e}"
             return False
-        self.tracker.set_reference(f.normal, f.depth, f.mask)
+        self.unavailable = self.tracker.untrackable_reason
+        if self.unavailable:
+            return False
         self.indentation_m = f.indentation_m
         self.T_tcp_s = self.source.T_tcp_sensor()
         self._init = None
+        self._last_D = SE3.identity()
         self.next_t_s = t_s + self.period_s
         self.last = SlipEstimate(t_s, SE3.identity(), SE3.identity(), True, False)
         return True
@@ -128,22 +149,29 @@ class TactileResidual:
         return self.T_tcp_s is not None and t_s + 1e-9 >= self.next_t_s
 
     def update(self, t_s: float) -> SlipEstimate:
+        """Capture a frame now and process it (the inline estimator)."""
         assert self.T_tcp_s is not None
         self.next_t_s += self.period_s
-        f = self.source.frame(t_s)
-        if not f.mask.any():
-            est = SlipEstimate(
-                t_s, self.last.D if self.last else SE3.identity(), SE3.identity(), False, True
-            )
-            self.last = est
-            return est
-        r = self.tracker.estimate(f.normal, f.depth, f.mask, init=self._init)
-        if r.lost_track:
-            est = SlipEstimate(t_s, r.T_ref_cur, SE3.identity(), False, True)
-        else:
-            self._init = r.T_ref_cur
-            D = object_motion_from_contact(r.T_ref_cur, self.indentation_m)
-            dT = self.T_tcp_s @ D.inverse() @ self.T_tcp_s.inverse()
-            est = SlipEstimate(t_s, D, dT, r.ok, False)
+        est = self.process(self.source.capture(), t_s)
         self.last = est
         return est
+
+    def process(self, state: tuple[SE3, float], t_s: float) -> SlipEstimate:
+        """Render the captured world state and track it; reads no simulator data.
+
+        A fit the tracker rejects is reported (``ok`` False) but never warm-starts the
+        next one.
+        """
+        assert self.T_tcp_s is not None
+        f = self.source.draw(state, t_s)
+        if not f.mask.any():
+            return SlipEstimate(t_s, self._last_D, SE3.identity(), False, True)
+        r = self.tracker.estimate(f.normal, f.depth, f.mask, init=self._init)
+        if r.lost_track:
+            return SlipEstimate(t_s, r.T_ref_cur, SE3.identity(), False, True)
+        if not r.rejected:
+            self._init = r.T_ref_cur
+        D = object_motion_from_contact(r.T_ref_cur, self.indentation_m)
+        self._last_D = D
+        dT = self.T_tcp_s @ D.inverse() @ self.T_tcp_s.inverse()
+        return SlipEstimate(t_s, D, dT, r.ok, False)

@@ -171,6 +171,7 @@ class _SimHooks(Hooks):
 def run_plan_sim(
     plan: dict[str, Any], opts: RunOptions, echo: Callable[[str], None] = print
 ) -> dict[str, Any]:
+    from costream_runtime.async_estimator import AsyncTactileResidual
     from costream_runtime.reactive import SimTactileSource, TactileResidual, tactile_shape
     from costream_runtime.recorder import Recorder
     from costream_runtime.robot_model import RobotModel
@@ -187,7 +188,8 @@ def run_plan_sim(
     if held_ids and opts.ablate != "reactive":
         obj = next(o for o in plan["scene"]["objects"] if o["id"] in held_ids)
         shape = tactile_shape(backend, obj)
-        reactive = TactileResidual(SimTactileSource(backend, obj["id"], shape, opts.seed))
+        inner = TactileResidual(SimTactileSource(backend, obj["id"], shape, opts.seed))
+        reactive = AsyncTactileResidual(inner)  # its own thread, 60 ms modelled latency
     rec = Recorder()
     hooks = _SimHooks(backend, plan, opts, echo)
     hooks.record = WorldRecord(plan, backend)
@@ -213,8 +215,14 @@ def run_plan_sim(
             f"{', perturb ' + opts.perturb if opts.perturb else ''})"
         )
     wall0 = time.perf_counter()
-    result = ex.run()
+    try:
+        result = ex.run()
+    finally:
+        if reactive is not None:
+            reactive.close()
     wall = time.perf_counter() - wall0
+    if reactive is not None and reactive.unavailable:
+        echo(f"note: tactile residual off: {reactive.unavailable}")
     world = judge(plan, backend, hooks.record)
     sim_s = float(backend.read().t_s)
     summary = {
@@ -247,6 +255,11 @@ def run_plan_sim(
         "real_time_factor": round(sim_s / max(wall, 1e-9), 2),
         "control_tick": ex.tick_used,  # "compiled" (runtime/_tick.c) or "python"
     }
+    if reactive is not None:
+        summary["tactile_unavailable"] = reactive.unavailable
+        timing["tactile_latency_s"] = reactive.latency_s
+        timing["tactile_frames"] = len(reactive.compute_s)
+        timing["tactile_late_frames"] = reactive.late  # the tick waited for the worker
     if opts.out_dir is not None:
         rec.write(
             Path(opts.out_dir), [e.as_dict() for e in result.events], summary | {"timing": timing}

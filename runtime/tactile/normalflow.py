@@ -74,6 +74,10 @@ _CONV_ROT_RAD = 1e-4  # 0.006°, far below the 0.2° target
 _CONV_TRANS_MM = 1e-3  # 1 µm
 _MAX_STEP_ROT_RAD = 0.1
 _MAX_STEP_TRANS_MM = 1.0
+# Least number of contact pixels whose normal leans beyond the noise (see set_reference)
+# for the contact to be trackable: 0 on a flat face covering the gel, thousands with an
+# edge, a rod or any declared relief in view (rendered frames, noise 0.01).
+_MIN_RELIEF_PX = 100
 
 
 @dataclass(frozen=True)
@@ -245,6 +249,22 @@ class NormalFlowTracker:
         """Reference pixels in use (0 before :meth:`set_reference`)."""
         return 0 if self._shape is None else int(self._q.shape[0])
 
+    @property
+    def untrackable_reason(self) -> str:
+        """Why the reference offers nothing to track ("" if it does, or before a reference).
+
+        A contact whose normals are flat up to the noise (a smooth flat face covering the
+        gel) has no relief: in-plane slip and the turn about the pad normal leave the
+        image unchanged, so any estimate of them would be the starting guess.
+        """
+        if self._shape is None or self._relief_px >= _MIN_RELIEF_PX:
+            return ""
+        return (
+            "no trackable relief: the contact's normals are flat up to the sensor noise "
+            f"({self._relief_px} of {_MIN_RELIEF_PX} needed pixels lean beyond it: a smooth "
+            "flat face covering the gel), so in-plane slip is unobservable"
+        )
+
     def set_reference(self, normal: np.ndarray, depth: np.ndarray, mask: np.ndarray) -> None:
         """Set the nominal in-hand frame and precompute samples and Jacobians.
 
@@ -294,6 +314,13 @@ class NormalFlowTracker:
         J[:, :, 4] = -Gy
         self._curv = np.abs(lap[rows, cols]).sum(-1)  # |κ| per sample (quality check)
         self._noise_var = _normal_noise_var(N, Ns, mask, interior)
+        # Relief pixels: contact pixels whose smoothed normal leans away from the median
+        # contact normal by more than 6 noise sigmas (the smoothing leaves 1 / (4 π σ_px²)
+        # of the noise variance; a 2-D Gaussian exceeds 6 sigmas with p = 1.5e-8).
+        n_xy = Ns[interior][:, :2]
+        sd = np.sqrt(self._noise_var / (4.0 * np.pi * max(self.grad_sigma_px, 0.5) ** 2))
+        lean = np.linalg.norm(n_xy - np.median(n_xy, axis=0), axis=1)
+        self._relief_px = int(np.count_nonzero(lean > 6.0 * sd))
         self._shape = (H, W)
         self._q = q
         self._n = n

@@ -54,7 +54,7 @@ def _run(latency_s: float, until_s: float = 0.3):
     assert est.set_reference(0.0)
     seen, fallbacks, residual = [], [], None
     try:
-        for k in range(int(round(until_s * 1000)) + 1):
+        for k in range(round(until_s * 1000) + 1):
             now = k * 1e-3
             world.t_s = now  # the world moves on whatever the estimator is doing
             if est.due(now):

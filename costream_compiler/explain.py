@@ -60,10 +60,28 @@ def stage_summaries(plan: dict[str, Any]) -> list[dict[str, Any]]:
                 "guards": s["guards"],
                 "recovery": s["recovery"],
                 "composition": s["composition"],
+                # why no tactile residual can run on the held part ("" if it can)
+                "tactile_residual_blocked": _tactile_blocked(plan, s),
                 "gripper": s["gripper"],
             }
         )
     return out
+
+
+def _tactile_blocked(plan: dict[str, Any], s: dict[str, Any]) -> str:
+    """Why the stage's residual cannot run on its held part ("" if it can or has none)."""
+    from costream_compiler.se3 import SE3
+    from costream_compiler.tactile_observability import untrackable_reason
+
+    held = s.get("held_object")
+    if not held or not any(s["composition"]["residual_axes"]):
+        return ""
+    obj = next((o for o in plan["scene"]["objects"] if o["id"] == held["id"]), None)
+    if obj is None:
+        return ""
+    return untrackable_reason(
+        obj["geometry"], obj.get("surface"), SE3.from_dict(held["T_obj_tcp"])
+    )
 
 
 def explain_plan(plan: dict[str, Any]) -> str:
@@ -103,10 +121,16 @@ def explain_plan(plan: dict[str, Any]) -> str:
             f"admittance on {_axes(c['admittance_axes'])}"
         )
         comp = s["composition"]
+        blocked = _tactile_blocked(plan, s)
+        residual = (
+            f"residual on {_axes(comp['residual_axes'])} within "
+            f"{b['residual_translation_m'] * 1000:.1f} mm / "
+            f"{math.degrees(b['residual_rotation_rad']):.1f} deg"
+            if not blocked
+            else f"no tactile residual can run ({blocked})"
+        )
         lines.append(
-            f"    composition: {comp['frame']} frame; residual on {_axes(comp['residual_axes'])}"
-            f" within {b['residual_translation_m'] * 1000:.1f} mm / "
-            f"{math.degrees(b['residual_rotation_rad']):.1f} deg; fallback: anchor "
+            f"    composition: {comp['frame']} frame; {residual}; fallback: anchor "
             f"{comp['fallback']['anchor']}, motion {comp['fallback']['motion']}, residual "
             f"{comp['fallback']['residual']}"
         )

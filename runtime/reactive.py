@@ -171,7 +171,10 @@ class TactileResidual:
             return SlipEstimate(t_s, r.T_ref_cur, SE3.identity(), False, True)
         if not r.rejected:
             self._init = r.T_ref_cur
-        D = object_motion_from_contact(r.T_ref_cur, self.indentation_m)
+        # Along the pad normal the part cannot slip (the finger is there): a change of
+        # t_z is the gel compressing as the grip and contact forces change, not motion.
+        T_contact = SE3(r.T_ref_cur.rotation, r.T_ref_cur.translation * [1.0, 1.0, 0.0])
+        D = object_motion_from_contact(T_contact, self.indentation_m)
         self._last_D = D
         dT = self.T_tcp_s @ D.inverse() @ self.T_tcp_s.inverse()
         return SlipEstimate(t_s, D, dT, r.ok, False)

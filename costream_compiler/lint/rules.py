@@ -222,6 +222,18 @@ RULES: dict[str, Rule] = {
             "profile whose stiffness on the force axis can exert the target (e.g. "
             "`force_press`), or a lower target.",
         ),
+        Rule(
+            "CS112",
+            "untrackable-tactile-surface",
+            "warning",
+            "a stage asks for a tactile residual on a part the sensor cannot track",
+            "The tactile residual tracks in-hand slip on the GelSight's image, which must show "
+            "something that moves with the part: declared `surface` relief or an edge of the "
+            "part. Held this way, the pad presses a smooth flat face that covers the whole gel "
+            "window, so in-plane slip is unobservable and the runtime runs the stage without "
+            "a residual. Declare the face's relief (`surface: {relief: knurl, ...}`), grasp "
+            "the part nearer an edge, or give the residual axes to another behavior.",
+        ),
     ]
 }
 
@@ -560,4 +572,37 @@ def check_residual_bounds(ctx: LintContext) -> Iterator[Finding]:
                 k,
                 "composition",
                 "residual_bounds",
+            )
+
+
+@_check
+def check_tactile_observability(ctx: LintContext) -> Iterator[Finding]:
+    """CS112: residual axes on a held part whose declared surface cannot be tracked."""
+    from costream_compiler.tactile_observability import untrackable_reason
+
+    lt = ctx.lt
+    objects = {o.id: o for o in lt.task.scene.objects}
+    held, grasp = lt.task.scene.robot.held_object, None
+    for k, st in enumerate(lt.task.stages):
+        if st.gripper == "close" or st.kind == "grasp":  # type: ignore[attr-defined]
+            obj_id, _, part = (st.target or "").partition(".")  # type: ignore[attr-defined]
+            held, grasp = (obj_id or held), (part or None)
+        elif st.gripper == "open":
+            held = grasp = None
+        residual = expand_axes(st.composition.ownership.residual)
+        obj = objects.get(held or "")
+        if not residual or obj is None or not obj.grasps:
+            continue
+        g = next((g for g in obj.grasps if g.id == grasp), obj.grasps[0])
+        surface = obj.surface.model_dump() if obj.surface is not None else None
+        reason = untrackable_reason(obj.geometry.model_dump(), surface, g.pose.to_se3())
+        if reason:
+            yield ctx.finding(
+                "CS112",
+                f"tactile residual on {', '.join(residual)} cannot run on '{obj.id}' held by "
+                f"'{g.id}': {reason}",
+                k,
+                "composition",
+                "ownership",
+                "residual",
             )

@@ -23,7 +23,9 @@ scene:
       mass: 0.35
       geometry_source: {kind: template, pose_sigma_m: 0.002, pose_sigma_deg: 1.5}
       grasps:
-        - {id: top_edge, pose: {pos: [0, 0, 0.02], rpy_deg: [180, 0, 0]}}
+        # TCP 5 mm below the top edge: the edge lies inside the gel window (15.2 mm tall),
+        # so the tactile residual sees the card turn in the grasp (lint CS112).
+        - {id: top_edge, pose: {pos: [0, 0, 0.025], rpy_deg: [180, 0, 0]}}
       affordances:
         - {id: connector, type: edge, pose: {pos: [0, 0, -0.03], rpy_deg: [180, 0, 90]},
            length: 0.09}

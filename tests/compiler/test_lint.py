@@ -172,6 +172,16 @@ def _bounds_mismatch(t: dict, fail: bool) -> None:
     _stage(t, "insert")["composition"]["residual_bounds"] = "none" if fail else "medium"
 
 
+def _untrackable(t: dict, fail: bool, scene: dict) -> None:
+    # The bit becomes a 40 mm square bar: a smooth face covers the gel window; a knurled
+    # one can be tracked.
+    bit = next(o for o in scene["objects"] if o["id"] == "drill_bit")
+    bit["geometry"] = {"type": "box", "size": [0.04, 0.04, 0.07]}
+    bit["surface"] = (
+        {"relief": "smooth"} if fail else {"relief": "knurl", "amplitude_mm": 0.15, "period_mm": 1}
+    )
+
+
 CASES: list[tuple[str, str, Callable[..., None], bool]] = [
     ("CS101", "unknown", _unknown_frame, False),
     ("CS101", "tool-not-held", _tool_not_held, False),
@@ -189,6 +199,7 @@ CASES: list[tuple[str, str, Callable[..., None], bool]] = [
     ("CS109", "unwatched", _unwatched, False),
     ("CS110", "mismatch", _bounds_mismatch, False),
     ("CS111", "unreachable-force", _unreachable_force, False),
+    ("CS112", "untrackable-surface", _untrackable, True),
 ]
 
 

@@ -78,6 +78,10 @@ _MAX_STEP_TRANS_MM = 1.0
 # for the contact to be trackable: 0 on a flat face covering the gel, thousands with an
 # edge, a rod or any declared relief in view (rendered frames, noise 0.01).
 _MIN_RELIEF_PX = 100
+# Least eigenvalue of the mean JᵀJ (motions in mm) of an observable direction: ~3e-4 along
+# a straight edge or a smooth rod's axis (the noise floor), >= 3e-3 for any direction a
+# relief or an edge pins (rendered frames, noise 0.01).
+_MIN_OBSERVABLE_EIG = 2e-3
 
 
 @dataclass(frozen=True)
@@ -327,6 +331,32 @@ class NormalFlowTracker:
         self._J = J
         self._JtJ = np.einsum("ncj,nck->njk", J, J)
         self._lost_below = max(self.min_shared_pixels, self.min_shared_fraction * q.shape[0])
+        self._observable_basis(q)
+
+    def _observable_basis(self, q: np.ndarray) -> None:
+        """Directions of ``ξ = (ω, v_x, v_y)`` the reference can see, for the solver.
+
+        The eigenvectors of the mean ``JᵀJ`` over the samples, with the rotations scaled
+        by the patch's RMS radius ``ρ`` (mm) so all five are motions in mm: one whose
+        eigenvalue is below ``_MIN_OBSERVABLE_EIG`` (a normal change per mm at the noise
+        floor) cannot be told from noise — along a straight edge or a smooth rod's axis —
+        and Gauss-Newton steps are kept out of it, so the estimate does not random-walk
+        there. ``self._P`` (5 x k, None when all are observable) spans the rest.
+        """
+        rho = max(float(np.sqrt(np.mean(q[:, 0] ** 2 + q[:, 1] ** 2))), self.mm_per_pixel)
+        S = np.diag([rho, rho, rho, 1.0, 1.0])
+        A = S @ self._JtJ.mean(axis=0) @ S
+        ev, V = np.linalg.eigh(A)
+        keep = ev >= _MIN_OBSERVABLE_EIG
+        self._unobservable = [V[:, i] for i in np.flatnonzero(~keep)]
+        # In the unscaled parameters: ξ = S ξ_s, and a subspace of ξ_s maps by S.
+        self._P = None if keep.all() else np.linalg.qr(S @ V[:, keep])[0]
+
+    @property
+    def unobservable_directions(self) -> list[str]:
+        """Named unobservable motions of the reference (dominant component of each)."""
+        names = ["rx", "ry", "rz", "x", "y"]
+        return [names[int(np.argmax(np.abs(v)))] for v in getattr(self, "_unobservable", [])]
 
     # ---- tracking -----------------------------------------------------------------------
     def estimate(
@@ -409,7 +439,11 @@ class NormalFlowTracker:
             if cost_k < best[0]:
                 best = (cost_k, R, t)
             A[np.diag_indices(5)] += self.damping * np.trace(A) / 5.0 + 1e-12
-            xi = np.linalg.solve(A, g)
+            if self._P is None:
+                xi = np.linalg.solve(A, g)
+            else:  # Gauss-Newton restricted to the observable directions
+                P = self._P
+                xi = P @ np.linalg.solve(P.T @ A @ P, P.T @ g)
             w, vxy = xi[:3], xi[3:]
             nw, nv = float(np.linalg.norm(w)), float(np.linalg.norm(vxy))
             if nw > _MAX_STEP_ROT_RAD:

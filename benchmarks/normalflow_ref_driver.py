@@ -50,7 +50,7 @@ def main() -> None:
         try:
             tar = Frame(G[j], H[j], C[j])
             T = normalflow(
-                ref.N, ref.C, ref.H, ref.L, tar.N, tar.C, tar.H, tar.L, init[k].copy(), ppmm
+                ref.N, ref.C, ref.H, ref.L, tar.N, tar.C, tar.H, tar.L, init[k].astype(np.float32), ppmm
             )
             out[k] = T
         except LoseTrackError:

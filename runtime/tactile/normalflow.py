@@ -220,7 +220,7 @@ class NormalFlowTracker:
         damping: float = 1e-6,
         grad_sigma_px: float = 1.5,
         min_shared_curvature: float = 0.3,
-        max_noise_ratio: float = 4.0,
+        max_noise_ratio: float = 1.0,
         max_unexplained: float = 0.15,
     ) -> None:
         if not np.isfinite(mm_per_pixel) or mm_per_pixel <= 0:

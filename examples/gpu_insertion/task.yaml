@@ -90,7 +90,7 @@ stages:
       - {on: timeout, action: safe_stop}
     composition:
       ownership: {residual: [lateral, roll, pitch], force: [lateral, roll, pitch]}
-      residual_bounds: tight
+      residual_bounds: loose  # room to cancel a 10 deg turn in the grasp
   - name: release
     kind: release
     objective: {relation: release}

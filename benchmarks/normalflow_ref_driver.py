@@ -49,9 +49,8 @@ def main() -> None:
         t0 = time.perf_counter()
         try:
             tar = Frame(G[j], H[j], C[j])
-            T = normalflow(
-                ref.N, ref.C, ref.H, ref.L, tar.N, tar.C, tar.H, tar.L, init[k].astype(np.float32), ppmm
-            )
+            T0 = init[k].astype(np.float32)  # float64 breaks its cv2.remap maps
+            T = normalflow(ref.N, ref.C, ref.H, ref.L, tar.N, tar.C, tar.H, tar.L, T0, ppmm)
             out[k] = T
         except LoseTrackError:
             pass

@@ -79,9 +79,7 @@ def _tactile_blocked(plan: dict[str, Any], s: dict[str, Any]) -> str:
     obj = next((o for o in plan["scene"]["objects"] if o["id"] == held["id"]), None)
     if obj is None:
         return ""
-    return untrackable_reason(
-        obj["geometry"], obj.get("surface"), SE3.from_dict(held["T_obj_tcp"])
-    )
+    return untrackable_reason(obj["geometry"], obj.get("surface"), SE3.from_dict(held["T_obj_tcp"]))
 
 
 def explain_plan(plan: dict[str, Any]) -> str:

@@ -187,9 +187,13 @@ def run_plan_sim(
     held_ids = {s["held_object"]["id"] for s in plan["stages"] if s["held_object"]}
     if held_ids and opts.ablate != "reactive":
         obj = next(o for o in plan["scene"]["objects"] if o["id"] in held_ids)
-        shape = tactile_shape(backend, obj)
-        inner = TactileResidual(SimTactileSource(backend, obj["id"], shape, opts.seed))
-        reactive = AsyncTactileResidual(inner)  # its own thread, 60 ms modelled latency
+        try:
+            shape = tactile_shape(backend, obj)
+        except ValueError as e:  # a geom or relief the simulated sensor cannot draw
+            echo(f"warning: no tactile residual for '{obj['id']}': {e}")
+        else:
+            inner = TactileResidual(SimTactileSource(backend, obj["id"], shape, opts.seed))
+            reactive = AsyncTactileResidual(inner)  # its own thread, 60 ms modelled latency
     rec = Recorder()
     hooks = _SimHooks(backend, plan, opts, echo)
     hooks.record = WorldRecord(plan, backend)

@@ -8,9 +8,12 @@ step. Ticks on which a 25 Hz tactile frame arrives also render the simulated Gel
 
 The compiled tick (``runtime/_tick.c``) runs ``--runs`` times (>= 10^5 ticks by default);
 the Python reference tick runs ``--baseline-runs`` times in the same process, as the
-baseline. Targets: median <= 50 us, p99.9 <= 300 us; real-time factor >= 10x.
+baseline. ``--async-runs`` more compiled runs use the asynchronous tactile estimator
+(render + NormalFlow on a worker thread, as ``costream run`` does); its real-time factor
+is printed beside the inline one. Targets: median <= 50 us, p99.9 <= 300 us; real-time
+factor >= 10x (inline), >= 15x (asynchronous).
 
-    python benchmarks/bench_control_tick.py [--runs 6] [--baseline-runs 2]
+    python benchmarks/bench_control_tick.py [--runs 6] [--baseline-runs 2] [--async-runs 2]
 """
 
 from __future__ import annotations
@@ -33,7 +36,7 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 
-def _runs(plan, kind: str, runs: int, first_seed: int):
+def _runs(plan, kind: str, runs: int, first_seed: int, estimator: str = "inline"):
     from costream_runtime.executor import Executor
     from costream_runtime.reactive import SimTactileSource, TactileResidual, tactile_shape
     from costream_runtime.recorder import Recorder
@@ -46,11 +49,17 @@ def _runs(plan, kind: str, runs: int, first_seed: int):
         bit = next(o for o in plan["scene"]["objects"] if o["id"] == "drill_bit")
         shape = tactile_shape(backend, bit)
         reactive = TactileResidual(SimTactileSource(backend, "drill_bit", shape, seed))
+        if estimator == "async":  # as `costream run` does: its own thread, 60 ms latency
+            from costream_runtime.async_estimator import AsyncTactileResidual
+
+            reactive = AsyncTactileResidual(reactive)
         ex = Executor(plan, backend, RobotModel.load(), Recorder(), reactive=reactive, tick=kind)
         ex.tick_ns = []
         t0 = time.perf_counter()
         res = ex.run()
         wall = time.perf_counter() - t0
+        if estimator == "async":
+            reactive.close()
         sim_s = backend.read().t_s
         rtfs.append(sim_s / wall)
         ticks.extend(ex.tick_ns)
@@ -78,6 +87,10 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", type=int, default=6, help="compiled-tick runs (19 k ticks each)")
     ap.add_argument("--baseline-runs", type=int, default=2, help="Python reference runs")
+    ap.add_argument(
+        "--async-runs", type=int, default=2,
+        help="compiled-tick runs with the asynchronous tactile estimator (the others: inline)",
+    )  # fmt: skip
     args = ap.parse_args()
     from costream_compiler.compiler import compile_task
     from costream_runtime.tick import compiled_available
@@ -87,6 +100,7 @@ def main() -> None:
     plan = compile_task(REPO / "examples" / "drill_insertion" / "task.yaml")
     fast = _runs(plan, "compiled", args.runs, 0)
     base = _runs(plan, "python", args.baseline_runs, 0) if args.baseline_runs else None
+    asyn = _runs(plan, "compiled", args.async_runs, 0, "async") if args.async_runs else None
     for name, r in (("compiled", fast), ("python", base)):
         if r is None:
             continue
@@ -106,6 +120,12 @@ def main() -> None:
             f" python_tick_us_median={base['median']:.1f} python_tick_us_p999={base['p999']:.1f}"
             f" python_realtime_factor={base['rtf']:.2f} tick_speedup={speedup:.1f}"
         )
+    if asyn is not None:
+        print(
+            f"asynchronous tactile estimator (compiled tick, same seeds): real-time factor "
+            f"median {asyn['rtf']:.2f}x vs {fast['rtf']:.2f}x inline (target >= 15x)"
+        )
+        extra += f" async_realtime_factor={asyn['rtf']:.2f}"
     print(
         f"RESULT tick_us_median={fast['median']:.1f} tick_us_p999={fast['p999']:.1f} "
         f"ticks={fast['n']} tactile_tick_ms_median={fast['tactile_ms']:.2f} "

@@ -234,6 +234,16 @@ RULES: dict[str, Rule] = {
             "a residual. Declare the face's relief (`surface: {relief: knurl, ...}`), grasp "
             "the part nearer an edge, or give the residual axes to another behavior.",
         ),
+        Rule(
+            "CS113",
+            "unresolvable-surface-relief",
+            "warning",
+            "a declared surface relief is finer than the tactile sensor resolves",
+            "The GelSight Mini samples the gel every 0.0634 mm and its elastomer blurs "
+            "detail over ~0.1 mm, so a relief whose period is under 0.5 mm (8 pixels) or "
+            "whose depth is under 0.005 mm reaches the image as noise: the part is, for "
+            "tracking, smooth. Declare the relief as measured, or `relief: smooth`.",
+        ),
     ]
 }
 
@@ -606,3 +616,29 @@ def check_tactile_observability(ctx: LintContext) -> Iterator[Finding]:
                 "ownership",
                 "residual",
             )
+
+
+#: The finest relief the GelSight Mini resolves (CS113): 8 pixels of 0.0634 mm, 5 um deep.
+MIN_RELIEF_PERIOD_MM = 0.5
+MIN_RELIEF_AMPLITUDE_MM = 0.005
+
+
+@_check
+def check_surface_relief(ctx: LintContext) -> Iterator[Finding]:
+    """CS113: declared relief below the sensor's resolution."""
+    for i, o in enumerate(ctx.lt.task.scene.objects):
+        srf = o.surface
+        if srf is None or srf.relief == "smooth":
+            continue
+        for field_, value, least in (
+            ("period_mm", srf.period_mm, MIN_RELIEF_PERIOD_MM),
+            ("amplitude_mm", srf.amplitude_mm, MIN_RELIEF_AMPLITUDE_MM),
+        ):
+            if value is not None and value < least:
+                yield ctx.finding(
+                    "CS113",
+                    f"object '{o.id}': {srf.relief} {field_} {value:g} is below the "
+                    f"{least:g} mm the tactile sensor resolves; it will track as smooth",
+                    None,
+                    loc=ctx.lt.scene_location("objects", i, "surface", field_),
+                )

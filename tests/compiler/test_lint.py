@@ -182,6 +182,11 @@ def _untrackable(t: dict, fail: bool, scene: dict) -> None:
     )
 
 
+def _fine_relief(t: dict, fail: bool, scene: dict) -> None:
+    bit = next(o for o in scene["objects"] if o["id"] == "drill_bit")
+    bit["surface"]["period_mm"] = 0.2 if fail else 45
+
+
 CASES: list[tuple[str, str, Callable[..., None], bool]] = [
     ("CS101", "unknown", _unknown_frame, False),
     ("CS101", "tool-not-held", _tool_not_held, False),
@@ -200,6 +205,7 @@ CASES: list[tuple[str, str, Callable[..., None], bool]] = [
     ("CS110", "mismatch", _bounds_mismatch, False),
     ("CS111", "unreachable-force", _unreachable_force, False),
     ("CS112", "untrackable-surface", _untrackable, True),
+    ("CS113", "fine-relief", _fine_relief, True),
 ]
 
 

@@ -72,10 +72,26 @@ def stage_summaries(plan: Plan | dict[str, Any]) -> list[dict[str, Any]]:
                 "guards": s["guards"],
                 "recovery": s["recovery"],
                 "composition": s["composition"],
+                # why no tactile residual can run on the held part ("" if it can)
+                "tactile_residual_blocked": _tactile_blocked(plan, s),
                 "gripper": s["gripper"],
             }
         )
     return out
+
+
+def _tactile_blocked(plan: dict[str, Any], s: dict[str, Any]) -> str:
+    """Why the stage's residual cannot run on its held part ("" if it can or has none)."""
+    from costream_compiler.tactile_observability import untrackable_reason
+    from costream_plan.se3 import SE3
+
+    held = s.get("held_object")
+    if not held or not s["composition"]["owned"]["residual"]:
+        return ""
+    obj = next((o for o in plan["scene"]["objects"] if o["id"] == held["id"]), None)
+    if obj is None:
+        return ""
+    return untrackable_reason(obj["geometry"], obj.get("surface"), SE3.from_dict(held["T_obj_tcp"]))
 
 
 def explain_plan(plan: Plan | dict[str, Any]) -> str:
@@ -116,11 +132,17 @@ def explain_plan(plan: Plan | dict[str, Any]) -> str:
             f"admittance on {_axes(_admittance_axes(s))}"
         )
         comp = s["composition"]
+        blocked = _tactile_blocked(plan, s)
+        residual = (
+            f"motion on {_axes(comp['owned']['motion'])}; "
+            f"residual on {_axes(comp['owned']['residual'])} within "
+            f"{b['residual_translation_m'] * 1000:.1f} mm / "
+            f"{math.degrees(b['residual_rotation_rad']):.1f} deg"
+            if not blocked
+            else f"no tactile residual can run ({blocked})"
+        )
         lines.append(
-            f"    composition: {comp['frame']} frame; motion on {_axes(comp['owned']['motion'])}; "
-            f"residual on {_axes(comp['owned']['residual'])}"
-            f" within {b['residual_translation_m'] * 1000:.1f} mm / "
-            f"{math.degrees(b['residual_rotation_rad']):.1f} deg; fallback: anchor "
+            f"    composition: {comp['frame']} frame; {residual}; fallback: anchor "
             f"{comp['fallback']['anchor']}, motion {comp['fallback']['motion']}, residual "
             f"{comp['fallback']['residual']}"
         )

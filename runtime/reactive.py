@@ -22,16 +22,14 @@ import numpy as np
 
 from costream_plan.se3 import SE3
 from costream_runtime.tactile import (
-    CylinderShape,
-    HelicalFlutes,
     NormalFlowTracker,
     TactileFrame,
     object_motion_from_contact,
     render,
 )
+from costream_runtime.tactile.surface import texture_from_surface
 
 TACTILE_RATE_HZ = 25.0
-INDENTATION_M = 0.0008  # gel indentation under a 60-70 N grasp
 
 
 @dataclass(frozen=True)
@@ -51,35 +49,47 @@ class SlipEstimate:
         return float(np.linalg.norm(self.D.log()[3:]))
 
 
-def shape_for(obj: dict[str, Any]) -> CylinderShape | None:
-    """The tactile shape of a held object (drill bits carry flutes with a run-out)."""
-    g = obj["geometry"]
-    if g["type"] != "cylinder":
-        return None
-    runout = g["height"] * 0.5 * 0.3  # flutes end 30% of the half-length above the centre
-    return CylinderShape(g["radius"], g["height"], texture=HelicalFlutes(runout_z_m=runout))
+def tactile_shape(backend: Any, obj: dict[str, Any]) -> Any:
+    """The held object's shape as the simulated GelSight sees it.
+
+    Its geometry is the simulated world's (every geom of the object's body, at its pose
+    in the body frame); its relief is exactly the plan's ``surface`` entry (absent:
+    smooth). Nothing depends on the object's class or name.
+
+    Raises:
+        ValueError: on a geom type or relief the renderer cannot draw.
+    """
+    texture = texture_from_surface(obj.get("surface"), f"scene.objects[{obj['id']!r}].surface")
+    return backend.tactile_shape(obj["id"], texture)
 
 
 class SimTactileSource:
-    """Renders GelSight Mini frames from the simulated contact (sim-only)."""
+    """Renders GelSight Mini frames from the simulated contact (sim-only).
+
+    The object lies at its true pose in the pad frame and is pressed into the gel by the
+    gripper's true squeeze force (the indentation follows from the gel model).
+    """
 
     def __init__(
-        self, backend: Any, object_id: str, shape: CylinderShape, seed: int, noise_std: float = 0.01
+        self, backend: Any, object_id: str, shape: Any, seed: int, noise_std: float = 0.01
     ) -> None:
         self.backend, self.object_id, self.shape = backend, object_id, shape
         self.rng = np.random.default_rng(seed + 7919)
         self.noise_std = noise_std
 
-    def frame(self, t_s: float) -> TactileFrame:
-        T = self.backend.true_T_pad_object(self.object_id)
+    def capture(self) -> tuple[SE3, float]:
+        """The world state a frame is drawn from: ``(T_pad_obj, grip_force_n)``."""
+        return self.backend.true_T_pad_object(self.object_id), self.backend.true_grip_force_n()
+
+    def draw(self, state: tuple[SE3, float], t_s: float) -> TactileFrame:
+        """Render the frame of a captured state (touches no simulator data)."""
+        T, force_n = state
         return render(
-            self.shape,
-            T,
-            indentation_m=INDENTATION_M,
-            noise_std=self.noise_std,
-            rng=self.rng,
-            t_s=t_s,
+            self.shape, T, grip_force_n=force_n, noise_std=self.noise_std, rng=self.rng, t_s=t_s
         )
+
+    def frame(self, t_s: float) -> TactileFrame:
+        return self.draw(self.capture(), t_s)
 
     def T_tcp_sensor(self) -> SE3:
         """Sensor (pad) pose in the TCP frame: robot kinematics at the current width."""
@@ -89,7 +99,13 @@ class SimTactileSource:
 
 
 class TactileResidual:
-    """NormalFlow slip tracking and the residual that cancels it, at 25 Hz."""
+    """NormalFlow slip tracking and the residual that cancels it, at 25 Hz (inline).
+
+    :meth:`update` captures and processes a frame on the caller's thread;
+    :class:`costream_runtime.async_estimator.AsyncTactileResidual` runs :meth:`process`
+    on its own thread instead. ``unavailable`` says why no residual can run ("" while one
+    can): no contact at the reference, or a contact without trackable relief.
+    """
 
     def __init__(self, source: SimTactileSource) -> None:
         self.source = source
@@ -97,17 +113,34 @@ class TactileResidual:
         self.period_s = 1.0 / TACTILE_RATE_HZ
         self.next_t_s = 0.0
         self.T_tcp_s: SE3 | None = None
+        self.indentation_m = 0.0
         self.last: SlipEstimate | None = None
+        self.unavailable = ""
         self._init: SE3 | None = None
+        self._last_D = SE3.identity()  # the worker's own copy (process may run off-thread)
 
     def set_reference(self, t_s: float) -> bool:
-        """Take the current contact as the nominal in-hand pose. False if no contact."""
+        """Take the current contact as the nominal in-hand pose.
+
+        False (with the reason in ``unavailable``) when there is no contact to track or
+        the contact offers no trackable relief; the stage then runs without a residual.
+        """
         f = self.source.frame(t_s)
-        if not f.mask.any():
+        self.T_tcp_s = None
+        try:
+            if not f.mask.any():
+                raise ValueError("the pad does not touch the object")
+            self.tracker.set_reference(f.normal, f.depth, f.mask)
+        except ValueError as e:
+            self.unavailable = f"no tactile reference at t={t_s:.3f} s: {e}"
             return False
-        self.tracker.set_reference(f.normal, f.depth, f.mask)
+        self.unavailable = self.tracker.untrackable_reason
+        if self.unavailable:
+            return False
+        self.indentation_m = f.indentation_m
         self.T_tcp_s = self.source.T_tcp_sensor()
         self._init = None
+        self._last_D = SE3.identity()
         self.next_t_s = t_s + self.period_s
         self.last = SlipEstimate(t_s, SE3.identity(), SE3.identity(), True, False)
         return True
@@ -116,22 +149,32 @@ class TactileResidual:
         return self.T_tcp_s is not None and t_s + 1e-9 >= self.next_t_s
 
     def update(self, t_s: float) -> SlipEstimate:
+        """Capture a frame now and process it (the inline estimator)."""
         assert self.T_tcp_s is not None
         self.next_t_s += self.period_s
-        f = self.source.frame(t_s)
-        if not f.mask.any():
-            est = SlipEstimate(
-                t_s, self.last.D if self.last else SE3.identity(), SE3.identity(), False, True
-            )
-            self.last = est
-            return est
-        r = self.tracker.estimate(f.normal, f.depth, f.mask, init=self._init)
-        if r.lost_track:
-            est = SlipEstimate(t_s, r.T_ref_cur, SE3.identity(), False, True)
-        else:
-            self._init = r.T_ref_cur
-            D = object_motion_from_contact(r.T_ref_cur, INDENTATION_M)
-            dT = self.T_tcp_s @ D.inverse() @ self.T_tcp_s.inverse()
-            est = SlipEstimate(t_s, D, dT, r.ok, False)
+        est = self.process(self.source.capture(), t_s)
         self.last = est
         return est
+
+    def process(self, state: tuple[SE3, float], t_s: float) -> SlipEstimate:
+        """Render the captured world state and track it; reads no simulator data.
+
+        A fit the tracker rejects is reported (``ok`` False) but never warm-starts the
+        next one.
+        """
+        assert self.T_tcp_s is not None
+        f = self.source.draw(state, t_s)
+        if not f.mask.any():
+            return SlipEstimate(t_s, self._last_D, SE3.identity(), False, True)
+        r = self.tracker.estimate(f.normal, f.depth, f.mask, init=self._init)
+        if r.lost_track:
+            return SlipEstimate(t_s, r.T_ref_cur, SE3.identity(), False, True)
+        if not r.rejected:
+            self._init = r.T_ref_cur
+        # Along the pad normal the part cannot slip (the finger is there): a change of
+        # t_z is the gel compressing as the grip and contact forces change, not motion.
+        T_contact = SE3(r.T_ref_cur.rotation, r.T_ref_cur.translation * [1.0, 1.0, 0.0])
+        D = object_motion_from_contact(T_contact, self.indentation_m)
+        self._last_D = D
+        dT = self.T_tcp_s @ D.inverse() @ self.T_tcp_s.inverse()
+        return SlipEstimate(t_s, D, dT, r.ok, False)

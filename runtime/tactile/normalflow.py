@@ -37,6 +37,26 @@ The depth translation is then the mean depth discrepancy over the shared patch,
 Tracking is lost when fewer than ``max(min_shared_pixels, min_shared_fraction * N)``
 samples (``N`` = reference samples) remain shared, e.g. when the object slid off the pad
 or contact was lost.
+
+Quality check (the reference NormalFlow rejects a fit whose shared curvature ratio is
+below 0.3 or whose curvature cosine similarity is below 0.85). A converged fit is
+rejected when
+
+* the shared curvature ratio ``Σ_shared |κ(u)| / Σ |κ(u)|`` (``κ`` the reference's
+  normal Laplacian at the samples, precomputed) is below ``min_shared_curvature`` (0.3,
+  the reference's threshold): the fit moved most of the relief off the contact; or
+* the fit does not explain the target: its mean squared normal residual exceeds both
+  ``max_noise_ratio`` times the residual a correct fit leaves (``6 σ²``: the normal noise
+  of reference and target, ``σ`` estimated from the reference frame's flat gel, or its
+  high-pass part when the contact fills the image) and ``max_unexplained`` (0.15, i.e.
+  85 % explained, as the reference's similarity threshold) of the variance of the
+  reference normals over the shared samples.
+
+Calibrated on rendered frames (normal noise 0.01; fluted bit, smooth rod, knurled,
+grained and plain box faces; ``tests/runtime/test_normalflow_quality.py``): correct fits
+leave 0.1-0.4 times the noise residual, converged wrong ones (unrelated contacts,
+motions beyond the basin) 10-50 times. Fits that appearance cannot tell apart (a shift
+by a knurl's period, the screw motion of a helix) pass, as they do in the reference.
 """
 
 from __future__ import annotations
@@ -54,6 +74,14 @@ _CONV_ROT_RAD = 1e-4  # 0.006°, far below the 0.2° target
 _CONV_TRANS_MM = 1e-3  # 1 µm
 _MAX_STEP_ROT_RAD = 0.1
 _MAX_STEP_TRANS_MM = 1.0
+# Least number of contact pixels whose normal leans beyond the noise (see set_reference)
+# for the contact to be trackable: 0 on a flat face covering the gel, thousands with an
+# edge, a rod or any declared relief in view (rendered frames, noise 0.01).
+_MIN_RELIEF_PX = 100
+# Least eigenvalue of the mean JᵀJ (motions in mm) of an observable direction: ~3e-4 along
+# a straight edge or a smooth rod's axis (the noise floor), >= 3e-3 for any direction a
+# relief or an edge pins (rendered frames, noise 0.01).
+_MIN_OBSERVABLE_EIG = 2e-3
 
 
 @dataclass(frozen=True)
@@ -69,6 +97,11 @@ class TrackResult:
         iterations: Gauss-Newton iterations run.
         shared_pixels: reference samples whose warp lies in the current contact.
         cost: mean squared normal residual over the shared samples at the solution.
+        rejected: the quality check says the fit does not explain the target (``ok`` is
+            then False and ``reason`` says why).
+        reason: why the result is not ok ("" when it is).
+        shared_curvature: shared curvature ratio of the fit (see the module docstring).
+        noise_ratio: the fit's residual over the residual a correct fit leaves.
     """
 
     T_ref_cur: SE3
@@ -77,6 +110,10 @@ class TrackResult:
     iterations: int
     shared_pixels: int
     cost: float
+    rejected: bool = False
+    reason: str = ""
+    shared_curvature: float = float("nan")
+    noise_ratio: float = float("nan")
 
 
 def _check_frame(
@@ -106,6 +143,26 @@ def _check_frame(
     if not np.isfinite(depth).all():
         raise ValueError("depth contains NaN or infinite values")
     return normal, depth, mask
+
+
+def _normal_noise_var(
+    N: np.ndarray, Ns: np.ndarray, mask: np.ndarray, interior: np.ndarray
+) -> float:
+    """Per-component variance of the normal noise in a frame.
+
+    Off the contact the gel is flat (true normal ``e_z``), so the in-plane components are
+    pure noise there. When the contact fills (almost) the whole image, the high-pass part
+    ``N - G_σ N`` of the contact interior is used instead (it slightly underestimates).
+    A floor of ``1e-6`` (0.001 noise) keeps noise-free frames meaningful.
+    """
+    free = ~mask
+    if free.sum() >= 1000:
+        sub = N[free][::7, :2]  # a subsample is plenty
+        var = float(np.mean(sub * sub))
+    else:
+        hp = (N - Ns)[interior][::7, :2]
+        var = float(np.mean(hp * hp)) if hp.size else 0.0
+    return max(var, 1e-6)
 
 
 def _erode(mask: np.ndarray, k: int) -> np.ndarray:
@@ -144,6 +201,10 @@ class NormalFlowTracker:
         seed: seed of the pixel sampling (deterministic estimates).
         grad_sigma_px: Gaussian smoothing (pixels) of the reference before its gradients
             are taken (noise robustness); the residuals use the unsmoothed maps.
+        min_shared_curvature: quality check, least shared curvature ratio.
+        max_noise_ratio: quality check, residual allowed over that of a correct fit.
+        max_unexplained: quality check, residual allowed relative to the variance of
+            the reference normals (either bound suffices to accept).
     """
 
     def __init__(
@@ -158,6 +219,9 @@ class NormalFlowTracker:
         erode_px: int = 5,
         damping: float = 1e-6,
         grad_sigma_px: float = 1.5,
+        min_shared_curvature: float = 0.3,
+        max_noise_ratio: float = 1.0,
+        max_unexplained: float = 0.15,
     ) -> None:
         if not np.isfinite(mm_per_pixel) or mm_per_pixel <= 0:
             raise ValueError(f"mm_per_pixel must be positive, got {mm_per_pixel!r}")
@@ -173,6 +237,9 @@ class NormalFlowTracker:
         self.erode_px = int(erode_px)
         self.damping = float(damping)
         self.grad_sigma_px = float(grad_sigma_px)
+        self.min_shared_curvature = float(min_shared_curvature)
+        self.max_noise_ratio = float(max_noise_ratio)
+        self.max_unexplained = float(max_unexplained)
         self._rng = np.random.default_rng(seed)
         self._shape: tuple[int, int] | None = None
 
@@ -185,6 +252,22 @@ class NormalFlowTracker:
     def n_reference_samples(self) -> int:
         """Reference pixels in use (0 before :meth:`set_reference`)."""
         return 0 if self._shape is None else int(self._q.shape[0])
+
+    @property
+    def untrackable_reason(self) -> str:
+        """Why the reference offers nothing to track ("" if it does, or before a reference).
+
+        A contact whose normals are flat up to the noise (a smooth flat face covering the
+        gel) has no relief: in-plane slip and the turn about the pad normal leave the
+        image unchanged, so any estimate of them would be the starting guess.
+        """
+        if self._shape is None or self._relief_px >= _MIN_RELIEF_PX:
+            return ""
+        return (
+            "no trackable relief: the contact's normals are flat up to the sensor noise "
+            f"({self._relief_px} of {_MIN_RELIEF_PX} needed pixels lean beyond it: a smooth "
+            "flat face covering the gel), so in-plane slip is unobservable"
+        )
 
     def set_reference(self, normal: np.ndarray, depth: np.ndarray, mask: np.ndarray) -> None:
         """Set the nominal in-hand frame and precompute samples and Jacobians.
@@ -233,12 +316,47 @@ class NormalFlowTracker:
         J[:, :, 2] = np.stack([-ny, nx, zero], axis=1) + qy * Gx - qx * Gy
         J[:, :, 3] = -Gx
         J[:, :, 4] = -Gy
+        self._curv = np.abs(lap[rows, cols]).sum(-1)  # |κ| per sample (quality check)
+        self._noise_var = _normal_noise_var(N, Ns, mask, interior)
+        # Relief pixels: contact pixels whose smoothed normal leans away from the median
+        # contact normal by more than 6 noise sigmas (the smoothing leaves 1 / (4 π σ_px²)
+        # of the noise variance; a 2-D Gaussian exceeds 6 sigmas with p = 1.5e-8).
+        n_xy = Ns[interior][:, :2]
+        sd = np.sqrt(self._noise_var / (4.0 * np.pi * max(self.grad_sigma_px, 0.5) ** 2))
+        lean = np.linalg.norm(n_xy - np.median(n_xy, axis=0), axis=1)
+        self._relief_px = int(np.count_nonzero(lean > 6.0 * sd))
         self._shape = (H, W)
         self._q = q
         self._n = n
         self._J = J
         self._JtJ = np.einsum("ncj,nck->njk", J, J)
         self._lost_below = max(self.min_shared_pixels, self.min_shared_fraction * q.shape[0])
+        self._observable_basis(q)
+
+    def _observable_basis(self, q: np.ndarray) -> None:
+        """Directions of ``ξ = (ω, v_x, v_y)`` the reference can see, for the solver.
+
+        The eigenvectors of the mean ``JᵀJ`` over the samples, with the rotations scaled
+        by the patch's RMS radius ``ρ`` (mm) so all five are motions in mm: one whose
+        eigenvalue is below ``_MIN_OBSERVABLE_EIG`` (a normal change per mm at the noise
+        floor) cannot be told from noise — along a straight edge or a smooth rod's axis —
+        and Gauss-Newton steps are kept out of it, so the estimate does not random-walk
+        there. ``self._P`` (5 x k, None when all are observable) spans the rest.
+        """
+        rho = max(float(np.sqrt(np.mean(q[:, 0] ** 2 + q[:, 1] ** 2))), self.mm_per_pixel)
+        S = np.diag([rho, rho, rho, 1.0, 1.0])
+        A = S @ self._JtJ.mean(axis=0) @ S
+        ev, V = np.linalg.eigh(A)
+        keep = ev >= _MIN_OBSERVABLE_EIG
+        self._unobservable = [V[:, i] for i in np.flatnonzero(~keep)]
+        # In the unscaled parameters: ξ = S ξ_s, and a subspace of ξ_s maps by S.
+        self._P = None if keep.all() else np.linalg.qr(S @ V[:, keep])[0]
+
+    @property
+    def unobservable_directions(self) -> list[str]:
+        """Named unobservable motions of the reference (dominant component of each)."""
+        names = ["rx", "ry", "rz", "x", "y"]
+        return [names[int(np.argmax(np.abs(v)))] for v in getattr(self, "_unobservable", [])]
 
     # ---- tracking -----------------------------------------------------------------------
     def estimate(
@@ -321,7 +439,11 @@ class NormalFlowTracker:
             if cost_k < best[0]:
                 best = (cost_k, R, t)
             A[np.diag_indices(5)] += self.damping * np.trace(A) / 5.0 + 1e-12
-            xi = np.linalg.solve(A, g)
+            if self._P is None:
+                xi = np.linalg.solve(A, g)
+            else:  # Gauss-Newton restricted to the observable directions
+                P = self._P
+                xi = P @ np.linalg.solve(P.T @ A @ P, P.T @ g)
             w, vxy = xi[:3], xi[3:]
             nw, nv = float(np.linalg.norm(w)), float(np.linalg.norm(vxy))
             if nw > _MAX_STEP_ROT_RAD:
@@ -347,4 +469,37 @@ class NormalFlowTracker:
         t[2] = float(np.mean(-d_obs_mm - p[shared, 2]))
         res = gather(nrm, idx, wts)[shared] @ R - n_ref[shared]
         cost = float(np.mean(np.einsum("nc,nc->n", res, res)))
-        return TrackResult(SE3(R, t * 1e-3), converged, False, it, m, cost)
+        T = SE3(R, t * 1e-3)
+        scr, noise_ratio, reason = self._quality(shared, cost)
+        rejected = bool(reason)
+        if not converged and not rejected:
+            reason = f"no convergence in {it} iterations"
+        return TrackResult(
+            T, converged and not rejected, False, it, m, cost, rejected, reason, scr, noise_ratio
+        )
+
+    def _quality(self, shared: np.ndarray, cost: float) -> tuple[float, float, str]:
+        """``(shared curvature ratio, noise ratio, reason)``; reason "" if the fit passes."""
+        total = float(self._curv.sum())
+        scr = float(self._curv[shared].sum()) / total if total > 0.0 else 1.0
+        noise_ratio = cost / (6.0 * self._noise_var)
+        if scr < self.min_shared_curvature:
+            return (
+                scr,
+                noise_ratio,
+                (f"shared curvature ratio {scr:.2f} < {self.min_shared_curvature:g}"),
+            )
+        if noise_ratio > self.max_noise_ratio:
+            nr = self._n[shared]
+            var = float(np.mean(np.sum((nr - nr.mean(axis=0)) ** 2, axis=1)))
+            if cost > self.max_unexplained * var:
+                return (
+                    scr,
+                    noise_ratio,
+                    (
+                        f"fit leaves {noise_ratio:.1f}x the noise residual and explains "
+                        f"{max(0.0, 1.0 - cost / var) * 100:.0f} % of the reference's normal "
+                        f"variation (< {(1.0 - self.max_unexplained) * 100:.0f} %)"
+                    ),
+                )
+        return scr, noise_ratio, ""

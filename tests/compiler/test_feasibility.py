@@ -91,6 +91,15 @@ def test_coverage_too_long_is_refused_before_sampling() -> None:
     ExecutionParams.model_validate({"region_m": [0.3, 0.2], "lane_spacing_m": 0.02})
 
 
+def _smooth_bit(drill_dir: Path) -> None:
+    edit(
+        drill_dir / "scene.yaml",
+        "    surface: {relief: flutes, amplitude_mm: 0.25, period_mm: 45, starts: 2, "
+        "runout_z_mm: 10.5}\n",
+        "",
+    )
+
+
 @pytest.mark.parametrize(
     ("path", "content", "fragment"),
     [
@@ -112,6 +121,7 @@ def test_bad_mesh_paths(drill_dir: Path, path: str, content: bytes | str | None,
         "geometry: {type: cylinder, radius: 0.004, height: 0.07}",
         f"geometry: {{type: mesh, path: '{path}'}}",
     )
+    _smooth_bit(drill_dir)  # flutes need a cylinder
     text = compile_expect_error(drill_dir / "task.yaml", fragment, "geometry.path")
     located_in(text, "scene.yaml")
 
@@ -125,6 +135,7 @@ def test_valid_obj_mesh_passes_the_mesh_check(drill_dir: Path) -> None:
         "geometry: {type: cylinder, radius: 0.004, height: 0.07}",
         "geometry: {type: mesh, path: bit.obj}",
     )
+    _smooth_bit(drill_dir)
     r = runner.invoke(app, ["compile", str(drill_dir / "task.yaml"), "--format", "json"])
     assert "geometry.path" not in r.output, r.output
 

@@ -31,8 +31,14 @@ def _fail(err: Exception, fmt: str = "text") -> None:
 
     code = getattr(err, "exit_code", 2) if isinstance(err, CostreamError) else 2
     if fmt == "json":
+        from costream_compiler.safe_io import SafeIOError
+
         if isinstance(err, InputError):
             out = {"ok": False, "errors": [d.as_json() for d in err.diagnostics]}
+        elif isinstance(err, SafeIOError):  # the same fields as a Diagnostic
+            e = {"code": err.code, "message": err.message, "file": err.path}
+            e |= {"line": err.line, "column": err.column, "path": None}
+            out = {"ok": False, "errors": [e | {"expected": None, "choices": []}]}
         else:
             code = getattr(err, "reason", None) or getattr(err, "code", "error")
             out = {"ok": False, "errors": [{"code": code, "message": str(err)}]}

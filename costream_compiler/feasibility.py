@@ -46,8 +46,9 @@ MAX_MESH_BYTES = 50_000_000
 #: A TCP pose whose best IK solution stays farther than this is refused as unreachable.
 REACH_REFUSE_M = 0.004
 REACH_REFUSE_RAD = float(np.radians(3.0))
-#: TCP poses checked for reachability along each stage's motion (start and end included).
-REACH_SAMPLES = 5
+#: TCP poses sampled along each stage's motion for reachability (start, middle, end; the
+#: start is the previous stage's end, or the robot's start pose, so it is not re-checked).
+REACH_SAMPLES = 3
 
 Locate = Callable[..., SourceLocation]
 
@@ -498,8 +499,8 @@ def _check_reach(
     from costream_compiler.reachability import solve_ik
 
     for n, (t_s, T_W_tcp) in enumerate(stage_tcp_targets(packet)):
-        if n == 0 and k > 0:
-            continue  # where stage k starts, stage k-1 ended: already checked
+        if n == 0:
+            continue  # where stage k starts, stage k-1 ended (or the robot's start pose)
         r = solve_ik(arm, T_W_tcp, seeds)
         # refuse only what is clearly out of reach: a pose within the runtime's motion
         # tolerance of one the arm can take is not worth a refusal

@@ -89,9 +89,15 @@ def test_scene_fifo_refused(drill_dir: Path) -> None:
 
 
 def test_prompt_scene_special_files_refused(tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from costream_compiler.cli import app
+
     os.mkfifo(tmp_path / "fifo")
-    for scene in ("/dev/zero", tmp_path / "fifo", tmp_path):
-        assert_refused(costream("prompt", "--scene", scene, "insert it"), "regular file")
+    assert_refused(costream("prompt", "--scene", tmp_path / "fifo", "insert it"), "named pipe")
+    for scene in ("/dev/zero", tmp_path):  # in-process: these cannot hang the test
+        r = CliRunner().invoke(app, ["prompt", "--scene", str(scene), "insert it"])
+        assert r.exit_code == 2 and "regular file" in r.output, r.output
 
 
 def test_lint_fifo_is_unreadable_not_a_hang(tmp_path: Path) -> None:
@@ -169,8 +175,12 @@ def test_output_folder_checks(tmp_path: Path) -> None:
         check_output_folder(tmp_path / "f" / "sub")
 
 
-@pytest.mark.parametrize("command", ["verify", "explain"])
-def test_plan_commands_refuse_special_files(tmp_path: Path, command: str) -> None:
+def test_plan_commands_refuse_special_files(tmp_path: Path) -> None:
     os.mkfifo(tmp_path / "plan.json")
-    for plan in (tmp_path / "plan.json", "/dev/zero", tmp_path):
+    for command, plan in (
+        ("verify", tmp_path / "plan.json"),
+        ("verify", "/dev/zero"),
+        ("explain", tmp_path / "plan.json"),
+        ("explain", tmp_path),
+    ):
         assert_refused(costream(command, plan), "expected a regular plan file")

@@ -125,6 +125,15 @@ class KeypointTracks:
         if np.any(bad):
             k, i = (int(v) for v in np.argwhere(bad)[0])
             raise fail(f"points_m has NaN/inf at visible entry: frame {k}, point {i}", k)
+        with np.errstate(invalid="ignore"):
+            far = V & np.any(np.abs(P) > MAX_TRACK_COORD_M, axis=2)
+        if np.any(far):
+            k, i = (int(v) for v in np.argwhere(far)[0])
+            raise fail(
+                f"points_m at frame {k}, point {i} is {P[k, i].tolist()} m; every coordinate "
+                f"must be within ±{MAX_TRACK_COORD_M:g} m",
+                k,
+            )
         counts = V.sum(axis=1)
         few = np.flatnonzero(counts < MIN_VISIBLE_POINTS)
         if len(few):
@@ -146,6 +155,9 @@ class KeypointTracks:
         return self.points_m.shape[1]
 
 
+#: Largest |coordinate| of a keypoint, m (the task schema's position bound, see
+#: costream_compiler/schema/bounds.py: a table-top scene is a few metres across).
+MAX_TRACK_COORD_M = 3.0
 #: Largest JSON track file read (a 60 s track of 20 points at 1 kHz is ~30 MB).
 MAX_TRACK_BYTES = 64_000_000
 

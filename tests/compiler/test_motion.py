@@ -445,6 +445,10 @@ def _good_doc() -> dict:
             lambda d: d["visible"][3].__setitem__(slice(0, 2), [False, False]),
             r"frame 3 \(t = 0.7500 s\) has 2 visible points; need at least 3",
         ),
+        (
+            lambda d: d["points_m"][1].__setitem__(2, [1e300, 0.0, 0.0]),
+            r"points_m at frame 1, point 2 is \[1e\+300, 0.0, 0.0\] m; every coordinate",
+        ),
         (lambda d: d["t_s"].__setitem__(2, d["t_s"][1]), r"t_s must increase strictly: t_s\[2\]"),
         (lambda d: d.pop("t_s"), "missing key.*t_s"),
         (lambda d: d.update(visible=[[True] * 3] * 5), r"visible has shape \(5, 3\)"),

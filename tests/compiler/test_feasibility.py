@@ -212,3 +212,22 @@ def test_ik_reaches_reachable_poses_and_refuses_far_ones(arm: Arm) -> None:
         assert np.all(r.q >= arm.q_min - 1e-12) and np.all(r.q <= arm.q_max + 1e-12)
     for pos in ([1.5, 0.0, 0.1], [0.0, 0.0, -0.3], [0.95, 0.0, 0.05]):
         assert not solve_ik(arm, SE3.from_pos_quat(pos, [0, 1, 0, 0]), [home]).ok
+
+
+def test_a_stage_that_could_never_finish_is_refused(tmp_path: Path) -> None:
+    """A keypoint track stretched to 10^10 s: the stage bound from the calibrated speeds."""
+    import json
+    import shutil
+
+    from tests.conftest import EXAMPLES
+
+    d = tmp_path / "tracked"
+    shutil.copytree(EXAMPLES / "drill_insertion_tracked", d)
+    tracks = d / "approach_tracks.json"
+    doc = json.loads(tracks.read_text())
+    doc["t_s"] = [t * 1e10 for t in doc["t_s"]]
+    tracks.write_text(json.dumps(doc))
+    r = runner.invoke(app, ["compile", str(d / "task.yaml"), "-o", str(d / "plan.json")])
+    assert r.exit_code == 2, r.output
+    assert "more than the" in r.output and "any stage may run" in r.output
+    assert re.search(r"task\.yaml:\d+:\d+: stages\[\d+\]\.execution", r.output), r.output

@@ -64,6 +64,22 @@ def _refuse_special_plan_path(plan: Path) -> None:
         _fail(SafeIOError(plan, f"is {file_kind(st.st_mode)}, expected a regular plan file"))
 
 
+def _refuse_overwriting_inputs(out: Path, task: Path, sources: Iterable[str]) -> None:
+    """Refuse an output path that is one of the task's own input files (``-o task.yaml``)."""
+    import os
+
+    from costream_compiler.safe_io import SafeIOError
+
+    if not out.exists():
+        return
+    for name in sources:
+        src = task.parent / name
+        if src.exists() and os.path.samefile(out, src):
+            raise SafeIOError(
+                out, f"is the task's input {name}; refusing to overwrite it with the plan"
+            )
+
+
 @app.command()
 def compile(
     task: Annotated[Path, typer.Argument(help="task YAML file")],
@@ -87,6 +103,7 @@ def compile(
     try:
         check_output_path(out, what="plan file")  # a bad -o fails before the work, not after
         plan = compile_task(task)
+        _refuse_overwriting_inputs(out, task, plan["sources"])
         write_plan(plan, out)
     except (CostreamError, SafeIOError) as e:
         _fail(e, fmt)

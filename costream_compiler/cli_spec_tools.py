@@ -101,6 +101,8 @@ def prompt(
     try:
         if output is not None:
             check_output_path(output, what="prompt file")
+            if output.exists() and scene.exists() and output.samefile(scene):
+                raise SafeIOError(output, "is the scene file; refusing to overwrite it")
         text = render_prompt(instruction, scene, platform=platform)
         if output is not None:
             write_text_atomic(output, text, what="prompt file")

@@ -184,3 +184,19 @@ def test_plan_commands_refuse_special_files(tmp_path: Path) -> None:
         ("explain", tmp_path),
     ):
         assert_refused(costream(command, plan), "expected a regular plan file")
+
+
+def test_outputs_never_overwrite_their_inputs(drill_dir: Path) -> None:
+    from typer.testing import CliRunner
+
+    from costream_compiler.cli import app
+
+    before = {f: f.read_bytes() for f in (drill_dir / "task.yaml", drill_dir / "scene.yaml")}
+    runner = CliRunner()
+    for out in before:
+        r = runner.invoke(app, ["compile", str(drill_dir / "task.yaml"), "-o", str(out)])
+        assert r.exit_code == 2 and "refusing to overwrite" in r.output, r.output
+    scene = drill_dir / "scene.yaml"
+    r = runner.invoke(app, ["prompt", "--scene", str(scene), "x", "-o", str(scene)])
+    assert r.exit_code == 2 and "refusing to overwrite" in r.output, r.output
+    assert {f: f.read_bytes() for f in before} == before

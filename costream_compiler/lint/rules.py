@@ -222,6 +222,21 @@ RULES: dict[str, Rule] = {
             "profile whose stiffness on the force axis can exert the target (e.g. "
             "`force_press`), or a lower target.",
         ),
+        Rule(
+            "CS112",
+            "infeasible-scene",
+            "error",
+            "the scene cannot exist or be built as described",
+            "The Scene Summary is well formed but physically impossible or beyond the "
+            "simulated world (the same checks `costream compile` makes, "
+            "costream_compiler/feasibility.py): an object inside the table or inside another "
+            "object, a grasp across a part wider than the gripper opens, a start configuration "
+            "outside the joint limits, a cavity the world cannot cut (a `socket`, a tilted "
+            "bore, a second cavity in one box, one deeper than its body or without room for "
+            "its wall), or a mesh path that is missing, outside the task's folder or not a "
+            "mesh. Stage-level checks (reachability by IK, pegs against bores, stage "
+            "durations) need the compiled plan and are made by `costream compile` only.",
+        ),
     ]
 }
 
@@ -561,3 +576,17 @@ def check_residual_bounds(ctx: LintContext) -> Iterator[Finding]:
                 "composition",
                 "residual_bounds",
             )
+
+
+@_check
+def check_scene_feasibility(ctx: LintContext) -> Iterator[Finding]:
+    """CS112: the compiler's scene-level feasibility checks, as lint findings."""
+    from costream_compiler.feasibility import scene_diagnostics
+    from costream_compiler.profiles import load_calibration
+
+    lt = ctx.lt
+    cal = load_calibration(lt.task.platform)
+    task_dir = lt.task_path.resolve().parent
+    for d in scene_diagnostics(lt.task.scene, lt.scene_location, cal, task_dir):
+        msg = d.message + ("; valid choices: " + ", ".join(d.choices) if d.choices else "")
+        yield ctx.finding("CS112", msg, None, loc=d.location)

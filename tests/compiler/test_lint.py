@@ -70,6 +70,10 @@ def _tool_not_held(t: dict, fail: bool) -> None:
     _stage(t, "pre_grasp")["frames"]["tool"] = "drill_bit.tip" if fail else "tcp"
 
 
+def _objects_overlap(t: dict, fail: bool, scene: dict) -> None:
+    scene["objects"][1]["pose"]["pos"] = [0.53, 0.15, 0.015] if fail else [0.45, -0.15, 0.015]
+
+
 def _out_of_reach(t: dict, fail: bool, scene: dict) -> None:
     scene["objects"][0]["pose"]["pos"] = [1.6, 0.15, 0.025] if fail else [0.6, 0.15, 0.025]
 
@@ -189,6 +193,7 @@ CASES: list[tuple[str, str, Callable[..., None], bool]] = [
     ("CS109", "unwatched", _unwatched, False),
     ("CS110", "mismatch", _bounds_mismatch, False),
     ("CS111", "unreachable-force", _unreachable_force, False),
+    ("CS112", "overlap", _objects_overlap, True),
 ]
 
 

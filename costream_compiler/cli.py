@@ -30,8 +30,14 @@ def _fail(err: Exception, fmt: str = "text") -> None:
 
     code = getattr(err, "exit_code", 2) if isinstance(err, CostreamError) else 2
     if fmt == "json":
+        from costream_plan.safe_io import SafeIOError
+
         if isinstance(err, InputError):
             out = {"ok": False, "errors": [d.as_json() for d in err.diagnostics]}
+        elif isinstance(err, SafeIOError):  # the same fields as a Diagnostic
+            e = {"code": err.code, "message": err.message, "file": err.path}
+            e |= {"line": err.line, "column": err.column, "path": None}
+            out = {"ok": False, "errors": [e | {"expected": None, "choices": []}]}
         else:
             code = getattr(err, "reason", None) or getattr(err, "code", "error")
             out = {"ok": False, "errors": [{"code": code, "message": str(err)}]}
@@ -39,6 +45,22 @@ def _fail(err: Exception, fmt: str = "text") -> None:
     else:
         typer.echo(f"error: {err}" if "\n" not in str(err) else f"error:\n{err}", err=True)
     raise typer.Exit(code)
+
+
+def _refuse_overwriting_inputs(out: Path, task: Path, sources: Iterable[str]) -> None:
+    """Refuse an output path that is one of the task's own input files (``-o task.yaml``)."""
+    import os
+
+    from costream_plan.safe_io import SafeIOError
+
+    if not out.exists():
+        return
+    for name in sources:
+        src = task.parent / name
+        if src.exists() and os.path.samefile(out, src):
+            raise SafeIOError(
+                out, f"is the task's input {name}; refusing to overwrite it with the plan"
+            )
 
 
 @app.command()
@@ -73,6 +95,7 @@ def compile(
             from costream_plan.signing import sign_plan
 
             sig_text = sign_plan(plan.plan_sha256, sign)
+        _refuse_overwriting_inputs(out, task, plan.sources)
         write_plan(plan, out)
         if sig_text is not None:
             from costream_plan.signing import signature_path

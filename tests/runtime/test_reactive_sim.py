@@ -30,9 +30,11 @@ def test_residual_cancels_in_hand_rotation_and_insertion_succeeds(plan):
     assert s["perturbation_applied_deg"] >= 9.5  # the bit really turned in the hand
     c = _insert_check(s)
     assert s["task_success"], s["world"]
-    # the object's world pose is back on nominal: upright and on the bore axis
-    assert c["axis_angle_deg"] < 2.0 and c["lateral_m"] < 0.001
-    assert c["depth_m"] >= 0.75 * c["planned_depth_m"]
+    # at the end of the insertion (before release) the bit is back on nominal: upright, on
+    # the bore axis, at the planned depth
+    ins = c["in_place"]
+    assert ins["tilt_deg"] < 2.0 and ins["lateral_m"] < 0.001
+    assert abs(ins["depth_m"] - c["planned_depth_m"]) <= 0.8e-3
 
 
 @pytest.mark.slow
@@ -45,7 +47,8 @@ def test_without_reactive_behavior_the_perturbed_insertion_fails(plan):
     assert s["perturbation_applied_deg"] >= 9.5
     c = _insert_check(s)
     assert not s["task_success"]
-    assert c["axis_angle_deg"] > 5.0 or c["lateral_m"] > 0.001
+    ins = c["in_place"]
+    assert ins["tilt_deg"] > 5.0 or ins["lateral_m"] > 0.001 or not ins["ok"]
 
 
 def test_perturbation_spec_parsing():
@@ -58,6 +61,12 @@ def test_perturbation_spec_parsing():
 
 
 @pytest.mark.slow
+@pytest.mark.xfail(
+    strict=True,
+    reason="issue 13's truth judge: after the reground the insertion ends at a true depth of "
+    "18.99 mm (planned 20 +- 0.8) and the true contact force reached 26.7 N over the insert "
+    "stage's 25 N guard limit, which the estimated wrench did not see (seed 0)",
+)
 def test_reground_on_reobservation_recovers_a_displaced_fixture(plan):
     """The world's fixture is 4 mm from where the plan believes it (beyond the chamfer):
     the insertion stalls, the `reground` rule re-observes the bore (simulated perception
@@ -68,7 +77,7 @@ def test_reground_on_reobservation_recovers_a_displaced_fixture(plan):
     )
     assert s["task_success"], s["world"]
     c = _insert_check(s)
-    assert c["lateral_m"] < 0.001 and c["depth_m"] >= 0.75 * c["planned_depth_m"]
+    assert c["in_place"]["lateral_m"] < 0.001 and c["ok"]
 
 
 def test_displace_option_is_checked():

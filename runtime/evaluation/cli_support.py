@@ -53,21 +53,24 @@ def prepare_eval(
     conds = parse_conditions("ablate-reactive" if ablate else conditions)
     tasks = [str(t) for t in find_tasks(paths)]
     spec = EvalSpec(tasks, conds, trials)
-    stage_names: dict[str, list[str]] = {}
     for t in tasks:
         try:
             plan = _nominal(t)
         except CostreamError as e:
             raise ValueError(str(e)) from None
-        stage_names[t] = [st["name"] for st in plan["stages"]]
         spec.profiles[t] = load_task_profile(Path(t), plan["platform"]["id"])
     if perturb:
         p = Perturbation.parse(perturb)
-        having = [t for t in tasks if p.stage in stage_names[t]]
+        # the stage must exist and hold a part (what `costream run` also refuses)
+        holding = {
+            t: [st["name"] for st in _nominal(t)["stages"] if st["held_object"]] for t in tasks
+        }
+        having = [t for t in tasks if p.stage in holding[t]]
         if not having:
-            names = sorted({n for ns in stage_names.values() for n in ns})
+            names = sorted({n for ns in holding.values() for n in ns})
             raise ValueError(
-                f"--perturb: no task has a stage {p.stage!r}; valid choices: {', '.join(names)}"
+                f"--perturb: no task has a stage {p.stage!r} that holds a part; valid choices: "
+                f"{', '.join(names)}"
             )
         spec.perturb = {t: perturb for t in having}
     return spec

@@ -61,12 +61,6 @@ def test_perturbation_spec_parsing():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 13's truth judge: after the reground the insertion ends at a true depth of "
-    "18.99 mm (planned 20 +- 0.8) and the true contact force reached 26.7 N over the insert "
-    "stage's 25 N guard limit, which the estimated wrench did not see (seed 0)",
-)
 def test_reground_on_reobservation_recovers_a_displaced_fixture(plan):
     """The world's fixture is 4 mm from where the plan believes it (beyond the chamfer):
     the insertion stalls, the `reground` rule re-observes the bore (simulated perception

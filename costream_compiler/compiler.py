@@ -27,6 +27,22 @@ from costream_plan.io import seal
 from costream_plan.model import PLAN_SCHEMA_VERSION, Plan
 
 
+def _mesh(lt: LoadedTask, i: int, rel: str) -> dict[str, Any]:
+    from costream_compiler.errors import Diagnostic, InputError
+    from costream_compiler.mesh_inline import mesh_record
+
+    try:
+        return mesh_record(lt.task_path.resolve().parent / rel)
+    except (OSError, ValueError) as e:
+        raise InputError(
+            Diagnostic(
+                f"mesh file '{rel}': {e}",
+                lt.scene_location("objects", i, "geometry", "path"),
+                code="not-mesh",
+            )
+        ) from None
+
+
 def _scene_json(lt: LoadedTask) -> dict[str, Any]:
     """The Scene Summary with every pose normalised to ``{pos, quat_wxyz}``."""
     scene = lt.task.scene
@@ -36,9 +52,11 @@ def _scene_json(lt: LoadedTask) -> dict[str, Any]:
         return p.to_se3().as_dict()
 
     objects = []
-    for o in scene.objects:
+    for i, o in enumerate(scene.objects):
         d = o.model_dump(by_alias=True, exclude_none=True)
         d["pose"] = pose(o.pose)
+        if o.geometry.type == "mesh":  # the plan carries the mesh, not a path
+            d["geometry"] |= _mesh(lt, i, o.geometry.path)
         d["grasps"] = [{"id": g.id, "pose": pose(g.pose)} for g in o.grasps]
         d["affordances"] = [
             {**a.model_dump(exclude_none=True), "pose": pose(a.pose)} for a in o.affordances

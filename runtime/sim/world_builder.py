@@ -303,13 +303,17 @@ def _add_object(spec: mujoco.MjSpec, obj: Mapping[str, Any], idx: int, base_dir:
     elif kind == "sphere":
         size = [float(geom["radius"]), 0, 0]
         geoms = [body.add_geom(name=oid, type=mujoco.mjtGeom.mjGEOM_SPHERE, size=size, rgba=rgba)]
-    else:  # mesh
-        path = Path(str(geom.get("path", "")))
-        path = path if path.is_absolute() else base_dir / path
-        if not path.is_file():
-            raise SceneError(f"{where}.geometry.path: mesh file {path} does not exist")
+    else:  # mesh: a compiled plan carries its vertices; a path is read only without them
         scale = np.broadcast_to(np.asarray(geom.get("scale", 1.0), dtype=float), (3,))
-        spec.add_mesh(name=f"{oid}/mesh", file=str(path.resolve()), scale=list(scale))
+        if "vertices" in geom:
+            vert = np.asarray(geom["vertices"], dtype=float).reshape(-1)
+            spec.add_mesh(name=f"{oid}/mesh", uservert=vert.tolist(), scale=list(scale))
+        else:
+            path = Path(str(geom.get("path", "")))
+            path = path if path.is_absolute() else base_dir / path
+            if not path.is_file():
+                raise SceneError(f"{where}.geometry.path: mesh file {path} does not exist")
+            spec.add_mesh(name=f"{oid}/mesh", file=str(path.resolve()), scale=list(scale))
         geoms = [body.add_geom(name=oid, type=mujoco.mjtGeom.mjGEOM_MESH,
                                meshname=f"{oid}/mesh", rgba=rgba)]  # fmt: skip
     for g in geoms:

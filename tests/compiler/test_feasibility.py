@@ -244,3 +244,42 @@ def test_a_stage_that_could_never_finish_is_refused(tmp_path: Path) -> None:
     assert r.exit_code == 2, r.output
     assert "more than the" in r.output and "any stage may run" in r.output
     assert re.search(r"task\.yaml:\d+:\d+: stages\[\d+\]\.execution", r.output), r.output
+
+
+def test_a_mesh_travels_inside_the_plan(drill_dir: Path, tmp_path: Path) -> None:
+    """The plan carries the mesh's vertices: it builds the same world from any folder,
+    with the mesh file gone (a plan names no file)."""
+    import json
+
+    from costream_runtime.sim.world_builder import build_world
+
+    cube = [(x, y, z) for x in (0, 0.04) for y in (0, 0.04) for z in (0, 0.04)]
+    (drill_dir / "block.obj").write_text(
+        "".join(f"v {x} {y} {z}\n" for x, y, z in cube) + "f 1 2 3\nf 5 6 7\nf 1 5 2\nf 3 7 4\n"
+    )
+    scene = drill_dir / "scene.yaml"
+    scene.write_text(
+        scene.read_text().replace(
+            "objects:\n",
+            "objects:\n"
+            "  - id: block\n"
+            "    class: block\n"
+            "    pose: {pos: [0.3, 0.3, 0.0], quat_wxyz: [1, 0, 0, 0]}\n"
+            "    geometry: {type: mesh, path: block.obj}\n"
+            "    mass: 0.2\n"
+            "    geometry_source: {kind: estimated, pose_sigma_m: 0.001, pose_sigma_deg: 1.0}\n",
+            1,
+        )
+    )
+    out = tmp_path / "elsewhere" / "plan.json"
+    out.parent.mkdir()
+    r = runner.invoke(app, ["compile", str(drill_dir / "task.yaml"), "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    (drill_dir / "block.obj").unlink()
+    plan = json.loads(out.read_text())
+    (block,) = [o for o in plan["scene"]["objects"] if o["id"] == "block"]
+    assert sorted(map(tuple, block["geometry"]["vertices"])) == sorted(cube)
+    assert len(block["geometry"]["sha256"]) == 64
+    model, info = build_world(plan["scene"], base_dir=tmp_path / "nowhere")
+    assert model.nmesh == 1 and model.mesh_vertnum[0] == 8
+    assert runner.invoke(app, ["verify", str(out)]).exit_code == 0

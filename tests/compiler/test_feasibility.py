@@ -280,6 +280,6 @@ def test_a_mesh_travels_inside_the_plan(drill_dir: Path, tmp_path: Path) -> None
     (block,) = [o for o in plan["scene"]["objects"] if o["id"] == "block"]
     assert sorted(map(tuple, block["geometry"]["vertices"])) == sorted(cube)
     assert len(block["geometry"]["sha256"]) == 64
-    model, info = build_world(plan["scene"], base_dir=tmp_path / "nowhere")
+    model, _ = build_world(plan["scene"], base_dir=tmp_path / "nowhere")
     assert model.nmesh == 1 and model.mesh_vertnum[0] == 8
     assert runner.invoke(app, ["verify", str(out)]).exit_code == 0

@@ -245,6 +245,8 @@ class Executor:
         obs.force_owned = free_F is not None and not self.ablate
         rec_row = out[:LOG_COLUMNS]
         stage_index = stage.index
+        dq_max = self._dq_max.tolist()
+        dq_limit_min = min(dq_max)
         model, hooks, rec = self.model, self.hooks, self.rec
         while True:
             now = s.t_s
@@ -264,11 +266,14 @@ class Executor:
             # compose, admittance, impedance, torque safety (velocity feed-forward: the
             # anchored nominal motion's own twist, reversed while backing off)
             tick.step(model, s.q, s.dq, t_motion, now, anchor, residual, backing_to is not None)
-            # gripper
-            if grip.command == "close" and t_motion >= duration:
-                if self.gripper.get("command") != "close":
-                    self._width_hist.clear()
-                    self.gripper_goal = self._grasp_goal(stage)
+            # gripper: the grasp is commanded once, when the approach motion has ended
+            if (
+                grip.command == "close"
+                and t_motion >= duration
+                and self.gripper.get("command") != "close"
+            ):
+                self._width_hist.clear()
+                self.gripper_goal = self._grasp_goal(stage)
                 self.gripper = grip.model_dump()
             # guards; progress: the tool's position along the task frame's z (measured)
             progress = float(out[i_prog])
@@ -297,8 +302,11 @@ class Executor:
                     decision = sup.fallback_stop("anchor", now)
                 elif broken > WRENCH_LOST_TICKS:
                     decision = sup.fallback_stop("wrench", now)
-                elif (np.abs(s.dq) > self._dq_max).any():  # the envelope's joint speeds
-                    v = float(np.max(np.abs(s.dq) / self._dq_max))
+                elif (
+                    max(map(abs, s.dq.tolist())) > dq_limit_min
+                    and (v := max(abs(a) / b for a, b in zip(s.dq.tolist(), dq_max, strict=True)))
+                    > 1.0
+                ):  # the envelope's joint speeds (cheap pre-check against the lowest)
                     decision = sup.envelope_stop("joint_velocity", v, now)
             if self.tick_ns is not None:
                 self.tick_ns.append(time.perf_counter_ns() - self._t_tick_ns)

@@ -25,7 +25,7 @@ from costream_plan.se3 import SE3
 from costream_runtime.backend import Backend, Command
 from costream_runtime.composer import Composer, Stamped
 from costream_runtime.controllers import CartesianImpedance, TorqueSafety
-from costream_runtime.envelope import load_envelope
+from costream_runtime.envelope import enforce, load_envelope
 from costream_runtime.gripper import GripperGoal, grasp_goal_for, move
 from costream_runtime.guards import Observation
 from costream_runtime.recorder import Recorder
@@ -84,6 +84,7 @@ class Executor:
         recorder: Recorder,
         reactive: Any | None = None,
         ablate_reactive: bool = False,
+        reactives: dict[str, Any] | None = None,
         hooks: Hooks | None = None,
         perception: Any | None = None,
         tick: str | None = None,
@@ -91,11 +92,16 @@ class Executor:
         self.plan, self.backend, self.model, self.rec = plan, backend, model, recorder
         self.dt = backend.dt_s
         self.reactive = reactive
+        #: one tactile estimator per held object (id -> estimator): each stage uses the one
+        #: of the part it holds (or grasps); None: ``reactive`` serves every stage
+        self.reactives = reactives
         self.ablate = ablate_reactive
         self.hooks = hooks or Hooks()
         self.perception = perception  # re-observation for the `reground` recovery
-        #: torque and torque-rate limits from the runtime's safety envelope, never the plan
+        #: torque and torque-rate limits from the runtime's safety envelope, never the plan;
+        #: every plan is checked against it here, whichever way it arrived
         self.envelope = load_envelope(plan.platform.id)
+        enforce(plan)
         self.safety = TorqueSafety(self.envelope.torque_limits(), self.dt)
         self.F_filt = np.zeros(6)
         g = plan.platform.gripper
@@ -194,6 +200,9 @@ class Executor:
             self.gripper = grip.model_dump()
             self.gripper_goal = move(float(grip.width_m), self.gripper_speed_mps)
         holding = stage.held_object is not None and grip.command != "close"
+        if self.reactives is not None:
+            held = stage.held_object.id if stage.held_object else None
+            self.reactive = self.reactives.get(held)
         use_tactile = (
             self.reactive is not None
             and not self.ablate
@@ -331,7 +340,7 @@ class Executor:
                 return StageResult(stage.name, "safe_stop", t_begin, now, retries, peak)
             if decision.action == "recover":
                 retries += 1
-                rule = decision.rule or {}
+                rule = decision.rule  # a recovery always carries its rule
                 back = float(rule.back_off_m)
                 t_motion = min(t_motion, duration)  # rewind at once, no dead time
                 backing_to = self._rewind_time(comp, t_motion, progress - back, T_tcp_tool)

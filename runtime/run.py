@@ -126,12 +126,10 @@ def world_scene(plan: Plan, opts: RunOptions) -> dict[str, Any]:
     error or a bumped fixture)."""
     if opts.world is not None:
         return opts.world
+    scene = _scene_dict(plan)  # a fresh copy
     if opts.displacement is None:
-        return _scene_dict(plan)
-    import copy
-
+        return scene
     obj_id, d = opts.displacement
-    scene = copy.deepcopy(_scene_dict(plan))
     ids = [o["id"] for o in scene["objects"]]
     if obj_id not in ids:
         raise ValueError(f"--displace: no object {obj_id!r}; valid choices: {', '.join(ids)}")
@@ -276,17 +274,19 @@ def run_plan_sim(
 
         apply_physics(backend, model, opts.variation)
         model = mismatched_model(opts.variation)
-    reactive = None
+    belief = _scene_dict(plan)
+    reactives: dict[str, Any] = {}
     held_ids = {s.held_object.id for s in plan.stages if s.held_object}
-    if held_ids and opts.ablate != "reactive":
-        obj = next(o for o in _scene_dict(plan)["objects"] if o["id"] in held_ids)
+    if opts.ablate == "reactive":
+        held_ids = set()  # the ablation: no tactile residual for any part
+    for obj in (o for o in belief["objects"] if o["id"] in held_ids):
         try:
             shape = tactile_shape(backend, obj)
         except ValueError as e:  # a geom or relief the simulated sensor cannot draw
             echo(f"warning: no tactile residual for '{obj['id']}': {e}")
-        else:
-            inner = TactileResidual(SimTactileSource(backend, obj["id"], shape, opts.seed))
-            reactive = AsyncTactileResidual(inner)  # its own thread, 60 ms modelled latency
+            continue
+        inner = TactileResidual(SimTactileSource(backend, obj["id"], shape, opts.seed))
+        reactives[obj["id"]] = AsyncTactileResidual(inner)  # own thread, 60 ms latency
     rec = Recorder()
     hooks = _SimHooks(backend, plan, opts, echo)
     hooks.record = WorldRecord(plan, backend, opts.judge or JudgeTolerances())
@@ -299,10 +299,10 @@ def run_plan_sim(
         backend,
         model,
         rec,
-        reactive=reactive,
+        reactives=reactives,
         ablate_reactive=opts.ablate == "reactive",
         hooks=hooks,
-        perception=SimPerception(backend, _scene_dict(plan), opts.seed) if opts.reobserve else None,
+        perception=SimPerception(backend, belief, opts.seed) if opts.reobserve else None,
         tick=opts.tick,
     )
     if opts.verbose:
@@ -315,11 +315,12 @@ def run_plan_sim(
     try:
         result = ex.run()
     finally:
-        if reactive is not None:
-            reactive.close()
+        for r in reactives.values():
+            r.close()
     wall = time.perf_counter() - wall0
-    if reactive is not None and reactive.unavailable:
-        echo(f"note: tactile residual off: {reactive.unavailable}")
+    for oid, r in reactives.items():
+        if r.unavailable:
+            echo(f"note: tactile residual off for '{oid}': {r.unavailable}")
     world = judge(plan, backend, hooks.record, completed=result.completed)
     sim_s = float(backend.read().t_s)
     summary = {
@@ -355,11 +356,12 @@ def run_plan_sim(
         "real_time_factor": round(sim_s / max(wall, 1e-9), 2),
         "control_tick": ex.tick_used,  # "compiled" (runtime/_tick.c) or "python"
     }
-    if reactive is not None:
-        summary["tactile_unavailable"] = reactive.unavailable
-        timing["tactile_latency_s"] = reactive.latency_s
-        timing["tactile_frames"] = len(reactive.compute_s)
-        timing["tactile_late_frames"] = reactive.late  # the tick waited for the worker
+    if reactives:
+        summary["tactile_unavailable"] = {i: r.unavailable for i, r in reactives.items()}
+        timing["tactile_latency_s"] = next(iter(reactives.values())).latency_s
+        timing["tactile_frames"] = sum(len(r.compute_s) for r in reactives.values())
+        # frames the tick waited for the worker
+        timing["tactile_late_frames"] = sum(r.late for r in reactives.values())
     if opts.out_dir is not None:
         rec.write(
             Path(opts.out_dir), [e.as_dict() for e in result.events], summary | {"timing": timing}

@@ -43,11 +43,6 @@ BUTTON_TRAVEL_FRACTION = 0.95  # pressed: the cap went at least this far of its 
 BUTTON_RELEASED_FRACTION = 0.1  # released: at the end the cap is back within this fraction
 
 
-def _scene_dict(plan: Plan) -> dict[str, Any]:
-    """The plan's Scene Summary as the world builder's description (a fresh copy)."""
-    return plan.scene.model_dump(mode="json")
-
-
 @dataclass(frozen=True)
 class JudgeTolerances:
     """How close to the plan the true world must be (defaults: the Franka evaluation
@@ -79,6 +74,8 @@ class WorldRecord:
     def __init__(self, plan: Plan, backend: Any, tolerances: JudgeTolerances | None = None) -> None:
         self.model, self.data = backend.model, backend.data
         self.backend, self.plan = backend, plan
+        #: the plan's Scene Summary (what the judge compares the true world with)
+        self.scene = plan.scene.model_dump(mode="json")
         self.tol = tolerances or JudgeTolerances()
         m = self.model
         root = m.body_rootid[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "panda_link0")]
@@ -93,14 +90,18 @@ class WorldRecord:
         #: stage index -> true poses at the end of the stage, before the next one started:
         #: {object id: T_W_obj} for the held part and the target object
         self.at_end: dict[int, dict[str, SE3]] = {}
-        self._watch = {st.index: _watched(_scene_dict(plan), st) for st in plan.stages}
+        self._watch = {st.index: _watched(self.scene, st) for st in plan.stages}
         known = getattr(backend.info, "buttons", {})
         refs = {st.target for st in plan.stages if st.kind == "press"}
         self.buttons = {ref: known[ref] for ref in sorted(refs) if ref in known}
         self.max_travel_m = dict.fromkeys(self.buttons, -math.inf)
         #: per button: stage index -> peak |contact force| on the cap, N
         self.peak_force_n: dict[str, dict[int, float]] = {ref: {} for ref in self.buttons}
-        self._f6 = np.zeros(6)
+        #: the environment's contact force on each cap (the same meter as the robot's)
+        self._caps = {
+            ref: TrueForceMeter(m, self.data, np.asarray(b.geom_ids, dtype=int))
+            for ref, b in self.buttons.items()
+        }
 
     def snapshot(self, stage_index: int) -> None:
         """Keep the true poses a stage is judged on, as they are now (its end)."""
@@ -118,17 +119,7 @@ class WorldRecord:
 
     def contact_force_n(self, ref: str) -> float:
         """Magnitude of the total contact force on the cap now (MuJoCo's contact forces)."""
-        m, d = self.model, self.data
-        if d.ncon == 0:
-            return 0.0
-        geoms = self.buttons[ref].geom_ids
-        pairs = d.contact.geom
-        total = np.zeros(3)
-        for i in np.flatnonzero(np.isin(pairs, geoms).any(axis=1)):
-            mujoco.mj_contactForce(m, d, int(i), self._f6)
-            f_W = d.contact.frame[i].reshape(3, 3).T @ self._f6[:3]  # on geom2, from geom1
-            total += f_W if pairs[i, 1] in geoms else -f_W
-        return float(np.linalg.norm(total))
+        return self._caps[ref].force_n()
 
     def sample(self, stage_index: int) -> None:
         if not self.ran or self.ran[-1] != stage_index:
@@ -213,7 +204,7 @@ def _pose_check(
 
 
 def _placement_check(plan: Plan, st: Stage, record: WorldRecord, released: bool) -> dict[str, Any]:
-    scene, tol, i = _scene_dict(plan), record.tol, st.index
+    scene, tol, i = record.scene, record.tol, st.index
     obj, tool_part = _part(scene, st.tool)
     tgt_obj, tgt = _part(scene, st.target)
     goal = st.goal_tool_I.to_se3()
@@ -306,7 +297,7 @@ def judge(
                 failed_stage = failed_stage or st.name
                 reasons.append(f"{st.name}: button not pressed and released within limits")
             continue
-        if not _watched(_scene_dict(plan), st):
+        if not _watched(record.scene, st):
             continue
         opened_later = any(
             s.gripper.command == "open" and s.index in ran for s in stages[st.index + 1 :]

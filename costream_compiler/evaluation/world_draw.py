@@ -26,21 +26,11 @@ from typing import Any
 import numpy as np
 
 from costream_plan.se3 import SE3
+from costream_runtime.sim.perception import pose_error
 
 
 def _rz(deg: float) -> SE3:
     return SE3.from_rpy_deg([0.0, 0.0, 0.0], [0.0, 0.0, deg])
-
-
-def _noise(rng: np.random.Generator, src: dict[str, Any], clip: float) -> SE3:
-    """A pose error with the geometry source's sigmas (the SimPerception model), truncated."""
-    s_m = float(src.get("pose_sigma_m", 0.0))
-    s_rad = math.radians(float(src.get("pose_sigma_deg", 0.0)))
-    axis = rng.normal(size=3)
-    axis /= np.linalg.norm(axis)
-    t = np.clip(rng.normal(0.0, 1.0, 3), -clip, clip) * s_m
-    a = float(np.clip(rng.normal(0.0, 1.0), -clip, clip)) * s_rad
-    return SE3.exp(np.concatenate([t, axis * a]))
 
 
 def _offset(T_belief: SE3, T_true: SE3) -> dict[str, Any]:
@@ -82,7 +72,7 @@ def draw_world(
             return truth[oid]
         o, T = objs[oid], belief[oid]
         if o.get("fixed", False):
-            T = T @ _noise(rng, o.get("geometry_source", {}), float(pl["fixture_sigma_clip"]))
+            T = T @ pose_error(rng, o.get("geometry_source", {}), float(pl["fixture_sigma_clip"]))
         elif container.get(oid) in objs and container[oid] not in seen:
             c = container[oid]
             T_c = true_pose(c, (*seen, oid))
@@ -105,7 +95,8 @@ def draw_world(
     for oid in objs:  # in file order, so the same seed draws the same world
         true_pose(oid)
     perceived = {
-        oid: truth[oid] @ _noise(rng, objs[oid].get("geometry_source", {}), clip) for oid in objs
+        oid: truth[oid] @ pose_error(rng, objs[oid].get("geometry_source", {}), clip)
+        for oid in objs
     }
     true_scene = copy.deepcopy(scene)
     for o in true_scene["objects"]:

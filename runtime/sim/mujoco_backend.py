@@ -62,6 +62,13 @@ def _as_index(idx: np.ndarray) -> slice | np.ndarray:
 _NOISE_BLOCK = 1024
 
 
+def _two_finger_sum(values: np.ndarray, f: slice | np.ndarray) -> float:
+    """Sum of the two finger entries of ``values`` (two scalar reads for a slice: no array)."""
+    if isinstance(f, slice):
+        return float(values[f.start]) + float(values[f.start + 1])
+    return float(values[f].sum())
+
+
 class MujocoBackend:
     """A simulated Franka Panda + Hand in the world of a Scene Summary.
 
@@ -184,15 +191,11 @@ class MujocoBackend:
     # ---- internals ---------------------------------------------------------------------
     def _width(self) -> float:
         """Opening between the pads: the two fingers' travel."""
-        f = self._fin_q
-        if isinstance(f, slice):
-            return float(self._qpos[f.start]) + float(self._qpos[f.start + 1])
-        return float(self._qpos[f].sum())
+        return _two_finger_sum(self._qpos, self._fin_q)
 
     def _width_rate(self) -> float:
         """Opening speed, m/s."""
-        v = self._qvel[self._fin_v]
-        return float(np.sum(v))
+        return _two_finger_sum(self._qvel, self._fin_v)
 
     def _set_gripper_force(self, force_n: float) -> None:
         self._gripper_force = force_n

@@ -7,11 +7,25 @@ these observations (recovery rule ``reground``); on hardware a perception node f
 same role.
 """
 
+import math
 from typing import Any
 
 import numpy as np
 
 from costream_plan.se3 import SE3
+
+
+def pose_error(rng: np.random.Generator, source: dict[str, Any], clip: float = math.inf) -> SE3:
+    """A perception error with a geometry source's stated noise: ``pose_sigma_m`` per axis
+    and ``pose_sigma_deg`` about a random axis, each normal draw truncated at ``clip``
+    sigmas (evaluation draws truncate; re-observation does not)."""
+    s_m = float(source.get("pose_sigma_m", 0.0))
+    s_rad = math.radians(float(source.get("pose_sigma_deg", 0.0)))
+    axis = rng.normal(size=3)
+    axis /= np.linalg.norm(axis)
+    t = np.clip(rng.normal(0.0, 1.0, 3), -clip, clip) * s_m
+    a = float(np.clip(rng.normal(0.0, 1.0), -clip, clip)) * s_rad
+    return SE3.exp(np.concatenate([t, axis * a]))
 
 
 class SimPerception:
@@ -22,10 +36,4 @@ class SimPerception:
 
     def observe(self, object_id: str) -> SE3:
         T = self.backend.true_object_pose(object_id)
-        src = self.sigma.get(object_id, {})
-        s_m = float(src.get("pose_sigma_m", 0.0))
-        s_rad = np.deg2rad(float(src.get("pose_sigma_deg", 0.0)))
-        axis = self.rng.normal(size=3)
-        axis /= np.linalg.norm(axis)
-        xi = np.concatenate([self.rng.normal(0.0, s_m, 3), axis * self.rng.normal(0.0, s_rad)])
-        return T @ SE3.exp(xi)
+        return T @ pose_error(self.rng, self.sigma.get(object_id, {}))

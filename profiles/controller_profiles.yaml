@@ -8,6 +8,15 @@ free_space:
   mode: impedance
   compliant_axes: []
   stiffness: {x: high, y: high, z: high, rx: high, ry: high, rz: high}
+compliant_grasp:
+  description: >-
+    Close the hand on a part with the arm compliant along the fingers' closing axis (y of
+    the grasp frame, which is the TCP's at the grasp) and a softer progress axis: the hand
+    centres itself on the part instead of shoving a mis-perceived part sideways into
+    whatever holds it.
+  mode: impedance
+  compliant_axes: [y, z]
+  stiffness: {x: high, y: low, z: medium, rx: high, ry: high, rz: high}
 guarded_approach:
   description: Move toward contact with a softer progress axis, gated on contact.
   mode: impedance
@@ -15,11 +24,15 @@ guarded_approach:
   stiffness: {x: high, y: high, z: medium, rx: high, ry: high, rz: high}
 compliant_insertion:
   description: >-
-    Low lateral and roll/pitch stiffness so the part self-centres in a chamfer;
-    medium progress stiffness; admittance bounds the contact force.
+    Position-based admittance for insertion: stiff lateral tracking, low roll/pitch
+    stiffness, medium progress stiffness; the admittance loop on the lateral axes moves
+    the command as the chamfer pushes the part sideways, so the part self-centres, and
+    bounds the contact force. (A low lateral impedance instead wanders by millimetres
+    under the joint friction a real arm has: 4-5 mm measured at 300 N/m in randomised
+    trials, more than a chamfer can take back.)
   mode: admittance
   compliant_axes: [x, y, rx, ry]
-  stiffness: {x: low, y: low, z: medium, rx: low, ry: low, rz: high}
+  stiffness: {x: medium, y: medium, z: medium, rx: low, ry: low, rz: high}
 high_force_press:
   description: Force-controlled normal axis with low normal stiffness, for latching.
   mode: admittance

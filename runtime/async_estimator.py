@@ -70,10 +70,14 @@ class AsyncTactileResidual:
     def unavailable(self) -> str:
         return self.inner.unavailable
 
-    def set_reference(self, t_s: float) -> bool:
+    @property
+    def grasp_note(self) -> str:
+        return self.inner.grasp_note
+
+    def set_reference(self, t_s: float, T_tcp_obj_nominal: SE3 | None = None) -> bool:
         """Drop the frames in flight (they track the old reference) and take a new one."""
         self._drain()
-        ok = self.inner.set_reference(t_s)
+        ok = self.inner.set_reference(t_s, T_tcp_obj_nominal)
         self.next_t_s = t_s + self.period_s
         return ok
 

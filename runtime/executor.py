@@ -333,7 +333,14 @@ class Executor:
                 self._event(ev)
             if decision.action == "advance":
                 if grip.command == "close" and self.reactive is not None:
-                    self.reactive.set_reference(now)
+                    # the nominal in-hand pose: the reference the tactile estimate is
+                    # relative to (so it measures the grasp's own offset, too)
+                    nominal = stage.held_object.T_obj_tcp.to_se3().inverse()
+                    if self.reactive.set_reference(now, nominal):
+                        self._event(
+                            Event(now, stage.name, "tactile_reference", "", 0.0,
+                                  self.reactive.grasp_note)
+                        )
                 break
             if decision.action == "safe_stop":
                 tick.finish()

@@ -1,9 +1,17 @@
 """The reactive behavior's tactile residual (paper, Appendix "Reactive behavior").
 
 At 25 Hz the GelSight Mini's normal map is tracked with NormalFlow against the reference
-taken when the stage's hold began; the estimate is the in-hand slip ``D`` (object motion
-in the sensor frame, ``T_s_obj_now = D · T_s_obj_ref``). The residual is the end-effector
-motion that cancels it, as a correction of the TCP frame::
+of the *nominal* in-hand pose (paper, Appendix: "aligns the current tactile normal map to
+the nominal-pose reference"): when the grasp closes, the frame the sensor would show with
+the part where the plan believes it is held is rendered from the part's model, and the
+observed frame is registered against it. The estimate ``D`` is then the object's pose
+relative to its nominal in-hand pose (``T_s_obj_now = D · T_s_obj_nominal``): the grasp's
+own offset (a part grasped where perception mis-placed it) and any slip since. When the
+registration is not accepted (the offset lies beyond the tracker's basin, or its quality
+check rejects the fit), the observed frame itself becomes the reference, ``D`` starts at
+the identity and measures slip only; ``grasp_note`` says why. The slip guard always sees
+the motion since the grasp (``D · D_grasp⁻¹``), not the grasp's offset. The residual is
+the end-effector motion that cancels ``D``, as a correction of the TCP frame::
 
     ΔT_tac = T_tcp_s · D⁻¹ · T_tcp_s⁻¹
 
@@ -35,18 +43,25 @@ TACTILE_RATE_HZ = 25.0
 @dataclass(frozen=True)
 class SlipEstimate:
     t_s: float
-    D: SE3  # object motion in the sensor frame since the reference
+    D: SE3  # object pose in the sensor frame relative to the reference's (nominal) pose
     residual_tcp: SE3  # ΔT_tac, a correction of the TCP frame
     ok: bool
     lost_track: bool
+    #: ``D`` when the grasp closed (its in-hand offset from the nominal pose)
+    D_grasp: SE3 = SE3.identity()
+
+    @property
+    def slip(self) -> SE3:
+        """The object's motion in the sensor frame since the grasp closed."""
+        return self.D @ self.D_grasp.inverse()
 
     @property
     def slip_m(self) -> float:
-        return float(np.linalg.norm(self.D.translation))
+        return float(np.linalg.norm(self.slip.translation))
 
     @property
     def slip_rad(self) -> float:
-        return float(np.linalg.norm(self.D.log()[3:]))
+        return float(np.linalg.norm(self.slip.log()[3:]))
 
 
 def tactile_shape(backend: Any, obj: dict[str, Any]) -> Any:
@@ -88,6 +103,11 @@ class SimTactileSource:
             self.shape, T, grip_force_n=force_n, noise_std=self.noise_std, rng=self.rng, t_s=t_s
         )
 
+    def predict(self, T_sensor_obj: SE3, indentation_m: float) -> TactileFrame:
+        """The noise-free frame the part's model gives at ``T_sensor_obj`` (the nominal
+        reference); on hardware the same prediction comes from the plan's geometry."""
+        return render(self.shape, T_sensor_obj, indentation_m=indentation_m, noise_std=0.0)
+
     def frame(self, t_s: float) -> TactileFrame:
         return self.draw(self.capture(), t_s)
 
@@ -118,9 +138,17 @@ class TactileResidual:
         self.unavailable = ""
         self._init: SE3 | None = None
         self._last_D = SE3.identity()  # the worker's own copy (process may run off-thread)
+        self._D_grasp = SE3.identity()
+        #: how the grasp's in-hand offset was measured, or why it was not ("" before one)
+        self.grasp_note = ""
 
-    def set_reference(self, t_s: float) -> bool:
-        """Take the current contact as the nominal in-hand pose.
+    def set_reference(self, t_s: float, T_tcp_obj_nominal: SE3 | None = None) -> bool:
+        """Take the reference when the grasp has closed.
+
+        With ``T_tcp_obj_nominal`` (the plan's in-hand pose of the part) the reference is
+        the frame predicted at that pose, and the observed frame is registered against it
+        (the grasp's in-hand offset); if that registration is not accepted, or without a
+        nominal pose, the observed contact is the reference.
 
         False (with the reason in ``unavailable``) when there is no contact to track or
         the contact offers no trackable relief; the stage then runs without a residual.
@@ -140,10 +168,65 @@ class TactileResidual:
         self.indentation_m = f.indentation_m
         self.T_tcp_s = self.source.T_tcp_sensor()
         self._init = None
-        self._last_D = SE3.identity()
+        self._D_grasp = SE3.identity()
+        self.grasp_note = "no nominal in-hand pose given: slip is tracked from the grasp"
+        if T_tcp_obj_nominal is not None:
+            self.grasp_note = self._register_nominal(f, T_tcp_obj_nominal)
+        self._last_D = self._D_grasp
         self.next_t_s = t_s + self.period_s
-        self.last = SlipEstimate(t_s, SE3.identity(), SE3.identity(), True, False)
+        self.last = SlipEstimate(
+            t_s, self._D_grasp, self._residual(self._D_grasp), True, False, self._D_grasp
+        )
         return True
+
+    def _register_nominal(self, f: TactileFrame, T_tcp_obj_nominal: SE3) -> str:
+        """Make the nominal-pose prediction the reference if the observed frame registers
+        against it; returns what happened (the observed frame stays the reference if not).
+
+        Along the pad normal the part is where the fingers hold it (both pads touch it),
+        so the prediction takes the observed distance of the part from the pad; the
+        other five coordinates are the plan's.
+        """
+        assert self.T_tcp_s is not None
+        T_s_nom = self.T_tcp_s.inverse() @ T_tcp_obj_nominal
+        z_obs = float(self.source.capture()[0].translation[2])
+        T_s_nom = SE3(T_s_nom.rotation, [*T_s_nom.translation[:2], z_obs])
+        nom = self.source.predict(T_s_nom, self.indentation_m)
+        observed = self.tracker
+        trial = NormalFlowTracker(seed=0)
+        try:
+            if not nom.mask.any():
+                raise ValueError("the part's model does not touch the pad at the nominal pose")
+            trial.set_reference(nom.normal, nom.depth, nom.mask, noise_from=(f.normal, f.mask))
+        except ValueError as e:
+            return f"in-hand offset not measured ({e}): slip is tracked from the grasp"
+        if trial.untrackable_reason:
+            return f"in-hand offset not measured ({trial.untrackable_reason})"
+        r = trial.estimate(f.normal, f.depth, f.mask)
+        if not r.ok:
+            why = r.reason or ("contact lost" if r.lost_track else "did not converge")
+            self.tracker = observed
+            return f"in-hand offset not measured (registration not accepted: {why})"
+        self.tracker = trial
+        self._init = r.T_ref_cur
+        self._D_grasp = self._motion(r.T_ref_cur)
+        t = self._D_grasp.translation * 1e3
+        ang = float(np.degrees(np.linalg.norm(self._D_grasp.log()[3:])))
+        return (
+            f"in-hand offset from the nominal pose measured: [{t[0]:+.2f}, {t[1]:+.2f}] mm "
+            f"in the pad plane, {ang:.2f} deg"
+        )
+
+    def _motion(self, T_ref_cur: SE3) -> SE3:
+        """The object's motion ``D`` from a contact motion (pad-normal part dropped)."""
+        # Along the pad normal the part cannot slip (the finger is there): a change of
+        # t_z is the gel compressing as the grip and contact forces change, not motion.
+        T_contact = SE3(T_ref_cur.rotation, T_ref_cur.translation * [1.0, 1.0, 0.0])
+        return object_motion_from_contact(T_contact, self.indentation_m)
+
+    def _residual(self, D: SE3) -> SE3:
+        assert self.T_tcp_s is not None
+        return self.T_tcp_s @ D.inverse() @ self.T_tcp_s.inverse()
 
     def due(self, t_s: float) -> bool:
         return self.T_tcp_s is not None and t_s + 1e-9 >= self.next_t_s
@@ -164,17 +247,14 @@ class TactileResidual:
         """
         assert self.T_tcp_s is not None
         f = self.source.draw(state, t_s)
+        g = self._D_grasp
         if not f.mask.any():
-            return SlipEstimate(t_s, self._last_D, SE3.identity(), False, True)
+            return SlipEstimate(t_s, self._last_D, SE3.identity(), False, True, g)
         r = self.tracker.estimate(f.normal, f.depth, f.mask, init=self._init)
         if r.lost_track:
-            return SlipEstimate(t_s, r.T_ref_cur, SE3.identity(), False, True)
+            return SlipEstimate(t_s, self._last_D, SE3.identity(), False, True, g)
         if not r.rejected:
             self._init = r.T_ref_cur
-        # Along the pad normal the part cannot slip (the finger is there): a change of
-        # t_z is the gel compressing as the grip and contact forces change, not motion.
-        T_contact = SE3(r.T_ref_cur.rotation, r.T_ref_cur.translation * [1.0, 1.0, 0.0])
-        D = object_motion_from_contact(T_contact, self.indentation_m)
+        D = self._motion(r.T_ref_cur)
         self._last_D = D
-        dT = self.T_tcp_s @ D.inverse() @ self.T_tcp_s.inverse()
-        return SlipEstimate(t_s, D, dT, r.ok, False)
+        return SlipEstimate(t_s, D, self._residual(D), r.ok, False, g)

@@ -213,6 +213,8 @@ class _SimHooks(Hooks):
             return
         if event.kind == "stage_start":
             self.echo(f"  [{event.t_s:7.3f} s] stage {event.stage} ({event.detail})")
+        elif not event.guard:  # a note (e.g. the tactile reference taken at the grasp)
+            self.echo(f"  [{event.t_s:7.3f} s]   {event.kind}: {event.detail}")
         else:
             extra = f" — {event.detail}" if event.detail else ""
             self.echo(

@@ -85,6 +85,15 @@ class WorldRecord:
         self._held_geoms = [
             tuple(geoms.get(st.held_object.id, ())) if st.held_object else () for st in plan.stages
         ]
+        g = float(np.linalg.norm(m.opt.gravity))
+        bodies = backend.info.object_body_id
+        #: the held part's true weight per stage (the world's support of it is not counted)
+        self._held_weight_n = [
+            float(m.body_mass[bodies[st.held_object.id]]) * g
+            if st.held_object and st.held_object.id in bodies
+            else 0.0
+            for st in plan.stages
+        ]
         #: stage indices that ran, in order
         self.ran: list[int] = []
         #: stage index -> true poses at the end of the stage, before the next one started:
@@ -126,7 +135,9 @@ class WorldRecord:
             if self.ran:
                 self.snapshot(self.ran[-1])  # the previous stage's end: nothing moved since
             self.ran.append(stage_index)
-        self.forces.sample(stage_index, self._held_geoms[stage_index])
+        self.forces.sample(
+            stage_index, self._held_geoms[stage_index], self._held_weight_n[stage_index]
+        )
         for ref in self.buttons:
             self.max_travel_m[ref] = max(self.max_travel_m[ref], self.travel_m(ref))
             peaks = self.peak_force_n[ref]
@@ -181,18 +192,40 @@ def _yaw_deg(R: np.ndarray) -> float:
     return math.degrees(math.atan2(R[1, 0] - R[0, 1], R[0, 0] + R[1, 1]))
 
 
+def yaw_symmetry_deg(target: dict[str, Any] | None) -> float | None:
+    """The turn about its axis that maps a target cavity onto itself: None for a round
+    bore (any turn), 90 for a square slot, 180 for a rectangular one, 360 otherwise."""
+    if target is None or "diameter" in target:
+        return None
+    w, length = target.get("width"), target.get("length")
+    if w is not None and length is not None:
+        return 90.0 if math.isclose(float(w), float(length), rel_tol=1e-6) else 180.0
+    return 360.0
+
+
+def _wrap_deg(a: float, period: float) -> float:
+    """``a`` reduced to the nearest equivalent turn in ``[-period/2, period/2)``."""
+    return (a + period / 2.0) % period - period / 2.0
+
+
 def _pose_check(
-    T_W_tool: SE3, T_W_tgt: SE3, goal: SE3, round_target: bool, tol: JudgeTolerances
+    T_W_tool: SE3, T_W_tgt: SE3, goal: SE3, symmetry_deg: float | None, tol: JudgeTolerances
 ) -> tuple[dict[str, float], list[str]]:
-    """Depth, lateral offset, tilt and yaw of the tool in the target frame vs the plan."""
+    """Depth, lateral offset, tilt and yaw of the tool in the target frame vs the plan.
+
+    The yaw is the smallest turn from the planned one that the target cannot tell apart
+    from it (``symmetry_deg``: a square slot takes the part back at 90 deg, a round bore
+    at any angle, when the yaw is not checked)."""
     rel = T_W_tgt.inverse() @ T_W_tool
     R_err = goal.rotation.T @ rel.rotation
+    yaw = _yaw_deg(R_err)
     m = {
         "depth_m": round(float(rel.translation[2]), 6),
         "lateral_m": round(float(np.linalg.norm(rel.translation[:2] - goal.translation[:2])), 6),
         "tilt_deg": round(math.degrees(math.acos(np.clip(R_err[2, 2], -1.0, 1.0))), 3),
-        "yaw_deg": round(_yaw_deg(R_err), 3),
+        "yaw_deg": round(yaw if symmetry_deg is None else _wrap_deg(yaw, symmetry_deg), 3),
     }
+    round_target = symmetry_deg is None
     bad = []
     if m["lateral_m"] > tol.lateral_m:
         bad.append(f"lateral offset {m['lateral_m'] * 1e3:.2f} mm > {tol.lateral_m * 1e3:.2f} mm")
@@ -209,7 +242,7 @@ def _placement_check(plan: Plan, st: Stage, record: WorldRecord, released: bool)
     tgt_obj, tgt = _part(scene, st.target)
     goal = st.goal_tool_I.to_se3()
     want = float(goal.translation[2])
-    round_target = tgt is not None and "diameter" in tgt
+    symmetry = yaw_symmetry_deg(tgt)
 
     def poses(T: dict[str, SE3]) -> tuple[SE3, SE3]:
         return (
@@ -220,7 +253,7 @@ def _placement_check(plan: Plan, st: Stage, record: WorldRecord, released: bool)
     at = record.at_end.get(i) or {
         k: record.backend.true_object_pose(k) for k in _watched(scene, st)
     }
-    m, reasons = _pose_check(*poses(at), goal, round_target, tol)
+    m, reasons = _pose_check(*poses(at), goal, symmetry, tol)
     if abs(m["depth_m"] - want) > tol.depth_m:
         reasons.insert(
             0,
@@ -237,7 +270,7 @@ def _placement_check(plan: Plan, st: Stage, record: WorldRecord, released: bool)
     reasons = [f"{st.name} in place: {r}" for r in reasons]
     if released:
         now = {k: record.backend.true_object_pose(k) for k in _watched(scene, st)}
-        f, after = _pose_check(*poses(now), goal, round_target, tol)
+        f, after = _pose_check(*poses(now), goal, symmetry, tol)
         # it may drop to a bore's stated floor (the part rests on it), never further
         floor_m = float(tgt.get("depth", want)) if tgt else want
         fall = f["depth_m"] - m["depth_m"]

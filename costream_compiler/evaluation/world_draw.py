@@ -6,7 +6,10 @@ plan's ``scene``) and the evaluation profile's ``placement`` and ``perception`` 
 - a fixture (``fixed: true``) lies within its calibration tolerance: its pose perturbed with
   the noise its ``geometry_source`` states, truncated at ``fixture_sigma_clip`` sigma;
 - a movable object ``in`` another object (a predicate) moves rigidly with its container and
-  sits within the seat's play (``placement.contained``: lateral, yaw about the world z);
+  sits within the seat's play (``placement.contained``: lateral, yaw about the world z),
+  as far as the seat lets it (:func:`seat_yaw`): a round part in a round seat turns freely,
+  a box in a slot only by the play its clearance leaves, in any of the turns the slot
+  cannot tell apart (a square peg in a square socket: k x 90 deg);
 - any other movable object rests on the table, placed anew within ``placement.table``
   (x, y uniform within +-xy_m, yaw about the table normal within +-yaw_deg);
 - perception reports every object's true pose perturbed with the noise its
@@ -41,6 +44,74 @@ def _offset(T_belief: SE3, T_true: SE3) -> dict[str, Any]:
         "angle_deg": round(math.degrees(d.distance(SE3.identity())[1]), 4),
         "yaw_deg": round(math.degrees(math.atan2(R[1, 0] - R[0, 1], R[0, 0] + R[1, 1])), 4),
     }
+
+
+def _footprint(o: dict[str, Any]) -> tuple[float, float, bool] | None:
+    """``(a, b, round)``: the part's extent along its x and y, and whether it is round
+    about its z (None for geometry whose footprint is not modelled here, e.g. a mesh)."""
+    g = o.get("geometry", {})
+    if g.get("type") == "box":
+        return float(g["size"][0]), float(g["size"][1]), False
+    if g.get("type") in ("cylinder", "capsule"):
+        d = 2.0 * float(g["radius"])
+        return d, d, True
+    return None
+
+
+def _seat(container: dict[str, Any], T_c: SE3, T_part: SE3) -> dict[str, Any] | None:
+    """The container's cavity (bore or slot) nearest the part, or None."""
+    cav = [a for a in container.get("affordances", []) if "diameter" in a or "width" in a]
+    if not cav:
+        return None
+
+    def dist(a: dict[str, Any]) -> float:
+        p = (T_c @ SE3.from_dict(a["pose"])).translation
+        return float(np.linalg.norm(p - T_part.translation))
+
+    return min(cav, key=dist)
+
+
+def _fits(a: float, b: float, W: float, L: float, th: float, dx: float, dy: float) -> bool:
+    c, s = abs(math.cos(th)), abs(math.sin(th))
+    return a * c + b * s <= W - 2 * abs(dx) and a * s + b * c <= L - 2 * abs(dy)
+
+
+def seat_yaw(
+    rng: np.random.Generator,
+    part: dict[str, Any],
+    seat: dict[str, Any] | None,
+    yaw_deg: float,
+    dx: float,
+    dy: float,
+) -> float:
+    """A yaw (deg, about the seat axis, from the belief) the part can have in its seat.
+
+    A round part, a round seat (a box turns in a bore if it is in it at all), or a part or
+    seat this cannot model: uniform within ``+-yaw_deg``. A box in a slot: one of the turns
+    the slot maps onto itself (90 deg when the part or the slot is square, else 180) plus
+    a uniform play within what the clearance leaves at the drawn lateral offset
+    ``(dx, dy)`` (bisection on the rectangle-in-rectangle fit), at most ``yaw_deg``.
+    """
+    fp = _footprint(part)
+    if fp is None or seat is None or fp[2] or "width" not in seat:
+        return float(rng.uniform(-yaw_deg, yaw_deg))
+    a, b, _ = fp
+    W, L = float(seat["width"]), float(seat.get("length", seat["width"]))
+    sym = 90.0 if math.isclose(a, b) or math.isclose(W, L) else 180.0
+    turns = int(round(360.0 / sym))
+    k = int(rng.integers(turns))
+    if not _fits(a, b, W, L, 0.0, dx, dy):
+        a, b = b, a  # the belief holds it across the slot's other way (then turned by 90)
+    lo, hi = 0.0, math.radians(min(yaw_deg, sym / 2.0))
+    if _fits(a, b, W, L, hi, dx, dy) and _fits(a, b, W, L, -hi, dx, dy):
+        lo = hi
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        if _fits(a, b, W, L, mid, dx, dy):
+            lo = mid
+        else:
+            hi = mid
+    return k * sym + math.degrees(float(rng.uniform(-lo, lo)))
 
 
 def draw_world(
@@ -79,7 +150,8 @@ def draw_world(
             T_rel = belief[c].inverse() @ T  # the seat relation the belief states
             play = pl["contained"]
             dx, dy = rng.uniform(-play["xy_m"], play["xy_m"], 2)
-            yaw = rng.uniform(-play["yaw_deg"], play["yaw_deg"])
+            seat = _seat(objs[c], T_c, T_c @ T_rel)
+            yaw = seat_yaw(rng, o, seat, float(play["yaw_deg"]), float(dx), float(dy))
             T = T_c @ T_rel
             T = SE3.from_translation([dx, dy, 0.0]) @ SE3(T.rotation, T.translation)
             T = SE3(_rz(yaw).rotation @ T.rotation, T.translation)

@@ -73,6 +73,7 @@ def axis_mask(refs: list[str] | tuple[str, ...]) -> list[bool]:
 ControllerProfileId = Literal[
     "free_space",
     "guarded_approach",
+    "compliant_grasp",
     "compliant_insertion",
     "high_force_press",
     "force_press",

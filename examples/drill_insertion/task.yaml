@@ -27,7 +27,7 @@ stages:
     frames: {grounding: estimated}
     execution:
       template: guarded_descent
-      controller_profile: guarded_approach
+      controller_profile: compliant_grasp
       speed: medium
     gripper: close
     guards:

@@ -50,7 +50,7 @@ error_clip:
 admittance:
   mass: {translation_kg: 2.0, rotation_kgm2: 0.02}
   damping: {translation_nspm: 400.0, rotation_nmsprad: 2.0}
-  stiffness: {translation_npm: 300.0, rotation_nmprad: 5.0}
+  stiffness: {translation_npm: 300.0, rotation_nmprad: 25.0}
   max_correction: {translation_m: 0.004, rotation_rad: 0.06}
 
 force_target_n: {low: 5.0, medium: 10.0, high: 25.0}

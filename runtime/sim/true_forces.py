@@ -6,6 +6,14 @@ exactly one side in the robot's geoms or the held part's geoms — i.e. what the
 pushes back with, the force the part is really pressed with. Contacts between the fingers and
 the held part are internal and left out.
 
+While the robot holds a part that still rests on something (a grasp closing on a part on
+the table, a part lifted out of its holder), the world carries some of the part's own
+weight; that support is not a force the robot causes. The meter removes it: of the
+upward component of the total, up to the held part's weight ``m g`` is taken off. Resting
+untouched: 0; carried in the air: 0; pushed down into a bore with ``P``: ``P``; dragged
+sideways with ``P`` while resting: ``P``; pulled up against a jam (the world pulls the part
+down): the whole pull.
+
 A contact solver's single-step impact peak is not a force a guard could ever see: the
 runtime's guards act on a filtered wrench estimate, and Franka's own collision reflexes on a
 filtered ``tau_ext``. :class:`TrueForceMeter` therefore reports both the raw per-tick peak and
@@ -52,8 +60,9 @@ class TrueForceMeter:
         #: stage index -> peak of the windowed mean magnitude, N
         self.peak_n: dict[int, float] = {}
 
-    def force_n(self, held_geom_ids: tuple[int, ...] = ()) -> float:
-        """Magnitude of the total environment contact force on robot + held part now."""
+    def force_n(self, held_geom_ids: tuple[int, ...] = (), held_weight_n: float = 0.0) -> float:
+        """Magnitude of the total environment contact force on robot + held part now,
+        less the world's support of the held part's own weight (``held_weight_n``)."""
         d = self.data
         if d.ncon == 0:
             return 0.0
@@ -72,11 +81,18 @@ class TrueForceMeter:
             mujoco.mj_contactForce(self.model, d, int(i), self._f6)
             f_W = self._f6[:3] @ frames[i].reshape(3, 3)  # on geom2, from geom1 (frame^T f)
             total += f_W if ours[i, 1] else -f_W
+        if held_weight_n > 0.0:
+            up = -self.model.opt.gravity / max(float(np.linalg.norm(self.model.opt.gravity)), 1e-9)
+            support = float(total @ up)
+            if support > 0.0:
+                total -= min(support, held_weight_n) * up
         return float(np.linalg.norm(total))
 
-    def sample(self, stage_index: int, held_geom_ids: tuple[int, ...] = ()) -> float:
+    def sample(
+        self, stage_index: int, held_geom_ids: tuple[int, ...] = (), held_weight_n: float = 0.0
+    ) -> float:
         """Record this tick's force for ``stage_index``; returns the magnitude."""
-        f = self.force_n(held_geom_ids)
+        f = self.force_n(held_geom_ids, held_weight_n)
         if stage_index != self._stage:  # each stage's window starts empty
             self._stage, self._sum = stage_index, 0.0
             self._win.clear()

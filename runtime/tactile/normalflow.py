@@ -269,8 +269,21 @@ class NormalFlowTracker:
             "flat face covering the gel), so in-plane slip is unobservable"
         )
 
-    def set_reference(self, normal: np.ndarray, depth: np.ndarray, mask: np.ndarray) -> None:
+    def set_reference(
+        self,
+        normal: np.ndarray,
+        depth: np.ndarray,
+        mask: np.ndarray,
+        noise_from: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> None:
         """Set the nominal in-hand frame and precompute samples and Jacobians.
+
+        Args:
+            normal, depth, mask: the reference frame.
+            noise_from: ``(normal, mask)`` of an observed frame whose sensor noise the
+                quality check and the relief count should assume, when the reference
+                itself is a noise-free prediction (rendered at the nominal in-hand pose);
+                None: the reference's own noise.
 
         Raises:
             ValueError: on malformed input or when the reference has too little contact.
@@ -317,7 +330,15 @@ class NormalFlowTracker:
         J[:, :, 3] = -Gx
         J[:, :, 4] = -Gy
         self._curv = np.abs(lap[rows, cols]).sum(-1)  # |κ| per sample (quality check)
-        self._noise_var = _normal_noise_var(N, Ns, mask, interior)
+        if noise_from is None:
+            self._noise_var = _normal_noise_var(N, Ns, mask, interior)
+        else:
+            No = np.asarray(noise_from[0], dtype=float)
+            mo = np.asarray(noise_from[1], dtype=bool)
+            if No.shape != N.shape or mo.shape != mask.shape:
+                raise ValueError("noise_from must be a frame of the reference's size")
+            Nos = gaussian_filter(No, (self.grad_sigma_px, self.grad_sigma_px, 0.0), mode="nearest")
+            self._noise_var = _normal_noise_var(No, Nos, mo, _erode(mo, self.erode_px))
         # Relief pixels: contact pixels whose smoothed normal leans away from the median
         # contact normal by more than 6 noise sigmas (the smoothing leaves 1 / (4 π σ_px²)
         # of the noise variance; a 2-D Gaussian exceeds 6 sigmas with p = 1.5e-8).

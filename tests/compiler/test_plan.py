@@ -47,7 +47,8 @@ def test_plan_contents(drill_dir):
     ins = plan["stages"][4]
     # numbers come from the calibration through the profile IDs
     cal = profiles.load_calibration("franka_panda")
-    assert ins["controller"]["stiffness"][0] == cal.stiffness["translation_npm"]["low"]
+    assert ins["controller"]["stiffness"][0] == cal.stiffness["translation_npm"]["medium"]
+    assert ins["controller"]["stiffness"][3] == cal.stiffness["rotation_nmprad"]["low"]
     assert ins["controller"]["compliant_axes"] == [True, True, False, True, True, False]
     assert ins["composition"]["owned"]["force"] == ["x", "y", "rx", "ry"]
     assert ins["bounds"]["force_n"] == cal.force_limit_n["medium"]
@@ -142,6 +143,7 @@ def test_explain_and_profiles_commands(drill_dir):
     assert set(data["controller_profiles"]) == {
         "free_space",
         "guarded_approach",
+        "compliant_grasp",
         "compliant_insertion",
         "high_force_press",
         "force_press",

@@ -337,8 +337,15 @@ def eval_tasks(
         typer.Option(help="'reactive': the same as --conditions ablate-reactive"),
     ] = None,
     jobs: Annotated[
-        int, typer.Option(min=1, help="trials run at once, in worker processes (seeded alike)")
-    ] = 1,
+        Optional[int],  # noqa: UP045
+        typer.Option(
+            min=1,
+            help="trials run at once: local worker processes (seeded alike), default 1; with "
+            "--ray auto the local Ray instance's CPUs (default all), with --ray HOST:PORT a "
+            "cap on trials in flight",
+            show_default=False,
+        ),
+    ] = None,
     out: Annotated[
         Path, typer.Option("--out", help="output folder: trials.jsonl, table.md, table.json")
     ] = Path("evals/latest"),
@@ -346,17 +353,37 @@ def eval_tasks(
         bool, typer.Option("--resume", help="skip trials already in OUT/trials.jsonl")
     ] = False,
     as_json: Annotated[bool, typer.Option("--json", help="print the table as JSON")] = False,
+    ray: Annotated[
+        Optional[str],  # noqa: UP045
+        typer.Option(
+            "--ray",
+            metavar="auto|HOST:PORT",
+            help="run the trials as Ray tasks: 'auto' starts a local Ray instance, HOST:PORT "
+            "joins a running cluster's head (pip install costream\\[ray])",
+        ),
+    ] = None,
 ) -> None:
     """Randomised trials: per trial draw a true world, perceive it, compile from the
     perception, run against the truth and judge it; tabulate successes with 95 % intervals."""
     from costream_compiler.evaluation.cli_support import prepare_eval, run_eval
 
     try:
+        target = None
+        if ray is not None:
+            from costream_compiler.evaluation.ray_backend import check_ray_option
+
+            target = check_ray_option(ray)
         spec = prepare_eval(paths, trials, conditions, perturb, ablate)
     except ValueError as e:
         typer.echo(f"error: {e}", err=True)
         raise typer.Exit(2) from None
-    table = run_eval(spec, out, jobs, resume, as_json, echo=typer.echo)
+    from costream_compiler.evaluation.ray_backend import RayUnavailableError
+
+    try:
+        table = run_eval(spec, out, jobs, resume, as_json, echo=typer.echo, ray=target)
+    except RayUnavailableError as e:  # raised before any trial runs
+        typer.echo(f"error: {e}", err=True)
+        raise typer.Exit(2) from None
     if as_json:
         typer.echo(json.dumps(table, indent=2))
 

@@ -1,13 +1,15 @@
 """What ``costream eval`` does around the sweep: check every input before any trial runs,
-show progress (rich: count, rate, ETA), write ``table.md`` / ``table.json``."""
+start or join Ray for ``--ray``, show progress (rich: count, rate, ETA), write ``table.md`` /
+``table.json``."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from costream_compiler.evaluation.profile import load_task_profile, profile_path
 from costream_compiler.evaluation.runner import (
@@ -17,6 +19,9 @@ from costream_compiler.evaluation.runner import (
     table_markdown,
     tabulate,
 )
+
+if TYPE_CHECKING:
+    from costream_compiler.evaluation.ray_backend import RaySession, RayTarget
 
 
 def find_tasks(paths: list[Path]) -> list[Path]:
@@ -77,12 +82,38 @@ def prepare_eval(
 def run_eval(
     spec: EvalSpec,
     out: Path,
-    jobs: int,
+    jobs: int | None,
     resume: bool,
     quiet: bool,
     echo: Callable[[str], None] = print,
+    ray: RayTarget | None = None,
 ) -> dict[str, Any]:
-    """Run the sweep with a progress bar and write the tables; returns the table."""
+    """Run the sweep with a progress bar and write the tables; returns the table.
+
+    ``jobs``: local worker processes (None: one); with ``ray``, the CPUs of the local
+    instance ``auto`` starts (None: all) or the trials in flight on a cluster (None: as many
+    as it schedules). Ray is started or joined before anything is written: failing that
+    raises :class:`~.ray_backend.RayUnavailableError` (a ValueError, exit 2)."""
+    with contextlib.ExitStack() as stack:
+        session = None
+        if ray is not None:
+            from costream_compiler.evaluation.ray_backend import ray_session
+
+            session = stack.enter_context(ray_session(ray, jobs))
+            if not quiet:
+                echo(session.describe())
+        return _run_eval(spec, out, jobs or 1, resume, quiet, echo, session)
+
+
+def _run_eval(
+    spec: EvalSpec,
+    out: Path,
+    jobs: int,
+    resume: bool,
+    quiet: bool,
+    echo: Callable[[str], None],
+    session: RaySession | None,
+) -> dict[str, Any]:
     from rich.console import Console
     from rich.progress import (
         BarColumn,
@@ -130,7 +161,7 @@ def run_eval(
                     f"  {rec['task']} {rec['condition']} seed {rec['seed']}: {verdict}"
                 )
 
-        records = run_trials(spec, out, jobs, resume, on_result)
+        records = run_trials(spec, out, jobs, resume, on_result, ray=session)
     table = tabulate(records, spec.conditions)
     table["profiles"] = profiles
     table["trials_per_cell"] = spec.trials

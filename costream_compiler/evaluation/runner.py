@@ -5,8 +5,10 @@ Each trial is :func:`~costream_compiler.evaluation.trial.run_trial` (module leve
 to ``trials.jsonl``, flushed as each arrives), so an interrupted sweep resumes with
 ``--resume`` by skipping the (task, condition, seed, perturb) keys already there. The table is
 computed from the records sorted by key, so it is the same whatever the order trials finish
-in, sequentially or with ``--jobs``. Worker processes get ``OMP_NUM_THREADS=1`` (a 2-core Pool
-of multi-threaded BLAS oversubscribes; DESIGN.md section 7).
+in, sequentially, with ``--jobs`` or on Ray (``--ray``, :mod:`.ray_backend`: each trial a Ray
+task, its record written here by the driver all the same). Worker processes get
+``OMP_NUM_THREADS=1`` (a 2-core Pool of multi-threaded BLAS oversubscribes; DESIGN.md
+section 7).
 """
 
 from __future__ import annotations
@@ -16,9 +18,12 @@ import os
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from costream_compiler.evaluation.trial import CONDITIONS, run_trial, task_name, wilson_interval
+
+if TYPE_CHECKING:
+    from costream_compiler.evaluation.ray_backend import RaySession
 
 
 @dataclass(frozen=True)
@@ -94,8 +99,11 @@ def run_trials(
     jobs: int = 1,
     resume: bool = False,
     on_result: Callable[[dict[str, Any]], None] | None = None,
+    ray: RaySession | None = None,
 ) -> list[dict[str, Any]]:
-    """Run the sweep's missing trials, appending each to ``out_dir/trials.jsonl``."""
+    """Run the sweep's missing trials, appending each to ``out_dir/trials.jsonl``: on
+    ``ray`` (a connected :class:`~.ray_backend.RaySession`) when given, else ``jobs`` local
+    processes (one: in this process)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / "trials.jsonl"
     done = read_done(path) if resume else {}
@@ -112,7 +120,9 @@ def run_trials(
             if on_result is not None:
                 on_result(rec)
 
-        if jobs <= 1:
+        if ray is not None:
+            ray.run(_run, todo, spec.profiles, keep)
+        elif jobs <= 1:
             for t in todo:
                 keep(_run(t, spec.profiles[t.task]))
         else:

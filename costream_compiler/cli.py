@@ -104,6 +104,12 @@ def compile(
             write_text_atomic(signature_path(out), sig_text, what="signature file")
     except (CostreamError, SafeIOError) as e:
         _fail(e, fmt)
+    if fmt != "json":
+        from costream_compiler.loader import load_task
+        from costream_compiler.seating import seat_parts
+
+        for note in seat_parts(load_task(task).task.scene)[1]:
+            typer.echo(f"note: {note}", err=True)
     if fmt == "json":
         typer.echo(
             json.dumps(

@@ -6,6 +6,8 @@ same plan, byte for byte: no timestamps, no absolute paths, no timings in the pl
 
 from __future__ import annotations
 
+import dataclasses
+
 from pathlib import Path
 from typing import Any
 
@@ -72,7 +74,12 @@ def _scene_json(lt: LoadedTask) -> dict[str, Any]:
 
 def compile_loaded(lt: LoadedTask) -> Plan:
     from costream_compiler.kinematics import calibrated_tcp_pose
+    from costream_compiler.seating import seat_parts
 
+    # a part resting in a better-known seat is located by it (axis and floor)
+    scene, _notes = seat_parts(lt.task.scene)
+    if scene is not lt.task.scene:
+        lt = dataclasses.replace(lt, task=lt.task.model_copy(update={"scene": scene}))
     task = lt.task
     cal = load_calibration(task.platform)
     ctrl_lib, guard_lib = controller_profiles(), guard_profiles()

@@ -79,6 +79,9 @@ def compile_controller(stage: StageBase, profile: ControllerProfile, cal: Calibr
                 adm["max_correction"]["rotation_rad" if a in ROT_AXES else "translation_m"]
                 for a in AXES
             ],
+            "deadband": [
+                adm["deadband"]["torque_nm" if a in ROT_AXES else "force_n"] for a in AXES
+            ],
         },
         "force_target": force_target,
         "error_clip": {

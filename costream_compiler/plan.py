@@ -80,6 +80,7 @@ def calibration_problems(plan: Plan) -> list[str]:
             ("damping", "translation_nspm", "rotation_nmsprad"),
             ("stiffness", "translation_npm", "rotation_nmprad"),
             ("max_correction", "translation_m", "rotation_rad"),
+            ("deadband", "force_n", "torque_nm"),
         ):
             for i, v in enumerate(getattr(ct.admittance, name)):
                 equal(

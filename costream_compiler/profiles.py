@@ -131,6 +131,7 @@ class Calibration(StrictModel):
     speed: dict[Literal["slow", "medium", "fast"], SpeedSpec]
     dwell_s: dict[Literal["short", "medium", "long"], PositiveFloat]
     overshoot_m: NonNegFloat
+    insertion_overtravel_m: NonNegFloat = 0.0
     search: dict[str, PositiveFloat]
     gripper: dict[str, PositiveFloat]
     home_q: Vec7

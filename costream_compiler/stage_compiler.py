@@ -180,7 +180,7 @@ def _motion(
         s = cal.search
         m = mt.insertion(
             T_I_tool_start,
-            depth - float(T_I_tool_start.translation[2]),
+            depth - float(T_I_tool_start.translation[2]) + cal.insertion_overtravel_m,
             lim,
             search=p.search,
             search_radius_m=s["spiral_radius_m"],

@@ -276,6 +276,9 @@ class Admittance(Packet):
     damping: NonNeg6
     stiffness: NonNeg6
     max_correction: NonNeg6
+    #: wrench the loop ignores per axis (the estimate's uncertainty; N, N m); the runtime
+    #: applies it on axes without a force target only
+    deadband: NonNeg6 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 class ErrorClip(Packet):

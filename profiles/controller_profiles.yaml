@@ -8,15 +8,6 @@ free_space:
   mode: impedance
   compliant_axes: []
   stiffness: {x: high, y: high, z: high, rx: high, ry: high, rz: high}
-compliant_grasp:
-  description: >-
-    Close the hand on a part with the arm compliant along the fingers' closing axis (y of
-    the grasp frame, which is the TCP's at the grasp) and a softer progress axis: the hand
-    centres itself on the part instead of shoving a mis-perceived part sideways into
-    whatever holds it.
-  mode: impedance
-  compliant_axes: [y, z]
-  stiffness: {x: high, y: low, z: medium, rx: high, ry: high, rz: high}
 guarded_approach:
   description: Move toward contact with a softer progress axis, gated on contact.
   mode: impedance

@@ -37,7 +37,7 @@
     X(frame_mode, 1) X(R_I, 9) X(R_tcp_tool, 9) X(R_W_F, 9) X(z_I, 3) X(p_W_I, 3)          \
     X(t_tcp_tool, 3) X(res_mask, 6) X(res_max_m, 1) X(res_max_rad, 1) X(rate_t, 1)         \
     X(rate_r, 1) X(adm_active, 1) X(adm_axes, 6) X(adm_inv_m, 6) X(adm_D, 6) X(adm_K, 6)   \
-    X(adm_xmax, 6) X(adm_Ft, 6) X(dt, 1) X(tau_max, 7) X(dtau_max, 1) X(alpha, 1)        \
+    X(adm_xmax, 6) X(adm_Ft, 6) X(adm_db, 6) X(dt, 1) X(tau_max, 7) X(dtau_max, 1) X(alpha, 1)        \
     X(q_min, 7) X(q_max, 7)
 
 #define STATE(X)                                                                           \
@@ -514,7 +514,9 @@ static PyObject *Kernel_step(Kernel *k, PyObject *const *args, Py_ssize_t nargs)
         double h = P[P_dt];
         for (int i = 0; i < 6; i++) {
             if (P[P_adm_axes + i] == 0.0) continue;
-            double acc = (F_F[i] + P[P_adm_Ft + i] - P[P_adm_D + i] * av[i] -
+            double f = F_F[i], db = P[P_adm_db + i]; /* deadband (0 on force-target axes) */
+            f = f > db ? f - db : (f < -db ? f + db : 0.0);
+            double acc = (f + P[P_adm_Ft + i] - P[P_adm_D + i] * av[i] -
                           P[P_adm_K + i] * ax[i]) * P[P_adm_inv_m + i];
             double v = av[i] + acc * h, x = ax[i] + v * h, xm = P[P_adm_xmax + i];
             double c = fmin(fmax(x, -xm), xm);

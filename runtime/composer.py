@@ -129,6 +129,21 @@ class Composer:
     def duration_s(self) -> float:
         return self.trajectory.duration_s
 
+    def set_tool_correction(self, C: SE3, T_tcp_tool: SE3) -> None:
+        """The held part is not where the plan believed it in the hand: every TCP sample
+        becomes ``T_I_tcp(t) · C`` (``C = T_tcp_tool_planned · T_tcp_tool⁻¹``), so that the
+        tool at its estimated in-hand pose ``T_tcp_tool`` follows the planned tool motion.
+        Applied at a stage's start (before its first tick), never during it."""
+        if not hasattr(self, "_planned"):
+            self._planned = self.trajectory
+        tr = self._planned
+        pos = tr.pos + qrotate(tr.quat_wxyz, np.broadcast_to(C.translation, tr.pos.shape))
+        quat = qmul(tr.quat_wxyz, np.broadcast_to(C.quat_wxyz, tr.quat_wxyz.shape))
+        self.trajectory = SampledTrajectory(tr.times_s, pos, quat)
+        self.T_tcp_tool = T_tcp_tool
+        self._world = None
+        self._world_for = None
+
     @property
     def residual_rate(self) -> tuple[float, float] | None:
         """Slew rates of the applied residual (m/s, rad/s), None when it is stepped."""

@@ -9,7 +9,12 @@
 
 **Position-based admittance** (outer loop on the packet's admittance axes, frame F)::
 
-    M_a x'' + D_a x' + K_a x = F_ext,F + F_target           |x_i| <= max_correction_i
+    M_a x'' + D_a x' + K_a x = db(F_ext,F) + F_target       |x_i| <= max_correction_i
+
+``db`` is a deadband of the calibration's wrench-estimate uncertainty (the estimate reads
+up to ~1 N and ~0.3 N m of unmodelled joint friction and model error while the arm moves
+in free space): an axis complies only with what the estimate cannot have made up. It acts
+on axes without a force target only; a force-regulated axis keeps its set point.
 
 ``F_ext = (J^T)^+ tau_ext`` is the wrench the environment applies to the robot, estimated
 from joint torques (never read from contacts); the correction ``x`` (translation in metres,
@@ -149,6 +154,10 @@ class Admittance:
         self.Km = np.asarray(a.stiffness, dtype=float)
         self.max_corr = np.asarray(a.max_correction, dtype=float)
         self.F_target = np.where(self.axes, np.asarray(ctrl.force_target, dtype=float), 0.0)
+        #: per axis, the wrench the loop ignores (0 where a force target regulates the axis)
+        self.deadband = np.where(
+            self.axes & (self.F_target == 0.0), np.asarray(a.deadband, dtype=float), 0.0
+        )
         self.dt = dt_s
         self.x = np.zeros(6)
         self.active = bool(self.axes.any())
@@ -156,7 +165,7 @@ class Admittance:
         self._idx = np.flatnonzero(self.axes)
         i = self._idx
         self._inv_m, self._D, self._K = 1.0 / self.M[i], self.Dm[i], self.Km[i]
-        self._xmax, self._Ft = self.max_corr[i], self.F_target[i]
+        self._xmax, self._Ft, self._db = self.max_corr[i], self.F_target[i], self.deadband[i]
         self._x = np.zeros(len(i))
         self._v = np.zeros(len(i))
 
@@ -177,7 +186,9 @@ class Admittance:
         if not self.active:
             return self.x
         i = self._idx
-        acc = (F_ext_F[i] + self._Ft - self._D * self._v - self._K * self._x) * self._inv_m
+        f = F_ext_F[i]
+        f = np.sign(f) * np.maximum(np.abs(f) - self._db, 0.0)
+        acc = (f + self._Ft - self._D * self._v - self._K * self._x) * self._inv_m
         v = self._v + acc * self.dt
         x = self._x + v * self.dt
         clipped = np.minimum(np.maximum(x, -self._xmax), self._xmax)

@@ -160,6 +160,12 @@ def _stage(c: _Checker, k: int, s: Stage) -> None:
         "admittance_stiffness_rotation_nmprad",
     )
     c.per_axis(
+        f"{p}.controller.admittance.deadband",
+        a.deadband,
+        "admittance_deadband_force_n",
+        "admittance_deadband_torque_nm",
+    )
+    c.per_axis(
         f"{p}.controller.admittance.max_correction",
         a.max_correction,
         "admittance_correction_translation_m",

@@ -26,7 +26,7 @@ from costream_runtime.backend import Backend, Command
 from costream_runtime.composer import Composer, Stamped
 from costream_runtime.controllers import CartesianImpedance, TorqueSafety
 from costream_runtime.envelope import enforce, load_envelope
-from costream_runtime.gripper import GripperGoal, grasp_goal_for, move
+from costream_runtime.gripper import CLOSING_AXIS_TCP, GripperGoal, grasp_goal_for, move
 from costream_runtime.guards import Observation
 from costream_runtime.recorder import Recorder
 from costream_runtime.robot_model import RobotModel
@@ -126,6 +126,9 @@ class Executor:
         #: "compiled" (C, when built) or "python" (the reference); None = the default
         self.tick_kind = tick
         self.tick_used: str | None = None  # which one ran
+        #: per held part: its in-hand pose ``T_tcp_obj`` as estimated when the grasp closed
+        #: (the measured TCP and the believed part pose; see :meth:`_in_hand_estimate`)
+        self.in_hand: dict[str, SE3] = {}
 
     # ---- helpers ------------------------------------------------------------------------
     def _event(self, ev: Event) -> None:
@@ -179,6 +182,7 @@ class Executor:
 
     def run_stage(self, stage: Stage, tick: StageTick | None = None) -> StageResult:
         tick = tick or self.stage_tick(stage)
+        self._retarget_tool(stage, tick)
         T_W_I = tick.T_W_I
         frame = tick.frame
         s = self._read()
@@ -332,10 +336,13 @@ class Executor:
             for ev in decision.events:
                 self._event(ev)
             if decision.action == "advance":
+                nominal = None
+                if grip.command == "close" and stage.held_object is not None:
+                    nominal = self._in_hand_estimate(stage, T_W_I)
+                    self.in_hand[stage.held_object.id] = nominal
                 if grip.command == "close" and self.reactive is not None:
                     # the nominal in-hand pose: the reference the tactile estimate is
                     # relative to (so it measures the grasp's own offset, too)
-                    nominal = stage.held_object.T_obj_tcp.to_se3().inverse()
                     if self.reactive.set_reference(now, nominal):
                         self._event(
                             Event(now, stage.name, "tactile_reference", "", 0.0,
@@ -387,6 +394,35 @@ class Executor:
         tick.finish()
         self.peak_force = max(self.peak_force, peak)
         return StageResult(stage.name, "done", t_begin, s.t_s, retries, peak)
+
+    def _in_hand_estimate(self, stage: Stage, T_W_I: SE3) -> SE3:
+        """Where the part is in the hand when the grasp has closed, from what the robot
+        knows: its measured TCP and the part's believed pose (under the stage's current,
+        possibly re-grounded anchor). A guarded descent that stopped short, or an arm that
+        tracked its goal only to within its stiffness, holds the part elsewhere than the
+        plan's ``T_obj_tcp`` says; along the closing axis the fingers centre the part as
+        planned, so that coordinate stays the plan's."""
+        assert stage.held_object is not None
+        T_tcp_obj_plan = stage.held_object.T_obj_tcp.to_se3().inverse()
+        goal_W = T_W_I @ stage.anchor.to_se3().inverse() @ stage.goal_tcp_W.to_se3()
+        T_W_obj = goal_W @ T_tcp_obj_plan
+        est = self.model.T_W_tcp.inverse() @ T_W_obj
+        t = est.translation.copy()
+        y = CLOSING_AXIS_TCP
+        t += (float(T_tcp_obj_plan.translation @ y) - float(t @ y)) * y
+        return SE3(est.rotation, t)
+
+    def _retarget_tool(self, stage: Stage, tick: StageTick) -> None:
+        """A stage whose tool is part of a held part whose in-hand pose was estimated at
+        the grasp: re-target its nominal motion onto the estimated tool (before its first
+        tick)."""
+        ho = stage.held_object
+        if ho is None or ho.id not in self.in_hand or stage.tool.partition(".")[0] != ho.id:
+            return
+        T_tcp_tool_plan = stage.T_tool_tcp.to_se3().inverse()
+        T_obj_tool = ho.T_obj_tcp.to_se3() @ T_tcp_tool_plan
+        est = self.in_hand[ho.id] @ T_obj_tool
+        tick.set_tool_estimate(est, T_tcp_tool_plan @ est.inverse())
 
     def _grasp_goal(self, stage: Stage) -> GripperGoal:
         """``grasp(width, speed, force, epsilon)`` for the object this stage closes on: the

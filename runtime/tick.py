@@ -174,6 +174,14 @@ class StageTick:
     def reset_admittance(self) -> None:
         raise NotImplementedError
 
+    def set_tool_estimate(self, T_tcp_tool: SE3, C: SE3) -> None:
+        """The held tool's estimated in-hand pose (measured at the grasp): the nominal motion
+        is re-targeted (see :meth:`Composer.set_tool_correction`) and progress is measured
+        on the estimated tool. Call before the stage's first tick."""
+        self.composer.set_tool_correction(C, T_tcp_tool)
+        self.T_tcp_tool = T_tcp_tool
+        self.set_anchor(self.T_W_I, self.R_W_F)
+
     def finish(self) -> None:
         """Write the carried state (wrench filter, last safe torque) back for the next stage."""
 
@@ -296,6 +304,7 @@ class CompiledTick(StageTick):
         self._p("adm_K", adm.Km)
         self._p("adm_xmax", adm.max_corr)
         self._p("adm_Ft", adm.F_target)
+        self._p("adm_db", adm.deadband)
         self._p("dt", self.dt)
         self._p("tau_max", safety.tau_max)
         self._p("dtau_max", safety.dtau_max)
@@ -382,6 +391,11 @@ class CompiledTick(StageTick):
         self._set_frames(T_W_I, R_W_F)
         self.impedance.set_gain_frame(self.R_W_F)
         self._load_anchor()
+
+    def set_tool_estimate(self, T_tcp_tool: SE3, C: SE3) -> None:
+        self._p("R_tcp_tool", T_tcp_tool.rotation)
+        self._p("t_tcp_tool", T_tcp_tool.translation)
+        super().set_tool_estimate(T_tcp_tool, C)
 
     def reset_admittance(self) -> None:
         self._sv("adm_x")[:] = 0.0

@@ -14,7 +14,6 @@ controller profile   guard profiles it may run under
 ==================== ============================================================
 free_space           delicate_placement, rigid_insertion, high_force_locking
 guarded_approach     delicate_placement, rigid_insertion, high_force_locking
-compliant_grasp      delicate_placement, rigid_insertion, high_force_locking
 compliant_insertion  delicate_placement, rigid_insertion, high_force_locking
 high_force_press     high_force_locking
 force_press          rigid_insertion, high_force_locking
@@ -266,7 +265,6 @@ RULES: dict[str, Rule] = {
 _GUARDS_FOR: dict[str, tuple[str, ...]] = {
     "free_space": ("delicate_placement", "rigid_insertion", "high_force_locking"),
     "guarded_approach": ("delicate_placement", "rigid_insertion", "high_force_locking"),
-    "compliant_grasp": ("delicate_placement", "rigid_insertion", "high_force_locking"),
     "compliant_insertion": ("delicate_placement", "rigid_insertion", "high_force_locking"),
     "high_force_press": ("high_force_locking",),
     "force_press": ("rigid_insertion", "high_force_locking"),

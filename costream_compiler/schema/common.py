@@ -73,7 +73,6 @@ def axis_mask(refs: list[str] | tuple[str, ...]) -> list[bool]:
 ControllerProfileId = Literal[
     "free_space",
     "guarded_approach",
-    "compliant_grasp",
     "compliant_insertion",
     "high_force_press",
     "force_press",

@@ -27,7 +27,7 @@ stages:
     frames: {grounding: estimated}
     execution:
       template: guarded_descent
-      controller_profile: compliant_grasp
+      controller_profile: guarded_approach
       speed: medium
     gripper: close
     guards:

@@ -49,7 +49,7 @@ stages:
     target: gpu.top_edge
     objective: {relation: grasp}
     frames: {grounding: template}
-    execution: {template: guarded_descent, controller_profile: compliant_grasp}
+    execution: {template: guarded_descent, controller_profile: guarded_approach}
     gripper: close
     guards: {profile: delicate_placement, success: [object_in_gripper],
              failure: [excess_force, timeout]}

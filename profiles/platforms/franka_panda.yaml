@@ -52,6 +52,12 @@ admittance:
   damping: {translation_nspm: 400.0, rotation_nmsprad: 2.0}
   stiffness: {translation_npm: 300.0, rotation_nmprad: 25.0}
   max_correction: {translation_m: 0.004, rotation_rad: 0.06}
+  # The wrench the loop ignores on compliance axes (not on force-target axes): what the
+  # joint-torque estimate reads with no contact while the arm moves. Measured in randomised
+  # trials (unmodelled joint friction, payload and sensor errors of
+  # profiles/evaluation/franka_panda.yaml): 0.6-0.9 N and 0.15-0.33 N m in free motion at
+  # insertion speed, which the admittance turned into 1.4-1.9 mm and 0.7 deg of drift.
+  deadband: {force_n: 1.5, torque_nm: 0.4}
 
 force_target_n: {low: 5.0, medium: 10.0, high: 25.0}
 
@@ -64,8 +70,10 @@ retries: {few: 1, some: 2, many: 3}
 back_off_m: 0.01
 contact_force_threshold_n: 3.0       # "contact made"
 success_tolerance:
-  depth_m: 0.0005             # depth_reached fires this close to the planned depth (the
-                              # world judge wants it within 0.8 mm: evaluation profile)
+  depth_m: 0.0001             # depth_reached fires this close to the planned depth (the
+                              # world judge wants it within 0.8 mm: evaluation profile);
+                              # the nominal runs insertion_overtravel_m past it, so the
+                              # guard, not the end of the motion, decides where it stops
   motion_pose_error_m: 0.004  # motion_done needs the TCP this close to the nominal end
   motion_settle_s: 0.5        # ... and, where the force loop owns an axis, this long past its end
   released_width_fraction: 0.5  # released: fingers opened past this fraction of full width
@@ -93,6 +101,12 @@ speed:
   fast: {v_mps: 0.2, a_mps2: 0.8, w_radps: 1.0, alpha_radps2: 4.0}
 dwell_s: {short: 0.3, medium: 0.8, long: 1.5}
 overshoot_m: 0.01            # guarded descents continue this far past the nominal contact
+# An insertion's nominal motion continues this far past the planned depth and the stage ends
+# on its depth guard: under the insertion's medium progress stiffness (1000 N/m) the arm
+# lags its command by the force its model gets wrong (payload mass error up to 0.1 kg,
+# unmodelled joint friction): 1.1 mm measured in randomised trials, so a nominal that
+# stopped at the depth left the part short of it and the stage timed out.
+insertion_overtravel_m: 0.002
 search:
   spiral_radius_m: 0.0015
   spiral_pitch_m: 0.0005

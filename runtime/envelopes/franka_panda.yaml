@@ -47,6 +47,9 @@ plan_limits:
   admittance_stiffness_translation_npm: 3000.0
   admittance_stiffness_rotation_nmprad: 100.0
   admittance_correction_translation_m: 0.01
+  # a deadband wider than this would let contact forces build unanswered
+  admittance_deadband_force_n: 5.0
+  admittance_deadband_torque_nm: 1.0
   admittance_correction_rotation_rad: 0.1
   force_target_n: 40.0
   force_target_torque_nm: 5.0

@@ -143,7 +143,6 @@ def test_explain_and_profiles_commands(drill_dir):
     assert set(data["controller_profiles"]) == {
         "free_space",
         "guarded_approach",
-        "compliant_grasp",
         "compliant_insertion",
         "high_force_press",
         "force_press",

@@ -1,0 +1,132 @@
+"""A part seated in a cavity is located by the cavity (a geometric residual of grounding).
+
+A Scene Summary's ``in`` predicate says a movable part rests in another object. When that
+object has a cavity (a ``bore``, ``slot`` or ``socket`` with a ``depth``) and its pose is
+known better than the part's own (a calibrated holder under an estimated part), the seat
+says more about the part than perception does along three of its coordinates: the part's
+axis is the cavity's axis, and its end rests on the cavity's floor. :func:`seat_parts`
+replaces the part's perceived pose by the seated one there, and keeps perception for the
+rest (its turn about the axis, which only the part's own view shows).
+
+Why it matters: grasp heights follow the part's pose, so a part perceived 1 mm too high is
+grasped 1 mm lower down its length; after a grasp nothing measures that offset along the
+part's axis (a helix's flutes and a peg's straight edges leave it unobservable to the
+tactile sensor), and an insertion's depth is then off by as much. A calibrated holder's
+seat is known to its calibration tolerance instead (randomised trials: the drill bit's
+in-hand offset along its axis went from 1.2-1.9 mm to what the holder's calibration
+allows).
+
+Conditions, each checked and otherwise the part is left as perceived (with a note):
+the part's geometry is a box, cylinder or capsule whose own z is its long axis; that axis
+is within :data:`MAX_TILT_DEG` of the cavity's; the container's ``geometry_source`` states
+no larger pose sigma than the part's; and the perceived part lies within 3 of its own
+sigmas (plus the cavity's clearance) of the seated pose, so a predicate that perception
+contradicts is not believed over it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from costream_compiler.schema.common import Pose
+from costream_compiler.schema.scene import Scene, SceneObject
+from costream_plan.se3 import SE3
+
+#: the part's axis may lean this far from the cavity's and still be taken as seated
+MAX_TILT_DEG = 20.0
+#: how many of the part's own sigmas the seated pose may lie from the perceived one
+SIGMA_GATE = 3.0
+
+
+def _half_length(o: SceneObject) -> float | None:
+    g = o.geometry
+    if g.type == "box":
+        return 0.5 * float(g.size[2])
+    if g.type == "cylinder":
+        return 0.5 * float(g.height)
+    if g.type == "capsule":
+        return 0.5 * float(g.height) + float(g.radius)
+    return None
+
+
+def _clearance(o: SceneObject, cavity: object) -> float:
+    """Lateral play of the part in the cavity (0 when the part does not fit)."""
+    g = o.geometry
+    width = 2.0 * float(g.radius) if g.type in ("cylinder", "capsule") else float(g.size[0])
+    inner = float(getattr(cavity, "diameter", None) or getattr(cavity, "width", 0.0) or 0.0)
+    return max(0.0, 0.5 * (inner - width))
+
+
+def seat_parts(scene: Scene) -> tuple[Scene, list[str]]:
+    """The scene with every seated part located by its seat; and one note per part."""
+    objs = {o.id: o for o in scene.objects}
+    notes: list[str] = []
+    out: dict[str, SceneObject] = {}
+    for p in scene.predicates:
+        if p.relation != "in" or len(p.args) != 2:
+            continue
+        part, holder = objs.get(p.args[0]), objs.get(p.args[1])
+        if part is None or holder is None or part.fixed:
+            continue
+        new, note = _seated(part, holder)
+        notes.append(note)
+        if new is not None:
+            out[part.id] = new
+    if not out:
+        return scene, notes
+    objects = [out.get(o.id, o) for o in scene.objects]
+    return scene.model_copy(update={"objects": objects}), notes
+
+
+def _seated(part: SceneObject, holder: SceneObject) -> tuple[SceneObject | None, str]:
+    name = f"'{part.id}' in '{holder.id}'"
+    cavities = [
+        a for a in holder.affordances if a.type in ("bore", "slot", "socket") and a.depth
+    ]
+    half = _half_length(part)
+    if not cavities or half is None:
+        return None, f"{name}: left as perceived (no cavity with a depth, or a mesh part)"
+    ps, hs = part.geometry_source, holder.geometry_source
+    if hs.pose_sigma_m > ps.pose_sigma_m or hs.pose_sigma_deg > ps.pose_sigma_deg:
+        return None, f"{name}: left as perceived (the holder is known no better than the part)"
+    T_W_part = part.pose.to_se3()
+    T_W_holder = holder.pose.to_se3()
+
+    def seat_of(a: object) -> SE3:
+        return T_W_holder @ a.pose.to_se3()  # type: ignore[attr-defined]
+
+    cav = min(cavities, key=lambda a: float(np.linalg.norm(seat_of(a).translation - T_W_part.translation)))
+    T_W_S = seat_of(cav)
+    z_S = T_W_S.rotation[:, 2]  # into the cavity
+    z_P = T_W_part.rotation[:, 2]
+    cos = float(np.clip(abs(z_P @ z_S), -1.0, 1.0))
+    if math.degrees(math.acos(cos)) > MAX_TILT_DEG:
+        return None, f"{name}: left as perceived (its axis is not the cavity's)"
+    # the seated pose: the part's axis on the cavity's, its end on the cavity's floor, its
+    # turn about the axis as perceived (the smallest rotation that aligns the axes)
+    axis = z_S if z_P @ z_S > 0 else -z_S
+    v = np.cross(z_P, axis)
+    s, c = float(np.linalg.norm(v)), float(z_P @ axis)
+    if s < 1e-12:
+        R_fix = np.eye(3)
+    else:
+        k = v / s
+        K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+        R_fix = np.eye(3) + s * K + (1 - c) * (K @ K)
+    R = R_fix @ T_W_part.rotation
+    centre = T_W_S.translation + z_S * (float(cav.depth) - half)
+    d = centre - T_W_part.translation
+    gate = SIGMA_GATE * ps.pose_sigma_m * math.sqrt(3.0) + _clearance(part, cav)
+    if float(np.linalg.norm(d)) > max(gate, 1e-4):
+        return None, (
+            f"{name}: left as perceived (perceived {np.linalg.norm(d) * 1e3:.1f} mm from the "
+            f"seat '{holder.id}.{cav.id}', more than its {gate * 1e3:.1f} mm uncertainty)"
+        )
+    T = SE3(R, centre)
+    pose = Pose(pos=T.translation.tolist(), quat_wxyz=T.quat_wxyz.tolist())
+    return part.model_copy(update={"pose": pose}), (
+        f"{name}: located by its seat '{holder.id}.{cav.id}' (axis and floor; moved "
+        f"{np.linalg.norm(d) * 1e3:.2f} mm from the perceived pose)"
+    )

@@ -7,7 +7,6 @@ same plan, byte for byte: no timestamps, no absolute paths, no timings in the pl
 from __future__ import annotations
 
 import dataclasses
-
 from pathlib import Path
 from typing import Any
 

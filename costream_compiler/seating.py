@@ -82,9 +82,7 @@ def seat_parts(scene: Scene) -> tuple[Scene, list[str]]:
 
 def _seated(part: SceneObject, holder: SceneObject) -> tuple[SceneObject | None, str]:
     name = f"'{part.id}' in '{holder.id}'"
-    cavities = [
-        a for a in holder.affordances if a.type in ("bore", "slot", "socket") and a.depth
-    ]
+    cavities = [a for a in holder.affordances if a.type in ("bore", "slot", "socket") and a.depth]
     half = _half_length(part)
     if not cavities or half is None:
         return None, f"{name}: left as perceived (no cavity with a depth, or a mesh part)"
@@ -97,7 +95,9 @@ def _seated(part: SceneObject, holder: SceneObject) -> tuple[SceneObject | None,
     def seat_of(a: object) -> SE3:
         return T_W_holder @ a.pose.to_se3()  # type: ignore[attr-defined]
 
-    cav = min(cavities, key=lambda a: float(np.linalg.norm(seat_of(a).translation - T_W_part.translation)))
+    cav = min(
+        cavities, key=lambda a: float(np.linalg.norm(seat_of(a).translation - T_W_part.translation))
+    )
     T_W_S = seat_of(cav)
     z_S = T_W_S.rotation[:, 2]  # into the cavity
     z_P = T_W_part.rotation[:, 2]

@@ -15,15 +15,17 @@ guarded_approach:
   stiffness: {x: high, y: high, z: medium, rx: high, ry: high, rz: high}
 compliant_insertion:
   description: >-
-    Position-based admittance for insertion: stiff lateral tracking, low roll/pitch
-    stiffness, medium progress stiffness; the admittance loop on the lateral axes moves
-    the command as the chamfer pushes the part sideways, so the part self-centres, and
-    bounds the contact force. (A low lateral impedance instead wanders by millimetres
-    under the joint friction a real arm has: 4-5 mm measured at 300 N/m in randomised
-    trials, more than a chamfer can take back.)
+    Position-based admittance for insertion: medium lateral, roll/pitch and progress
+    stiffness; the admittance loop on the lateral and roll/pitch axes moves the command as
+    the chamfer pushes the part sideways, so the part self-centres, and bounds the contact
+    force. (A low lateral impedance instead wanders by millimetres under the joint
+    friction a real arm has: 4-5 mm measured at 300 N/m in randomised trials, more than a
+    chamfer can take back; a low roll/pitch impedance, its rotation error clipped, could
+    not follow the tactile residual's 10 deg correction before the tilted part reached
+    the chamfer.)
   mode: admittance
   compliant_axes: [x, y, rx, ry]
-  stiffness: {x: medium, y: medium, z: medium, rx: low, ry: low, rz: high}
+  stiffness: {x: medium, y: medium, z: medium, rx: medium, ry: medium, rz: high}
 high_force_press:
   description: Force-controlled normal axis with low normal stiffness, for latching.
   mode: admittance

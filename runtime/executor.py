@@ -340,14 +340,23 @@ class Executor:
                 if grip.command == "close" and stage.held_object is not None:
                     nominal = self._in_hand_estimate(stage, T_W_I)
                     self.in_hand[stage.held_object.id] = nominal
-                if grip.command == "close" and self.reactive is not None:
-                    # the nominal in-hand pose: the reference the tactile estimate is
-                    # relative to (so it measures the grasp's own offset, too)
-                    if self.reactive.set_reference(now, nominal):
-                        self._event(
-                            Event(now, stage.name, "tactile_reference", "", 0.0,
-                                  self.reactive.grasp_note)
+                # the nominal in-hand pose: the reference the tactile estimate is
+                # relative to (so it measures the grasp's own offset, too)
+                if (
+                    grip.command == "close"
+                    and self.reactive is not None
+                    and self.reactive.set_reference(now, nominal)
+                ):
+                    self._event(
+                        Event(
+                            now,
+                            stage.name,
+                            "tactile_reference",
+                            "",
+                            0.0,
+                            self.reactive.grasp_note,
                         )
+                    )
                 break
             if decision.action == "safe_stop":
                 tick.finish()

@@ -38,6 +38,7 @@ from costream_runtime.tactile import (
 from costream_runtime.tactile.surface import texture_from_surface
 
 TACTILE_RATE_HZ = 25.0
+_IDENTITY = SE3.identity()
 
 
 @dataclass(frozen=True)
@@ -48,7 +49,7 @@ class SlipEstimate:
     ok: bool
     lost_track: bool
     #: ``D`` when the grasp closed (its in-hand offset from the nominal pose)
-    D_grasp: SE3 = SE3.identity()
+    D_grasp: SE3 = _IDENTITY
 
     @property
     def slip(self) -> SE3:

@@ -98,7 +98,7 @@ def seat_yaw(
     a, b, _ = fp
     W, L = float(seat["width"]), float(seat.get("length", seat["width"]))
     sym = 90.0 if math.isclose(a, b) or math.isclose(W, L) else 180.0
-    turns = int(round(360.0 / sym))
+    turns = round(360.0 / sym)
     k = int(rng.integers(turns))
     if not _fits(a, b, W, L, 0.0, dx, dy):
         a, b = b, a  # the belief holds it across the slot's other way (then turned by 90)

@@ -86,8 +86,15 @@ def test_a_movable_object_on_the_table_is_placed_within_range(profile):
 def test_the_plan_is_compiled_from_what_perception_saw(profile, nominal):
     _, seen, _ = draw_world(tr.trial_rng(DRILL, 1), nominal["scene"], profile)
     plan = tr.compile_perceived(DRILL, seen).model_dump(mode="json")
-    for o in plan["scene"]["objects"]:
-        assert SE3.from_dict(o["pose"]).distance(seen[o["id"]])[0] < 1e-9
+    poses = {o["id"]: SE3.from_dict(o["pose"]) for o in plan["scene"]["objects"]}
+    for oid in ("fixture", "bit_holder"):
+        assert poses[oid].distance(seen[oid])[0] < 1e-9
+    # the bit `in` the calibrated holder is located by the *perceived* holder's socket
+    # (axis and floor: costream_compiler/seating.py), its turn about the axis as perceived
+    belief = {o["id"]: SE3.from_dict(o["pose"]) for o in nominal["scene"]["objects"]}
+    seated = seen["bit_holder"] @ belief["bit_holder"].inverse() @ belief["drill_bit"]
+    np.testing.assert_allclose(poses["drill_bit"].translation, seated.translation, atol=1e-9)
+    assert 0.0 < poses["drill_bit"].distance(seen["drill_bit"])[0] < 0.006
     pre = next(s for s in plan["stages"] if s["name"] == "pre_grasp")
     pre0 = next(s for s in nominal["stages"] if s["name"] == "pre_grasp")
     moved = SE3.from_dict(pre["anchor"]).distance(SE3.from_dict(pre0["anchor"]))[0]

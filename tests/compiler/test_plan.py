@@ -48,7 +48,7 @@ def test_plan_contents(drill_dir):
     # numbers come from the calibration through the profile IDs
     cal = profiles.load_calibration("franka_panda")
     assert ins["controller"]["stiffness"][0] == cal.stiffness["translation_npm"]["medium"]
-    assert ins["controller"]["stiffness"][3] == cal.stiffness["rotation_nmprad"]["low"]
+    assert ins["controller"]["stiffness"][3] == cal.stiffness["rotation_nmprad"]["medium"]
     assert ins["controller"]["compliant_axes"] == [True, True, False, True, True, False]
     assert ins["composition"]["owned"]["force"] == ["x", "y", "rx", "ry"]
     assert ins["bounds"]["force_n"] == cal.force_limit_n["medium"]

@@ -516,3 +516,20 @@ def test_ownership_is_of_the_tool_in_the_composition_frame() -> None:
     pos, _ = owned_motion(st_w)
     R = st_w.anchor.to_se3().rotation
     np.testing.assert_allclose((pos @ R.T)[:, 2], 0.0, atol=1e-12)  # world z fixed
+
+
+def test_a_tool_correction_makes_the_estimated_tool_follow_the_planned_tool_motion() -> None:
+    """A part held elsewhere than planned (``T_tcp_tool`` estimated at the grasp): after
+    ``set_tool_correction`` the nominal TCP carries the *estimated* tool along exactly the
+    path the planned tool had; the anchor and residual composition are unchanged."""
+    rng = np.random.default_rng(7)
+    T_W_I, motion = _random_pose(rng), [_random_pose(rng, 0.1) for _ in range(3)]
+    T_tool_tcp = _random_pose(rng, 0.1)
+    stage = make_stage(anchor=T_W_I, samples=motion, T_tool_tcp=T_tool_tcp)
+    comp = Composer(stage)
+    planned_tool = [T_W_I @ M @ T_tool_tcp.inverse() for M in motion]
+    T_tcp_tool_est = T_tool_tcp.inverse() @ _small_pose(rng, 0.002, 0.03)
+    comp.set_tool_correction(T_tool_tcp.inverse() @ T_tcp_tool_est.inverse(), T_tcp_tool_est)
+    for k in range(3):
+        out = comp.compose(float(k), 0.0, Stamped(T_W_I, 0.0), None)
+        _assert_pose(out.T_W_nom @ T_tcp_tool_est, planned_tool[k])

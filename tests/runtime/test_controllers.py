@@ -206,6 +206,7 @@ def _adm_ctrl(
     force_target: list[float] | None = None,
     stiffness: float = 300.0,
     max_m: float = 0.004,
+    deadband: tuple[float, float] = (0.0, 0.0),
 ) -> tuple[Controller, Ownership]:
     """Calibration values of profiles/platforms/franka_panda.yaml, as in a packet: an
     admittance profile compliant on ``axes``, which the force loop owns."""
@@ -217,6 +218,7 @@ def _adm_ctrl(
             "damping": [400.0, 400.0, 400.0, 2.0, 2.0, 2.0],
             "stiffness": [stiffness] * 3 + [5.0] * 3,
             "max_correction": [max_m] * 3 + [0.06] * 3,
+            "deadband": [deadband[0]] * 3 + [deadband[1]] * 3,
         },
         "force_target": [float(f) for f in (force_target or [0.0] * 6)],
     }
@@ -234,6 +236,25 @@ def test_admittance_moves_only_along_its_axes_and_converges_to_f_over_k() -> Non
     assert x[2] == 0.0 and x[5] == 0.0
     want = np.array([0.6 / 300, -0.3 / 300, 0.0, 0.1 / 5, -0.05 / 5, 0.0])
     np.testing.assert_allclose(x, want, rtol=1e-3, atol=1e-9)
+
+
+def test_admittance_deadband_ignores_what_the_estimate_can_make_up() -> None:
+    """Below the deadband nothing moves (the phantom wrench of friction in free motion);
+    above it the loop answers the excess; an axis with a force target keeps its set point."""
+    adm = Admittance(*_adm_ctrl(INSERT_AXES, deadband=(1.5, 0.4)), DT_S)
+    for _ in range(15000):
+        x = adm.step(np.array([0.9, -1.2, 0.0, 0.3, -0.35, 0.0]))
+    np.testing.assert_array_equal(x, 0.0)
+    for _ in range(15000):
+        x = adm.step(np.array([2.4, -2.0, 0.0, 0.55, 0.0, 0.0]))
+    np.testing.assert_allclose(x[[0, 1, 3]], [0.9 / 300, -0.5 / 300, 0.15 / 5], rtol=1e-3)
+    press = Admittance(
+        *_adm_ctrl(
+            [False, False, True, False, False, False], [0, 0, 10.0, 0, 0, 0], deadband=(1.5, 0.4)
+        ),
+        DT_S,
+    )
+    assert press.deadband[2] == 0.0  # the force loop's own axis regulates the set point
 
 
 def test_admittance_correction_stays_within_max_correction() -> None:

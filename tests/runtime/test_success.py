@@ -140,3 +140,49 @@ def test_a_stage_out_of_reach_is_not_done_and_only_stages_that_ran_are_judged(pl
     assert [f["stage"] for f in summary["world"]["stage_forces"]] == ["pre_grasp"]
     assert summary["world"]["checks"] == []
     assert math.isfinite(summary["world"]["true_peak_force_n"])
+
+
+def test_yaw_is_judged_modulo_the_targets_symmetry() -> None:
+    from costream_runtime.success import _wrap_deg, yaw_symmetry_deg
+
+    assert yaw_symmetry_deg({"diameter": 0.0085}) is None
+    assert yaw_symmetry_deg({"width": 0.0108, "length": 0.0108}) == 90.0
+    assert yaw_symmetry_deg({"width": 0.01, "length": 0.03}) == 180.0
+    assert _wrap_deg(-177.5, 90.0) == pytest.approx(2.5)
+    assert _wrap_deg(-177.5, 180.0) == pytest.approx(2.5)
+    assert _wrap_deg(40.0, 90.0) == pytest.approx(40.0)  # a real 40 deg error stays one
+    assert _wrap_deg(95.0, 180.0) == pytest.approx(-85.0)
+
+
+def test_the_worlds_support_of_a_held_parts_weight_is_not_a_robot_force() -> None:
+    """A part resting on the table while the hand closes on it: the table carries its
+    weight (not counted); pushed down with 12 N it is 12 N; dragged sideways with 5 N,
+    5 N; carried in the air, 0."""
+    import mujoco
+
+    from costream_runtime.sim.true_forces import TrueForceMeter
+
+    xml = """<mujoco><option gravity="0 0 -9.81" timestep="0.001"/><worldbody>
+      <geom name="table" type="plane" size="1 1 0.1"/>
+      <body name="part" pos="0 0 0.0101"><freejoint/>
+        <geom name="box" type="box" size="0.01 0.01 0.01" mass="0.5"/></body>
+      </worldbody></mujoco>"""
+    m = mujoco.MjModel.from_xml_string(xml)
+    d = mujoco.MjData(m)
+    part = m.body("part").id
+    box = m.geom("box").id
+    weight = 0.5 * 9.81
+    meter = TrueForceMeter(m, d, np.array([], dtype=int))
+
+    def settle(push: np.ndarray) -> float:
+        for _ in range(400):
+            d.xfrc_applied[part, :3] = push
+            mujoco.mj_step(m, d)
+        return meter.force_n((box,), weight)
+
+    assert settle(np.zeros(3)) < 0.05 * weight
+    assert settle(np.array([0.0, 0.0, -12.0])) == pytest.approx(12.0, rel=0.05)
+    d.qpos[:] = [0, 0, 0.5, 1, 0, 0, 0]
+    d.qvel[:] = 0.0
+    mujoco.mj_forward(m, d)
+    assert meter.force_n((box,), weight) == 0.0  # in the air: no contact at all

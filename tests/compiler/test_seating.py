@@ -1,0 +1,65 @@
+"""A part `in` a better-known seat is located by the seat (axis and floor), and the
+randomised world keeps a contained part within what its seat admits."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from costream_compiler.evaluation.world_draw import seat_yaw
+from costream_compiler.loader import load_task
+from costream_compiler.schema.common import Pose
+from costream_compiler.seating import seat_parts
+from costream_plan.se3 import SE3
+
+REPO = Path(__file__).resolve().parents[2]
+DRILL = REPO / "examples" / "drill_insertion" / "task.yaml"
+
+
+def _moved(scene, oid: str, dp: list[float], rpy_deg: list[float]):
+    objs = []
+    for o in scene.objects:
+        if o.id == oid:
+            T = SE3.from_translation(dp) @ o.pose.to_se3() @ SE3.from_rpy_deg([0, 0, 0], rpy_deg)
+            o = o.model_copy(
+                update={"pose": Pose(pos=T.translation.tolist(), quat_wxyz=T.quat_wxyz.tolist())}
+            )
+        objs.append(o)
+    return scene.model_copy(update={"objects": objs})
+
+
+def test_a_mis_perceived_bit_in_its_holder_is_put_on_the_socket_axis_and_floor() -> None:
+    scene = load_task(DRILL).task.scene
+    nominal = {o.id: o.pose.to_se3() for o in scene.objects}["drill_bit"]
+    seen = _moved(scene, "drill_bit", [0.0012, -0.0008, 0.0015], [0.8, -0.5, 37.0])
+    fused, notes = seat_parts(seen)
+    bit = {o.id: o for o in fused.objects}["drill_bit"].pose.to_se3()
+    np.testing.assert_allclose(bit.translation, nominal.translation, atol=1e-9)
+    assert abs(bit.rotation[2, 2]) == pytest.approx(1.0, abs=1e-12)  # axis on the bore's
+    yaw = np.degrees(np.arctan2(bit.rotation[1, 0], bit.rotation[0, 0]))
+    assert yaw == pytest.approx(37.0, abs=0.5)  # the turn about the axis stays perceived
+    assert any("located by its seat 'bit_holder.socket_bore'" in n for n in notes)
+
+
+def test_a_part_perception_puts_far_from_the_seat_is_left_as_perceived() -> None:
+    scene = load_task(DRILL).task.scene
+    seen = _moved(scene, "drill_bit", [0.02, 0.0, 0.0], [0, 0, 0])
+    fused, notes = seat_parts(seen)
+    assert fused is seen
+    assert any("left as perceived" in n and "more than" in n for n in notes)
+
+
+def test_a_square_peg_in_a_square_socket_turns_only_by_its_play() -> None:
+    rng = np.random.default_rng(1)
+    peg = {"geometry": {"type": "box", "size": [0.01, 0.01, 0.07]}}
+    socket = {"width": 0.012, "length": 0.012}
+    yaws = np.array([seat_yaw(rng, peg, socket, 180.0, 0.0004, -0.0003) for _ in range(400)])
+    off = (yaws + 45.0) % 90.0 - 45.0
+    # 10 mm square in 12 mm, 0.4 / 0.3 mm off centre: a few degrees of play, never 45
+    assert np.abs(off).max() < 9.0 and np.abs(off).max() > 1.0
+    assert len({round(y / 90.0) % 4 for y in yaws}) == 4  # any of the four quarter turns
+    rod = {"geometry": {"type": "cylinder", "radius": 0.004, "height": 0.07}}
+    free = [seat_yaw(rng, rod, {"diameter": 0.0095}, 180.0, 0.0, 0.0) for _ in range(200)]
+    assert max(free) > 150.0 and min(free) < -150.0  # a round part turns freely

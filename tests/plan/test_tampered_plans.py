@@ -122,6 +122,10 @@ RESEALED: dict[str, tuple[Edit, str]] = {
         _set("stages.insert.controller.admittance.max_correction.0", 10.0),
         "admittance.max_correction[0] (x) = 10 exceeds the envelope's 0.01",
     ),
+    "admittance deadband 100 N (contact forces left unanswered)": (
+        _set("stages.insert.controller.admittance.deadband.0", 100.0),
+        "admittance.deadband[0] (x) = 100 exceeds the envelope's 5",
+    ),
     "admittance mass 1e-6 kg": (
         _set("stages.insert.controller.admittance.mass.2", 1e-6),
         "admittance.mass[2] (z) = 1e-06 is below the envelope's 0.5",

@@ -82,15 +82,18 @@ def compile(
     ] = None,
 ) -> None:
     """Validate, ground, resolve and freeze TASK into a plan (default: plan.json beside it)."""
-    from costream_compiler.compiler import compile_task
+    from costream_compiler.compiler import compile_loaded
     from costream_compiler.errors import CostreamError
+    from costream_compiler.loader import load_task
     from costream_compiler.plan import write_plan
+    from costream_compiler.seating import seat_parts
     from costream_plan.safe_io import SafeIOError, check_output_path, write_text_atomic
 
     out = output or task.with_name("plan.json")
     try:
         check_output_path(out, what="plan file")  # a bad -o fails before the work, not after
-        plan = compile_task(task)
+        loaded = load_task(task)
+        plan = compile_loaded(loaded)
         sig_text = None
         if sign is not None:
             from costream_plan.signing import sign_plan
@@ -105,10 +108,7 @@ def compile(
     except (CostreamError, SafeIOError) as e:
         _fail(e, fmt)
     if fmt != "json":
-        from costream_compiler.loader import load_task
-        from costream_compiler.seating import seat_parts
-
-        for note in seat_parts(load_task(task).task.scene)[1]:
+        for note in seat_parts(loaded.task.scene)[1]:
             typer.echo(f"note: {note}", err=True)
     if fmt == "json":
         typer.echo(

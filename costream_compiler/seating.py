@@ -17,7 +17,7 @@ in-hand offset along its axis went from 1.2-1.9 mm to what the holder's calibrat
 allows).
 
 Conditions, each checked and otherwise the part is left as perceived (with a note):
-the part's geometry is a box, cylinder or capsule whose own z is its long axis; that axis
+the part's geometry is a box or cylinder whose own z is its long axis; that axis
 is within :data:`MAX_TILT_DEG` of the cavity's; the container's ``geometry_source`` states
 no larger pose sigma than the part's; and the perceived part lies within 3 of its own
 sigmas (plus the cavity's clearance) of the seated pose, so a predicate that perception
@@ -30,6 +30,7 @@ import math
 
 import numpy as np
 
+from costream_compiler.feasibility import support
 from costream_compiler.schema.common import Pose
 from costream_compiler.schema.scene import Scene, SceneObject
 from costream_plan.se3 import SE3
@@ -38,23 +39,13 @@ from costream_plan.se3 import SE3
 MAX_TILT_DEG = 20.0
 #: how many of the part's own sigmas the seated pose may lie from the perceived one
 SIGMA_GATE = 3.0
-
-
-def _half_length(o: SceneObject) -> float | None:
-    g = o.geometry
-    if g.type == "box":
-        return 0.5 * float(g.size[2])
-    if g.type == "cylinder":
-        return 0.5 * float(g.height)
-    if g.type == "capsule":
-        return 0.5 * float(g.height) + float(g.radius)
-    return None
+_EYE3 = np.eye(3)
+_X, _Z = _EYE3[0], _EYE3[2]
 
 
 def _clearance(o: SceneObject, cavity: object) -> float:
     """Lateral play of the part in the cavity (0 when the part does not fit)."""
-    g = o.geometry
-    width = 2.0 * float(g.radius) if g.type in ("cylinder", "capsule") else float(g.size[0])
+    width = 2.0 * (support(o.geometry, _EYE3, _X) or 0.0)
     inner = float(getattr(cavity, "diameter", None) or getattr(cavity, "width", 0.0) or 0.0)
     return max(0.0, 0.5 * (inner - width))
 
@@ -83,7 +74,7 @@ def seat_parts(scene: Scene) -> tuple[Scene, list[str]]:
 def _seated(part: SceneObject, holder: SceneObject) -> tuple[SceneObject | None, str]:
     name = f"'{part.id}' in '{holder.id}'"
     cavities = [a for a in holder.affordances if a.type in ("bore", "slot", "socket") and a.depth]
-    half = _half_length(part)
+    half = support(part.geometry, _EYE3, _Z)  # along the part's own z (None for a mesh)
     if not cavities or half is None:
         return None, f"{name}: left as perceived (no cavity with a depth, or a mesh part)"
     ps, hs = part.geometry_source, holder.geometry_source

@@ -101,6 +101,7 @@ class Composer:
     def __init__(self, stage: Stage) -> None:
         pos, quat = owned_motion(stage)
         self.trajectory = SampledTrajectory(np.asarray(stage.motion.t), pos, quat)
+        self._planned = self.trajectory  # the plan's samples (a tool correction starts here)
         comp = stage.composition
         self.frame: str = comp.frame
         self.residual_mask = np.asarray(comp.owned.mask("residual"), dtype=float)
@@ -134,8 +135,6 @@ class Composer:
         becomes ``T_I_tcp(t) · C`` (``C = T_tcp_tool_planned · T_tcp_tool⁻¹``), so that the
         tool at its estimated in-hand pose ``T_tcp_tool`` follows the planned tool motion.
         Applied at a stage's start (before its first tick), never during it."""
-        if not hasattr(self, "_planned"):
-            self._planned = self.trajectory
         tr = self._planned
         pos = tr.pos + qrotate(tr.quat_wxyz, np.broadcast_to(C.translation, tr.pos.shape))
         quat = qmul(tr.quat_wxyz, np.broadcast_to(C.quat_wxyz, tr.quat_wxyz.shape))

@@ -336,27 +336,8 @@ class Executor:
             for ev in decision.events:
                 self._event(ev)
             if decision.action == "advance":
-                nominal = None
-                if grip.command == "close" and stage.held_object is not None:
-                    nominal = self._in_hand_estimate(stage, T_W_I)
-                    self.in_hand[stage.held_object.id] = nominal
-                # the nominal in-hand pose: the reference the tactile estimate is
-                # relative to (so it measures the grasp's own offset, too)
-                if (
-                    grip.command == "close"
-                    and self.reactive is not None
-                    and self.reactive.set_reference(now, nominal)
-                ):
-                    self._event(
-                        Event(
-                            now,
-                            stage.name,
-                            "tactile_reference",
-                            "",
-                            0.0,
-                            self.reactive.grasp_note,
-                        )
-                    )
+                if grip.command == "close":
+                    self._grasp_closed(stage, T_W_I, now)
                 break
             if decision.action == "safe_stop":
                 tick.finish()
@@ -403,6 +384,17 @@ class Executor:
         tick.finish()
         self.peak_force = max(self.peak_force, peak)
         return StageResult(stage.name, "done", t_begin, s.t_s, retries, peak)
+
+    def _grasp_closed(self, stage: Stage, T_W_I: SE3, now: float) -> None:
+        """The grasp has closed: estimate the part's in-hand pose, and take the tactile
+        reference relative to it (so the residual measures the grasp's own offset too)."""
+        nominal = None
+        if stage.held_object is not None:
+            nominal = self._in_hand_estimate(stage, T_W_I)
+            self.in_hand[stage.held_object.id] = nominal
+        if self.reactive is not None and self.reactive.set_reference(now, nominal):
+            note = self.reactive.grasp_note
+            self._event(Event(now, stage.name, "tactile_reference", "", 0.0, note))
 
     def _in_hand_estimate(self, stage: Stage, T_W_I: SE3) -> SE3:
         """Where the part is in the hand when the grasp has closed, from what the robot

@@ -154,7 +154,8 @@ class TactileResidual:
         False (with the reason in ``unavailable``) when there is no contact to track or
         the contact offers no trackable relief; the stage then runs without a residual.
         """
-        f = self.source.frame(t_s)
+        state = self.source.capture()
+        f = self.source.draw(state, t_s)
         self.T_tcp_s = None
         try:
             if not f.mask.any():
@@ -172,7 +173,7 @@ class TactileResidual:
         self._D_grasp = SE3.identity()
         self.grasp_note = "no nominal in-hand pose given: slip is tracked from the grasp"
         if T_tcp_obj_nominal is not None:
-            self.grasp_note = self._register_nominal(f, T_tcp_obj_nominal)
+            self.grasp_note = self._register_nominal(f, state[0], T_tcp_obj_nominal)
         self._last_D = self._D_grasp
         self.next_t_s = t_s + self.period_s
         self.last = SlipEstimate(
@@ -180,7 +181,7 @@ class TactileResidual:
         )
         return True
 
-    def _register_nominal(self, f: TactileFrame, T_tcp_obj_nominal: SE3) -> str:
+    def _register_nominal(self, f: TactileFrame, T_s_obj: SE3, T_tcp_obj_nominal: SE3) -> str:
         """Make the nominal-pose prediction the reference if the observed frame registers
         against it; returns what happened (the observed frame stays the reference if not).
 
@@ -190,10 +191,8 @@ class TactileResidual:
         """
         assert self.T_tcp_s is not None
         T_s_nom = self.T_tcp_s.inverse() @ T_tcp_obj_nominal
-        z_obs = float(self.source.capture()[0].translation[2])
-        T_s_nom = SE3(T_s_nom.rotation, [*T_s_nom.translation[:2], z_obs])
+        T_s_nom = SE3(T_s_nom.rotation, [*T_s_nom.translation[:2], T_s_obj.translation[2]])
         nom = self.source.predict(T_s_nom, self.indentation_m)
-        observed = self.tracker
         trial = NormalFlowTracker(seed=0)
         try:
             if not nom.mask.any():
@@ -206,7 +205,6 @@ class TactileResidual:
         r = trial.estimate(f.normal, f.depth, f.mask)
         if not r.ok:
             why = r.reason or ("contact lost" if r.lost_track else "did not converge")
-            self.tracker = observed
             return f"in-hand offset not measured (registration not accepted: {why})"
         self.tracker = trial
         self._init = r.T_ref_cur

@@ -30,6 +30,7 @@ import numpy as np
 
 from costream_plan.se3 import SE3
 from costream_runtime.sim.perception import pose_error
+from costream_runtime.success import yaw_symmetry_deg
 
 
 def _rz(deg: float) -> SE3:
@@ -52,7 +53,7 @@ def _footprint(o: dict[str, Any]) -> tuple[float, float, bool] | None:
     g = o.get("geometry", {})
     if g.get("type") == "box":
         return float(g["size"][0]), float(g["size"][1]), False
-    if g.get("type") in ("cylinder", "capsule"):
+    if g.get("type") == "cylinder":
         d = 2.0 * float(g["radius"])
         return d, d, True
     return None
@@ -97,15 +98,15 @@ def seat_yaw(
         return float(rng.uniform(-yaw_deg, yaw_deg))
     a, b, _ = fp
     W, L = float(seat["width"]), float(seat.get("length", seat["width"]))
-    sym = 90.0 if math.isclose(a, b) or math.isclose(W, L) else 180.0
+    sym = 90.0 if math.isclose(a, b) else float(yaw_symmetry_deg(seat) or 360.0)
     turns = round(360.0 / sym)
     k = int(rng.integers(turns))
     if not _fits(a, b, W, L, 0.0, dx, dy):
         a, b = b, a  # the belief holds it across the slot's other way (then turned by 90)
     lo, hi = 0.0, math.radians(min(yaw_deg, sym / 2.0))
-    if _fits(a, b, W, L, hi, dx, dy) and _fits(a, b, W, L, -hi, dx, dy):
+    if _fits(a, b, W, L, hi, dx, dy):  # the fit is even in the angle
         lo = hi
-    for _ in range(40):
+    for _ in range(40 if lo < hi else 0):
         mid = 0.5 * (lo + hi)
         if _fits(a, b, W, L, mid, dx, dy):
             lo = mid

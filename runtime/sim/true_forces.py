@@ -54,6 +54,8 @@ class TrueForceMeter:
         self._sum = 0.0
         self._stage = -1
         self._f6 = np.zeros(6)
+        g = np.asarray(model.opt.gravity, dtype=float)
+        self._up = -g / max(float(np.linalg.norm(g)), 1e-9)
         self._sides: dict[tuple[int, ...], np.ndarray] = {(): self._robot}
         #: stage index -> peak per-tick magnitude, N
         self.peak_raw_n: dict[int, float] = {}
@@ -82,7 +84,7 @@ class TrueForceMeter:
             f_W = self._f6[:3] @ frames[i].reshape(3, 3)  # on geom2, from geom1 (frame^T f)
             total += f_W if ours[i, 1] else -f_W
         if held_weight_n > 0.0:
-            up = -self.model.opt.gravity / max(float(np.linalg.norm(self.model.opt.gravity)), 1e-9)
+            up = self._up
             support = float(total @ up)
             if support > 0.0:
                 total -= min(support, held_weight_n) * up

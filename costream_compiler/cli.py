@@ -82,18 +82,15 @@ def compile(
     ] = None,
 ) -> None:
     """Validate, ground, resolve and freeze TASK into a plan (default: plan.json beside it)."""
-    from costream_compiler.compiler import compile_loaded
+    from costream_compiler.compiler import compile_task
     from costream_compiler.errors import CostreamError
-    from costream_compiler.loader import load_task
     from costream_compiler.plan import write_plan
-    from costream_compiler.seating import seat_parts
     from costream_plan.safe_io import SafeIOError, check_output_path, write_text_atomic
 
     out = output or task.with_name("plan.json")
     try:
         check_output_path(out, what="plan file")  # a bad -o fails before the work, not after
-        loaded = load_task(task)
-        plan = compile_loaded(loaded)
+        plan = compile_task(task)
         sig_text = None
         if sign is not None:
             from costream_plan.signing import sign_plan
@@ -107,8 +104,11 @@ def compile(
             write_text_atomic(signature_path(out), sig_text, what="signature file")
     except (CostreamError, SafeIOError) as e:
         _fail(e, fmt)
-    if fmt != "json":
-        for note in seat_parts(loaded.task.scene)[1]:
+    if fmt != "json":  # the seat notes (a second, cheap load: compile_task is the one entry)
+        from costream_compiler.loader import load_task
+        from costream_compiler.seating import seat_parts
+
+        for note in seat_parts(load_task(task).task.scene)[1]:
             typer.echo(f"note: {note}", err=True)
     if fmt == "json":
         typer.echo(

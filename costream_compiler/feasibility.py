@@ -145,7 +145,8 @@ def _in_cavity(host: Any, guest: Any) -> bool:
         if a.type == "bore":
             inside = float(np.hypot(p[0], p[1])) <= (a.diameter or 0) / 2 + (a.chamfer or 0)
         else:
-            inside = abs(p[0]) <= (a.width or 0) / 2 and abs(p[1]) <= (a.length or 0) / 2
+            c = a.chamfer or 0.0
+            inside = abs(p[0]) <= (a.width or 0) / 2 + c and abs(p[1]) <= (a.length or 0) / 2 + c
         if inside:
             return True
     return False
@@ -229,20 +230,21 @@ def _check_cavity_fit(obj: Any, a: Any, loc: Locate, i: int, j: int) -> list[Dia
                 loc("objects", i, "affordances", j, "depth"),
             )
         ]
+    c = a.chamfer or 0.0
+    if c >= min(a.depth or 0, body_depth):
+        return [
+            _diag(
+                f"{a.type} chamfer {c:g} m must be smaller than its depth",
+                loc("objects", i, "affordances", j, "chamfer"),
+            )
+        ]
     if a.type == "bore":
-        r, c = (a.diameter or 0) / 2, a.chamfer or 0.0
-        if c >= min(a.depth or 0, body_depth):
-            return [
-                _diag(
-                    f"bore chamfer {c:g} m must be smaller than its depth",
-                    loc("objects", i, "affordances", j, "chamfer"),
-                )
-            ]
+        r = (a.diameter or 0) / 2
         reach = ((r + c + 0.002) * np.sqrt(2.0) + 0.0005) / np.cos(np.pi / BORE_SIDES)
         half_x = half_y = reach
         what = f"a {2 * r * 1000:g} mm bore"
     else:
-        half_x, half_y = (a.width or 0) / 2, (a.length or 0) / 2
+        half_x, half_y = (a.width or 0) / 2 + c, (a.length or 0) / 2 + c
         what = f"a {a.width:g} m x {a.length:g} m slot"
     room = min(-lo[0] - half_x, hi[0] - half_x, -lo[1] - half_y, hi[1] - half_y)
     if room < CAVITY_WALL_M:

@@ -61,8 +61,24 @@ def grounding_problem(stage: StageBase, task_frame: str, res: FrameResolver) -> 
     for term in stage.objective.residuals:
         d = term.model_dump()
         d["target"] = _target(term.target, res)
+        if d["type"] == "orientation_align" and d.get("free_axis") == "z":
+            sym = _turn_symmetry_deg(term.target, res)
+            if sym is not None:
+                d["turn_symmetry_deg"] = sym
         out.append(d)
     return out
+
+
+def _turn_symmetry_deg(ref: str, res: FrameResolver) -> float | None:
+    """The turn symmetry about z of a cavity affordance (90 square slot, 180 rectangular);
+    None where the turn is free (a round bore) or the target states no cavity shape."""
+    from costream_plan.symmetry import yaw_symmetry_deg
+
+    obj_id, _, part = ref.partition(".")
+    obj = res.objects.get(obj_id)
+    aff = next((a for a in obj.affordances if a.id == part), None) if obj and part else None
+    sym = yaw_symmetry_deg(aff.model_dump()) if aff is not None else None
+    return sym if sym is not None and sym < 360.0 else None
 
 
 def _no_solve(method: str, source: str, frame: str | None, problem: list) -> dict[str, Any]:

@@ -161,6 +161,8 @@ class AxisAlignTerm(_Term):
 class OrientationAlignTerm(_Term):
     type: Literal["orientation_align"]
     free_axis: Literal["x", "y", "z"] | None
+    #: the free turn lands on a multiple of this (the target cavity's turn symmetry)
+    turn_symmetry_deg: Annotated[float, Field(gt=0, le=360)] | None = None
 
 
 class StandoffTerm(_Term):

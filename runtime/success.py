@@ -37,6 +37,7 @@ import numpy as np
 
 from costream_plan.model import Plan, Stage
 from costream_plan.se3 import SE3
+from costream_plan.symmetry import yaw_symmetry_deg
 from costream_runtime.sim.true_forces import TrueForceMeter
 
 BUTTON_TRAVEL_FRACTION = 0.95  # pressed: the cap went at least this far of its full travel
@@ -190,17 +191,6 @@ JUDGED_KINDS = ("insert", "place", "press")
 def _yaw_deg(R: np.ndarray) -> float:
     """Rotation about z of a rotation matrix (after removing its tilt), degrees."""
     return math.degrees(math.atan2(R[1, 0] - R[0, 1], R[0, 0] + R[1, 1]))
-
-
-def yaw_symmetry_deg(target: dict[str, Any] | None) -> float | None:
-    """The turn about its axis that maps a target cavity onto itself: None for a round
-    bore (any turn), 90 for a square slot, 180 for a rectangular one, 360 otherwise."""
-    if target is None or "diameter" in target:
-        return None
-    w, length = target.get("width"), target.get("length")
-    if w is not None and length is not None:
-        return 90.0 if math.isclose(float(w), float(length), rel_tol=1e-6) else 180.0
-    return 360.0
 
 
 def _wrap_deg(a: float, period: float) -> float:

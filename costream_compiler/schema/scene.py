@@ -143,7 +143,8 @@ class Affordance(StrictModel):
 
     Cavities are cut in the simulated world: a ``bore`` (``diameter``, ``depth``, optional
     ``chamfer``) along the frame's z; a ``slot`` with ``width`` along the
-    frame's x, ``length`` along its y and ``depth`` along z (into the part). A ``socket``
+    frame's x, ``length`` along its y, ``depth`` along z (into the part) and an optional
+    45° ``chamfer`` round its mouth. A ``socket``
     has the dimensions of a slot but the simulated world cannot cut it, so a task with one
     is refused when it compiles (costream_compiler/feasibility.py).
 

@@ -53,7 +53,14 @@ def build_terms(problem: list[dict[str, Any]], object_pose: ObjectPoseFn) -> lis
                 )
             )
         elif kind == "orientation_align":
-            terms.append(OrientationAlign(T.rotation, weight=w, free_axis=t["free_axis"]))
+            terms.append(
+                OrientationAlign(
+                    T.rotation,
+                    weight=w,
+                    free_axis=t["free_axis"],
+                    turn_symmetry_deg=t.get("turn_symmetry_deg"),
+                )
+            )
         elif kind == "standoff":
             sign = -1.0 if t["axis"].startswith("-") else 1.0
             terms.append(

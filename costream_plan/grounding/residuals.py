@@ -348,6 +348,9 @@ class OrientationAlign:
     R_W: tuple[float, ...]
     weight: float = 1.0
     free_axis: FreeAxis | None = None
+    #: the free turn lands on a multiple of this angle relative to ``R_W`` (a square
+    #: slot: 90, a rectangular one: 180; None: any turn, a round bore)
+    turn_symmetry_deg: float | None = None
     name: str = "orientation_align"
     kind: ClassVar[ResidualKind] = "orientation_align"
     units: ClassVar[str] = "2(1 - cos angle) ~ rad^2"
@@ -356,6 +359,12 @@ class OrientationAlign:
         if self.free_axis is not None and self.free_axis not in _AXIS_INDEX:
             raise ValueError(
                 f"free_axis must be one of 'x', 'y', 'z' or None, got {self.free_axis!r}"
+            )
+        sym = self.turn_symmetry_deg
+        if sym is not None and not (self.free_axis and math.isfinite(sym) and 0 < sym <= 360):
+            raise ValueError(
+                "turn_symmetry_deg needs a free_axis and lies in (0, 360], got "
+                f"{sym!r} with free_axis {self.free_axis!r}"
             )
         _init(self, R_W=_rotation9(self.R_W, "R_W"), weight=_weight(self.weight))
 

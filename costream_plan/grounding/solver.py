@@ -414,15 +414,18 @@ def solve(
             T = SE3(R_w, t_w)
             cost = float(sum(t.weight * term_value(t, T) for t in terms))
             if cost <= 1e-3 * tolerance:
-                return GroundingResult(
-                    T,
-                    cost,
-                    _reports(terms, T),
-                    0,
-                    time.perf_counter() - t_start,
-                    True,
-                    "cold",
-                    0,
+                return _snap_turns(
+                    terms,
+                    GroundingResult(
+                        T,
+                        cost,
+                        _reports(terms, T),
+                        0,
+                        time.perf_counter() - t_start,
+                        True,
+                        "cold",
+                        0,
+                    ),
                 )
 
     f = evaluator(terms)
@@ -469,7 +472,29 @@ def solve(
         runs,
     )
     _check(terms, result, best.H, tolerance)
-    return result
+    return _snap_turns(terms, result)
+
+
+def _snap_turns(terms: Sequence[Residual], result: GroundingResult) -> GroundingResult:
+    """Land each free turn declared with a symmetry (``OrientationAlign.turn_symmetry_deg``)
+    on the nearest symmetric turn of its target (:func:`costream_plan.symmetry.snap_turn`).
+    A turn about a term's free axis leaves that term's cost unchanged."""
+    from dataclasses import replace
+
+    from costream_plan.symmetry import snap_turn
+
+    T = result.T_W_I
+    turned = False
+    for t in terms:
+        if isinstance(t, OrientationAlign) and t.free_axis and t.turn_symmetry_deg:
+            k = {"x": 0, "y": 1, "z": 2}[t.free_axis]
+            R, delta = snap_turn(t.R_W_matrix, T.rotation, t.turn_symmetry_deg, k)
+            if abs(delta) > 1e-9:
+                T, turned = SE3(R, T.translation), True
+    if not turned:
+        return result
+    cost = float(sum(t.weight * term_value(t, T) for t in terms))
+    return replace(result, T_W_I=T, cost=cost, terms=_reports(terms, T))
 
 
 def _check(terms: Sequence[Residual], result: GroundingResult, H: np.ndarray, tol: float) -> None:

@@ -1,6 +1,7 @@
 # yaml-language-server: $schema=../../specs/scene.schema.json
 # Scene Summary of the square peg insertion: a 10 mm square steel peg, standing in a
-# holder, goes into a square hole of 10.8 mm (0.4 mm clearance a side) in a fixture. The
+# holder, goes into a square hole of 10.8 mm (0.4 mm clearance a side, a 1.5 mm chamfer
+# round its mouth, as the drill fixture's bore has) in a fixture. The
 # floor of the simulated world is the table top (z = 0); the robot base sits at the origin.
 objects:
   - id: fixture
@@ -13,7 +14,7 @@ objects:
     affordances:
       # Square hole: frame at the mouth, z into the hole, x and y along its sides.
       - {id: square_hole, type: slot, pose: {pos: [0, 0, 0.025], quat_wxyz: [0, 1, 0, 0]},
-         width: 0.0108, length: 0.0108, depth: 0.03}
+         width: 0.0108, length: 0.0108, depth: 0.03, chamfer: 0.0015}
   - id: peg_holder
     class: holder
     fixed: true

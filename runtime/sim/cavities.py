@@ -11,8 +11,10 @@ the cavity) over the box's extent in that frame, ``x ∈ [x_min, x_max]``, ``y �
   for ``z ∈ [0, c]``; a ring of ``N`` boxes tilted 45° whose inner faces are the chamfer cone
   from ``(ρ, z) = (r + c, 0)`` to ``(r, c)``; a square frame of four boxes around the rings;
   and the floor under the hole for ``z ∈ [h, z_max]`` (none when the hole goes through).
-* **slot** of width ``w`` (along A's x), length ``l`` (along y) and depth ``h``: the frame of
-  four boxes around the ``w × l`` rectangle and the floor under it.
+* **slot** of width ``w`` (along A's x), length ``l`` (along y), depth ``h`` and mouth chamfer
+  ``c`` (45°): the frame of four boxes around the ``w × l`` rectangle for ``z ∈ [c, h]``, a
+  second frame around the ``(w + 2c) × (l + 2c)`` mouth for ``z ∈ [0, c]``, four slabs tilted
+  45° whose inner faces are the chamfer planes, and the floor under it.
 
 Pieces overlap each other where convenient: they belong to one body and never collide with
 each other.
@@ -60,14 +62,18 @@ def _rz(theta: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-def frame_pieces(sx: float, sy: float, region: Region) -> list[BoxPiece]:
-    """Four boxes filling ``region`` outside the rectangle ``|x| < sx, |y| < sy``."""
-    R, z1 = region, region.z_max
+def frame_pieces(
+    sx: float, sy: float, region: Region, z0: float = 0.0, z1: float | None = None
+) -> list[BoxPiece]:
+    """Four boxes filling ``region`` outside the rectangle ``|x| < sx, |y| < sy`` for
+    ``z ∈ [z0, z1]`` (default: from the mouth to the region's bottom)."""
+    R = region
+    z1 = region.z_max if z1 is None else z1
     pieces = [
-        _aabb(R.x_min, -sx, R.y_min, R.y_max, 0.0, z1),
-        _aabb(sx, R.x_max, R.y_min, R.y_max, 0.0, z1),
-        _aabb(-sx, sx, R.y_min, -sy, 0.0, z1),
-        _aabb(-sx, sx, sy, R.y_max, 0.0, z1),
+        _aabb(R.x_min, -sx, R.y_min, R.y_max, z0, z1),
+        _aabb(sx, R.x_max, R.y_min, R.y_max, z0, z1),
+        _aabb(-sx, sx, R.y_min, -sy, z0, z1),
+        _aabb(-sx, sx, sy, R.y_max, z0, z1),
     ]
     return [p for p in pieces if p is not None]
 
@@ -141,15 +147,44 @@ def bore_pieces(
     return pieces
 
 
-def slot_pieces(width_m: float, length_m: float, depth_m: float, region: Region) -> list[BoxPiece]:
-    """Boxes forming a rectangular pocket (width along A's x, length along y)."""
-    if width_m <= 0 or length_m <= 0 or depth_m <= 0:
+def _chamfer_slab(e_r: np.ndarray, inner_m: float, side_half_m: float, c: float) -> BoxPiece:
+    """A 2 mm slab tilted 45° whose inner face runs from ``inner_m + c`` out from the axis
+    along ``e_r`` at the mouth (z = 0) to ``inner_m`` at depth ``c``, ``side_half_m`` long."""
+    t = 0.002
+    e_z = np.array([0.0, 0.0, 1.0])
+    e_t = np.cross(e_z, e_r)
+    u2 = (-e_r + e_z) / np.sqrt(2.0)
+    u3 = (e_r + e_z) / np.sqrt(2.0)
+    pos = (inner_m + c / 2) * e_r + (c / 2) * e_z + (t / 2) * u3
+    half = np.array([side_half_m, c * np.sqrt(2.0) / 2, t / 2])
+    return BoxPiece(half, SE3(np.column_stack([e_t, u2, u3]), pos))
+
+
+def slot_pieces(
+    width_m: float, length_m: float, depth_m: float, region: Region, chamfer_m: float = 0.0
+) -> list[BoxPiece]:
+    """Boxes forming a rectangular pocket (width along A's x, length along y), with a 45°
+    chamfer of ``chamfer_m`` round its mouth (0: a sharp edge): the walls of the
+    ``w × l`` rectangle for ``z ∈ [c, h]``, the walls of the ``(w + 2c) × (l + 2c)`` mouth
+    for ``z ∈ [0, c]`` and four tilted slabs whose inner faces are the chamfer planes."""
+    if width_m <= 0 or length_m <= 0 or depth_m <= 0 or chamfer_m < 0:
         raise ValueError(
-            f"slot needs width, length, depth > 0; got {width_m}, {length_m}, {depth_m}"
+            f"slot needs width, length, depth > 0 and chamfer >= 0; got {width_m}, "
+            f"{length_m}, {depth_m}, {chamfer_m}"
         )
-    sx, sy = width_m / 2, length_m / 2
-    _check_room(sx, sy, region, "slot")
-    pieces = frame_pieces(sx, sy, region)
+    sx, sy, c = width_m / 2, length_m / 2, chamfer_m
+    h = min(depth_m, region.z_max)
+    if c >= h:
+        raise ValueError(f"slot chamfer {c} m must be smaller than its depth {h} m")
+    _check_room(sx + c, sy + c, region, "slot")
+    if c > 0:
+        pieces = frame_pieces(sx, sy, region, z0=c)
+        pieces += frame_pieces(sx + c, sy + c, region, z1=c)
+        for e_r, inner, side in (([1, 0], sx, sy), ([-1, 0], sx, sy), ([0, 1], sy, sx),
+                                 ([0, -1], sy, sx)):  # fmt: skip
+            pieces.append(_chamfer_slab(np.array([*e_r, 0.0]), inner, side + c + 0.002, c))
+    else:
+        pieces = frame_pieces(sx, sy, region)
     floor = _aabb(-sx, sx, -sy, sy, min(depth_m, region.z_max), region.z_max)
     if floor is not None:
         pieces.append(floor)

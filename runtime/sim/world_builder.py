@@ -285,12 +285,13 @@ def _add_object(spec: mujoco.MjSpec, obj: Mapping[str, Any], idx: int, base_dir:
                 if aff["type"] == "bore":
                     pieces = bore_pieces(
                         float(aff["diameter"]), float(aff["depth"]),
-                        float(aff.get("chamfer", 0.0)), region,
+                        float(aff.get("chamfer") or 0.0), region,
                     )  # fmt: skip
                 else:
                     pieces = slot_pieces(
-                        float(aff["width"]), float(aff["length"]), float(aff["depth"]), region
-                    )
+                        float(aff["width"]), float(aff["length"]), float(aff["depth"]), region,
+                        float(aff.get("chamfer") or 0.0),
+                    )  # fmt: skip
             except (KeyError, ValueError) as e:
                 raise SceneError(f"{awhere}: {e}") from e
             geoms = _add_pieces(body, oid, pieces, T_O_A, rgba)

@@ -320,3 +320,34 @@ def test_solve_is_deterministic_and_global_stage_works_without_closed_form() -> 
     assert only.n_starts == 1
     with pytest.raises(ValueError, match="n_starts"):
         solve(terms, n_starts=-1)
+
+
+@pytest.mark.parametrize(("symmetry", "start_deg", "want_deg"), [(90.0, 9.0, 0.0),
+                         (90.0, 50.0, 90.0), (180.0, 100.0, 180.0), (None, 9.0, 9.0)])  # fmt: skip
+def test_free_turn_lands_on_the_targets_symmetric_turns(symmetry, start_deg, want_deg) -> None:
+    """A turn left free about a square (rectangular) slot's axis lands on a multiple of 90
+    (180) deg from the slot's sides, the least turn from where the tool is; a round bore's
+    stays where the tool is."""
+    from costream_plan.symmetry import turn_deg
+
+    R_slot = SE3.from_rpy_deg([0, 0, 0], [180.0, 0.0, 20.0]).rotation
+    mouth = np.array([0.5, 0.1, 0.05])
+    terms = [
+        PointAlign((0, 0, 0), mouth, name="mouth"),
+        OrientationAlign(R_slot, free_axis="z", turn_symmetry_deg=symmetry, weight=0.1),
+    ]
+    warm = SE3.from_translation(mouth + 0.01) @ SE3.from_rotation(
+        R_slot @ SE3.from_rpy_deg([0, 0, 0], [0, 0, start_deg]).rotation
+    )
+    res = solve(terms, warm_start=warm)
+    off = (turn_deg(R_slot, res.T_W_I.rotation) - want_deg + 180.0) % 360.0 - 180.0
+    assert off == pytest.approx(0.0, abs=1e-6)
+    np.testing.assert_allclose(res.T_W_I.rotation[:, 2], R_slot[:, 2], atol=1e-8)
+    np.testing.assert_allclose(res.T_W_I.translation, mouth, atol=1e-8)
+
+
+def test_turn_symmetry_needs_a_free_axis() -> None:
+    with pytest.raises(ValueError, match="turn_symmetry_deg"):
+        OrientationAlign(np.eye(3), turn_symmetry_deg=90.0)
+    with pytest.raises(ValueError, match="turn_symmetry_deg"):
+        OrientationAlign(np.eye(3), free_axis="z", turn_symmetry_deg=0.0)

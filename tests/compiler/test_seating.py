@@ -63,3 +63,45 @@ def test_a_square_peg_in_a_square_socket_turns_only_by_its_play() -> None:
     rod = {"geometry": {"type": "cylinder", "radius": 0.004, "height": 0.07}}
     free = [seat_yaw(rng, rod, {"diameter": 0.0095}, 180.0, 0.0, 0.0) for _ in range(200)]
     assert max(free) > 150.0 and min(free) < -150.0  # a round part turns freely
+
+
+SQUARE_PEG = REPO / "examples" / "square_peg_insertion" / "task.yaml"
+
+
+@pytest.mark.parametrize("turn_deg", [9.0, -38.0])
+def test_a_square_peg_perceived_turned_is_brought_square_to_the_hole(turn_deg) -> None:
+    """The approach leaves the turn about the hole's axis free (written for round parts);
+    for a square hole the compiled approach still lands the peg on a quarter turn of the
+    hole's sides, so a peg picked turned 9 deg does not arrive 9 deg off at the mouth."""
+    import dataclasses
+
+    from costream_compiler.compiler import compile_loaded
+    from costream_compiler.loader import load_task as load
+    from costream_plan.symmetry import turn_deg as turn
+
+    lt = load(SQUARE_PEG)
+    seen = _moved(lt.task.scene, "square_peg", [0, 0, 0], [0, 0, turn_deg])
+    plan = compile_loaded(dataclasses.replace(lt, task=lt.task.model_copy(update={"scene": seen})))
+    st = {s.name: s for s in plan.stages}
+    down = SE3.from_rpy_deg([0, 0, 0], [180.0, 0.0, 0.0]).rotation  # the grasp's TCP, unturned
+    grasp_turn = turn(np.eye(3), st["grasp"].goal_tcp_W.to_se3().rotation @ down.T)
+    assert abs((grasp_turn - turn_deg + 45.0) % 90.0 - 45.0) < 0.5  # picked as seen
+    hole = {o.id: o for o in plan.scene.objects}["fixture"].pose.to_se3()
+    approach = st["approach"]
+    off = turn(hole.rotation, approach.anchor.to_se3().rotation)
+    assert abs((off + 45.0) % 90.0 - 45.0) < 1e-6
+    terms = [t for t in approach.grounding.problem if t.type == "orientation_align"]
+    assert terms and terms[0].turn_symmetry_deg == 90.0
+
+
+def test_a_round_bore_keeps_the_free_turn() -> None:
+    from costream_compiler.compiler import compile_loaded
+
+    plan = compile_loaded(load_task(DRILL))
+    terms = [
+        t
+        for s in plan.stages
+        for t in s.grounding.problem
+        if t.type == "orientation_align" and t.free_axis
+    ]
+    assert terms and all(t.turn_symmetry_deg is None for t in terms)

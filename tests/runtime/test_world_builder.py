@@ -176,3 +176,40 @@ def test_errors_name_the_object(mutate, match):
     with pytest.raises(SceneError, match=match) as e:
         build_world(scene, include_robot=False)
     assert "scene.objects" in str(e.value)
+
+
+def test_slot_chamfer_guides_an_offset_block_in_and_keeps_the_slot_its_size():
+    """A block 1 mm off the slot's axis (0.25 mm clearance a side) slides down a 1.5 mm 45°
+    chamfer into the pocket; a block 1 mm wider than the slot stops in the chamfer."""
+    slot = {
+        "id": "slot",
+        "type": "slot",
+        "pose": {"pos": [0, 0, 0.03], "quat_wxyz": [0, 1, 0, 0]},
+        "width": 0.0105,
+        "length": 0.0105,
+        "depth": 0.02,
+        "chamfer": 0.0015,
+    }
+    block = {"type": "box", "size": [0.01, 0.01, 0.04]}
+    off = peg(block, MOUTH_Z + 0.0205)
+    off["pose"]["pos"][0] += 0.001  # the slot frame's x is the world's x here
+    chamfered = {"objects": [fixture(slot), off]}
+    assert push_down(chamfered, force_n=4.0, t_s=1.0) == pytest.approx(0.02, abs=3e-4)
+    wide = copy.deepcopy(chamfered)
+    wide["objects"][1]["geometry"]["size"] = [0.0115, 0.0115, 0.04]
+    wide["objects"][1]["pose"]["pos"][0] -= 0.001
+    assert push_down(wide, force_n=4.0, t_s=1.0) < 0.0015
+
+
+def test_slot_chamfer_deeper_than_the_slot_is_refused():
+    slot = {
+        "id": "slot",
+        "type": "slot",
+        "pose": {"pos": [0, 0, 0.03], "quat_wxyz": [0, 1, 0, 0]},
+        "width": 0.0105,
+        "length": 0.0105,
+        "depth": 0.002,
+        "chamfer": 0.003,
+    }
+    with pytest.raises(SceneError, match="chamfer"):
+        build_world({"objects": [fixture(slot)]}, include_robot=False)

@@ -198,27 +198,81 @@ def _wrap_deg(a: float, period: float) -> float:
     return (a + period / 2.0) % period - period / 2.0
 
 
+def _half_extent(geometry: dict[str, Any] | None, R: np.ndarray, u: np.ndarray) -> float | None:
+    """Half the extent along ``u`` of a part's box or cylinder turned by ``R`` (None for
+    other shapes)."""
+    g = geometry or {}
+    if g.get("type") == "box":
+        return float(np.abs(R.T @ u) @ (0.5 * np.asarray(g["size"], dtype=float)))
+    if g.get("type") == "cylinder":
+        a = float(R[:, 2] @ u)
+        return float(g["radius"]) * math.sqrt(max(0.0, 1.0 - a * a)) + 0.5 * float(
+            g["height"]
+        ) * abs(a)
+    return None
+
+
+def cavity_play_m(
+    geometry: dict[str, Any] | None, R_tgt_obj: np.ndarray, target: dict[str, Any] | None
+) -> tuple[float, float]:
+    """How far a part's centre can sit off a cavity's axis along the cavity's x and y once
+    it is in: half the cavity's width (length; a bore's diameter) less the part's half
+    extent there. Zero where either is not stated (a mesh part, a target with no cavity)."""
+    if not target or geometry is None:
+        return 0.0, 0.0
+    if target.get("diameter") is not None:
+        spans = (float(target["diameter"]),) * 2
+    elif target.get("width") is not None and target.get("length") is not None:
+        spans = (float(target["width"]), float(target["length"]))
+    else:
+        return 0.0, 0.0
+    play = []
+    for span, u in zip(spans, np.eye(3)[:2], strict=True):
+        e = _half_extent(geometry, np.asarray(R_tgt_obj), u)
+        play.append(0.0 if e is None else max(0.0, span / 2.0 - e))
+    return play[0], play[1]
+
+
 def _pose_check(
-    T_W_tool: SE3, T_W_tgt: SE3, goal: SE3, symmetry_deg: float | None, tol: JudgeTolerances
+    T_W_tool: SE3,
+    T_W_tgt: SE3,
+    goal: SE3,
+    symmetry_deg: float | None,
+    tol: JudgeTolerances,
+    play_m: tuple[float, float] = (0.0, 0.0),
 ) -> tuple[dict[str, float], list[str]]:
     """Depth, lateral offset, tilt and yaw of the tool in the target frame vs the plan.
 
-    The yaw is the smallest turn from the planned one that the target cannot tell apart
-    from it (``symmetry_deg``: a square slot takes the part back at 90 deg, a round bore
-    at any angle, when the yaw is not checked)."""
+    The lateral offset may exceed ``lateral_m`` by the cavity's play (``play_m`` along its
+    x and y, :func:`cavity_play_m`): a card seated in a slot 2 mm longer than itself may
+    rest 1 mm off centre. The yaw is the smallest turn from the planned one that the
+    target cannot tell apart from it (``symmetry_deg``: a square slot takes the part back
+    at 90 deg, a round bore at any angle, when the yaw is not checked)."""
     rel = T_W_tgt.inverse() @ T_W_tool
     R_err = goal.rotation.T @ rel.rotation
     yaw = _yaw_deg(R_err)
+    d = rel.translation[:2] - goal.translation[:2]
     m = {
         "depth_m": round(float(rel.translation[2]), 6),
-        "lateral_m": round(float(np.linalg.norm(rel.translation[:2] - goal.translation[:2])), 6),
+        "lateral_m": round(float(np.linalg.norm(d)), 6),
         "tilt_deg": round(math.degrees(math.acos(np.clip(R_err[2, 2], -1.0, 1.0))), 3),
         "yaw_deg": round(yaw if symmetry_deg is None else _wrap_deg(yaw, symmetry_deg), 3),
     }
     round_target = symmetry_deg is None
     bad = []
-    if m["lateral_m"] > tol.lateral_m:
-        bad.append(f"lateral offset {m['lateral_m'] * 1e3:.2f} mm > {tol.lateral_m * 1e3:.2f} mm")
+    if round_target:  # a bore: the play is radial
+        excess = float(np.linalg.norm(d)) - play_m[0]
+    else:
+        excess = float(np.linalg.norm(np.maximum(np.abs(d) - np.asarray(play_m), 0.0)))
+    if any(play_m):
+        m["play_m"] = [round(float(p), 6) for p in play_m]
+    if excess > tol.lateral_m:
+        allowed = f"{tol.lateral_m * 1e3:.2f} mm" + (
+            f" + the cavity's play {play_m[0] * 1e3:.2f} / {play_m[1] * 1e3:.2f} mm"
+            if any(play_m)
+            else ""
+        )
+        bad.append(f"lateral offset {m['lateral_m'] * 1e3:.2f} mm > {allowed}")
     if m["tilt_deg"] > tol.tilt_deg:
         bad.append(f"tilt {m['tilt_deg']:.2f} deg > {tol.tilt_deg:.2f} deg")
     if not round_target and abs(m["yaw_deg"]) > tol.yaw_deg:
@@ -243,7 +297,9 @@ def _placement_check(plan: Plan, st: Stage, record: WorldRecord, released: bool)
     at = record.at_end.get(i) or {
         k: record.backend.true_object_pose(k) for k in _watched(scene, st)
     }
-    m, reasons = _pose_check(*poses(at), goal, symmetry, tol)
+    T_W_tool, T_W_tgt = poses(at)
+    play = cavity_play_m(obj.get("geometry"), T_W_tgt.rotation.T @ at[obj["id"]].rotation, tgt)
+    m, reasons = _pose_check(T_W_tool, T_W_tgt, goal, symmetry, tol, play)
     if abs(m["depth_m"] - want) > tol.depth_m:
         reasons.insert(
             0,
@@ -260,7 +316,7 @@ def _placement_check(plan: Plan, st: Stage, record: WorldRecord, released: bool)
     reasons = [f"{st.name} in place: {r}" for r in reasons]
     if released:
         now = {k: record.backend.true_object_pose(k) for k in _watched(scene, st)}
-        f, after = _pose_check(*poses(now), goal, symmetry, tol)
+        f, after = _pose_check(*poses(now), goal, symmetry, tol, play)
         # it may drop to a bore's stated floor (the part rests on it), never further
         floor_m = float(tgt.get("depth", want)) if tgt else want
         fall = f["depth_m"] - m["depth_m"]

@@ -13,9 +13,10 @@ scene:
       mass: 1.5
       geometry_source: {kind: calibrated_fixture, pose_sigma_m: 0.0003, pose_sigma_deg: 0.2}
       affordances:
-        # Top PCIe x16 slot; frame at the slot mouth, z into the slot, x along it.
+        # Top PCIe x16 slot; frame at the slot mouth, z into the slot, x along it; a 1.5 mm
+        # lead-in chamfer round its mouth guides the card's edge in.
         - {id: pcie_top, type: slot, pose: {pos: [0.0, 0.05, 0.01], rpy_deg: [180, 0, 0]},
-           width: 0.0135, length: 0.102, depth: 0.008}
+           width: 0.0135, length: 0.102, depth: 0.008, chamfer: 0.0015}
     - id: gpu
       class: gpu
       pose: {pos: [0.45, -0.2, 0.03], rpy_deg: [0, 0, 0]}

@@ -186,3 +186,30 @@ def test_the_worlds_support_of_a_held_parts_weight_is_not_a_robot_force() -> Non
     d.qvel[:] = 0.0
     mujoco.mj_forward(m, d)
     assert meter.force_n((box,), weight) == 0.0  # in the air: no contact at all
+
+
+def test_a_part_seated_off_centre_within_its_cavitys_play_is_in_place():
+    """A 100 mm card in a 102 mm slot may rest 1 mm off centre along the slot; the judge
+    takes the cavity's play on top of its lateral tolerance, and nothing beyond it."""
+    from costream_runtime.success import JudgeTolerances, _pose_check, cavity_play_m
+
+    card = {"type": "box", "size": [0.1, 0.012, 0.06]}
+    slot = {"width": 0.0135, "length": 0.102}
+    R = SE3.from_rpy_deg([0, 0, 0], [0, 0, 90]).rotation  # the card's length along the slot's y
+    play = cavity_play_m(card, R, slot)
+    assert play == pytest.approx((0.00075, 0.001), abs=1e-9)
+    bit = {"type": "cylinder", "radius": 0.004, "height": 0.07}
+    assert cavity_play_m(bit, np.eye(3), {"diameter": 0.0085})[0] == pytest.approx(0.00025)
+    assert cavity_play_m({"type": "mesh"}, np.eye(3), slot) == (0.0, 0.0)
+
+    tol = JudgeTolerances()
+    goal = SE3.from_translation([0, 0, 0.006])
+    tgt = SE3.identity()
+
+    def check(dy: float, play_m):
+        tool = SE3.from_translation([0.0, dy, 0.006])
+        return _pose_check(tool, tgt, goal, 180.0, tol, play_m)[1]
+
+    assert check(tol.lateral_m + 0.0008, play) == []  # within the play + tolerance
+    assert check(tol.lateral_m + 0.0012, play)  # beyond them
+    assert check(tol.lateral_m + 0.0008, (0.0, 0.0))  # no play: as before

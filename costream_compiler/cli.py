@@ -11,10 +11,13 @@ from __future__ import annotations
 import json
 import sys
 from collections.abc import Iterable
+from enum import StrEnum
 from pathlib import Path
 from typing import Annotated, Optional
 
 import typer
+
+from costream_compiler.cli_style import CleanGroup, use_clean_help
 
 app = typer.Typer(
     name="costream",
@@ -22,7 +25,64 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    cls=CleanGroup,
+    rich_markup_mode="markdown",  # a docstring's single line breaks join, as in prose
 )
+
+
+class ErrorFormat(StrEnum):
+    """How ``compile`` reports errors: text (with the source line) or JSON (for an LLM)."""
+
+    text = "text"
+    json = "json"
+
+
+class SchemaName(StrEnum):
+    """The schemas ``costream schema`` prints (``json_schemas.SCHEMAS`` plus ``all``)."""
+
+    task = "task"
+    scene = "scene"
+    stage = "stage"
+    plan = "plan"
+    all = "all"
+
+
+#: Where ``costream compile`` writes without ``-o``: ``runs/NAME.plan.json`` in the current
+#: folder (as ``make demo`` does; ``runs/`` is git-ignored), never beside the task's sources.
+DEFAULT_PLAN_DIR = Path("runs")
+
+
+def default_plan_path(task: Path) -> Path:
+    """``runs/drill_insertion.plan.json`` for ``examples/drill_insertion/task.yaml``
+    (``task.yaml`` is named after its folder, ``NAME.task.yaml`` / ``NAME.yaml`` after NAME)."""
+    if task.name == "task.yaml":
+        name = task.resolve().parent.name or "task"
+    else:
+        name = task.name.removesuffix(".yaml").removesuffix(".yml").removesuffix(".task")
+    return DEFAULT_PLAN_DIR / f"{name}.plan.json"
+
+
+def _version(value: bool) -> None:
+    if value:
+        from costream_compiler import __version__
+
+        typer.echo(f"costream {__version__}")
+        raise typer.Exit(0)
+
+
+@app.callback()
+def _main_options(
+    version: Annotated[
+        bool,
+        typer.Option(
+            "--version",
+            callback=_version,
+            is_eager=True,
+            help="Print the version and exit.",
+        ),
+    ] = False,
+) -> None:
+    """CoStream: compile YAML task specs into frozen control plans and run them."""
 
 
 def _fail(err: Exception, fmt: str = "text") -> None:
@@ -43,6 +103,9 @@ def _fail(err: Exception, fmt: str = "text") -> None:
             code = getattr(err, "reason", None) or getattr(err, "code", "error")
             out = {"ok": False, "errors": [{"code": code, "message": str(err)}]}
         typer.echo(json.dumps(out, indent=2))
+    elif isinstance(err, InputError):  # each with its source line, caret and suggestion
+        for d in err.diagnostics:
+            typer.echo(f"error: {d.render_full()}", err=True)
     else:
         typer.echo(f"error: {err}" if "\n" not in str(err) else f"error:\n{err}", err=True)
     raise typer.Exit(code)
@@ -75,21 +138,27 @@ def compile(
             help="plan file to write",
         ),
     ] = None,
-    fmt: Annotated[str, typer.Option("--format", help="error format: text or json")] = "text",
+    fmt: Annotated[
+        ErrorFormat, typer.Option("--format", help="error format (json: for an LLM repair round)")
+    ] = ErrorFormat.text,
     sign: Annotated[
         Optional[Path],  # noqa: UP045
         typer.Option("--sign", help="Ed25519 private key: also write PLAN.sig (costream keygen)"),
     ] = None,
 ) -> None:
-    """Validate, ground, resolve and freeze TASK into a plan (default: plan.json beside it)."""
+    """Validate, ground, resolve and freeze TASK into a plan (without -o:
+    runs/NAME.plan.json in the current folder, never beside the task's sources)."""
     from costream_compiler.compiler import compile_task
     from costream_compiler.errors import CostreamError
     from costream_compiler.plan import write_plan
     from costream_plan.safe_io import SafeIOError, check_output_path, write_text_atomic
 
-    out = output or task.with_name("plan.json")
+    fmt = ErrorFormat(fmt).value
+    out = output or default_plan_path(task)
+    make_dir = output is None and not out.parent.is_dir()
     try:
-        check_output_path(out, what="plan file")  # a bad -o fails before the work, not after
+        # a bad -o fails before the work, not after (runs/ is made only once it compiled)
+        check_output_path(out.parent if make_dir else out, what="plan file")
         plan = compile_task(task)
         sig_text = None
         if sign is not None:
@@ -97,6 +166,11 @@ def compile(
 
             sig_text = sign_plan(plan.plan_sha256, sign)
         _refuse_overwriting_inputs(out, task, plan.sources)
+        if make_dir:
+            try:
+                out.parent.mkdir()
+            except OSError as e:
+                raise SafeIOError(out.parent, f"cannot create the folder: {e.strerror}") from None
         write_plan(plan, out)
         if sig_text is not None:
             from costream_plan.signing import signature_path
@@ -175,18 +249,19 @@ def keygen(
 
 @app.command()
 def schema(
-    name: Annotated[str, typer.Argument(help="task, scene, stage, plan or all")] = "task",
+    name: Annotated[SchemaName, typer.Argument(help="which schema")] = SchemaName.task,
     out_dir: Annotated[
         Path | None,
         typer.Option(
             "--out-dir",
-            help="write <name>.schema.json files",
+            help="write NAME.schema.json files",
         ),
     ] = None,
 ) -> None:
     """Print (or write) the JSON Schemas of the spec files."""
     from costream_compiler.json_schemas import SCHEMAS, schema_text
 
+    name = SchemaName(name).value
     names = list(SCHEMAS) if name == "all" else [name]
     for n in names:
         if n not in SCHEMAS:
@@ -411,6 +486,8 @@ def report(
 
 
 from costream_compiler import cli_spec_tools  # noqa: E402,F401  (registers lint, prompt)
+
+use_clean_help(app)  # after every command is registered (cli_style.py)
 
 
 def main() -> None:

@@ -7,6 +7,7 @@ stays fast.
 
 from __future__ import annotations
 
+from enum import StrEnum
 from pathlib import Path
 from typing import Annotated
 
@@ -15,8 +16,26 @@ import typer
 from costream_compiler.cli import app
 
 
+class LintFormat(StrEnum):
+    """``costream lint --format``: text shows each finding's source line (concise: one
+    line each); github: workflow commands; sarif: SARIF 2.1.0 for code scanning."""
+
+    text = "text"
+    concise = "concise"
+    json = "json"
+    github = "github"
+    sarif = "sarif"
+
+
 def _split_ids(values: list[str] | None) -> list[str]:
     return [x.strip().upper() for v in values or [] for x in v.split(",") if x.strip()]
+
+
+def _did_you_mean(given: list[str], choices: list[str]) -> str:
+    from costream_compiler.errors import suggest
+
+    hints = [f"'{s}'" for g in given if (s := suggest(g, choices))]
+    return f"; did you mean {' or '.join(hints)}?" if hints else ""
 
 
 @app.command()
@@ -27,7 +46,9 @@ def lint(
             help="task files or folders (folders: every task.yaml / *.task.yaml inside)"
         ),
     ] = None,
-    fmt: Annotated[str, typer.Option("--format", help="text, json or github")] = "text",
+    fmt: Annotated[
+        LintFormat, typer.Option("--format", help="output format (sarif: GitHub code scanning)")
+    ] = LintFormat.text,
     explain: Annotated[
         str | None,
         typer.Option("--explain", help="print the long explanation of a rule ID and exit"),
@@ -40,10 +61,22 @@ def lint(
         list[str] | None,
         typer.Option("--select", help="only these rule IDs (repeat or comma-separate)"),
     ] = None,
+    list_rules: Annotated[
+        bool, typer.Option("--list-rules", help="list every rule (ID, name, severity) and exit")
+    ] = False,
+    statistics: Annotated[
+        bool, typer.Option("--statistics", help="count the findings per rule instead")
+    ] = False,
 ) -> None:
     """Check task specs: schema plus semantic rules (exit 0 clean, 1 findings, 2 unreadable)."""
     from costream_compiler.lint.rules import RULES
 
+    fmt = LintFormat(fmt)
+    if list_rules:
+        from costream_compiler.lint.output import list_rules as rule_table
+
+        typer.echo(rule_table("json" if fmt is LintFormat.json else "text"))
+        return
     if explain is not None:
         from costream_compiler.lint.output import explain_rule
 
@@ -51,28 +84,28 @@ def lint(
             typer.echo(explain_rule(explain))
         except KeyError:
             typer.echo(
-                f"error: unknown rule '{explain}'; valid choices: {', '.join(RULES)}", err=True
+                f"error: unknown rule '{explain}'; valid choices: {', '.join(RULES)}"
+                + _did_you_mean([explain.upper()], list(RULES)),
+                err=True,
             )
             raise typer.Exit(2) from None
         return
-    if fmt not in ("text", "json", "github"):
-        typer.echo(f"error: unknown format '{fmt}'; valid choices: text, json, github", err=True)
-        raise typer.Exit(2)
     unknown = [r for r in _split_ids(ignore) + _split_ids(select) if r not in RULES]
     if unknown:
         typer.echo(
-            f"error: unknown rule(s) {', '.join(unknown)}; valid choices: {', '.join(RULES)}",
+            f"error: unknown rule(s) {', '.join(unknown)}; valid choices: {', '.join(RULES)}"
+            + _did_you_mean(unknown, list(RULES)),
             err=True,
         )
         raise typer.Exit(2)
     if not paths:
         typer.echo("error: give at least one task file or folder (or --explain RULE)", err=True)
         raise typer.Exit(2)
-    from costream_compiler.lint.output import render
+    from costream_compiler.lint.output import render, render_statistics
     from costream_compiler.lint.runner import lint_paths
 
     res = lint_paths(paths, ignore=_split_ids(ignore), select=_split_ids(select))
-    out = render(res, fmt)  # type: ignore[arg-type]
+    out = (render_statistics if statistics else render)(res, fmt.value)  # type: ignore[operator]
     if out:
         typer.echo(out)
     raise typer.Exit(res.exit_code)

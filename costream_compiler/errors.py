@@ -3,11 +3,19 @@
 Every user-facing error derives from :class:`CostreamError`. Errors about input files
 carry a :class:`SourceLocation` (file, line, column, YAML path) so the CLI can print
 ``task.yaml:12:7: stages[2].guards.profile: unknown guard profile 'rigid'; valid: ...``
-and exit with code 2.
+and exit with code 2, followed (as ruff does) by the offending source line with a caret
+under the value and a "did you mean" for a near miss among the valid choices::
+
+    error: task.yaml:41:27: stages[4].execution.controller_profile: invalid value ...
+       |
+    41 |       controller_profile: compliant_insertoin
+       |                           ^^^^^^^^^^^^^^^^^^^
+       = help: did you mean 'compliant_insertion'?
 """
 
 from __future__ import annotations
 
+import difflib
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
@@ -22,12 +30,18 @@ from costream_plan.errors import (  # noqa: F401  (re-exported: the one root)
 
 @dataclass(frozen=True)
 class SourceLocation:
-    """Where in an input file something is. Lines and columns are 1-based."""
+    """Where in an input file something is. Lines and columns are 1-based.
+
+    ``end_column`` (exclusive) spans the value on its line, for the caret; ``source_line``
+    is the text of line ``line`` when the file's text is known (for the snippet).
+    """
 
     file: str
     line: int | None = None
     column: int | None = None
     yaml_path: str = ""
+    end_column: int | None = field(default=None, compare=False)
+    source_line: str | None = field(default=None, compare=False, repr=False)
 
     def __str__(self) -> str:
         s = self.file
@@ -49,15 +63,61 @@ def format_yaml_path(parts: Iterable[str | int]) -> str:
     return out
 
 
+def suggest(given: object, choices: Iterable[str]) -> str | None:
+    """The valid choice closest to a misspelt ``given`` (difflib, ratio >= 0.6), or None."""
+    if not isinstance(given, str) or not given:
+        return None
+    pool = [str(c) for c in choices]
+    if given in pool:
+        return None
+    folded = {c.lower(): c for c in pool}
+    if given.lower() in folded:  # `Compliant_Insertion`
+        return folded[given.lower()]
+    best = difflib.get_close_matches(given, pool, n=1, cutoff=0.6)
+    return best[0] if best else None
+
+
+def source_snippet(loc: SourceLocation | None, help_text: str | None = None) -> str:
+    """The ruff-style lines under a message: the source line, a caret under the value, and
+    ``= help: ...``. Empty when neither the line's text nor a help text is known."""
+    out: list[str] = []
+    gutter = ""
+    if loc is not None and loc.line is not None and loc.source_line is not None:
+        gutter = " " * len(str(loc.line))
+        text = loc.source_line.rstrip("\r\n").replace("\t", " ")  # a tab is one column
+        col = max(1, loc.column or 1)
+        end = min(loc.end_column or 0, len(text) + 1)
+        carets = "^" * max(1, end - col)
+        out += [f"{gutter} |", f"{loc.line} | {text}", f"{gutter} | {' ' * (col - 1)}{carets}"]
+    if help_text:
+        out.append(f"{gutter} = help: {help_text}")
+    return "\n".join(out)
+
+
 @dataclass
 class Diagnostic:
-    """One problem found in an input: what, where, and what would have been valid."""
+    """One problem found in an input: what, where, and what would have been valid.
+
+    ``given`` is the offending value as written (a misspelt ID or key): when one of
+    ``choices`` is close to it, :attr:`suggestion` names it ("did you mean").
+    """
 
     message: str
     location: SourceLocation | None = None
     expected: str | None = None
     choices: Sequence[str] = field(default_factory=tuple)
     code: str = "invalid-input"
+    given: str | None = None
+
+    @property
+    def suggestion(self) -> str | None:
+        return suggest(self.given, self.choices)
+
+    def render_full(self) -> str:
+        """:meth:`render` plus the source line, the caret and the suggestion."""
+        hint = f"did you mean '{self.suggestion}'?" if self.suggestion else None
+        snippet = source_snippet(self.location, hint)
+        return self.render() + ("\n" + snippet if snippet else "")
 
     def render(self) -> str:
         where = f"{self.location}: " if self.location else ""
@@ -80,6 +140,7 @@ class Diagnostic:
             "path": loc.yaml_path if loc else None,
             "expected": self.expected,
             "choices": list(self.choices),
+            "suggestion": self.suggestion,
         }
 
 
@@ -93,6 +154,10 @@ class InputError(CostreamError):
             [diagnostics] if isinstance(diagnostics, Diagnostic) else list(diagnostics)
         )
         super().__init__("\n".join(d.render() for d in self.diagnostics))
+
+    def render_full(self) -> str:
+        """Every diagnostic with its source line, caret and suggestion (the CLI's text)."""
+        return "\n".join(d.render_full() for d in self.diagnostics)
 
 
 PlanVerificationError = PlanError  # the name earlier releases used

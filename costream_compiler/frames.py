@@ -45,6 +45,7 @@ class FrameResolver:
                     where,
                     choices=sorted(self.objects),
                     code="unknown-ref",
+                    given=obj_id,
                 )
             parts = [p.id for p in [*obj.grasps, *obj.affordances]]
             if part not in parts:
@@ -53,6 +54,7 @@ class FrameResolver:
                     where,
                     choices=parts,
                     code="unknown-ref",
+                    given=part,
                 )
             return None
         if ref in self.objects or ref in self.frames or ref == "world":
@@ -62,6 +64,7 @@ class FrameResolver:
             where,
             choices=(["tcp"] if allow_tcp else []) + self.valid_refs(),
             code="unknown-ref",
+            given=ref,
         )
 
     def find_cycle(self) -> list[str] | None:

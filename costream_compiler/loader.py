@@ -175,6 +175,7 @@ def cross_check(lt: LoadedTask) -> list[Diagnostic]:
                         lt.scene_location("predicates", i, "args", j),
                         choices=sorted(res.objects),
                         code="unknown-ref",
+                        given=a,
                     )
                 )
     if scene.robot.held_object and scene.robot.held_object not in res.objects:
@@ -184,6 +185,7 @@ def cross_check(lt: LoadedTask) -> list[Diagnostic]:
                 lt.scene_location("robot", "held_object"),
                 choices=sorted(res.objects),
                 code="unknown-ref",
+                given=scene.robot.held_object,
             )
         )
     names: dict[str, int] = {}

@@ -210,7 +210,11 @@ def calibration_path(platform: str) -> Path:
     path = PLATFORMS_DIR / f"{platform}.yaml"
     if not path.is_file():
         raise InputError(
-            Diagnostic(f"no calibration for platform '{platform}'", choices=available_platforms())
+            Diagnostic(
+                f"no calibration for platform '{platform}'",
+                choices=available_platforms(),
+                given=platform,
+            )
         )
     return path
 

@@ -199,6 +199,7 @@ def resolve_params(call: TemplateCall, scene: Scene, where: SourceLocation) -> d
                 where,
                 choices=names,
                 code="unknown-template",
+                given=call.name,
             )
         )
     info = template_info(call.name)
@@ -211,6 +212,7 @@ def resolve_params(call: TemplateCall, scene: Scene, where: SourceLocation) -> d
                 where,
                 choices=sorted(info.params),
                 code="template-param",
+                given=u,
             )
         )
     missing = [n for n, p in info.params.items() if p.required and n not in call.params]
@@ -306,6 +308,7 @@ def _remap(diag: Diagnostic, line_map: list[int]) -> Diagnostic:
     if loc is None or loc.line is None or not 1 <= loc.line <= len(line_map):
         return diag
     diag.location = SourceLocation(loc.file, line_map[loc.line - 1], loc.column, loc.yaml_path)
+    # (no source line: the expanded text's line is not the template's)
     return diag
 
 
@@ -327,10 +330,7 @@ def expand_template(
         loaded = load_yaml_text("\n".join(t for t, _ in lines), display)
     except InputError as e:
         raise InputError([_remap(d, line_map) for d in e.diagnostics]) from None
-    loaded.marks = {
-        p: (line_map[ln - 1] if 1 <= ln <= len(line_map) else ln, col)
-        for p, (ln, col) in loaded.marks.items()
-    }
+    loaded.remap_lines(line_map)
     if not isinstance(loaded.data, list):
         raise InputError(
             Diagnostic(

@@ -116,8 +116,11 @@ def diagnostics_from_validation_error(
         path = (*prefix, *_data_path(_get(loaded.data, prefix), loc))
         typ = e["type"]
         choices: list[str] = []
+        given: str | None = None
+        at_key = False
         if typ == "extra_forbidden":
             msg = f"unknown field '{loc[-1]}'"
+            given, at_key = str(loc[-1]), True
             parent_loc = loc[:-1]
             if model is not None:
                 ann = model
@@ -139,15 +142,17 @@ def diagnostics_from_validation_error(
             path = (*path, disc)
             tags = str(ctx.get("expected_tags", ""))
             choices = [c.strip().strip("'") for c in tags.split(",") if c.strip()]
+            given = str(ctx.get("tag")) if typ == "union_tag_invalid" else None
             msg = (
                 f"invalid {disc} {ctx.get('tag')!r}"
                 if typ == "union_tag_invalid"
                 else f"missing required field '{disc}'"
             )
         elif typ == "literal_error":
-            given = e.get("input")
+            value = e.get("input")
             expected = e.get("ctx", {}).get("expected", "")
-            msg = f"invalid value {given!r}"
+            msg = f"invalid value {value!r}"
+            given = value if isinstance(value, str) else None
             choices = [
                 c.strip().strip("'")
                 for c in str(expected).replace(" or ", ",").split(",")
@@ -170,7 +175,8 @@ def diagnostics_from_validation_error(
         if key in seen:
             continue
         seen.add(key)
-        diags.append(Diagnostic(msg, loaded.location(path), choices=choices, code="schema"))
+        where = loaded.location(path, at_key=at_key)
+        diags.append(Diagnostic(msg, where, choices=choices, code="schema", given=given))
     return diags
 
 

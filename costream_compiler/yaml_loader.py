@@ -48,21 +48,67 @@ _BAD_VALUE_CHARS = re.compile("[\x00-\x08\x0b\x0c\x0e-\x1f\x7f-\x9f]")
 YamlPath = tuple[str | int, ...]
 
 
+#: (line, column, end column or None) of a node; 1-based, the end exclusive and only when
+#: the node ends on the line it starts on.
+Span = tuple[int, int, int | None]
+
+
 @dataclass
 class LoadedYaml:
-    """Data loaded from one YAML document with the position of every node."""
+    """Data loaded from one YAML document with the position of every node.
+
+    ``marks`` maps a path to where it is written: the key of a mapping entry, else the
+    node. ``spans`` / ``key_spans`` give the extent of each value and key for carets;
+    ``text`` is the document's source (None when its lines are not the file's own, as
+    for an expanded template), for the source line under an error.
+    """
 
     file: str
     data: Any
     marks: dict[YamlPath, tuple[int, int]] = field(default_factory=dict)
+    spans: dict[YamlPath, Span] = field(default_factory=dict)
+    key_spans: dict[YamlPath, Span] = field(default_factory=dict)
+    text: str | None = field(default=None, repr=False)
 
-    def location(self, path: YamlPath) -> SourceLocation:
-        """Location of ``path``, or of its nearest ancestor that exists in the file."""
+    def location(self, path: YamlPath, at_key: bool = False) -> SourceLocation:
+        """Location of ``path``, or of its nearest ancestor that exists in the file.
+
+        It points at the value (``controller_profile: soft_insert`` -> ``soft_insert``)
+        when the value starts on its key's line, else (a block mapping or list below, or
+        ``at_key``: an unknown or duplicate key) at the key.
+        """
         p = tuple(path)
         while p and p not in self.marks:
             p = p[:-1]
         line, col = self.marks.get(p, (None, None))
-        return SourceLocation(self.file, line, col, format_yaml_path(path))
+        end: int | None = None
+        key, val = self.key_spans.get(p), self.spans.get(p)
+        if key is not None and (at_key or val is None or val[0] != key[0]):
+            line, col, end = key
+        elif val is not None:
+            line, col, end = val
+        return SourceLocation(
+            self.file, line, col, format_yaml_path(path), end, _source_line(self.text, line)
+        )
+
+    def remap_lines(self, line_map: list[int]) -> None:
+        """Move every position to ``line_map[line - 1]`` (the template line that wrote it);
+        the source text no longer matches those lines, so it is dropped."""
+
+        def to(ln: int) -> int:
+            return line_map[ln - 1] if 1 <= ln <= len(line_map) else ln
+
+        self.marks = {p: (to(ln), col) for p, (ln, col) in self.marks.items()}
+        self.spans = {p: (to(ln), c, e) for p, (ln, c, e) in self.spans.items()}
+        self.key_spans = {p: (to(ln), c, e) for p, (ln, c, e) in self.key_spans.items()}
+        self.text = None
+
+
+def _source_line(text: str | None, line: int | None) -> str | None:
+    if text is None or line is None or line < 1:
+        return None
+    lines = text.split("\n")
+    return lines[line - 1] if line <= len(lines) else None
 
 
 def _error(
@@ -72,10 +118,12 @@ def _error(
     col: int | None = None,
     path: YamlPath = (),
     code: str = "yaml",
+    text: str | None = None,
 ) -> InputError:
-    return InputError(
-        Diagnostic(message, SourceLocation(file, line, col, format_yaml_path(path)), code=code)
+    loc = SourceLocation(
+        file, line, col, format_yaml_path(path), source_line=_source_line(text, line)
     )
+    return InputError(Diagnostic(message, loc, code=code))
 
 
 def read_text_checked(path: Path, display: str | None = None, what: str = "YAML file") -> str:
@@ -101,11 +149,20 @@ def _at(node: yaml.Node) -> tuple[int, int]:
     return node.start_mark.line + 1, node.start_mark.column + 1
 
 
+def _span(node: yaml.Node) -> Span:
+    start, end = node.start_mark, node.end_mark
+    same_line = end is not None and end.line == start.line and end.column > start.column
+    return start.line + 1, start.column + 1, end.column + 1 if same_line else None
+
+
 class _Builder:
-    def __init__(self, file: str) -> None:
+    def __init__(self, file: str, text: str | None = None) -> None:
         self.file = file
+        self.text = text
         self.count = 0
         self.marks: dict[YamlPath, tuple[int, int]] = {}
+        self.spans: dict[YamlPath, Span] = {}
+        self.key_spans: dict[YamlPath, Span] = {}
         self._scalar = yaml.SafeLoader("")
         self._open: set[int] = set()  # ids of the nodes being built (alias cycle check)
 
@@ -117,6 +174,7 @@ class _Builder:
                 *_at(node),
                 path,
                 code="alias-bomb",
+                text=self.text,
             )
         if len(path) > MAX_DEPTH:
             raise _error(
@@ -125,6 +183,7 @@ class _Builder:
                 *_at(node),
                 path[:MAX_DEPTH],
                 code="too-deep",
+                text=self.text,
             )
         self._open.add(id(node))
         try:
@@ -142,8 +201,10 @@ class _Builder:
                 *_at(node),
                 path,
                 code="alias-bomb",
+                text=self.text,
             )
         self.marks.setdefault(path, _at(node))
+        self.spans[path] = _span(node)
         if (
             isinstance(node, yaml.MappingNode | yaml.SequenceNode)
             and node.tag not in _SAFE_COLLECTION_TAGS
@@ -154,6 +215,7 @@ class _Builder:
                 *_at(node),
                 path,
                 code="yaml-tag",
+                text=self.text,
             )
         if isinstance(node, yaml.MappingNode):
             out: dict[str, Any] = {}
@@ -164,6 +226,7 @@ class _Builder:
                         "YAML merge keys ('<<') are not supported",
                         *_at(k_node),
                         path,
+                        text=self.text,
                     )
                 if not isinstance(k_node, yaml.ScalarNode):
                     raise _error(
@@ -171,6 +234,7 @@ class _Builder:
                         "mapping keys must be plain strings",
                         *_at(k_node),
                         path,
+                        text=self.text,
                     )
                 key = str(k_node.value)  # keys stay strings: YAML 1.1 would make `on` True
                 self._check_chars(key, k_node, path)
@@ -181,8 +245,10 @@ class _Builder:
                         *_at(k_node),
                         (*path, key),
                         code="duplicate-key",
+                        text=self.text,
                     )
                 self.marks[(*path, key)] = (*_at(k_node),)
+                self.key_spans[(*path, key)] = _span(k_node)
                 out[key] = self.build(v_node, (*path, key))
             return out
         if isinstance(node, yaml.SequenceNode):
@@ -196,6 +262,7 @@ class _Builder:
                 *_at(node),
                 path,
                 code="yaml-tag",
+                text=self.text,
             )
         if node.tag == "tag:yaml.org,2002:str":
             self._check_chars(node.value, node, path)
@@ -217,6 +284,7 @@ class _Builder:
                 *_at(node),
                 path,
                 code="yaml-tag",
+                text=self.text,
             ) from None
 
     def _check_chars(self, value: str, node: yaml.Node, path: YamlPath) -> None:
@@ -228,6 +296,7 @@ class _Builder:
                 *_at(node),
                 path,
                 code="control-char",
+                text=self.text,
             )
 
 
@@ -275,6 +344,7 @@ def _check_stream(text: str, file: str) -> None:
                         ev.start_mark.line + 1,
                         ev.start_mark.column + 1,
                         code="too-deep",
+                        text=text,
                     )
             elif isinstance(ev, ends):
                 depth -= 1
@@ -342,15 +412,16 @@ def load_yaml_text(text: str, file: str) -> LoadedYaml:
             mark.line + 1 if mark else None,
             mark.column + 1 if mark else None,
             code="yaml-syntax",
+            text=text,
         ) from None
     except yaml.YAMLError as e:
         raise _error(file, f"YAML error: {e}", code="yaml-syntax") from None
     if node is None:
         raise _error(file, "empty document, expected a YAML mapping", 1, 1, code="empty")
     _check_expansion(node, file)
-    b = _Builder(file)
+    b = _Builder(file, text)
     data = b.build(node, ())
-    return LoadedYaml(file, data, b.marks)
+    return LoadedYaml(file, data, b.marks, b.spans, b.key_spans, text)
 
 
 def load_yaml_file(path: Path, display: str | None = None, what: str = "YAML file") -> LoadedYaml:

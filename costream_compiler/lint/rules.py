@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Literal
 
 from costream_compiler.errors import SourceLocation
@@ -57,7 +57,9 @@ class Rule:
 
 @dataclass
 class Finding:
-    """One problem found in one file. ``stage_line``: first line of the stage it is in."""
+    """One problem found in one file. ``stage_line``: first line of the stage it is in;
+    ``end_column`` and ``source_line`` place the caret under the value in the text
+    output; ``suggestion``: the valid choice a misspelt ID or key was probably meant as."""
 
     rule: str
     severity: Severity
@@ -68,6 +70,15 @@ class Finding:
     path: str = ""
     stage_line: int | None = None
     extra: dict[str, str] = field(default_factory=dict)
+    end_column: int | None = None
+    source_line: str | None = field(default=None, repr=False)
+    suggestion: str | None = None
+
+    @property
+    def location(self) -> SourceLocation:
+        return SourceLocation(
+            self.file, self.line, self.column, self.path, self.end_column, self.source_line
+        )
 
     def as_json(self) -> dict[str, object]:
         return {
@@ -78,6 +89,7 @@ class Finding:
             "line": self.line,
             "column": self.column,
             "path": self.path,
+            "suggestion": self.suggestion,
         }
 
 
@@ -289,9 +301,8 @@ class LintContext:
             return loc, start
         call = lt.task_yaml.location(("template",))
         tname = loc.file.split(" (expanded from ")[0]
-        return SourceLocation(
-            call.file, call.line, call.column, f"stages{loc.yaml_path} in {tname}:{loc.line}"
-        ), call.line
+        path = f"stages{loc.yaml_path} in {tname}:{loc.line}"
+        return replace(call, yaml_path=path), call.line
 
     def finding(
         self,
@@ -314,6 +325,8 @@ class LintContext:
             loc.column,
             loc.yaml_path,
             stage_line,
+            end_column=loc.end_column,
+            source_line=loc.source_line,
         )
 
 

@@ -129,6 +129,9 @@ def _from_input_error(e: InputError, fallback_file: str) -> tuple[list[Finding],
                 loc.line if loc else None,
                 loc.column if loc else None,
                 loc.yaml_path if loc else "",
+                end_column=loc.end_column if loc else None,
+                source_line=loc.source_line if loc else None,
+                suggestion=d.suggestion,
             )
         )
     return findings, unreadable

@@ -136,7 +136,8 @@ def test_valid_obj_mesh_passes_the_mesh_check(drill_dir: Path) -> None:
         "geometry: {type: mesh, path: bit.obj}",
     )
     _smooth_bit(drill_dir)
-    r = runner.invoke(app, ["compile", str(drill_dir / "task.yaml"), "--format", "json"])
+    out = str(drill_dir / "plan.json")
+    r = runner.invoke(app, ["compile", str(drill_dir / "task.yaml"), "--format", "json", "-o", out])
     assert "geometry.path" not in r.output, r.output
 
 

@@ -434,6 +434,9 @@ def eval_tasks(
         bool, typer.Option("--resume", help="skip trials already in OUT/trials.jsonl")
     ] = False,
     as_json: Annotated[bool, typer.Option("--json", help="print the table as JSON")] = False,
+    quiet: Annotated[
+        bool, typer.Option("--quiet", help="no progress display and no line per trial")
+    ] = False,
     ray: Annotated[
         Optional[str],  # noqa: UP045
         typer.Option(
@@ -461,7 +464,16 @@ def eval_tasks(
     from costream_compiler.evaluation.ray_backend import RayUnavailableError
 
     try:
-        table = run_eval(spec, out, jobs, resume, as_json, echo=typer.echo, ray=target)
+        table = run_eval(
+            spec,
+            out,
+            jobs,
+            resume,
+            as_json,
+            echo=typer.echo,
+            ray=target,
+            progress=False if quiet else None,
+        )
     except RayUnavailableError as e:  # raised before any trial runs
         typer.echo(f"error: {e}", err=True)
         raise typer.Exit(2) from None

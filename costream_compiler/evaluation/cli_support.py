@@ -1,12 +1,11 @@
 """What ``costream eval`` does around the sweep: check every input before any trial runs,
-start or join Ray for ``--ray``, show progress (rich: count, rate, ETA), write ``table.md`` /
-``table.json``."""
+start or join Ray for ``--ray``, show progress on stderr (:mod:`.progress`: done/total,
+rate, ETA, successes so far), write ``table.md`` / ``table.json``."""
 
 from __future__ import annotations
 
 import contextlib
 import json
-import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -87,8 +86,14 @@ def run_eval(
     quiet: bool,
     echo: Callable[[str], None] = print,
     ray: RayTarget | None = None,
+    progress: bool | None = None,
 ) -> dict[str, Any]:
-    """Run the sweep with a progress bar and write the tables; returns the table.
+    """Run the sweep with a progress display and write the tables; returns the table.
+
+    ``quiet``: nothing on stdout but what ``echo`` is given at the end by the caller (the
+    ``--json`` table); ``progress``: the stderr display (:class:`.progress.EvalProgress`)
+    — None: a live status line when stderr is a terminal, else one line per trial unless
+    ``quiet``; False: none (``--quiet``); True: a live line even when not a terminal.
 
     ``jobs``: local worker processes (None: one); with ``ray``, the CPUs of the local
     instance ``auto`` starts (None: all) or the trials in flight on a cluster (None: as many
@@ -102,7 +107,7 @@ def run_eval(
             session = stack.enter_context(ray_session(ray, jobs))
             if not quiet:
                 echo(session.describe())
-        return _run_eval(spec, out, jobs or 1, resume, quiet, echo, session)
+        return _run_eval(spec, out, jobs or 1, resume, quiet, echo, session, progress)
 
 
 def _run_eval(
@@ -113,55 +118,32 @@ def _run_eval(
     quiet: bool,
     echo: Callable[[str], None],
     session: RaySession | None,
+    progress: bool | None = None,
 ) -> dict[str, Any]:
-    from rich.console import Console
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        TextColumn,
-        TimeElapsedColumn,
-        TimeRemainingColumn,
-    )
+    import sys
+
+    from costream_compiler.evaluation.progress import EvalProgress, is_terminal
 
     platforms = sorted({_platform(t) for t in spec.tasks})
     profiles = [str(profile_path(p)) for p in platforms]
     if not quiet:
         echo(f"evaluation profile: {', '.join(profiles)}")
     work = spec.work()
-    console = Console(stderr=True)
-    t0 = time.perf_counter()
-    with Progress(
-        TextColumn("trials"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TextColumn("{task.fields[rate]}"),
-        TimeElapsedColumn(),
-        TextColumn("ETA"),
-        TimeRemainingColumn(),
-        console=console,
-        disable=quiet,
-        transient=False,
-    ) as bar:
-        job = bar.add_task("eval", total=len(work), rate="")
-        if resume:
-            from costream_compiler.evaluation.runner import read_done
+    done: list[dict[str, Any]] = []
+    if resume:
+        from costream_compiler.evaluation.runner import read_done
 
-            have = set(read_done(out / "trials.jsonl"))
-            bar.update(job, completed=sum(1 for t in work if t.key in have))
-        n_new = [0]
-
-        def on_result(rec: dict[str, Any]) -> None:
-            n_new[0] += 1
-            per_min = 60.0 * n_new[0] / max(time.perf_counter() - t0, 1e-9)
-            bar.update(job, advance=1, rate=f"{per_min:.1f} trials/min")
-            if not quiet:
-                verdict = "success" if rec["success"] else f"failed at {rec['failed_stage']}"
-                bar.console.print(
-                    f"  {rec['task']} {rec['condition']} seed {rec['seed']}: {verdict}"
-                )
-
-        records = run_trials(spec, out, jobs, resume, on_result, ray=session)
+        wanted = {t.key for t in work}
+        done = [r for k, r in read_done(out / "trials.jsonl").items() if k in wanted]
+    live = is_terminal(sys.stderr) if progress is None else progress
+    display = EvalProgress(
+        work,
+        done,
+        live=live,
+        log=progress is not False and (live or not quiet),
+    )
+    with display:
+        records = run_trials(spec, out, jobs, resume, display.result, ray=session)
     table = tabulate(records, spec.conditions)
     table["profiles"] = profiles
     table["trials_per_cell"] = spec.trials

@@ -221,3 +221,129 @@ def test_run_refuses_a_perturbation_of_an_unknown_or_empty_handed_stage(tmp_path
     assert res.exit_code == 2 and not out.exists()
     assert says in res.output
     assert "valid choices (stages that hold a part): grasp, lift, approach, insert" in res.output
+
+
+# --- the progress display (stderr; no simulation: trials are faked) ------------------------
+
+
+class _Clock:
+    def __init__(self) -> None:
+        self.t = 100.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+def _rec(task: str, cond: str, seed: int, ok: bool) -> dict:
+    return {
+        "task": task,
+        "condition": cond,
+        "seed": seed,
+        "success": ok,
+        "failed_stage": None if ok else "press",
+    }
+
+
+def _work(conds=("full",), trials=2):
+    from costream_compiler.evaluation.runner import EvalSpec
+
+    return EvalSpec([str(EXAMPLES / "press_button" / "task.yaml")], list(conds), trials).work()
+
+
+def test_progress_counts_rate_eta_and_successes_per_task():
+    import io
+
+    from costream_compiler.evaluation.progress import EvalProgress
+
+    clock, buf = _Clock(), io.StringIO()
+    work = _work(("full", "open-loop"), trials=2)
+    with EvalProgress(work, stream=buf, live=True, clock=clock, width=300, refresh_s=None) as p:
+        assert p.status().startswith("[0/4] 0% · -- trials/min · elapsed 0s · ETA --")
+        clock.t += 30
+        p.result(_rec("press_button", "full", 0, True))
+        clock.t += 30
+        p.result(_rec("press_button", "open-loop", 0, False))
+        assert p.status() == (
+            "[2/4] 50% · 2.0 trials/min · elapsed 1m00s · ETA 1m00s · "
+            "successes: press_button full 1/1, open-loop 0/1"
+        )
+    out = buf.getvalue()
+    assert "\r\x1b[2K[1/4] press_button full seed 0: success\n" in out
+    assert "[2/4] press_button open-loop seed 0: failed at press\n" in out
+    assert out.endswith("\r\x1b[2K" + p.status() + "\n")  # the last state stays on screen
+
+
+def test_progress_resumed_trials_count_as_done_not_in_the_rate():
+    import io
+
+    from costream_compiler.evaluation.progress import EvalProgress
+
+    clock = _Clock()
+    work = _work(trials=3)
+    done = [_rec("press_button", "full", 0, True), _rec("other", "full", 0, True)]
+    p = EvalProgress(work, done, stream=io.StringIO(), live=False, clock=clock)
+    assert (p.done, p.total, p.rate_per_min(), p.eta_s()) == (1, 3, None, None)
+    clock.t += 60
+    p.result(_rec("press_button", "full", 1, False))
+    assert p.rate_per_min() == pytest.approx(1.0) and p.eta_s() == pytest.approx(60.0)
+    assert p.successes() == "press_button full 1/2"
+
+
+def test_progress_off_a_terminal_is_one_plain_line_per_trial_and_fits_the_width():
+    import io
+
+    from costream_compiler.evaluation.progress import EvalProgress
+
+    buf = io.StringIO()
+    with EvalProgress(_work(), stream=buf, clock=_Clock()) as p:  # StringIO: no terminal
+        p.result(_rec("press_button", "full", 0, True))
+    assert buf.getvalue() == "[1/2] press_button full seed 0: success\n"
+    live = io.StringIO()
+    with EvalProgress(_work(), stream=live, live=True, width=30, refresh_s=None):
+        pass
+    assert all(len(x) <= 29 for x in live.getvalue().replace("\r\x1b[2K", "\n").splitlines())
+
+
+@pytest.fixture
+def fake_trials(monkeypatch):
+    """`costream eval` with every trial faked: seed 0 succeeds, the others fail."""
+    from costream_compiler.evaluation import cli_support
+
+    def run_trials(spec, out, jobs, resume, on_result, ray=None):
+        out.mkdir(parents=True, exist_ok=True)
+        recs = []
+        for t in spec.work():
+            recs.append(_rec(t.key[0], t.condition, t.seed, t.seed == 0))
+            on_result(recs[-1])
+        return recs
+
+    monkeypatch.setattr(cli_support, "run_trials", run_trials)
+    return [str(EXAMPLES / "press_button"), "--trials", "3"]
+
+
+def test_eval_json_keeps_stdout_machine_readable(fake_trials, tmp_path, monkeypatch):
+    from costream_compiler.evaluation import progress
+
+    args = ["eval", *fake_trials, "--json", "--out", str(tmp_path / "ev")]
+    res = runner.invoke(app, args)
+    assert res.exit_code == 0, res.output
+    assert json.loads(res.stdout)["rows"][0]["full"]["successes"] == 1
+    assert res.stderr == ""  # not a terminal: nothing drawn, as before
+    monkeypatch.setattr(progress, "is_terminal", lambda stream: True)
+    res = runner.invoke(app, args)
+    assert json.loads(res.stdout)["rows"][0]["full"]["trials"] == 3  # still only JSON
+    assert "[3/3] 100%" in res.stderr and "successes: press_button full 1/3" in res.stderr
+
+
+def test_eval_progress_lines_off_a_terminal_and_quiet(fake_trials, tmp_path):
+    res = runner.invoke(app, ["eval", *fake_trials, "--out", str(tmp_path / "a")])
+    assert res.exit_code == 0, res.output
+    assert res.stderr.splitlines() == [
+        "[1/3] press_button full seed 0: success",
+        "[2/3] press_button full seed 1: failed at press",
+        "[3/3] press_button full seed 2: failed at press",
+    ]
+    assert "| press_button | 1/3" in res.stdout
+    res = runner.invoke(app, ["eval", *fake_trials, "--quiet", "--out", str(tmp_path / "b")])
+    assert res.exit_code == 0 and res.stderr == ""
+    assert "| press_button | 1/3" in res.stdout  # the table is the result: still printed

@@ -98,7 +98,10 @@ def _fail(err: Exception, fmt: str = "text") -> None:
         elif isinstance(err, SafeIOError):  # the same fields as a Diagnostic
             e = {"code": err.code, "message": err.message, "file": err.path}
             e |= {"line": err.line, "column": err.column, "path": None}
-            out = {"ok": False, "errors": [e | {"expected": None, "choices": []}]}
+            out = {
+                "ok": False,
+                "errors": [e | {"expected": None, "choices": [], "suggestion": None}],
+            }
         else:
             code = getattr(err, "reason", None) or getattr(err, "code", "error")
             out = {"ok": False, "errors": [{"code": code, "message": str(err)}]}

@@ -64,7 +64,8 @@ def format_yaml_path(parts: Iterable[str | int]) -> str:
 
 
 def suggest(given: object, choices: Iterable[str]) -> str | None:
-    """The valid choice closest to a misspelt ``given`` (difflib, ratio >= 0.6), or None."""
+    """The valid choice a misspelt ``given`` probably meant, or None: the same but for case,
+    else the closest by difflib's ratio (>= 0.6), else the one choice that contains it."""
     if not isinstance(given, str) or not given:
         return None
     pool = [str(c) for c in choices]
@@ -74,7 +75,10 @@ def suggest(given: object, choices: Iterable[str]) -> str | None:
     if given.lower() in folded:  # `Compliant_Insertion`
         return folded[given.lower()]
     best = difflib.get_close_matches(given, pool, n=1, cutoff=0.6)
-    return best[0] if best else None
+    if best:
+        return best[0]
+    part = [c for c in pool if len(given) >= 3 and given.lower() in c.lower()]
+    return part[0] if len(part) == 1 else None  # `rigid` -> `rigid_insertion`
 
 
 def source_snippet(loc: SourceLocation | None, help_text: str | None = None) -> str:

@@ -29,7 +29,17 @@ PROMPT_TEMPLATE = "llm_prompt.md.j2"
 EXAMPLE_DIR = data_dir("examples") / "drill_insertion"
 
 #: The structured error format of ``costream compile --format json`` (cli.py ``_fail``).
-REPAIR_FIELDS = ("code", "message", "file", "line", "column", "path", "expected", "choices")
+REPAIR_FIELDS = (
+    "code",
+    "message",
+    "file",
+    "line",
+    "column",
+    "path",
+    "expected",
+    "choices",
+    "suggestion",
+)
 
 
 def _strip_comments(text: str) -> str:

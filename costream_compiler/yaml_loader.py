@@ -69,6 +69,7 @@ class LoadedYaml:
     spans: dict[YamlPath, Span] = field(default_factory=dict)
     key_spans: dict[YamlPath, Span] = field(default_factory=dict)
     text: str | None = field(default=None, repr=False)
+    _lines: list[str] | None = field(default=None, init=False, repr=False, compare=False)
 
     def location(self, path: YamlPath, at_key: bool = False) -> SourceLocation:
         """Location of ``path``, or of its nearest ancestor that exists in the file.
@@ -87,9 +88,12 @@ class LoadedYaml:
             line, col, end = key
         elif val is not None:
             line, col, end = val
-        return SourceLocation(
-            self.file, line, col, format_yaml_path(path), end, _source_line(self.text, line)
+        if self._lines is None and self.text is not None:
+            self._lines = self.text.split("\n")
+        src = (
+            self._lines[line - 1] if self._lines and line and 0 < line <= len(self._lines) else None
         )
+        return SourceLocation(self.file, line, col, format_yaml_path(path), end, src)
 
     def remap_lines(self, line_map: list[int]) -> None:
         """Move every position to ``line_map[line - 1]`` (the template line that wrote it);
@@ -101,7 +105,7 @@ class LoadedYaml:
         self.marks = {p: (to(ln), col) for p, (ln, col) in self.marks.items()}
         self.spans = {p: (to(ln), c, e) for p, (ln, c, e) in self.spans.items()}
         self.key_spans = {p: (to(ln), c, e) for p, (ln, c, e) in self.key_spans.items()}
-        self.text = None
+        self.text = self._lines = None
 
 
 def _source_line(text: str | None, line: int | None) -> str | None:

@@ -104,6 +104,8 @@ def test_suggest_only_near_misses() -> None:
     choices = ["compliant_insertion", "free_space", "force_press"]
     assert suggest("compliant_insertoin", choices) == "compliant_insertion"
     assert suggest("Free_Space", choices) == "free_space"
+    assert suggest("compliant", choices) == "compliant_insertion"  # the one containing it
+    assert suggest("f", choices) is None and suggest("fo", choices) is None
     assert suggest("teleport", choices) is None
     assert suggest("free_space", choices) is None  # valid: nothing to suggest
 

@@ -46,6 +46,8 @@ LINT_EVERY = int(os.environ.get("COSTREAM_FUZZ_LINT_EVERY", "2"))
 #: A located error line: "file:line:col: ..." or "file: path.to[3].field: ...".
 _LOCATED = re.compile(r"^\S.*?:\d+:\d+: |^\S+?: [A-Za-z_][\w\-]*(\[\d+\]|\.[\w\-]+)*: ")
 _ANNOTATION = re.compile(r"^::(error|warning|notice) file=[^,]+,line=\d+")
+#: The lines under a located error: the source line, its caret, a "did you mean" help.
+_SNIPPET = re.compile(r"^(\d+ )?\|( |$)|^= help: ")
 
 
 def _targets() -> list[tuple[str, str]]:
@@ -67,7 +69,7 @@ def _check_text_errors(output: str, seed: int) -> None:
     body = output.removeprefix("error:").strip()
     for line in body.splitlines():
         line = line.removeprefix("error: ").strip()
-        if line:
+        if line and not _SNIPPET.match(line):
             assert _LOCATED.match(line), f"seed {seed}: unlocated error line: {line!r}"
 
 

@@ -46,7 +46,7 @@ def prepare_eval(
     ablate: str | None,
 ) -> EvalSpec:
     """Validate everything a sweep needs; raises ValueError (exit 2) before any trial runs."""
-    from costream_compiler.errors import CostreamError
+    from costream_compiler.errors import CostreamError, InputError
     from costream_compiler.evaluation.trial import _nominal
     from costream_runtime.run import Perturbation
 
@@ -60,6 +60,8 @@ def prepare_eval(
     for t in tasks:
         try:
             plan = _nominal(t)
+        except InputError as e:  # with each error's source line and suggestion
+            raise ValueError(e.render_full()) from None
         except CostreamError as e:
             raise ValueError(str(e)) from None
         spec.profiles[t] = load_task_profile(Path(t), plan.platform.id)

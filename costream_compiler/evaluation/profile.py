@@ -29,9 +29,10 @@ def available() -> list[str]:
 class OverrideError(ValueError):
     """A bad key or value in a task's ``evaluation:`` block, with its YAML path."""
 
-    def __init__(self, path: tuple[str, ...], message: str) -> None:
+    def __init__(self, path: tuple[str, ...], message: str, choices: tuple[str, ...] = ()) -> None:
         super().__init__(message)
         self.path = path
+        self.choices = choices
 
 
 def _merge(base: dict[str, Any], over: Any, where: tuple[str, ...]) -> dict[str, Any]:
@@ -41,7 +42,7 @@ def _merge(base: dict[str, Any], over: Any, where: tuple[str, ...]) -> dict[str,
     for k, v in over.items():
         path = (*where, k)
         if k not in base:
-            raise OverrideError(path, f"unknown key; valid choices: {', '.join(sorted(base))}")
+            raise OverrideError(path, "unknown key", tuple(sorted(base)))
         if isinstance(base[k], dict):
             out[k] = _merge(base[k], v, path)
         elif not isinstance(v, type(base[k])) and not (
@@ -75,8 +76,13 @@ def load_task_profile(task: Path, platform: str) -> dict[str, Any]:
     try:
         return load_profile(platform, ly.data.get("evaluation"))
     except OverrideError as e:
-        loc = ly.location(e.path)
-        raise ValueError(f"{loc}: {loc.yaml_path}: {e}") from None
+        from costream_compiler.errors import Diagnostic
+
+        unknown_key = bool(e.choices)
+        loc = ly.location(e.path, at_key=unknown_key)
+        given = str(e.path[-1]) if unknown_key else None
+        diag = Diagnostic(str(e), loc, choices=e.choices, given=given)
+        raise ValueError(diag.render_full()) from None
 
 
 def judge_tolerances(plan: Plan) -> JudgeTolerances:

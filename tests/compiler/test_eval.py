@@ -204,6 +204,7 @@ def test_a_bad_evaluation_block_names_file_line_and_path(tmp_path):
     assert res.exit_code == 2 and not out.exists()
     assert "task.yaml:" in res.output and "evaluation.placement.tabel" in res.output
     assert "valid choices: contained, fixture_sigma_clip, table" in res.output
+    assert "|     tabel: {xy_m: 0.1}" in res.output and "did you mean 'table'?" in res.output
 
 
 @pytest.mark.parametrize(

@@ -26,7 +26,6 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
     cls=CleanGroup,
-    rich_markup_mode="markdown",  # a docstring's single line breaks join, as in prose
 )
 
 
@@ -149,8 +148,10 @@ def compile(
         typer.Option("--sign", help="Ed25519 private key: also write PLAN.sig (costream keygen)"),
     ] = None,
 ) -> None:
-    """Validate, ground, resolve and freeze TASK into a plan (without -o:
-    runs/NAME.plan.json in the current folder, never beside the task's sources)."""
+    """Validate, ground, resolve and freeze TASK into a plan.
+
+    Without -o: runs/NAME.plan.json in the current folder, never beside the task's sources.
+    """
     from costream_compiler.compiler import compile_task
     from costream_compiler.errors import CostreamError
     from costream_compiler.plan import write_plan
@@ -217,8 +218,7 @@ def verify(
     plan: Annotated[Path, typer.Argument(help="plan JSON file")],
     require_signature: Annotated[Optional[Path], _REQUIRE_SIGNATURE] = None,  # noqa: UP045
 ) -> None:
-    """Check a plan as `run` does: hash, structure, safety envelope, calibration (and
-    signature)."""
+    """Check a plan as `run` does: hash, structure, envelope, calibration, signature."""
     from costream_compiler.errors import CostreamError
     from costream_compiler.plan import load_verified_plan
 
@@ -238,8 +238,10 @@ def verify(
 def keygen(
     key: Annotated[Path, typer.Argument(help="private key file to create (KEY.pub beside it)")],
 ) -> None:
-    """Create an Ed25519 key pair for signing plans (`compile --sign`, `run
-    --require-signature`)."""
+    """Create an Ed25519 key pair for signing plans.
+
+    For `compile --sign` and `run --require-signature`.
+    """
     from costream_compiler.errors import CostreamError
     from costream_plan.signing import generate_keypair
 
@@ -450,8 +452,10 @@ def eval_tasks(
         ),
     ] = None,
 ) -> None:
-    """Randomised trials: per trial draw a true world, perceive it, compile from the
-    perception, run against the truth and judge it; tabulate successes with 95 % intervals."""
+    """Randomised trials, tabulated with 95 % intervals (the paper's Table 1).
+
+    Per trial: draw a true world, perceive it, compile from that, run on the truth, judge it.
+    """
     from costream_compiler.evaluation.cli_support import prepare_eval, run_eval
 
     try:

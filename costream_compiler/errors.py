@@ -81,6 +81,10 @@ def suggest(given: object, choices: Iterable[str]) -> str | None:
     return part[0] if len(part) == 1 else None  # `rigid` -> `rigid_insertion`
 
 
+#: Source lines longer than this many characters are shown as a window around the caret.
+SNIPPET_WIDTH = 120
+
+
 def source_snippet(loc: SourceLocation | None, help_text: str | None = None) -> str:
     """The ruff-style lines under a message: the source line, a caret under the value, and
     ``= help: ...``. Empty when neither the line's text nor a help text is known."""
@@ -91,6 +95,12 @@ def source_snippet(loc: SourceLocation | None, help_text: str | None = None) -> 
         text = loc.source_line.rstrip("\r\n").replace("\t", " ")  # a tab is one column
         col = max(1, loc.column or 1)
         end = min(loc.end_column or 0, len(text) + 1)
+        if len(text) > SNIPPET_WIDTH:  # a window around the caret, not a megabyte line
+            start = max(0, min(col - 1 - SNIPPET_WIDTH // 3, len(text) - SNIPPET_WIDTH))
+            lead = "…" if start else ""
+            tail = "…" if start + SNIPPET_WIDTH < len(text) else ""
+            col, end = col - start + len(lead), min(end - start, SNIPPET_WIDTH + 1) + len(lead)
+            text = lead + text[start : start + SNIPPET_WIDTH] + tail
         carets = "^" * max(1, end - col)
         out += [f"{gutter} |", f"{loc.line} | {text}", f"{gutter} | {' ' * (col - 1)}{carets}"]
     if help_text:

@@ -100,6 +100,17 @@ def test_a_value_on_its_own_line_keeps_the_key_position() -> None:
     assert ly.location(("a", "b")).source_line == "  b: 1"
 
 
+def test_a_long_line_is_shown_as_a_window_around_the_caret() -> None:
+    from costream_compiler.errors import SNIPPET_WIDTH, SourceLocation, source_snippet
+
+    line = "x: [" + ", ".join(["1"] * 400) + ", oops, " + ", ".join(["2"] * 400) + "]"
+    col = line.index("oops") + 1
+    shown, carets = source_snippet(SourceLocation("t", 1, col, "", col + 4, line)).split("\n")[1:]
+    text, marks = shown.split(" | ", 1)[1], carets.split(" | ", 1)[1]
+    assert len(text) <= SNIPPET_WIDTH + 2 and text.startswith("…") and text.endswith("…")
+    assert text[marks.index("^") :].startswith("oops") and marks.strip() == "^^^^"
+
+
 def test_suggest_only_near_misses() -> None:
     choices = ["compliant_insertion", "free_space", "force_press"]
     assert suggest("compliant_insertoin", choices) == "compliant_insertion"

@@ -284,6 +284,15 @@ def run(
         typer.Option(help="control tick: 'compiled' (C, the default when built) or 'python'"),
     ] = None,
     require_signature: Annotated[Optional[Path], _REQUIRE_SIGNATURE] = None,  # noqa: UP045
+    video: Annotated[
+        Optional[str],  # noqa: UP045
+        typer.Option(
+            metavar="[PATH]",
+            help="record an MP4 (overview + close-up, stages and guard events drawn on it); "
+            "without PATH: video.mp4 in the --out folder",
+        ),
+    ] = None,
+    video_fps: Annotated[float, typer.Option(help="video frames per simulated second")] = 25.0,
 ) -> None:
     """Execute a verified plan (in simulation with --sim) and judge success in the world."""
     from costream_compiler.errors import CostreamError
@@ -301,6 +310,7 @@ def run(
         _fail(e)
     from costream_compiler.evaluation.profile import judge_tolerances
     from costream_runtime.run import RunOptions, check_perturbation, run_plan_sim
+    from costream_runtime.video import video_path
 
     try:
         opts = RunOptions(
@@ -313,6 +323,8 @@ def run(
             displace=displace,
             tick=tick,
             judge=judge_tolerances(p),
+            video=None if video is None else video_path(video, out),
+            video_fps=video_fps,
         )
         from costream_runtime.run_checks import check_run_arguments
 
@@ -416,6 +428,9 @@ from costream_compiler import cli_spec_tools  # noqa: E402,F401  (registers lint
 def main() -> None:
     """The ``costream`` entry point: exit 0 ok, 1 task failed, 2 invalid input, 3 internal
     error (one line instead of a traceback; ``COSTREAM_DEBUG=1`` shows the traceback)."""
+    from costream_compiler.cli_args import optional_values
+
+    sys.argv[1:] = optional_values(sys.argv[1:])  # a bare --video: into the run folder
     try:
         app()
     except KeyboardInterrupt:  # pragma: no cover

@@ -90,6 +90,11 @@ class RunOptions:
     #: how close to the plan the true world must be (the evaluation profile's ``judge:``
     #: block, given by the caller; None: the defaults of JudgeTolerances)
     judge: Any | None = None
+    #: an MP4 of the run (``--video``; runtime/video.py), at ``video_fps`` frames per
+    #: simulated second, ``video_tile`` pixels per camera
+    video: Path | None = None
+    video_fps: float = 25.0
+    video_tile: tuple[int, int] = (640, 360)
 
     def __post_init__(self) -> None:
         if self.ablate not in (None, "reactive"):
@@ -107,6 +112,16 @@ class RunOptions:
             )
         self.perturbation = Perturbation.parse(self.perturb) if self.perturb else None
         self.displacement = _parse_displace(self.displace) if self.displace else None
+
+    def video_options(self) -> Any | None:
+        """The ``--video`` request as :class:`~costream_runtime.video.VideoOptions` (or None)."""
+        if self.video is None:
+            return None
+        from costream_runtime.video import VideoOptions
+
+        out = Path(self.out_dir) if self.out_dir is not None else None
+        return VideoOptions(Path(self.video), float(self.video_fps), tile=self.video_tile,
+                            run_dir=out)  # fmt: skip
 
 
 def _parse_displace(text: str) -> tuple[str, list[float]]:
@@ -156,6 +171,8 @@ class _SimHooks(Hooks):
         self.gain = 1.0
         self.viewer: Any | None = None
         self._next_sync_s = 0.0
+        #: the run's video (runtime/video.py): frames at its frame times only
+        self.video: Any | None = None
         #: the world's ground truth the judge needs from during the run (sim only)
         self.record: Any | None = None
 
@@ -165,6 +182,8 @@ class _SimHooks(Hooks):
         if self.viewer is not None and now_s >= self._next_sync_s:
             self._next_sync_s = now_s + 1.0 / 60.0  # refresh the viewer at 60 Hz sim time
             self.viewer.sync()
+        if self.video is not None and self.video.due(now_s):
+            self.video.capture(now_s)
         p = self.p
         if p is None or self.done or stage.name != p.stage:
             return
@@ -209,6 +228,8 @@ class _SimHooks(Hooks):
         return float(a @ (m.body_inertia[b] * a))
 
     def on_event(self, event: Event) -> None:
+        if self.video is not None:
+            self.video.on_event(event)
         if not self.opts.verbose:
             return
         if event.kind == "stage_start":
@@ -233,6 +254,15 @@ def _perturbation_report(opts: RunOptions, hooks: _SimHooks) -> dict[str, Any]:
         "perturbation_requested_deg": round(want, 3),
         "perturbation_reached": bool(abs(got - want) <= PERTURB_TOLERANCE_DEG),
     }
+
+
+def task_focus_W(plan: Plan) -> list[float]:
+    """Where the task happens, for the close-up camera: the task-frame origin of the last
+    stage that acts on a target (the insertion, the press), else of the last stage."""
+    stages = [st for st in plan.stages if st.target] or list(plan.stages)
+    if not stages:
+        return [0.5, 0.0, 0.05]
+    return [float(v) for v in stages[-1].anchor.to_se3().translation]
 
 
 def failure_of(result: Any, world: dict[str, Any]) -> dict[str, Any]:
@@ -268,7 +298,10 @@ def run_plan_sim(
 
     check_perturbation(plan, opts)
     backend = MujocoBackend(
-        world_scene(plan, opts), seed=opts.seed, torque_noise_std_Nm=opts.torque_noise_std_Nm
+        world_scene(plan, opts),
+        seed=opts.seed,
+        torque_noise_std_Nm=opts.torque_noise_std_Nm,
+        camera_focus_W=task_focus_W(plan),
     )
     model = RobotModel.load()
     if opts.variation is not None:
@@ -296,6 +329,12 @@ def run_plan_sim(
     if opts.viewer and viewer is None:
         echo("note: no display for the viewer; running headless")
     hooks.viewer = viewer
+    vopts = opts.video_options()
+    if vopts is not None:
+        from costream_runtime.video import VideoRecorder
+
+        title = f"costream plan {plan.plan_sha256[:12]} seed {opts.seed}"
+        hooks.video = VideoRecorder(backend, vopts, len(plan.stages), title)
     ex = Executor(
         plan,
         backend,
@@ -316,6 +355,10 @@ def run_plan_sim(
     wall0 = time.perf_counter()
     try:
         result = ex.run()
+    except BaseException:
+        if hooks.video is not None:
+            hooks.video.abort()
+        raise
     finally:
         for r in reactives.values():
             r.close()
@@ -364,6 +407,11 @@ def run_plan_sim(
         timing["tactile_frames"] = sum(len(r.compute_s) for r in reactives.values())
         # frames the tick waited for the worker
         timing["tactile_late_frames"] = sum(r.late for r in reactives.values())
+    video = None
+    if hooks.video is not None:
+        video = hooks.video.close(sim_s, ok=summary["task_success"])
+        timing["video_frames"] = video["frames"]
+        timing["video_render_s"] = video["render_wall_s"]
     if opts.out_dir is not None:
         rec.write(
             Path(opts.out_dir), [e.as_dict() for e in result.events], summary | {"timing": timing}
@@ -386,6 +434,11 @@ def run_plan_sim(
         echo(
             f"  perturbation: requested {summary['perturbation_requested_deg']:.1f} deg in hand, "
             f"achieved {summary['perturbation_applied_deg']:.1f} deg ({reached})"
+        )
+    if video is not None:
+        echo(
+            f"video: {video['path']} ({video['frames']} frames at {video['fps']:g} fps, "
+            f"{', '.join(video['cameras'])}; {video['render_wall_s']:.1f} s rendering)"
         )
     if opts.out_dir is not None:
         echo(f"run folder: {opts.out_dir}")

@@ -50,3 +50,8 @@ def check_run_arguments(plan: Plan, opts: Any) -> None:
             check_output_folder(opts.out_dir, what="run folder (--out)")
         except SafeIOError as e:
             raise ValueError(f"--out: {e}") from None
+    video = opts.video_options() if hasattr(opts, "video_options") else None
+    if video is not None:
+        from costream_runtime.video import check_video_options
+
+        check_video_options(video)  # a VideoError is a ValueError

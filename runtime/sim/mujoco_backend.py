@@ -79,6 +79,8 @@ class MujocoBackend:
         torque_noise_std_Nm: standard deviation of the noise on ``tau_J`` and ``tau_ext``.
         base_dir: folder that relative mesh paths in the scene are resolved against.
         default_gripper_force_n: force limit used when a command gives no force.
+        camera_focus_W: the point the ``closeup`` camera looks at (visual only; default:
+            the fixed objects' centre).
     """
 
     def __init__(
@@ -88,9 +90,10 @@ class MujocoBackend:
         torque_noise_std_Nm: float = 0.05,
         base_dir: str | Path = ".",
         default_gripper_force_n: float = 20.0,
+        camera_focus_W: Any | None = None,
     ) -> None:
         self.scene = scene
-        self.model, self.info = build_world(scene, base_dir)
+        self.model, self.info = build_world(scene, base_dir, camera_focus_W=camera_focus_W)
         if self.info.robot is None:
             raise SceneError("the world has no robot")
         self.data = mujoco.MjData(self.model)

@@ -1,7 +1,9 @@
 """Builds the simulated MuJoCo world from a plan's Scene Summary (via ``mujoco.MjSpec``).
 
 The world is the packaged Franka Panda (``assets/franka_panda.xml``, base at the world
-origin) plus a floor plane at z = 0, a light, two cameras and one body per scene object:
+origin) plus a floor plane at z = 0, a light, three cameras (:data:`CAMERAS`: ``overview``,
+the robot and its workspace at three quarters; ``side``; ``closeup``, the task frame at
+about 0.4 m, aimed at ``camera_focus_W``) and one body per scene object:
 
 * ``box`` → a box geom, or, when the object has a ``bore`` or ``slot`` affordance, the box
   with that cavity cut physically (:mod:`costream_runtime.sim.cavities`);
@@ -51,7 +53,12 @@ FLOOR_FRICTION: tuple[float, float, float] = (0.8, 0.005, 0.0001)
 CAVITY_TYPES: tuple[str, ...] = ("bore", "slot")
 GEOMETRY_TYPES: tuple[str, ...] = ("box", "cylinder", "sphere", "mesh")
 PAD_GEOMS: tuple[str, ...] = ("panda_leftfinger_pad", "panda_rightfinger_pad")
-CAMERAS: tuple[str, ...] = ("overview", "side")
+CAMERAS: tuple[str, ...] = ("overview", "side", "closeup")
+#: where the overview camera looks (the workspace in front of the robot, world frame, m)
+OVERVIEW_TARGET_W: tuple[float, float, float] = (0.3, 0.0, 0.32)
+#: the close-up camera's offset from its focus point (world axes, m: ~0.4 m away, from the
+#: front right and above, so the hand does not hide a cavity below it)
+CLOSEUP_OFFSET_W: tuple[float, float, float] = (0.24, -0.19, 0.14)
 BUTTON_CAP_MASS_KG: float = 0.01
 BUTTON_CAP_SKIRT_M: float = 0.008  # cap length beyond its travel (hidden in the housing)
 #: the spring is integrated explicitly: a stiff one gets joint armature (plunger inertia) so
@@ -329,10 +336,38 @@ def _add_object(spec: mujoco.MjSpec, obj: Mapping[str, Any], idx: int, base_dir:
         _add_button(spec, body, oid, aff, f"{where}.affordances[{aff.get('id')!r}]")
 
 
+def default_focus_W(scene: Mapping[str, Any]) -> np.ndarray:
+    """The close-up camera's focus without a plan to say where the task happens: the mean
+    position of the fixed objects (else of all objects; else in front of the robot)."""
+    objects = list(scene.get("objects", []))
+    fixed = [o for o in objects if o.get("fixed")] or objects
+    pts = [o.get("pose", {}).get("pos") for o in fixed]
+    pts = [p for p in pts if p is not None and len(p) == 3]
+    return np.mean(np.asarray(pts, dtype=float), axis=0) if pts else np.array([0.5, 0.0, 0.05])
+
+
+def _add_cameras(wb: Any, focus_W: np.ndarray) -> None:
+    """The named cameras (visual only: a camera takes no part in the physics)."""
+    overview = np.asarray(OVERVIEW_TARGET_W)
+    aims = (
+        ("overview", np.array([1.35, -0.95, 0.8]), overview, 45.0),
+        ("side", np.array([0.5, -1.1, 0.5]), np.array([0.5, 0.0, 0.15]), 45.0),
+        ("closeup", focus_W + np.asarray(CLOSEUP_OFFSET_W), focus_W, 40.0),
+    )
+    for name, pos, target, fovy in aims:
+        wb.add_camera(name=name, pos=list(pos), quat=list(_look_at_quat(pos, target)), fovy=fovy)
+
+
 def build_spec(
-    scene: Mapping[str, Any], base_dir: str | Path = ".", include_robot: bool = True
+    scene: Mapping[str, Any],
+    base_dir: str | Path = ".",
+    include_robot: bool = True,
+    camera_focus_W: Any | None = None,
 ) -> mujoco.MjSpec:
-    """The world as an (uncompiled) ``MjSpec``, for callers that add to it before compiling."""
+    """The world as an (uncompiled) ``MjSpec``, for callers that add to it before compiling.
+
+    ``camera_focus_W`` is the point (world frame, m) the ``closeup`` camera looks at, e.g.
+    the origin of the plan's main task frame (default: :func:`default_focus_W`)."""
     spec = mujoco.MjSpec.from_file(str(panda_asset_path())) if include_robot else mujoco.MjSpec()
     spec.modelname = "costream_world"
     _set_options(spec)
@@ -344,10 +379,12 @@ def build_spec(
     _tight(floor, FLOOR_FRICTION)
     wb.add_light(name="sun", pos=[0.5, 0.0, 2.5], dir=[0.0, 0.0, -1.0],
                  type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL, diffuse=[0.8, 0.8, 0.8])  # fmt: skip
-    target = np.array([0.5, 0.0, 0.15])
-    for name, pos in zip(CAMERAS, ([1.5, 0.0, 0.9], [0.5, -1.1, 0.5]), strict=True):
-        p = np.array(pos)
-        wb.add_camera(name=name, pos=list(p), quat=list(_look_at_quat(p, target)), fovy=45)
+    sky = spec.add_texture(name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX, width=64,
+                           height=64, builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
+                           rgb1=[0.62, 0.7, 0.8], rgb2=[0.12, 0.14, 0.18])  # fmt: skip
+    del sky  # visual only: the background of camera images
+    focus = default_focus_W(scene) if camera_focus_W is None else camera_focus_W
+    _add_cameras(wb, np.asarray(focus, dtype=float).reshape(3))
     objects = scene.get("objects", [])
     ids = [str(o.get("id")) for o in objects]
     dup = sorted({i for i in ids if ids.count(i) > 1})
@@ -417,7 +454,10 @@ def world_info(model: mujoco.MjModel, scene: Mapping[str, Any]) -> WorldInfo:
 
 
 def build_world(
-    scene: Mapping[str, Any], base_dir: str | Path = ".", include_robot: bool = True
+    scene: Mapping[str, Any],
+    base_dir: str | Path = ".",
+    include_robot: bool = True,
+    camera_focus_W: Any | None = None,
 ) -> tuple[mujoco.MjModel, WorldInfo]:
     """Compile the world of a Scene Summary.
 
@@ -425,6 +465,7 @@ def build_world(
         scene: the plan's ``scene`` dict (``objects`` and ``robot``).
         base_dir: folder that relative mesh paths are resolved against (the plan's folder).
         include_robot: False builds the objects alone (for contact tests).
+        camera_focus_W: the point the ``closeup`` camera looks at (visual only).
 
     Returns:
         The compiled model and the ids of its objects and robot parts.
@@ -432,6 +473,6 @@ def build_world(
     Raises:
         SceneError: on an object that cannot be built (the message names it).
     """
-    spec = build_spec(scene, base_dir, include_robot)
+    spec = build_spec(scene, base_dir, include_robot, camera_focus_W)
     model = spec.compile()
     return model, world_info(model, scene)

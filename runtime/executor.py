@@ -276,6 +276,7 @@ class Executor:
                     est.slip_rad,
                     est.lost_track,
                 )
+                rec.tactile(now, est)
             # compose, admittance, impedance, torque safety (velocity feed-forward: the
             # anchored nominal motion's own twist, reversed while backing off)
             tick.step(model, s.q, s.dq, t_motion, now, anchor, residual, backing_to is not None)
@@ -324,7 +325,7 @@ class Executor:
             if self.tick_ns is not None:
                 self.tick_ns.append(time.perf_counter_ns() - self._t_tick_ns)
                 self.tick_tactile.append(tactile_now)
-            rec.tick_row(now, stage_index, rec_row, s.gripper_width_m, progress)
+            rec.tick_row(now, stage_index, rec_row, s.gripper_width_m, progress, tick.F_F)
             self.backend.apply(
                 Command(
                     tick.tau,

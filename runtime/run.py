@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from costream_plan.model import Plan, Stage
+from costream_plan.model import AXES, Plan, Stage
 from costream_plan.se3 import so3_log
 from costream_runtime.executor import Executor, Hooks
 from costream_runtime.supervisor import Event
@@ -256,6 +256,46 @@ def _perturbation_report(opts: RunOptions, hooks: _SimHooks) -> dict[str, Any]:
     }
 
 
+def stage_limits(st: Stage, ablated: bool = False) -> dict[str, Any]:
+    """What a stage's force is held against, for the report: its guard limits and its
+    force loop's target (composition-frame axes, zero off the force loop's axes; no force
+    loop when the reactive behaviour is ablated)."""
+    from costream_runtime.controllers import admittance_axes
+
+    def limit(kind: str, attr: str) -> float | None:
+        g = next((g for g in st.guards.failure if g.type == kind), None)
+        return None if g is None else float(getattr(g, attr))
+
+    axes = admittance_axes(st.controller, st.composition.owned) & (not ablated)
+    return {
+        "kind": st.kind,
+        "frame": st.composition.frame,
+        "excess_force_n": limit("excess_force", "force_n"),
+        "excess_torque_nm": limit("excess_torque", "torque_nm"),
+        "force_axes": [a for a, on in zip(AXES, axes, strict=True) if on],
+        "force_target": [
+            float(f) if on else 0.0 for f, on in zip(st.controller.force_target, axes, strict=True)
+        ],
+    }
+
+
+def in_hand_report(plan: Plan, in_hand: dict[str, Any]) -> dict[str, Any]:
+    """Per part held: its in-hand pose as estimated when the grasp closed, and how far that
+    is from the plan's grasp (mm, deg)."""
+    out: dict[str, Any] = {}
+    for oid, est in in_hand.items():
+        st = next(st for st in plan.stages if st.held_object and st.held_object.id == oid)
+        planned = st.held_object.T_obj_tcp.to_se3().inverse()
+        d_m, d_rad = planned.distance(est)
+        out[oid] = {
+            "pos": [round(float(v), 6) for v in est.translation],
+            "quat_wxyz": [round(float(v), 6) for v in est.quat_wxyz],
+            "offset_mm": round(d_m * 1000.0, 3),
+            "offset_deg": round(math.degrees(d_rad), 3),
+        }
+    return out
+
+
 def task_focus_W(plan: Plan) -> list[float]:
     """Where the task happens, for the close-up camera: the task-frame origin of the last
     stage that acts on a target (the insertion, the press), else of the last stage."""
@@ -385,9 +425,11 @@ def run_plan_sim(
                 "t_end_s": round(s.t_end_s, 4),
                 "retries": s.retries,
                 "peak_force_n": round(s.peak_force_n, 3),
+                **stage_limits(plan.stages[i], ablated=opts.ablate == "reactive"),
             }
-            for s in result.stages
+            for i, s in enumerate(result.stages)
         ],
+        "in_hand": in_hand_report(plan, ex.in_hand),
         "completed": result.completed,
         "world": world,
         "task_success": bool(result.completed and world["ok"]),

@@ -409,12 +409,17 @@ def eval_tasks(
 @app.command()
 def report(
     run_dir: Annotated[Path, typer.Argument(help="run folder written by costream run")],
+    as_html: Annotated[
+        bool,
+        typer.Option("--html", help="one self-contained page instead: RUN_DIR/report.html"),
+    ] = False,
 ) -> None:
     """Plot force and pose error against time with stage boundaries and guard events."""
     from costream_runtime.report import RunFolderError, make_report
+    from costream_runtime.report_html import make_html_report
 
     try:
-        files = make_report(run_dir)
+        files = [make_html_report(run_dir)] if as_html else make_report(run_dir)
     except RunFolderError as e:
         typer.echo(f"error: {e}", err=True)
         raise typer.Exit(2) from None

@@ -311,19 +311,26 @@ class VideoRecorder:
         d.rectangle([0, 0, w, band], fill=(0, 0, 0, 150))
         head = f"t = {now_s:7.3f} s   stage {self._stage_i}/{self.n_stages}: {self._stage}"
         d.text((8, band * 0.2), head, font=self._font, fill=(255, 255, 255))
-        d.text((w - 8, band * 0.2), self.title, font=self._small, fill=(200, 200, 200),
-               anchor="ra")  # fmt: skip
+        d.text((w - 8, band * 0.2), self.title, font=self._small, fill=(200, 200, 200), anchor="ra")
         self._recent = [e for e in self._recent if now_s - e[0] <= EVENT_SHOW_S]
         y = band + 4
         line = int(band * 0.8)
         for _t, text, colour in self._recent[-5:]:
-            d.rectangle([4, y, 12 + int(d.textlength(text, font=self._small)), y + line],
-                        fill=(0, 0, 0, 140))  # fmt: skip
+            d.rectangle(
+                [4, y, 12 + int(d.textlength(text, font=self._small)), y + line],
+                fill=(0, 0, 0, 140),
+            )
             d.text((8, y + 2), text, font=self._small, fill=colour)
             y += line + 2
         for i, cam in enumerate(self.opts.cameras):
-            d.text((i * tile_w + 8, h - line - 4), cam, font=self._small,
-                   fill=(255, 255, 255), stroke_width=2, stroke_fill=(0, 0, 0))  # fmt: skip
+            d.text(
+                (i * tile_w + 8, h - line - 4),
+                cam,
+                font=self._small,
+                fill=(255, 255, 255),
+                stroke_width=2,
+                stroke_fill=(0, 0, 0),
+            )
         return np.asarray(im)
 
     def _mux_metadata(self, end_s: float) -> None:
@@ -349,10 +356,26 @@ class VideoRecorder:
             meta.write_text("\n".join(lines) + "\n")
             out = self.opts.path.with_name(f".{self.opts.path.stem}.muxing.mp4")
             cmd = [
-                ffmpeg_exe(), "-v", "error", "-y", "-i", str(self._tmp), "-i", str(meta),
-                "-map", "0", "-map_metadata", "1", "-map_chapters", "1", "-codec", "copy",
-                "-movflags", "+faststart", str(out),
-            ]  # fmt: skip
+                ffmpeg_exe(),
+                "-v",
+                "error",
+                "-y",
+                "-i",
+                str(self._tmp),
+                "-i",
+                str(meta),
+                "-map",
+                "0",
+                "-map_metadata",
+                "1",
+                "-map_chapters",
+                "1",
+                "-codec",
+                "copy",
+                "-movflags",
+                "+faststart",
+                str(out),
+            ]
             res = subprocess.run(cmd, capture_output=True, text=True, check=False)
             if res.returncode != 0:  # keep the video without chapters rather than nothing
                 os.replace(self._tmp, self.opts.path)

@@ -6,7 +6,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: install demo test lint bench clean
+.PHONY: install demo test lint bench clean browser
 
 $(STAMP): pyproject.toml setup.py runtime/_tick.c
 	$(PYTHON) -m venv $(VENV)
@@ -21,10 +21,15 @@ demo: $(STAMP)
 	mkdir -p runs
 	$(BIN)/costream compile examples/drill_insertion/task.yaml -o runs/drill_insertion.plan.json
 	$(BIN)/costream explain runs/drill_insertion.plan.json
-	MUJOCO_GL=egl $(BIN)/costream run runs/drill_insertion.plan.json --sim --out runs/drill_insertion
+	MUJOCO_GL=egl $(BIN)/costream run runs/drill_insertion.plan.json --sim --out runs/drill_insertion --video
 	MUJOCO_GL=egl $(BIN)/costream report runs/drill_insertion
+	$(BIN)/costream report runs/drill_insertion --html
 
-test: $(STAMP)
+# headless Chromium for the HTML report tests (the Debian package; quick when installed)
+browser:
+	bash .ci/ensure-chromium
+
+test: $(STAMP) browser
 	$(BIN)/pytest -q
 
 lint: $(STAMP)

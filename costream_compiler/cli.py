@@ -380,6 +380,13 @@ def eval_tasks(
             "joins a running cluster's head (pip install costream\\[ray])",
         ),
     ] = None,
+    as_html: Annotated[
+        bool,
+        typer.Option(
+            "--html",
+            help="also OUT/report.html, each trial linked to its run folder (OUT/runs/...)",
+        ),
+    ] = False,
 ) -> None:
     """Randomised trials: per trial draw a true world, perceive it, compile from the
     perception, run against the truth and judge it; tabulate successes with 95 % intervals."""
@@ -392,6 +399,7 @@ def eval_tasks(
 
             target = check_ray_option(ray)
         spec = prepare_eval(paths, trials, conditions, perturb, ablate)
+        spec.run_folders = as_html
     except ValueError as e:
         typer.echo(f"error: {e}", err=True)
         raise typer.Exit(2) from None
@@ -402,6 +410,11 @@ def eval_tasks(
     except RayUnavailableError as e:  # raised before any trial runs
         typer.echo(f"error: {e}", err=True)
         raise typer.Exit(2) from None
+    if as_html:
+        from costream_compiler.evaluation.html_report import write_eval_html
+
+        page = write_eval_html(out, table)
+        typer.echo(f"wrote {page}", err=as_json)
     if as_json:
         typer.echo(json.dumps(table, indent=2))
 

@@ -30,6 +30,7 @@ import os
 import subprocess
 import tempfile
 from dataclasses import dataclass
+from fractions import Fraction
 from pathlib import Path
 from typing import Any
 
@@ -149,7 +150,6 @@ class VideoRecorder:
     """
 
     def __init__(self, backend: Any, opts: VideoOptions, n_stages: int, title: str) -> None:
-        import imageio_ffmpeg
         import mujoco
 
         self.opts = opts
@@ -174,17 +174,19 @@ class VideoRecorder:
         self.size = (w * len(opts.cameras), h)
         opts.path.parent.mkdir(parents=True, exist_ok=True)
         self._tmp = opts.path.with_name(f".{opts.path.stem}.encoding.mp4")
-        self._writer = imageio_ffmpeg.write_frames(
-            str(self._tmp),
-            self.size,
-            fps=opts.fps,
-            codec="libx264",
-            quality=7,
-            macro_block_size=2,
-            ffmpeg_log_level="error",
-            output_params=["-preset", "veryfast", "-threads", "1"],
-        )
-        self._writer.send(None)  # start ffmpeg
+        self._log = tempfile.TemporaryFile()  # noqa: SIM115 (ffmpeg stderr, closed at the end)
+        self._ffmpeg = subprocess.Popen(
+            [
+                ffmpeg_exe(), "-y", "-v", "error",
+                "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", f"{self.size[0]}x{self.size[1]}",
+                "-r", str(Fraction(opts.fps).limit_denominator(1000)), "-i", "-",
+                "-vcodec", "libx264", "-pix_fmt", "yuv420p", "-crf", "20",
+                "-preset", "veryfast", "-threads", "1", str(self._tmp),
+            ],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.DEVNULL,
+            stderr=self._log,
+        )  # fmt: skip
         self._font = _font(max(12, h // 22))
         self._small = _font(max(11, h // 26))
         self._stage = ""
@@ -246,12 +248,12 @@ class VideoRecorder:
             self.capture(end_s)
             last = self._last_frame
             while self.frames * self.period_s <= end_s + 1e-9 and last is not None:
-                self._writer.send(last)
+                self._write(last)
                 self.frames += 1
         elif self.opts.run_dir is not None:  # no frame due: the end as a key frame only
             frame = self._overlay(self._render(), end_s)
             self._keyframe(frame, end_s, "end")
-        self._writer.close()
+        self._finish_encoder()
         self._renderer.close()
         for i, c in enumerate(self.chapters):
             nxt = self.chapters[i + 1]["start_s"] if i + 1 < len(self.chapters) else end_s
@@ -275,15 +277,36 @@ class VideoRecorder:
 
     def abort(self) -> None:
         """Stop ffmpeg and drop the partial file (the run raised)."""
-        with contextlib.suppress(Exception):  # ffmpeg may be gone already
-            self._writer.close()
+        with contextlib.suppress(OSError):  # ffmpeg may be gone already
+            self._ffmpeg.stdin.close()
+        self._ffmpeg.kill()
+        self._ffmpeg.wait()
+        self._log.close()
         self._renderer.close()
         self._tmp.unlink(missing_ok=True)
 
     # ---- internals --------------------------------------------------------------------------
+    def _write(self, frame: np.ndarray) -> None:
+        try:
+            self._ffmpeg.stdin.write(frame.tobytes())
+        except OSError:
+            raise VideoError(f"ffmpeg stopped while encoding: {self._ffmpeg_log()}") from None
+
+    def _ffmpeg_log(self) -> str:
+        self._log.seek(0)
+        return self._log.read().decode(errors="replace").strip()[-2000:]
+
+    def _finish_encoder(self) -> None:
+        self._ffmpeg.stdin.close()
+        code = self._ffmpeg.wait()
+        log = self._ffmpeg_log()
+        self._log.close()
+        if code != 0:
+            raise VideoError(f"ffmpeg failed (exit {code}): {log}")
+
     def _send(self, frame: np.ndarray, now_s: float) -> None:
         frame = np.ascontiguousarray(frame)
-        self._writer.send(frame)
+        self._write(frame)
         self._last_frame = frame
         t_frame = self.frames * self.period_s
         self.frames += 1

@@ -1,7 +1,12 @@
+import os
 import shutil
 from pathlib import Path
 
 import pytest
+
+# offscreen rendering (the --video tests) without a display: EGL, chosen before mujoco loads
+if not os.environ.get("DISPLAY"):
+    os.environ.setdefault("MUJOCO_GL", "egl")
 
 REPO = Path(__file__).resolve().parent.parent
 EXAMPLES = REPO / "examples"

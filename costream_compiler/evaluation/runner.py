@@ -13,8 +13,10 @@ section 7).
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
+import re
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -34,10 +36,19 @@ class Trial:
     condition: str
     seed: int
     perturb: str | None = None
+    #: the trial's run folder (log, events, summary, report.html), None: none written
+    run_dir: str | None = None
 
     @property
     def key(self) -> tuple[str, str, int, str]:
         return (task_name(self.task), self.condition, self.seed, self.perturb or "")
+
+
+def run_folder_name(key: tuple[str, str, int, str]) -> str:
+    """A trial's run folder, relative to the sweep's output folder."""
+    task, condition, seed, perturb = key
+    tail = "-" + re.sub(r"[^\w.-]+", "_", perturb) if perturb else ""
+    return f"runs/{task}/{condition}/seed{seed}{tail}"
 
 
 def record_key(rec: dict[str, Any]) -> tuple[str, str, int, str]:
@@ -53,6 +64,8 @@ class EvalSpec:
     trials: int
     perturb: dict[str, str | None] = field(default_factory=dict)  # per task
     profiles: dict[str, dict[str, Any]] = field(default_factory=dict)  # per task
+    #: write each trial's run folder under OUT/runs (``costream eval --html`` links them)
+    run_folders: bool = False
 
     def work(self) -> list[Trial]:
         return [
@@ -90,7 +103,8 @@ def read_done(path: Path) -> dict[tuple[str, str, int, str], dict[str, Any]]:
 
 
 def _run(t: Trial, profile: dict[str, Any]) -> dict[str, Any]:
-    return run_trial(t.task, t.condition, t.seed, profile, t.perturb)
+    run_dir = Path(t.run_dir) if t.run_dir else None
+    return run_trial(t.task, t.condition, t.seed, profile, t.perturb, run_dir=run_dir)
 
 
 def run_trials(
@@ -110,10 +124,14 @@ def run_trials(
     if not resume and path.exists():
         path.unlink()
     todo = [t for t in spec.work() if t.key not in done]
+    if spec.run_folders:
+        todo = [dataclasses.replace(t, run_dir=str(out_dir / run_folder_name(t.key))) for t in todo]
     results = dict(done)
     with path.open("a") as f:
 
         def keep(rec: dict[str, Any]) -> None:
+            if spec.run_folders:
+                rec = rec | {"run_dir": run_folder_name(record_key(rec))}
             results[record_key(rec)] = rec
             f.write(json.dumps(rec, sort_keys=True) + "\n")
             f.flush()

@@ -100,8 +100,10 @@ def run_trial(
     seed: int,
     profile: dict[str, Any],
     perturb: str | None = None,
+    run_dir: Path | None = None,
 ) -> dict[str, Any]:
-    """Run one trial and return its record (one line of trials.jsonl)."""
+    """Run one trial and return its record (one line of trials.jsonl); with ``run_dir``,
+    also its run folder (as ``costream run --out``) with its ``report.html``."""
     from costream_compiler.errors import CostreamError
     from costream_compiler.evaluation.profile import judge_tolerances
     from costream_compiler.evaluation.world_draw import draw_world
@@ -138,8 +140,13 @@ def run_trial(
         variation=phys,
         reobserve=condition != "open-loop",
         judge=judge_tolerances(plan),
+        out_dir=run_dir,
     )
     s = run_plan_sim(plan, opts, echo=lambda _m: None)
+    if run_dir is not None:
+        from costream_runtime.report_html import make_html_report
+
+        make_html_report(run_dir)
     world = s["world"]
     return rec | {
         "success": bool(s["task_success"]),

@@ -148,7 +148,7 @@ def test_sweep_same_table_with_jobs_and_resume(tmp_path):
     shutil.copytree(EXAMPLES / "press_button", tmp_path / "tasks" / "press_button")
     tasks = str(tmp_path / "tasks")
     one, two = tmp_path / "one", tmp_path / "two"
-    base = ["eval", tasks, "--trials", "2", "--conditions", "full", "--json"]
+    base = ["eval", tasks, "--trials", "2", "--conditions", "full", "--json", "--html"]
     r1 = runner.invoke(app, [*base, "--out", str(one)])
     r2 = runner.invoke(app, [*base, "--out", str(two), "--jobs", "2"])
     assert r1.exit_code == r2.exit_code == 0, r2.output
@@ -173,6 +173,13 @@ def test_sweep_same_table_with_jobs_and_resume(tmp_path):
     r3 = runner.invoke(app, [*base, "--out", str(one), "--resume"])
     assert r3.exit_code == 0 and (one / "trials.jsonl").read_text() == before
     assert (one / "table.md").read_text().startswith("| task | full |")
+    # --html: each trial's run folder with its own page, linked from OUT/report.html
+    page = (one / "report.html").read_text()
+    for r in recs:
+        assert r["run_dir"] == f"runs/press_button/full/seed{r['seed']}"
+        assert (one / r["run_dir"] / "log.npz").is_file()
+        assert (one / r["run_dir"] / "report.html").is_file()
+        assert f'href="{r["run_dir"]}/report.html"' in page
 
 
 def _task_with_evaluation(tmp_path: Path, block: str) -> Path:

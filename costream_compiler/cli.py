@@ -298,6 +298,10 @@ def run(
     from costream_compiler.errors import CostreamError
     from costream_compiler.plan import load_verified_plan
 
+    if video is not None:
+        from costream_runtime.video import prefer_headless_gl
+
+        prefer_headless_gl()  # before mujoco loads
     if not sim:
         typer.echo(
             "error: only --sim is available on this machine (no robot connection); pass --sim",

@@ -167,7 +167,7 @@ def force_plots(run: dict[str, Any], stages: list[dict], spans: list, evs: list)
                     st["t_start_s"],
                     st["t_end_s"],
                     float(lim),
-                    f"limit: {st['name']} excess_force {lim:g} N",
+                    f"excess_force limit: {st['name']} {lim:g} N",
                 )
             )
     out = [sp.render(p)]
@@ -191,7 +191,7 @@ def force_plots(run: dict[str, Any], stages: list[dict], spans: list, evs: list)
                             st["t_start_s"],
                             st["t_end_s"],
                             f,
-                            f"target: {st['name']} F{ax} = {f:g} N",
+                            f"target F{ax}: {st['name']} F{ax} = {f:g} N",
                             sp.PALETTE[i],
                         )
                     )
@@ -242,8 +242,8 @@ def tactile_plots(run: dict[str, Any], spans: list, evs: list) -> tuple[list[str
     if tac is not None and len(tac):
         q = sp.Plot(
             "in-hand",
-            "In-hand estimate from the tactile sensor: the part's offset "
-            "from its nominal pose in the pad, and slip since the grasp",
+            "In-hand estimate (tactile): the part's offset from its nominal pose, slip since "
+            "the grasp",
             "mm / deg",
             spans=spans,
             events=evs,

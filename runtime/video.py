@@ -96,8 +96,7 @@ def check_video_options(opts: VideoOptions) -> None:
     except SafeIOError as e:
         raise VideoError(f"--video: {e}") from None
     ffmpeg_exe()
-    if not os.environ.get("MUJOCO_GL") and not os.environ.get("DISPLAY"):
-        os.environ["MUJOCO_GL"] = "egl"  # headless; read when mujoco's GL module loads
+    prefer_headless_gl()
     try:
         import mujoco
 
@@ -109,6 +108,13 @@ def check_video_options(opts: VideoOptions) -> None:
             f"--video: no offscreen OpenGL ({type(e).__name__}: {e}); on a machine without a "
             "display set MUJOCO_GL=egl (or osmesa)"
         ) from None
+
+
+def prefer_headless_gl() -> None:
+    """Without a display and without ``MUJOCO_GL``, render with EGL (mujoco reads the
+    variable once, when it is first imported: call this before that)."""
+    if not os.environ.get("MUJOCO_GL") and not os.environ.get("DISPLAY"):
+        os.environ["MUJOCO_GL"] = "egl"
 
 
 def video_path(value: str, run_dir: Path | None) -> Path:

@@ -7,7 +7,7 @@ a robot computer can execute plans compiled elsewhere. The checks are the runtim
 
     python -m costream_runtime verify plan.json [--require-signature KEY.pub]
     python -m costream_runtime run plan.json --sim [--seed N] [--out DIR] [--quiet]
-                                   [--require-signature KEY.pub]
+                                   [--require-signature KEY.pub] [--video [PATH]]
 
 Exit codes as ``costream``: 0 ok, 1 the task failed, 2 invalid input (nothing moved).
 """
@@ -33,6 +33,9 @@ def main(argv: list[str] | None = None) -> int:
             p.add_argument("--seed", type=int, default=0)
             p.add_argument("--out", type=Path, default=None)
             p.add_argument("--quiet", action="store_true")
+            p.add_argument("--video", nargs="?", const="", default=None, metavar="PATH",
+                           help="an MP4 of the run (no PATH: video.mp4 in --out)")  # fmt: skip
+            p.add_argument("--video-fps", type=float, default=25.0)
     args = ap.parse_args(argv)
 
     from costream_plan.errors import CostreamError
@@ -54,9 +57,22 @@ def main(argv: list[str] | None = None) -> int:
         print("error: only --sim is available on this machine; pass --sim", file=sys.stderr)
         return 2
     from costream_runtime.run import RunOptions, run_plan_sim
+    from costream_runtime.video import prefer_headless_gl, video_path
 
     try:
-        opts = RunOptions(seed=args.seed, out_dir=args.out, verbose=not args.quiet)
+        if args.video is not None:
+            prefer_headless_gl()
+        opts = RunOptions(
+            seed=args.seed,
+            out_dir=args.out,
+            verbose=not args.quiet,
+            video=None if args.video is None else video_path(args.video, args.out),
+            video_fps=args.video_fps,
+        )
+        if opts.video is not None:
+            from costream_runtime.video import check_video_options
+
+            check_video_options(opts.video_options())
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

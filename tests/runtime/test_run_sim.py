@@ -229,6 +229,17 @@ def test_small_bore_ends_in_a_safe_stop(failing_run: dict[str, Any]) -> None:
     assert summary["duration_s"] == pytest.approx(ev[-1]["t_s"] + SAFE_STOP_HOLD_S, abs=0.01)
 
 
+@pytest.mark.slow
+def test_the_html_report_of_a_safe_stop_shows_it(failing_run: dict[str, Any]) -> None:
+    res = runner.invoke(app, ["report", str(failing_run["dir"]), "--html"])
+    assert res.exit_code == 0, res.output
+    page = (failing_run["dir"] / "report.html").read_text()
+    assert "FAILED" in page and 'class="stage stage-stopped"' in page
+    assert '<tr class="safe_stop">' in page and '<tr class="recovery">' in page
+    assert "excess_force limit: insert 25 N" in page  # the stage's guard limit is drawn
+    assert "record the run with" in page  # no video: the page says how to get one
+
+
 def _insert_events(events: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return [e for e in events if e["stage"] == "insert" and e["kind"] != "stage_start"]
 

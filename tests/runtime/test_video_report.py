@@ -41,8 +41,13 @@ CHROMIUM_FLAGS = (
 
 
 @pytest.fixture(scope="module")
-def short_plan() -> Any:
-    pd = compile_task(EXAMPLES / "drill_insertion" / "task.yaml").model_dump(mode="json")
+def drill_plan() -> Any:
+    return compile_task(EXAMPLES / "drill_insertion" / "task.yaml")
+
+
+@pytest.fixture(scope="module")
+def short_plan(drill_plan: Any) -> Any:
+    pd = drill_plan.model_dump(mode="json")
     return seal(pd | {"stages": pd["stages"][:2]})  # pre_grasp, grasp
 
 
@@ -228,3 +233,25 @@ def test_the_eval_page_links_each_trial_to_its_run(video_run: dict[str, Any], tm
     assert links == [f"{run0}/report.html", f"{run1}/"]
     assert all((out / link).exists() for link in links)
     assert "1/2" in dom
+
+
+def test_the_closeup_camera_looks_at_the_task_frame(drill_plan: Any) -> None:
+    import mujoco
+
+    from costream_runtime.run import task_focus_W
+    from costream_runtime.sim.world_builder import CAMERAS, build_world
+
+    full = drill_plan
+    focus = np.asarray(task_focus_W(full))
+    bore = next(st for st in full.stages if st.name == "insert").anchor.to_se3().translation
+    assert np.allclose(focus, bore)  # the last stage that acts on a target: the insertion
+    scene = full.scene.model_dump(mode="json")
+    model, info = build_world(scene, camera_focus_W=focus)
+    assert info.cameras == CAMERAS and "closeup" in CAMERAS and "overview" in CAMERAS
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    cam = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, "closeup")
+    pos, R = data.cam_xpos[cam], data.cam_xmat[cam].reshape(3, 3)
+    to_focus = (focus - pos) / np.linalg.norm(focus - pos)
+    assert float(-R[:, 2] @ to_focus) > 0.9999  # a camera looks along its -z
+    assert 0.25 < np.linalg.norm(focus - pos) < 0.5

@@ -364,11 +364,24 @@ def run(
         typer.Option(help="control tick: 'compiled' (C, the default when built) or 'python'"),
     ] = None,
     require_signature: Annotated[Optional[Path], _REQUIRE_SIGNATURE] = None,  # noqa: UP045
+    video: Annotated[
+        Optional[str],  # noqa: UP045
+        typer.Option(
+            metavar="[PATH]",
+            help="record an MP4 (overview + close-up, stages and guard events drawn on it); "
+            "without PATH: video.mp4 in the --out folder",
+        ),
+    ] = None,
+    video_fps: Annotated[float, typer.Option(help="video frames per simulated second")] = 25.0,
 ) -> None:
     """Execute a verified plan (in simulation with --sim) and judge success in the world."""
     from costream_compiler.errors import CostreamError
     from costream_compiler.plan import load_verified_plan
 
+    if video is not None:
+        from costream_runtime.video import prefer_headless_gl
+
+        prefer_headless_gl()  # before mujoco loads
     if not sim:
         typer.echo(
             "error: only --sim is available on this machine (no robot connection); pass --sim",
@@ -381,6 +394,7 @@ def run(
         _fail(e)
     from costream_compiler.evaluation.profile import judge_tolerances
     from costream_runtime.run import RunOptions, check_perturbation, run_plan_sim
+    from costream_runtime.video import video_path
 
     try:
         opts = RunOptions(
@@ -393,6 +407,8 @@ def run(
             displace=displace,
             tick=tick,
             judge=judge_tolerances(p),
+            video=None if video is None else video_path(video, out),
+            video_fps=video_fps,
         )
         from costream_runtime.run_checks import check_run_arguments
 
@@ -451,6 +467,13 @@ def eval_tasks(
             "joins a running cluster's head (pip install costream\\[ray])",
         ),
     ] = None,
+    as_html: Annotated[
+        bool,
+        typer.Option(
+            "--html",
+            help="also OUT/report.html, each trial linked to its run folder (OUT/runs/...)",
+        ),
+    ] = False,
 ) -> None:
     """Randomised trials, tabulated with 95 % intervals (the paper's Table 1).
 
@@ -465,6 +488,7 @@ def eval_tasks(
 
             target = check_ray_option(ray)
         spec = prepare_eval(paths, trials, conditions, perturb, ablate)
+        spec.run_folders = as_html
     except ValueError as e:
         typer.echo(f"error: {e}", err=True)
         raise typer.Exit(2) from None
@@ -484,6 +508,11 @@ def eval_tasks(
     except RayUnavailableError as e:  # raised before any trial runs
         typer.echo(f"error: {e}", err=True)
         raise typer.Exit(2) from None
+    if as_html:
+        from costream_compiler.evaluation.html_report import write_eval_html
+
+        page = write_eval_html(out, table)
+        typer.echo(f"wrote {page}", err=as_json)
     if as_json:
         typer.echo(json.dumps(table, indent=2))
 
@@ -491,12 +520,17 @@ def eval_tasks(
 @app.command()
 def report(
     run_dir: Annotated[Path, typer.Argument(help="run folder written by costream run")],
+    as_html: Annotated[
+        bool,
+        typer.Option("--html", help="one self-contained page instead: RUN_DIR/report.html"),
+    ] = False,
 ) -> None:
     """Plot force and pose error against time with stage boundaries and guard events."""
     from costream_runtime.report import RunFolderError, make_report
+    from costream_runtime.report_html import make_html_report
 
     try:
-        files = make_report(run_dir)
+        files = [make_html_report(run_dir)] if as_html else make_report(run_dir)
     except RunFolderError as e:
         typer.echo(f"error: {e}", err=True)
         raise typer.Exit(2) from None
@@ -512,6 +546,9 @@ use_clean_help(app)  # after every command is registered (cli_style.py)
 def main() -> None:
     """The ``costream`` entry point: exit 0 ok, 1 task failed, 2 invalid input, 3 internal
     error (one line instead of a traceback; ``COSTREAM_DEBUG=1`` shows the traceback)."""
+    from costream_compiler.cli_args import optional_values
+
+    sys.argv[1:] = optional_values(sys.argv[1:])  # a bare --video: into the run folder
     try:
         app()
     except KeyboardInterrupt:  # pragma: no cover

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from costream_plan.model import Plan, Stage
+from costream_plan.model import AXES, Plan, Stage
 from costream_plan.se3 import so3_log
 from costream_runtime.executor import Executor, Hooks
 from costream_runtime.supervisor import Event
@@ -90,6 +90,11 @@ class RunOptions:
     #: how close to the plan the true world must be (the evaluation profile's ``judge:``
     #: block, given by the caller; None: the defaults of JudgeTolerances)
     judge: Any | None = None
+    #: an MP4 of the run (``--video``; runtime/video.py), at ``video_fps`` frames per
+    #: simulated second, ``video_tile`` pixels per camera
+    video: Path | None = None
+    video_fps: float = 25.0
+    video_tile: tuple[int, int] = (640, 360)
 
     def __post_init__(self) -> None:
         if self.ablate not in (None, "reactive"):
@@ -107,6 +112,16 @@ class RunOptions:
             )
         self.perturbation = Perturbation.parse(self.perturb) if self.perturb else None
         self.displacement = _parse_displace(self.displace) if self.displace else None
+
+    def video_options(self) -> Any | None:
+        """The ``--video`` request as :class:`~costream_runtime.video.VideoOptions` (or None)."""
+        if self.video is None:
+            return None
+        from costream_runtime.video import VideoOptions
+
+        out = Path(self.out_dir) if self.out_dir is not None else None
+        return VideoOptions(Path(self.video), float(self.video_fps), tile=self.video_tile,
+                            run_dir=out)  # fmt: skip
 
 
 def _parse_displace(text: str) -> tuple[str, list[float]]:
@@ -156,6 +171,8 @@ class _SimHooks(Hooks):
         self.gain = 1.0
         self.viewer: Any | None = None
         self._next_sync_s = 0.0
+        #: the run's video (runtime/video.py): frames at its frame times only
+        self.video: Any | None = None
         #: the world's ground truth the judge needs from during the run (sim only)
         self.record: Any | None = None
 
@@ -165,6 +182,8 @@ class _SimHooks(Hooks):
         if self.viewer is not None and now_s >= self._next_sync_s:
             self._next_sync_s = now_s + 1.0 / 60.0  # refresh the viewer at 60 Hz sim time
             self.viewer.sync()
+        if self.video is not None and self.video.due(now_s):
+            self.video.capture(now_s)
         p = self.p
         if p is None or self.done or stage.name != p.stage:
             return
@@ -209,6 +228,8 @@ class _SimHooks(Hooks):
         return float(a @ (m.body_inertia[b] * a))
 
     def on_event(self, event: Event) -> None:
+        if self.video is not None:
+            self.video.on_event(event)
         if not self.opts.verbose:
             return
         if event.kind == "stage_start":
@@ -233,6 +254,55 @@ def _perturbation_report(opts: RunOptions, hooks: _SimHooks) -> dict[str, Any]:
         "perturbation_requested_deg": round(want, 3),
         "perturbation_reached": bool(abs(got - want) <= PERTURB_TOLERANCE_DEG),
     }
+
+
+def stage_limits(st: Stage, ablated: bool = False) -> dict[str, Any]:
+    """What a stage's force is held against, for the report: its guard limits and its
+    force loop's target (composition-frame axes, zero off the force loop's axes; no force
+    loop when the reactive behaviour is ablated)."""
+    from costream_runtime.controllers import admittance_axes
+
+    def limit(kind: str, attr: str) -> float | None:
+        g = next((g for g in st.guards.failure if g.type == kind), None)
+        return None if g is None else float(getattr(g, attr))
+
+    axes = admittance_axes(st.controller, st.composition.owned) & (not ablated)
+    return {
+        "kind": st.kind,
+        "frame": st.composition.frame,
+        "excess_force_n": limit("excess_force", "force_n"),
+        "excess_torque_nm": limit("excess_torque", "torque_nm"),
+        "force_axes": [a for a, on in zip(AXES, axes, strict=True) if on],
+        "force_target": [
+            float(f) if on else 0.0 for f, on in zip(st.controller.force_target, axes, strict=True)
+        ],
+    }
+
+
+def in_hand_report(plan: Plan, in_hand: dict[str, Any]) -> dict[str, Any]:
+    """Per part held: its in-hand pose as estimated when the grasp closed, and how far that
+    is from the plan's grasp (mm, deg)."""
+    out: dict[str, Any] = {}
+    for oid, est in in_hand.items():
+        st = next(st for st in plan.stages if st.held_object and st.held_object.id == oid)
+        planned = st.held_object.T_obj_tcp.to_se3().inverse()
+        d_m, d_rad = planned.distance(est)
+        out[oid] = {
+            "pos": [round(float(v), 6) for v in est.translation],
+            "quat_wxyz": [round(float(v), 6) for v in est.quat_wxyz],
+            "offset_mm": round(d_m * 1000.0, 3),
+            "offset_deg": round(math.degrees(d_rad), 3),
+        }
+    return out
+
+
+def task_focus_W(plan: Plan) -> list[float]:
+    """Where the task happens, for the close-up camera: the task-frame origin of the last
+    stage that acts on a target (the insertion, the press), else of the last stage."""
+    stages = [st for st in plan.stages if st.target] or list(plan.stages)
+    if not stages:
+        return [0.5, 0.0, 0.05]
+    return [float(v) for v in stages[-1].anchor.to_se3().translation]
 
 
 def failure_of(result: Any, world: dict[str, Any]) -> dict[str, Any]:
@@ -268,7 +338,10 @@ def run_plan_sim(
 
     check_perturbation(plan, opts)
     backend = MujocoBackend(
-        world_scene(plan, opts), seed=opts.seed, torque_noise_std_Nm=opts.torque_noise_std_Nm
+        world_scene(plan, opts),
+        seed=opts.seed,
+        torque_noise_std_Nm=opts.torque_noise_std_Nm,
+        camera_focus_W=task_focus_W(plan),
     )
     model = RobotModel.load()
     if opts.variation is not None:
@@ -296,6 +369,12 @@ def run_plan_sim(
     if opts.viewer and viewer is None:
         echo("note: no display for the viewer; running headless")
     hooks.viewer = viewer
+    vopts = opts.video_options()
+    if vopts is not None:
+        from costream_runtime.video import VideoRecorder
+
+        title = f"costream plan {plan.plan_sha256[:12]} seed {opts.seed}"
+        hooks.video = VideoRecorder(backend, vopts, len(plan.stages), title)
     ex = Executor(
         plan,
         backend,
@@ -316,6 +395,10 @@ def run_plan_sim(
     wall0 = time.perf_counter()
     try:
         result = ex.run()
+    except BaseException:
+        if hooks.video is not None:
+            hooks.video.abort()
+        raise
     finally:
         for r in reactives.values():
             r.close()
@@ -342,9 +425,11 @@ def run_plan_sim(
                 "t_end_s": round(s.t_end_s, 4),
                 "retries": s.retries,
                 "peak_force_n": round(s.peak_force_n, 3),
+                **stage_limits(plan.stages[i], ablated=opts.ablate == "reactive"),
             }
-            for s in result.stages
+            for i, s in enumerate(result.stages)
         ],
+        "in_hand": in_hand_report(plan, ex.in_hand),
         "completed": result.completed,
         "world": world,
         "task_success": bool(result.completed and world["ok"]),
@@ -364,6 +449,11 @@ def run_plan_sim(
         timing["tactile_frames"] = sum(len(r.compute_s) for r in reactives.values())
         # frames the tick waited for the worker
         timing["tactile_late_frames"] = sum(r.late for r in reactives.values())
+    video = None
+    if hooks.video is not None:
+        video = hooks.video.close(sim_s, ok=summary["task_success"])
+        timing["video_frames"] = video["frames"]
+        timing["video_render_s"] = video["render_wall_s"]
     if opts.out_dir is not None:
         rec.write(
             Path(opts.out_dir), [e.as_dict() for e in result.events], summary | {"timing": timing}
@@ -386,6 +476,11 @@ def run_plan_sim(
         echo(
             f"  perturbation: requested {summary['perturbation_requested_deg']:.1f} deg in hand, "
             f"achieved {summary['perturbation_applied_deg']:.1f} deg ({reached})"
+        )
+    if video is not None:
+        echo(
+            f"video: {video['path']} ({video['frames']} frames at {video['fps']:g} fps, "
+            f"{', '.join(video['cameras'])}; {video['render_wall_s']:.1f} s rendering)"
         )
     if opts.out_dir is not None:
         echo(f"run folder: {opts.out_dir}")

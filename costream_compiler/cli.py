@@ -284,21 +284,39 @@ def run(
         typer.Option(help="control tick: 'compiled' (C, the default when built) or 'python'"),
     ] = None,
     require_signature: Annotated[Optional[Path], _REQUIRE_SIGNATURE] = None,  # noqa: UP045
+    robot: Annotated[
+        Optional[str],  # noqa: UP045
+        typer.Option("--robot", help="run on the Franka at this address (costream[franka])"),
+    ] = None,
+    inner_loop: Annotated[
+        Optional[str],  # noqa: UP045
+        typer.Option(help="--robot: 'position' or 'torque' (default: the platform's)"),
+    ] = None,
+    realtime: Annotated[
+        str,
+        typer.Option(help="--robot: libfranka's real-time check, 'enforce' or 'ignore'"),
+    ] = "enforce",
 ) -> None:
-    """Execute a verified plan (in simulation with --sim) and judge success in the world."""
+    """Execute a verified plan (in simulation with --sim, on a Franka with --robot)."""
     from costream_compiler.errors import CostreamError
     from costream_compiler.plan import load_verified_plan
 
-    if not sim:
-        typer.echo(
-            "error: only --sim is available on this machine (no robot connection); pass --sim",
-            err=True,
-        )
+    if sim and robot is not None:
+        typer.echo("error: --sim and --robot exclude each other; pass one", err=True)
+        raise typer.Exit(2)
+    if not sim and robot is None:
+        typer.echo("error: pass --sim (MuJoCo) or --robot HOST (a Franka arm)", err=True)
         raise typer.Exit(2)
     try:
         p = load_verified_plan(plan, public_key=require_signature)
     except CostreamError as e:
         _fail(e)
+    if robot is not None:
+        from costream_runtime.franka.cli import run_on_robot
+
+        raise typer.Exit(
+            run_on_robot(p, robot, inner_loop, realtime, out, not quiet, tick, typer.echo)
+        )
     from costream_compiler.evaluation.profile import judge_tolerances
     from costream_runtime.run import RunOptions, check_perturbation, run_plan_sim
 

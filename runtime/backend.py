@@ -33,6 +33,8 @@ class RobotState(NamedTuple):
         gripper_force_n: estimated squeeze force of the gripper, N.
         gripper_is_grasped: libfranka's ``GripperState.is_grasped``: the last grasp goal
             stopped within its width tolerance (False after a move).
+        gripper_moving: a hand goal is still executing (a hardware hand reports its width
+            when a goal ends, not while it runs: the width is not settled meanwhile).
     """
 
     t_s: float
@@ -43,6 +45,7 @@ class RobotState(NamedTuple):
     gripper_width_m: float
     gripper_force_n: float
     gripper_is_grasped: bool = False
+    gripper_moving: bool = False
 
 
 class Command(NamedTuple):
@@ -57,12 +60,16 @@ class Command(NamedTuple):
         gripper: the hand's current goal (``move`` / ``grasp``, :mod:`costream_runtime.gripper`),
             as the real hand is commanded; when given it supersedes the two fields above.
             Without it the width and force act as ``move(width, max speed)`` with that force.
+        pose_cmd: the tick's commanded TCP pose ``(p_W (3,), R_W row-major (9,))`` (after
+            admittance), for a backend whose inner loop tracks a pose (the Franka's
+            ``position`` loop); torque backends ignore it.
     """
 
     tau_Nm: np.ndarray
     gripper_width_m: float
     gripper_force_n: float
     gripper: GripperGoal | None = None
+    pose_cmd: tuple[np.ndarray, np.ndarray] | None = None
 
 
 @runtime_checkable

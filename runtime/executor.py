@@ -111,6 +111,7 @@ class Executor:
         #: the hand's goal, as the real hand is commanded (franka::Gripper move / grasp)
         self.gripper_goal: GripperGoal = move(w0, self.gripper_speed_mps)
         self._width_hist: list[float] = []
+        self._gripper_moving = False
         self.result = ExecutionResult()
         self.peak_force = 0.0
         # the tighter of the robot model's and the envelope's joint ranges
@@ -143,9 +144,12 @@ class Executor:
         self._width_hist.append(s.gripper_width_m)
         if len(self._width_hist) > 200:
             del self._width_hist[:100]
+        self._gripper_moving = s.gripper_moving
         return s
 
     def _gripper_settled(self) -> bool:
+        if self._gripper_moving:  # a hardware hand still executing its goal
+            return False
         n = int(GRIPPER_SETTLE_S / self.dt)
         h = self._width_hist[-n:]
         return len(h) >= n and (max(h) - min(h)) < 2e-4
@@ -257,6 +261,7 @@ class Executor:
         free_F = 1.0 - force_xyz if force_xyz.any() else None
         obs.force_owned = free_F is not None and not self.ablate
         rec_row = out[:LOG_COLUMNS]
+        pose_cmd = (tick.p_cmd, tick.R_cmd)  # views: the tick writes them in place
         stage_index = stage.index
         dq_max = self._dq_max.tolist()
         dq_limit_min = min(dq_max)
@@ -315,6 +320,8 @@ class Executor:
                     decision = sup.fallback_stop("anchor", now)
                 elif broken > WRENCH_LOST_TICKS:
                     decision = sup.fallback_stop("wrench", now)
+                elif (fault := getattr(self.backend, "fault", None)) is not None:
+                    decision = self._robot_fault(sup, fault, now)
                 elif (
                     max(map(abs, s.dq.tolist())) > dq_limit_min
                     and (v := max(abs(a) / b for a, b in zip(s.dq.tolist(), dq_max, strict=True)))
@@ -331,6 +338,7 @@ class Executor:
                     float(self.gripper["width_m"]),
                     float(self.gripper["force_n"]),
                     self.gripper_goal,
+                    pose_cmd,
                 )
             )
             for ev in decision.events:
@@ -384,6 +392,15 @@ class Executor:
         tick.finish()
         self.peak_force = max(self.peak_force, peak)
         return StageResult(stage.name, "done", t_begin, s.t_s, retries, peak)
+
+    def _robot_fault(self, sup: Supervisor, fault: str, now: float) -> Any:
+        """A robot-side error (libfranka: a reflex, a communication or motion-generator
+        violation) as a supervisor decision: a force reflex goes through the stage's
+        ``excess_force`` rule (its recovery re-arms the robot); anything else stops safely."""
+        force = bool(getattr(self.backend, "fault_is_force", lambda: False)())
+        decision = sup.robot_error(fault, now, force)
+        self.backend.clear_fault(recover=decision.action == "recover")
+        return decision
 
     def _grasp_closed(self, stage: Stage, T_W_I: SE3, now: float) -> None:
         """The grasp has closed: estimate the part's in-hand pose, and take the tactile
@@ -479,6 +496,7 @@ class Executor:
         """Safe stop: hold the measured pose stiffly, zero residual, no admittance."""
         s = self._read()
         T_hold = self.model.T_W_tcp
+        pose_hold = (T_hold.translation.copy(), T_hold.rotation.ravel().copy())
         ctrl = self.plan.stages[0].controller
         imp = CartesianImpedance(ctrl)
         imp.set_gain_frame(np.eye(3))
@@ -494,6 +512,7 @@ class Executor:
                     float(self.gripper["width_m"]),
                     float(self.gripper["force_n"]),
                     self.gripper_goal,
+                    pose_hold,
                 )
             )
             s = self._read()

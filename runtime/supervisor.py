@@ -106,6 +106,17 @@ class Supervisor:
         ev = Event(now_s, self.name, "safe_stop", limit, ratio, why)
         return Decision("safe_stop", None, (ev,))
 
+    def robot_error(self, error: str, now_s: float, force: bool = False) -> Decision:
+        """The robot reported an error (libfranka's reflexes and violations). A force reflex
+        (``force``) is this stage's ``excess_force`` failure, with its rule; any other error
+        stops safely."""
+        if force:
+            note = Event(now_s, self.name, "robot_error", "", 0.0, error)
+            d = self._on_failure("excess_force", 0.0, now_s)
+            return Decision(d.action, d.rule, (note, *d.events))
+        ev = Event(now_s, self.name, "safe_stop", "robot_error", 0.0, error)
+        return Decision("safe_stop", None, (ev,))
+
     def _on_failure(self, guard: str, value: float, now_s: float) -> Decision:
         fail = Event(now_s, self.name, "failure", guard, value)
         rule = self.rules.get(guard)

@@ -9,7 +9,7 @@ from costream_compiler.schema.common import Identifier, StrictModel
 from costream_compiler.schema.scene import Scene
 from costream_compiler.schema.stage import Stage
 
-PlatformId = Literal["franka_panda"]
+PlatformId = Literal["franka_panda", "franka_fr3"]
 
 
 class TemplateCall(StrictModel):

@@ -1,0 +1,435 @@
+"""A Franka arm through pylibfranka, behind :class:`costream_runtime.backend.Backend`.
+
+libfranka's "active control" interface is pull-style, like the executor: ``readOnce()``
+blocks until the robot's next 1 kHz state and ``writeOnce(command)`` answers it. So
+:meth:`FrankaBackend.read` is one ``readOnce`` and :meth:`FrankaBackend.apply` one
+``writeOnce``; everything between them is the executor's tick (the compiled tick).
+
+Two inner loops (``inner_loop``):
+
+* ``position`` — the tick's commanded TCP pose (composer + admittance, the paper's choice)
+  is streamed to libfranka's Cartesian pose interface; the robot's internal Cartesian
+  impedance (``setCartesianImpedance``) tracks it. Every pose passes
+  :class:`~costream_runtime.franka.limits.CartesianRateLimiter` (``franka::limitRate``),
+  so no motion-generator discontinuity reflex fires.
+* ``torque`` — the tick's joint torques are sent to the torque interface. The robot adds
+  gravity itself: :class:`FrankaModel` gives the tick libfranka's Coriolis vector and zero
+  gravity, so the same compiled code computes ``tau`` without ``g``. The torques pass the
+  tick's torque safety and, once more, the robot's torque-rate limit.
+
+libfranka errors (a reflex, ``communication_constraints_violation``, a motion-generator
+violation) surface as exceptions from ``readOnce``/``writeOnce``: they are caught here and
+kept in :attr:`FrankaBackend.fault`; the executor turns that into a supervisor event (the
+stage's recovery or a safe stop). After a fault the motion is over on the robot's side;
+:meth:`read` keeps reporting the robot's state (``read_once``) and :meth:`apply` sends
+nothing, unless :meth:`clear_fault` recovers (``automaticErrorRecovery``) and restarts.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import time
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from costream_runtime.backend import Command, RobotState
+from costream_runtime.franka.limits import CartesianRateLimiter, TorqueRateLimiter
+from costream_runtime.robot_model import RobotModel
+
+INNER_LOOPS = ("position", "torque")
+#: libfranka's accepted range for setCartesianImpedance (include/franka/robot.h)
+CARTESIAN_IMPEDANCE_RANGE = ((10.0, 3000.0), (1.0, 300.0))
+#: joint speed and acceleration of the move to the plan's start configuration
+MOVE_TO_START_SPEED_RADPS = 0.4
+MOVE_TO_START_ACC_RADPS2 = 1.0
+#: the robot counts as at the plan's start when every joint is this close
+START_TOLERANCE_RAD = 2e-3
+#: errors that stand for a contact force beyond the robot's own thresholds: they go through
+#: the stage's excess_force rule (its recovery, if any); every other error stops safely
+FORCE_REFLEXES = frozenset({"cartesian_reflex", "joint_reflex", "force_control_safety_violation"})
+
+
+def _mat_colmajor(a: Any) -> np.ndarray:
+    return np.asarray(a, dtype=float).reshape(4, 4).T
+
+
+def _colmajor(T: np.ndarray) -> list[float]:
+    return T.T.reshape(16).tolist()
+
+
+def errors_of(errors: Any) -> list[str]:
+    """The names of the flags set in a ``pylibfranka.Errors``."""
+    return [
+        n
+        for n in dir(errors)
+        if not n.startswith("_") and isinstance(getattr(type(errors), n, None), property)
+        if bool(getattr(errors, n))
+    ]
+
+
+class FrankaModel(RobotModel):
+    """The executor's robot model on hardware: kinematics from the Pinocchio model (the
+    same one as in simulation), Coriolis from libfranka's model of the connected arm, no
+    gravity (the robot compensates it; its torque interface takes torques without it)."""
+
+    def __init__(self, base: RobotModel, backend: FrankaBackend) -> None:
+        super().__init__(base.model)
+        self.backend = backend
+        self._zeros = np.zeros(7)
+        self._nle = self._zeros
+        self._g = self._zeros
+
+    def update(self, q: np.ndarray, dq: np.ndarray) -> None:
+        self._q, self._dq = q, dq
+        model, data, tcp = self.model, self.data, self._tcp_id
+        pin.computeJointJacobians(model, data, q)
+        oMf = pin.updateFramePlacement(model, data, tcp)
+        self._R = oMf.rotation
+        self._p = oMf.translation
+        self._J = pin.getFrameJacobian(model, data, tcp, pin.LOCAL_WORLD_ALIGNED)
+        self._nle = self.backend.coriolis()
+        self._g = self._zeros
+        self._T_W_tcp = None
+        self._M_valid = False
+        self._updated = True
+
+
+class FrankaBackend:
+    """One Franka arm (and its hand) on pylibfranka.
+
+    Args:
+        host: the robot's (or simulator's) address.
+        inner_loop: ``"position"`` or ``"torque"``.
+        settings: the envelope's ``franka:`` block (collision thresholds, impedances).
+        realtime: ``"enforce"`` (libfranka's default: needs a real-time kernel) or ``"ignore"``.
+        gripper: connect the Franka Hand.
+    """
+
+    dt_s = 0.001
+
+    def __init__(
+        self,
+        host: str,
+        inner_loop: str,
+        settings: dict[str, Any],
+        realtime: str = "enforce",
+        gripper: bool = True,
+    ) -> None:
+        import pylibfranka as plf
+
+        if inner_loop not in INNER_LOOPS:
+            raise ValueError(
+                f"unknown inner loop {inner_loop!r}; valid choices: {', '.join(INNER_LOOPS)}"
+            )
+        self.plf = plf
+        self.inner_loop = inner_loop
+        self.settings = settings
+        rt = {"enforce": plf.RealtimeConfig.kEnforce, "ignore": plf.RealtimeConfig.kIgnore}
+        self.robot = plf.Robot(host, rt[realtime])
+        self.lf_model = self.robot.load_model()
+        self.hand = None
+        if gripper:
+            from costream_runtime.franka.gripper import FrankaHand
+
+            self.hand = FrankaHand(host)
+        self.ctrl: Any | None = None
+        self.fault: str | None = None
+        self.faults: list[str] = []
+        self.stopped = False  # the motion ended (fault without recovery, or finished)
+        self._lf_state: Any = self.robot.read_once()
+        self._t0: float | None = None
+        self._t = 0.0
+        self._state: RobotState | None = None
+        self._T_tcp_EE = np.eye(4)
+        self._pose_limiter: CartesianRateLimiter | None = None
+        self._tau_limiter = TorqueRateLimiter(settings.get("joint_torque_nm", [87.0] * 7))
+        self._zero7 = np.zeros(7)
+        # loop timing: wall-clock period between consecutive states, and the robot's own
+        # command success rate (control_command_success_rate)
+        self._periods = np.zeros(600_000)
+        self._n_periods = 0
+        self._t_last_ns = 0
+        self.success_rates: list[float] = []
+        self._sr_every = 100
+        self.commands = 0
+        self._lost = False
+        #: ticks that found commands lost since the previous state (and followed the robot)
+        self.lost_cycles = 0
+
+    # ---- set-up (before the 1 kHz loop) ---------------------------------------------------
+    def configure(self, stiffness: np.ndarray) -> None:
+        """Collision behaviour and impedances from the envelope; the Cartesian impedance
+        (position loop) from the plan's stiffness, clipped into libfranka's range."""
+        s = self.settings
+        c = s["collision"]
+        self.robot.set_collision_behavior(
+            list(c["lower_torque_nm"]),
+            list(c["upper_torque_nm"]),
+            list(c["lower_force"]),
+            list(c["upper_force"]),
+        )
+        self.robot.set_joint_impedance(list(s["joint_impedance_nmprad"]))
+        (t_lo, t_hi), (r_lo, r_hi) = CARTESIAN_IMPEDANCE_RANGE
+        k = np.asarray(stiffness, dtype=float)
+        K = [*np.clip(k[:3], t_lo, t_hi).tolist(), *np.clip(k[3:], r_lo, r_hi).tolist()]
+        self.cartesian_impedance = K
+        self.robot.set_cartesian_impedance(K)
+
+    def set_tcp(self, T_flange_tcp: np.ndarray) -> None:
+        """Where the runtime's TCP sits relative to the robot's EE frame (``F_T_EE``, as set
+        in Desk): poses are streamed as ``O_T_EE = T_W_tcp · T_tcp_EE``."""
+        F_T_EE = _mat_colmajor(self._lf_state.F_T_EE)
+        self._T_tcp_EE = np.linalg.inv(T_flange_tcp) @ F_T_EE
+
+    def q_now(self) -> np.ndarray:
+        return np.asarray(self.robot.read_once().q, dtype=float)
+
+    def move_to(self, q_goal: np.ndarray, echo: Any = print) -> float:
+        """Joint motion (quintic, at most ``MOVE_TO_START_SPEED_RADPS``) to ``q_goal`` with
+        libfranka's joint position interface; returns its duration (0 when already there)."""
+        plf = self.plf
+        q0 = self.q_now()
+        d = np.asarray(q_goal, dtype=float) - q0
+        dmax = float(np.abs(d).max())
+        if dmax < START_TOLERANCE_RAD:
+            return 0.0
+        # quintic: peak speed 1.875 d/T, peak acceleration 5.77 d/T^2
+        T = max(
+            1.875 * dmax / MOVE_TO_START_SPEED_RADPS,
+            math.sqrt(5.7735 * dmax / MOVE_TO_START_ACC_RADPS2),
+            0.5,
+        )
+        echo(f"moving to the plan's start configuration ({dmax:.3f} rad, {T:.1f} s)")
+        ctrl = self.robot.start_joint_position_control(plf.ControllerMode.JointImpedance)
+        t = 0.0
+        while True:
+            _st, dur = ctrl.readOnce()
+            t += dur.to_sec()
+            s = min(t / T, 1.0)
+            b = s * s * s * (10.0 - 15.0 * s + 6.0 * s * s)
+            cmd = plf.JointPositions((q0 + b * d).tolist())
+            if s >= 1.0:
+                cmd.motion_finished = True
+                ctrl.writeOnce(cmd)
+                break
+            ctrl.writeOnce(cmd)
+        self._lf_state = self.robot.read_once()
+        return T
+
+    # ---- the 1 kHz loop ------------------------------------------------------------------
+    def _start(self) -> None:
+        plf = self.plf
+        if self.inner_loop == "position":
+            self.ctrl = self.robot.start_cartesian_pose_control(
+                plf.ControllerMode.CartesianImpedance
+            )
+        else:
+            self.ctrl = self.robot.start_torque_control()
+        self._pose_limiter = None
+        self._tau_limiter.last = np.zeros(7)
+
+    def coriolis(self) -> np.ndarray:
+        if self.inner_loop != "torque":
+            return self._zero7
+        return np.asarray(self.lf_model.coriolis(self._lf_state), dtype=float)
+
+    def read(self) -> RobotState:
+        if self.ctrl is None and not self.stopped:
+            self._start()
+        if self.ctrl is not None:
+            try:
+                st, dur = self.ctrl.readOnce()
+                # more than one cycle since the last state: commands were lost and the
+                # robot extrapolated (motion) or held (torque) the last one it received
+                self._lost = dur.to_sec() > 1.5e-3
+            except Exception as e:  # ControlException, NetworkException
+                self._on_error(e)
+                st = self._read_idle()
+        else:
+            st = self._read_idle()
+        now = time.perf_counter_ns()
+        if self._t_last_ns and self.ctrl is not None and self._n_periods < len(self._periods):
+            self._periods[self._n_periods] = (now - self._t_last_ns) * 1e-9
+            self._n_periods += 1
+        self._t_last_ns = now if self.ctrl is not None else 0
+        self._lf_state = st
+        t = st.time.to_sec()
+        if self._t0 is None:
+            self._t0 = t
+        self._t = t - self._t0
+        if self.ctrl is not None and self.commands % self._sr_every == 0:
+            self.success_rates.append(float(st.control_command_success_rate))
+        hand = self.hand
+        self._state = RobotState(
+            self._t,
+            np.asarray(st.q, dtype=float),
+            np.asarray(st.dq, dtype=float),
+            np.asarray(st.tau_J, dtype=float),
+            np.asarray(st.tau_ext_hat_filtered, dtype=float),
+            hand.width_m if hand else 0.0,
+            0.0,
+            hand.is_grasped if hand else False,
+            hand.busy if hand else False,
+        )
+        return self._state
+
+    def _read_idle(self) -> Any:
+        """The robot's state outside a motion (after a fault): ``read_once`` at 1 kHz."""
+        try:
+            return self.robot.read_once()
+        except Exception as e:  # the connection is gone: report the last state
+            self._note_fault(f"{type(e).__name__}: {e}")
+            time.sleep(self.dt_s)
+            return self._lf_state
+
+    def apply(self, cmd: Command) -> None:
+        if self.hand is not None:
+            self.hand.post(cmd.gripper)
+        if self.ctrl is None:
+            return
+        plf = self.plf
+        try:
+            if self.inner_loop == "position":
+                pose = getattr(cmd, "pose_cmd", None)
+                if pose is None:
+                    raise ValueError("the position inner loop needs the tick's commanded pose")
+                p, R = pose
+                T = np.eye(4)
+                T[:3, :3] = np.asarray(R, dtype=float).reshape(3, 3)
+                T[:3, 3] = p
+                T = T @ self._T_tcp_EE
+                st = self._lf_state
+                if self._pose_limiter is None:
+                    self._pose_limiter = CartesianRateLimiter(
+                        _mat_colmajor(st.O_T_EE_c), self.settings.get("stream_limits")
+                    )
+                elif self._lost:
+                    # follow the robot's record of the last command only after lost
+                    # cycles: it is float32 on the wire (FCI protocol 10), and following
+                    # it every tick puts its rounding into the command's third difference
+                    self.lost_cycles += 1
+                    self._pose_limiter.follow(
+                        _mat_colmajor(st.O_T_EE_c),
+                        np.asarray(st.O_dP_EE_c, dtype=float),
+                        np.asarray(st.O_ddP_EE_c, dtype=float),
+                    )
+                self.ctrl.writeOnce(plf.CartesianPose(_colmajor(self._pose_limiter(T))))
+            else:
+                last = None
+                if self._lost:  # the robot holds the last torque it received
+                    self.lost_cycles += 1
+                    last = np.asarray(self._lf_state.tau_J_d, dtype=float)
+                tau = self._tau_limiter(np.asarray(cmd.tau_Nm, dtype=float), last)
+                self.ctrl.writeOnce(plf.Torques(tau.tolist()))
+            self.commands += 1
+        except ValueError as e:  # a non-finite command: never sent; the motion stops
+            self._note_fault(f"invalid_command: {e}")
+            self._finish()
+        except Exception as e:
+            self._on_error(e)
+
+    # ---- faults --------------------------------------------------------------------------
+    def _on_error(self, e: Exception) -> None:
+        self.ctrl = None
+        self.stopped = True
+        names: list[str] = []
+        try:
+            st = self.robot.read_once()
+            names = errors_of(st.last_motion_errors) or errors_of(st.current_errors)
+        except Exception:
+            pass
+        self._note_fault(",".join(names) if names else f"{type(e).__name__}: {e}")
+
+    def _note_fault(self, what: str) -> None:
+        if self.fault is None:
+            self.fault = what
+        self.faults.append(what)
+
+    def fault_is_force(self) -> bool:
+        return bool(self.fault) and bool(set(self.fault.split(",")) & FORCE_REFLEXES)
+
+    def clear_fault(self, recover: bool) -> None:
+        """The supervisor has decided on :attr:`fault`: recover (``automaticErrorRecovery``
+        and a new motion from the current state) or stay stopped."""
+        self.fault = None
+        if recover:
+            try:
+                self.robot.automatic_error_recovery()
+                self.stopped = False
+            except Exception as e:
+                self._note_fault(f"recovery failed: {type(e).__name__}: {e}")
+
+    # ---- ending --------------------------------------------------------------------------
+    def _finish(self) -> None:
+        """End the running motion cleanly: brake the streamed pose to rest (within the
+        rate limits) or ramp the torques to zero, then ``motion_finished``."""
+        ctrl, plf = self.ctrl, self.plf
+        if ctrl is None:
+            return
+        self.ctrl = None
+        self.stopped = True
+        try:
+            if self.inner_loop == "position" and self._pose_limiter is not None:
+                lim = self._pose_limiter
+                hold = lim.T.copy()
+                for _ in range(2000):
+                    ctrl.readOnce()
+                    T = lim(hold)
+                    if float(np.abs(lim.v).max()) < 1e-6 and float(np.abs(lim.a).max()) < 1e-4:
+                        break
+                    hold = T if float(np.abs(lim.v).max()) < 1e-3 else hold
+                    ctrl.writeOnce(plf.CartesianPose(_colmajor(T)))
+                ctrl.readOnce()
+                cmd = plf.CartesianPose(_colmajor(lim.T))
+            elif self.inner_loop == "position":
+                ctrl.readOnce()
+                cmd = plf.CartesianPose(list(self._lf_state.O_T_EE_c))
+            else:
+                lim = self._tau_limiter
+                while float(np.abs(lim.last).max()) > 1e-9:
+                    ctrl.readOnce()
+                    ctrl.writeOnce(plf.Torques(lim(self._zero7).tolist()))
+                ctrl.readOnce()
+                cmd = plf.Torques([0.0] * 7)
+            cmd.motion_finished = True
+            ctrl.writeOnce(cmd)
+        except Exception as e:
+            self._note_fault(f"while stopping: {type(e).__name__}: {e}")
+
+    def stop(self) -> None:
+        """Stop the motion (end of the run, Ctrl-C): clean finish, else ``Robot::stop``."""
+        self._finish()
+        with contextlib.suppress(Exception):
+            self.robot.stop()
+
+    def close(self) -> None:
+        self.stop()
+        if self.hand is not None:
+            self.hand.close()
+
+    # ---- figures -------------------------------------------------------------------------
+    def loop_stats(self) -> dict[str, Any]:
+        """The measured loop period (median, p99, p99.9, max; ms) and the robot's command
+        success rate (the lowest and last of its 100-command samples)."""
+        p = self._periods[: self._n_periods] * 1e3
+        out: dict[str, Any] = {
+            "ticks": int(self._n_periods),
+            "commands": self.commands,
+            "lost_cycle_ticks": self.lost_cycles,
+        }
+        if len(p):
+            out.update(
+                period_median_ms=round(float(np.median(p)), 4),
+                period_p99_ms=round(float(np.percentile(p, 99)), 4),
+                period_p999_ms=round(float(np.percentile(p, 99.9)), 4),
+                period_max_ms=round(float(p.max()), 4),
+                late_ticks=int((p > 1.5).sum()),
+            )
+        if self.success_rates:
+            sr = self.success_rates[1:] or self.success_rates
+            out["command_success_rate_min"] = round(min(sr), 4)
+            out["command_success_rate_last"] = round(sr[-1], 4)
+        return out

@@ -1,0 +1,203 @@
+"""libfranka's motion-generator rate limits, applied to every streamed Cartesian pose.
+
+The robot aborts a Cartesian pose motion (``cartesian_motion_generator_*_discontinuity``,
+``..._velocity_limits_violation``) when the commanded pose's velocity, acceleration or jerk,
+differentiated at 1 kHz, exceeds its limits. libfranka ships ``franka::limitRate``
+(``src/rate_limiting.cpp``) for exactly this, but pylibfranka's ``ActiveControl.writeOnce``
+does not apply it (``src/active_motion_generator.cpp`` writes the command as given), so
+:class:`CartesianRateLimiter` is a line-by-line port of the pose overload of
+``limitRate``: the twist implied by the new pose is jerk-limited, then acceleration-limited
+with the braking distance to the velocity limit, then integrated from the last command.
+
+Constants: ``include/franka/rate_limiting.h`` (libfranka 0.21), FR3 figures with
+``kLimitEps`` subtracted (the limiter aims one epsilon inside the robot's thresholds) and
+the pose interface's rotational factor 0.99.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+DELTA_T = 1e-3
+LIMIT_EPS = 1e-3
+NORM_EPS = float(np.finfo(float).eps)
+FACTOR_CARTESIAN_ROTATION_POSE_INTERFACE = 0.99
+MAX_TRANSLATIONAL_VELOCITY = 3.0 - LIMIT_EPS
+MAX_TRANSLATIONAL_ACCELERATION = 9.0 - LIMIT_EPS
+MAX_TRANSLATIONAL_JERK = 4500.0 - LIMIT_EPS
+MAX_ROTATIONAL_VELOCITY = 2.5 - LIMIT_EPS
+MAX_ROTATIONAL_ACCELERATION = 17.0 - LIMIT_EPS
+MAX_ROTATIONAL_JERK = 8500.0 - LIMIT_EPS
+MAX_TORQUE_RATE = 1000.0 - LIMIT_EPS
+
+
+def _limit3(
+    v_max: float, a_max: float, j_max: float, v: np.ndarray, v_last: np.ndarray, a_last: np.ndarray
+) -> np.ndarray:
+    """``limitRate`` of one 3-vector (anonymous helper in ``src/rate_limiting.cpp``)."""
+    jerk = ((v - v_last) / DELTA_T - a_last) / DELTA_T
+    acc = a_last.copy()
+    jn = math.sqrt(float(jerk @ jerk))
+    if jn > NORM_EPS:
+        acc += (jerk / jn) * max(min(jn, j_max), -j_max) * DELTA_T
+    an = math.sqrt(float(acc @ acc))
+    out = v_last.copy()
+    if an > NORM_EPS:
+        u = acc / an
+        dot = float(u @ v_last)
+        dist = -dot + math.sqrt(max(dot * dot - float(v_last @ v_last) + v_max * v_max, 0.0))
+        safe_a = min((j_max / a_max) * dist, a_max)
+        out += u * min(an, safe_a) * DELTA_T
+    return out
+
+
+def _rotation_log(R: np.ndarray) -> np.ndarray:
+    """Axis times angle of a rotation matrix (Eigen::AngleAxisd, angle in [0, pi])."""
+    c = max(-1.0, min(1.0, 0.5 * (float(np.trace(R)) - 1.0)))
+    th = math.acos(c)
+    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    if th < 1e-9:
+        return 0.5 * w
+    if math.pi - th < 1e-6:  # near pi: the axis from the symmetric part
+        A = 0.5 * (R + np.eye(3))
+        axis = np.sqrt(np.clip(np.diag(A), 0.0, None))
+        k = int(np.argmax(axis))
+        axis = A[:, k] / max(math.sqrt(A[k, k]), 1e-12)
+        return th * axis / np.linalg.norm(axis)
+    return th / (2.0 * math.sin(th)) * w
+
+
+def _rodrigues(w: np.ndarray) -> np.ndarray:
+    n = math.sqrt(float(w @ w))
+    if n <= NORM_EPS:
+        return np.eye(3)
+    k = w / n
+    K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    return np.eye(3) + math.sin(n) * K + (1.0 - math.cos(n)) * (K @ K)
+
+
+class CartesianRateLimiter:
+    """Rate-limits a stream of 4x4 poses the way ``franka::limitRate`` does.
+
+    The robot also differentiates the joint motion its inverse kinematics makes of the
+    streamed poses (``cartesian_motion_generator_joint_*_discontinuity``: 10 rad/s^2,
+    5000 rad/s^3 per joint), which the Cartesian limits alone do not bound: near the wrist a
+    few rad/s^2 of TCP rotation are more than 10 rad/s^2 of a joint. ``limits`` (the
+    envelope's ``franka.stream_limits``) lowers them for that.
+
+    Args:
+        T0: the pose the motion starts from (the robot's ``O_T_EE_c`` at the start).
+        limits: lower limits (keys ``velocity_mps``, ``acceleration_mps2``, ``jerk_mps3``,
+            ``angular_velocity_radps``, ``angular_acceleration_radps2``,
+            ``angular_jerk_radps3``); never above libfranka's.
+    """
+
+    def __init__(self, T0: np.ndarray, limits: dict[str, float] | None = None) -> None:
+        f = FACTOR_CARTESIAN_ROTATION_POSE_INTERFACE
+        robot_t = (
+            MAX_TRANSLATIONAL_VELOCITY,
+            MAX_TRANSLATIONAL_ACCELERATION,
+            MAX_TRANSLATIONAL_JERK,
+        )
+        robot_r = (
+            f * MAX_ROTATIONAL_VELOCITY,
+            f * MAX_ROTATIONAL_ACCELERATION,
+            f * MAX_ROTATIONAL_JERK,
+        )
+        lim = limits or {}
+        keys_t = ("velocity_mps", "acceleration_mps2", "jerk_mps3")
+        keys_r = ("angular_velocity_radps", "angular_acceleration_radps2", "angular_jerk_radps3")
+        for k, v in lim.items():
+            if k not in keys_t + keys_r or not (isinstance(v, (int, float)) and v > 0):
+                raise ValueError(
+                    f"stream limit {k}={v!r}: expected a positive number for one of "
+                    f"{', '.join(keys_t + keys_r)}"
+                )
+        # never beyond the robot's own (libfranka's) limits
+        self.lim_t = tuple(
+            min(float(lim.get(k, r)), r) for k, r in zip(keys_t, robot_t, strict=True)
+        )
+        self.lim_r = tuple(
+            min(float(lim.get(k, r)), r) for k, r in zip(keys_r, robot_r, strict=True)
+        )
+        self.reset(T0)
+
+    def reset(self, T0: np.ndarray) -> None:
+        self.T = np.array(T0, dtype=float)
+        self.v = np.zeros(6)
+        self.a = np.zeros(6)
+        self.target: np.ndarray | None = None  # the previous tick's requested pose
+        self.limited = 0  # commands the limiter changed (counted)
+
+    def _desired_twist(self, T_cmd: np.ndarray) -> np.ndarray:
+        """The twist to ask ``limitRate`` for: the requested pose's own velocity, plus a
+        catch-up toward it when the stream lags it (after limiting, a jump, or a recovery)
+        at no more than the speed from which half the acceleration limit still stops in
+        the remaining distance. ``limitRate`` alone differentiates the pose it is given: a
+        request far from the last command becomes a velocity demand of metres per second
+        that it meets at full acceleration and then cannot brake from in time, so it
+        overshoots and circles the target (measured: +-60 mm about a held 70 mm step)."""
+        prev = T_cmd if self.target is None else self.target
+        dx = np.empty(6)
+        dx[:3] = (T_cmd[:3, 3] - prev[:3, 3]) / DELTA_T
+        dx[3:] = _rotation_log(T_cmd[:3, :3] @ prev[:3, :3].T) / DELTA_T
+        e = np.empty(6)
+        e[:3] = prev[:3, 3] - self.T[:3, 3]
+        e[3:] = _rotation_log(prev[:3, :3] @ self.T[:3, :3].T)
+        for sl, (_, a_max, _) in ((slice(0, 3), self.lim_t), (slice(3, 6), self.lim_r)):
+            en = math.sqrt(float(e[sl] @ e[sl]))
+            if en > 1e-12:
+                dx[sl] += e[sl] / en * min(en / DELTA_T, math.sqrt(a_max * en))
+        self.target = np.array(T_cmd, dtype=float)
+        return dx
+
+    def follow(self, T_last: np.ndarray, v_last: np.ndarray, a_last: np.ndarray) -> None:
+        """Take the robot's own record of the last command (``O_T_EE_c``, ``O_dP_EE_c``,
+        ``O_ddP_EE_c``), as libfranka's control loop does (``src/control_loop.cpp``): after a
+        lost cycle the robot has extrapolated it, and limiting from our own copy would
+        judge the next command against a pose the robot never held."""
+        self.T[:] = T_last
+        self.v[:] = v_last
+        self.a[:] = a_last
+
+    def __call__(self, T_cmd: np.ndarray) -> np.ndarray:
+        """The limited pose for this tick (also kept as the next tick's last command)."""
+        if not np.all(np.isfinite(T_cmd)):
+            raise ValueError("commanded pose is not finite")
+        dx = self._desired_twist(T_cmd)
+        lim = np.empty(6)
+        lim[:3] = _limit3(*self.lim_t, dx[:3], self.v[:3], self.a[:3])
+        lim[3:] = _limit3(*self.lim_r, dx[3:], self.v[3:], self.a[3:])
+        if float(np.abs(lim - dx).max()) > 1e-9:
+            self.limited += 1
+        T = np.eye(4)
+        T[:3, 3] = self.T[:3, 3] + lim[:3] * DELTA_T
+        T[:3, :3] = _rodrigues(lim[3:] * DELTA_T) @ self.T[:3, :3]
+        self.a = (lim - self.v) / DELTA_T
+        self.v = lim
+        self.T = T
+        return T
+
+
+class TorqueRateLimiter:
+    """The torque-rate limit the robot checks (``controller_torque_discontinuity``), one
+    epsilon inside it, on the torques actually sent (and non-finite torques refused)."""
+
+    def __init__(self, tau_max: np.ndarray, rate_nmps: float = MAX_TORQUE_RATE) -> None:
+        self.tau_max = np.asarray(tau_max, dtype=float)
+        self.step = min(rate_nmps, MAX_TORQUE_RATE) * DELTA_T
+        self.last = np.zeros(7)
+
+    def __call__(self, tau: np.ndarray, last: np.ndarray | None = None) -> np.ndarray:
+        """``tau`` within the rate limit of ``last`` (the robot's ``tau_J_d``: the last
+        command it holds, as libfranka's control loop uses) or of our previous output."""
+        if last is not None:
+            self.last = last
+        if not np.all(np.isfinite(tau)):
+            raise ValueError("commanded torque is not finite")
+        t = np.clip(tau, self.last - self.step, self.last + self.step)
+        t = np.clip(t, -self.tau_max, self.tau_max)
+        self.last = t
+        return t

@@ -1,0 +1,244 @@
+"""``costream run plan.json --robot HOST``: the plan's stages on a Franka arm (pylibfranka).
+
+The same :class:`~costream_runtime.executor.Executor` as ``--sim`` — stages, guards,
+recovery, events, the recorder's log — on :class:`~costream_runtime.franka.backend.
+FrankaBackend`. What differs from simulation: there is no world to judge (success is the
+stages' own guards), the plan's start configuration is reached first by a slow joint
+motion, the robot's errors become supervisor events, and the measured loop period and the
+robot's command success rate are logged in the summary's ``timing``.
+
+On hardware without a perception source, the ``reground`` recovery degrades to
+back-off-retry on the current anchor (the executor's behaviour when re-observation returns
+nothing), with a warning.
+"""
+
+from __future__ import annotations
+
+import gc
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from costream_plan.model import Plan
+from costream_runtime.franka.backend import INNER_LOOPS
+
+REALTIME = ("enforce", "ignore")
+
+
+class RobotRunError(ValueError):
+    """Bad input for a robot run (exit code 2), said before the robot is touched."""
+
+
+@dataclass
+class RobotOptions:
+    host: str
+    inner_loop: str | None = None  # None: the envelope's franka.inner_loop
+    realtime: str = "enforce"
+    out_dir: Path | None = None
+    verbose: bool = True
+    gripper: bool = True
+    tick: str | None = None
+
+
+def robot_settings(plan: Plan) -> dict[str, Any]:
+    """The envelope's ``franka:`` block for the plan's platform; refuses a platform this
+    backend cannot drive (RobotRunError)."""
+    from costream_runtime.envelope import available_envelopes, load_envelope
+
+    drivable = [p for p in available_envelopes() if "franka" in _raw_envelope(p)]
+    if plan.platform.id not in drivable:
+        raise RobotRunError(
+            f"--robot: the plan is for platform {plan.platform.id!r}, which this backend does "
+            f"not drive (pylibfranka {_pylibfranka_version()} speaks the FR3's FCI protocol); "
+            f"recompile the task for one of: {', '.join(drivable)}"
+        )
+    env = load_envelope(plan.platform.id)
+    settings = dict(_raw_envelope(plan.platform.id)["franka"])
+    settings["joint_torque_nm"] = list(env.hardware["joint_torque_nm"])
+    return settings
+
+
+def _raw_envelope(platform: str) -> dict[str, Any]:
+    import yaml
+
+    from costream_runtime.envelope import ENVELOPES_DIR
+
+    return yaml.safe_load((ENVELOPES_DIR / f"{platform}.yaml").read_text(encoding="utf-8"))
+
+
+def _pylibfranka_version() -> str:
+    try:
+        from importlib.metadata import version
+
+        return version("pylibfranka")
+    except Exception:
+        return "(not installed)"
+
+
+def check_robot_options(plan: Plan, opts: RobotOptions) -> dict[str, Any]:
+    """Everything decidable before connecting: the platform, the inner loop, the options."""
+    settings = robot_settings(plan)
+    loop = opts.inner_loop or settings.get("inner_loop", "position")
+    if loop not in INNER_LOOPS:
+        raise RobotRunError(
+            f"--inner-loop: unknown {loop!r}; valid choices: {', '.join(INNER_LOOPS)}"
+        )
+    if opts.realtime not in REALTIME:
+        raise RobotRunError(
+            f"--realtime: unknown {opts.realtime!r}; valid choices: {', '.join(REALTIME)}"
+        )
+    if not opts.host.strip():
+        raise RobotRunError("--robot: empty host; give the robot's address, e.g. 172.16.0.2")
+    try:
+        import pylibfranka  # noqa: F401
+    except ImportError:
+        raise RobotRunError("--robot needs pylibfranka: pip install 'costream[franka]'") from None
+    opts.inner_loop = loop
+    return settings
+
+
+def _stiffest(plan: Plan) -> np.ndarray:
+    """The Cartesian stiffness the robot's internal impedance holds for the whole run
+    (``setCartesianImpedance`` cannot change during a motion): the stiffest stage's."""
+    k = np.array([st.controller.stiffness for st in plan.stages], dtype=float)
+    # the plan's gains are in each stage's composition frame; the robot's in its EE frame:
+    # the same figure on every axis of a group (translation, rotation) is frame-free
+    return np.array([k[:, :3].max()] * 3 + [k[:, 3:].max()] * 3)
+
+
+class _RobotHooks:
+    """Progress output (the same lines as in simulation) and the loop's on-tick counter."""
+
+    def __init__(self, echo: Callable[[str], None], verbose: bool) -> None:
+        self.echo, self.verbose = echo, verbose
+
+    def on_tick(self, stage: Any, t_stage_s: float, now_s: float) -> None:
+        return None
+
+    def on_event(self, event: Any) -> None:
+        if not self.verbose:
+            return
+        if event.kind == "stage_start":
+            self.echo(f"  [{event.t_s:7.3f} s] stage {event.stage} ({event.detail})")
+        elif not event.guard:
+            self.echo(f"  [{event.t_s:7.3f} s]   {event.kind}: {event.detail}")
+        else:
+            extra = f" — {event.detail}" if event.detail else ""
+            self.echo(
+                f"  [{event.t_s:7.3f} s]   {event.kind}: {event.guard} = {event.value:.4g}{extra}"
+            )
+
+
+def run_plan_robot(
+    plan: Plan,
+    opts: RobotOptions,
+    echo: Callable[[str], None] = print,
+    backend_hook: Callable[[Any], None] | None = None,
+) -> dict[str, Any]:
+    """Run ``plan`` on the arm at ``opts.host``. ``backend_hook(backend)`` is called once the
+    backend is connected (tests and the benchmark use it to reach the backend)."""
+    from costream_runtime.executor import Executor
+    from costream_runtime.franka.backend import FrankaBackend, FrankaModel
+    from costream_runtime.recorder import Recorder
+    from costream_runtime.robot_model import RobotModel
+
+    settings = check_robot_options(plan, opts)
+    if any(r.action == "reground" for st in plan.stages for r in st.recovery):
+        echo(
+            "warning: no perception source on the robot: `reground` recoveries back off and "
+            "retry on the current anchor"
+        )
+    backend = FrankaBackend(
+        opts.host, opts.inner_loop, settings, realtime=opts.realtime, gripper=opts.gripper
+    )
+    interrupted = False
+    result = None
+    ex = None
+    wall = 0.0
+    try:
+        if backend_hook is not None:
+            backend_hook(backend)
+        base = RobotModel.load()
+        model = FrankaModel(base, backend)
+        base.update(np.asarray(plan.scene.robot.q, dtype=float), np.zeros(7))
+        T_flange_tcp = (base.T_W_flange().inverse() @ base.T_W_tcp).matrix()
+        backend.set_tcp(T_flange_tcp)
+        backend.configure(_stiffest(plan))
+        backend.move_to(np.asarray(plan.scene.robot.q, dtype=float), echo=echo)
+        dq = float(np.abs(backend.q_now() - np.asarray(plan.scene.robot.q)).max())
+        if dq > float(settings.get("start_tolerance_rad", 2e-3)):
+            raise RuntimeError(f"the arm did not reach the plan's start ({dq:.4f} rad away)")
+        rec = Recorder()
+        hooks = _RobotHooks(echo, opts.verbose)
+        ex = Executor(plan, backend, model, rec, hooks=hooks, perception=None, tick=opts.tick)
+        if opts.verbose:
+            echo(
+                f"running {len(plan.stages)} stages on the robot at {opts.host} "
+                f"({opts.inner_loop} inner loop)"
+            )
+        wall0 = time.perf_counter()
+        try:
+            result = ex.run()
+        except KeyboardInterrupt:
+            interrupted = True
+            echo("interrupted: stopping the motion")
+        wall = time.perf_counter() - wall0
+    finally:
+        gc.unfreeze()
+        backend.close()
+    stats = backend.loop_stats()
+    stages = [] if result is None else result.stages
+    completed = bool(result and result.completed)
+    summary: dict[str, Any] = {
+        "plan_sha256": plan.plan_sha256,
+        "robot": opts.host,
+        "inner_loop": opts.inner_loop,
+        "interrupted": interrupted,
+        "stages_done": sum(1 for s in stages if s.outcome == "done"),
+        "stages_total": len(plan.stages),
+        "stages": [
+            {
+                "name": s.name,
+                "outcome": s.outcome,
+                "t_start_s": round(s.t_start_s, 4),
+                "t_end_s": round(s.t_end_s, 4),
+                "retries": s.retries,
+                "peak_force_n": round(s.peak_force_n, 3),
+            }
+            for s in stages
+        ],
+        "completed": completed,
+        "task_success": completed and not interrupted,
+        "robot_errors": list(backend.faults),
+        "gripper_calls": [
+            {"action": g.action, "width_m": round(g.width_m, 4), "ok": ok, "s": round(t, 3)}
+            for g, ok, t in (backend.hand.calls if backend.hand else [])
+        ],
+        "cartesian_impedance": getattr(backend, "cartesian_impedance", None),
+    }
+    timing = {"wall_s": round(wall, 3), "control_tick": ex.tick_used if ex else None, **stats}
+    if opts.out_dir is not None and ex is not None and result is not None:
+        ex.rec.write(
+            Path(opts.out_dir), [e.as_dict() for e in result.events], summary | {"timing": timing}
+        )
+    ok = "SUCCESS" if summary["task_success"] else ("INTERRUPTED" if interrupted else "FAILED")
+    echo(
+        f"{ok}: {summary['stages_done']}/{summary['stages_total']} stages on the robot "
+        f"({opts.inner_loop} loop, {ex.tick_used if ex else '-'} tick)"
+    )
+    if "period_median_ms" in stats:
+        echo(
+            f"  loop period: median {stats['period_median_ms']:.3f} ms, p99 "
+            f"{stats['period_p99_ms']:.3f} ms, p99.9 {stats['period_p999_ms']:.3f} ms, "
+            f"max {stats['period_max_ms']:.3f} ms over {stats['ticks']} ticks; command "
+            f"success rate >= {stats.get('command_success_rate_min', float('nan')):.3f}"
+        )
+    for f in backend.faults:
+        echo(f"  robot error: {f}")
+    if opts.out_dir is not None:
+        echo(f"run folder: {opts.out_dir}")
+    return summary | {"timing": timing}

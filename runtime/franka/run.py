@@ -181,6 +181,9 @@ def run_plan_robot(
                 f"({opts.inner_loop} inner loop)"
             )
         wall0 = time.perf_counter()
+        # the executor freezes what exists; on the robot no collection may run in the loop
+        # at all (a late answer is a lost cycle): the run's garbage waits until it ends
+        gc.disable()
         try:
             result = ex.run()
         except KeyboardInterrupt:
@@ -188,6 +191,7 @@ def run_plan_robot(
             echo("interrupted: stopping the motion")
         wall = time.perf_counter() - wall0
     finally:
+        gc.enable()
         gc.unfreeze()
         backend.close()
     stats = backend.loop_stats()

@@ -1,21 +1,37 @@
 # CoStream — two commands on a fresh machine with Python 3.11 and make:
 #   make demo   compile the drill-insertion example and run it in MuJoCo simulation
-#   make test   run the test suite
+#   make test   run the test suite (builds the Franka protocol simulator's venv once)
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: install demo test lint bench clean
+# The protocol-level Franka simulator the --robot tests run against (franka-sim pins
+# numpy 1.26 / mujoco < 3.3, so it gets its own virtual environment), with a meshless FR3
+# model generated from the URDF it serves (its default model is downloaded at run time).
+FSIM := .cache/franka-sim
+FSIM_STAMP := $(FSIM)/.installed
+
+.PHONY: install demo test lint bench clean franka-sim
 
 $(STAMP): pyproject.toml setup.py runtime/_tick.c
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e ".[dev]"
+	$(BIN)/pip install --quiet -e ".[dev,franka]"
 	$(BIN)/python -m compileall -q costream_compiler runtime > /dev/null  # fast start-up even with PYTHONDONTWRITEBYTECODE
 	touch $(STAMP)
 
 install: $(STAMP)
+
+$(FSIM_STAMP): runtime/franka/fr3_mjcf.py
+	$(PYTHON) -m venv $(FSIM)
+	$(FSIM)/bin/pip install --quiet franka-sim==1.1.7
+	$(FSIM)/bin/python runtime/franka/fr3_mjcf.py \
+	  "$$($(FSIM)/bin/python -c 'import franka_sim, os; print(os.path.dirname(franka_sim.__file__))')/models/fr3.urdf" \
+	  $(FSIM)/fr3_meshless.xml
+	touch $(FSIM_STAMP)
+
+franka-sim: $(FSIM_STAMP)
 
 demo: $(STAMP)
 	mkdir -p runs
@@ -24,7 +40,7 @@ demo: $(STAMP)
 	MUJOCO_GL=egl $(BIN)/costream run runs/drill_insertion.plan.json --sim --out runs/drill_insertion
 	MUJOCO_GL=egl $(BIN)/costream report runs/drill_insertion
 
-test: $(STAMP)
+test: $(STAMP) $(FSIM_STAMP)
 	$(BIN)/pytest -q
 
 lint: $(STAMP)
@@ -35,4 +51,4 @@ bench: $(STAMP)
 	for b in benchmarks/bench_*.py; do $(BIN)/python $$b || exit 1; done
 
 clean:
-	rm -rf $(VENV) runs .pytest_cache
+	rm -rf $(VENV) runs .pytest_cache .cache

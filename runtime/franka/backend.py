@@ -43,12 +43,17 @@ INNER_LOOPS = ("position", "torque")
 #: libfranka's accepted range for setCartesianImpedance (include/franka/robot.h)
 CARTESIAN_IMPEDANCE_RANGE = ((10.0, 3000.0), (1.0, 300.0))
 #: joint speed and acceleration of the move to the plan's start configuration
-MOVE_TO_START_SPEED_RADPS = 0.4
-MOVE_TO_START_ACC_RADPS2 = 1.0
+#: (libfranka's examples move at half the joints' speed limits, ~1.3 rad/s)
+MOVE_TO_START_SPEED_RADPS = 0.6
+MOVE_TO_START_ACC_RADPS2 = 1.5
 #: the robot counts as at the plan's start when every joint is this close
 START_TOLERANCE_RAD = 2e-3
 #: errors that stand for a contact force beyond the robot's own thresholds: they go through
 #: the stage's excess_force rule (its recovery, if any); every other error stops safely
+#: the robot's record of the last command differs from ours by more than the float32
+#: rounding of the wire format: a command was lost (m or rotation-matrix entries; N m)
+LOST_POSE_TOLERANCE = 1e-6
+LOST_TORQUE_TOLERANCE_NM = 1e-3
 FORCE_REFLEXES = frozenset({"cartesian_reflex", "joint_reflex", "force_control_safety_violation"})
 
 
@@ -155,7 +160,6 @@ class FrankaBackend:
         self.success_rates: list[float] = []
         self._sr_every = 100
         self.commands = 0
-        self._lost = False
         #: ticks that found commands lost since the previous state (and followed the robot)
         self.lost_cycles = 0
 
@@ -241,10 +245,7 @@ class FrankaBackend:
             self._start()
         if self.ctrl is not None:
             try:
-                st, dur = self.ctrl.readOnce()
-                # more than one cycle since the last state: commands were lost and the
-                # robot extrapolated (motion) or held (torque) the last one it received
-                self._lost = dur.to_sec() > 1.5e-3
+                st, _ = self.ctrl.readOnce()
             except Exception as e:  # ControlException, NetworkException
                 self._on_error(e)
                 st = self._read_idle()
@@ -290,7 +291,6 @@ class FrankaBackend:
             self.hand.post(cmd.gripper)
         if self.ctrl is None:
             return
-        plf = self.plf
         try:
             if self.inner_loop == "position":
                 pose = getattr(cmd, "pose_cmd", None)
@@ -300,36 +300,55 @@ class FrankaBackend:
                 T = np.eye(4)
                 T[:3, :3] = np.asarray(R, dtype=float).reshape(3, 3)
                 T[:3, 3] = p
-                T = T @ self._T_tcp_EE
-                st = self._lf_state
-                if self._pose_limiter is None:
-                    self._pose_limiter = CartesianRateLimiter(
-                        _mat_colmajor(st.O_T_EE_c), self.settings.get("stream_limits")
-                    )
-                elif self._lost:
-                    # follow the robot's record of the last command only after lost
-                    # cycles: it is float32 on the wire (FCI protocol 10), and following
-                    # it every tick puts its rounding into the command's third difference
-                    self.lost_cycles += 1
-                    self._pose_limiter.follow(
-                        _mat_colmajor(st.O_T_EE_c),
-                        np.asarray(st.O_dP_EE_c, dtype=float),
-                        np.asarray(st.O_ddP_EE_c, dtype=float),
-                    )
-                self.ctrl.writeOnce(plf.CartesianPose(_colmajor(self._pose_limiter(T))))
+                self._send_pose(T @ self._T_tcp_EE)
             else:
-                last = None
-                if self._lost:  # the robot holds the last torque it received
-                    self.lost_cycles += 1
-                    last = np.asarray(self._lf_state.tau_J_d, dtype=float)
-                tau = self._tau_limiter(np.asarray(cmd.tau_Nm, dtype=float), last)
-                self.ctrl.writeOnce(plf.Torques(tau.tolist()))
+                self._send_torque(np.asarray(cmd.tau_Nm, dtype=float))
             self.commands += 1
         except ValueError as e:  # a non-finite command: never sent; the motion stops
             self._note_fault(f"invalid_command: {e}")
             self._finish()
         except Exception as e:
             self._on_error(e)
+
+    def _send_pose(self, T_EE: np.ndarray, finished: bool = False) -> None:
+        """Rate-limit ``T_EE`` (libfranka's ``limitRate`` with the catch-up tracker) from
+        the last command and send it."""
+        st = self._lf_state
+        lim = self._pose_limiter
+        T_c = _mat_colmajor(st.O_T_EE_c)
+        if lim is None:
+            lim = self._pose_limiter = CartesianRateLimiter(T_c, self.settings.get("stream_limits"))
+        elif float(np.abs(T_c - lim.T).max()) > LOST_POSE_TOLERANCE:
+            # the robot holds another last command than ours: commands were lost and it
+            # extrapolated; continue from its record (as libfranka's control loop always
+            # does). Not every tick: the record is float32 on the wire (FCI protocol 10)
+            # and its rounding would enter the command's third difference.
+            self.lost_cycles += 1
+            lim.follow(
+                T_c,
+                np.asarray(st.O_dP_EE_c, dtype=float),
+                np.asarray(st.O_ddP_EE_c, dtype=float),
+            )
+        cmd = self.plf.CartesianPose(_colmajor(lim(T_EE)))
+        if finished:
+            cmd.motion_finished = True
+        self.ctrl.writeOnce(cmd)
+
+    def _send_torque(self, tau: np.ndarray, finished: bool = False) -> None:
+        """Torques within the robot's torque-rate limit of the last torque it holds."""
+        lim = self._tau_limiter
+        held = np.asarray(self._lf_state.tau_J_d, dtype=float)
+        last = None
+        if self.commands and float(np.abs(held - lim.last).max()) > LOST_TORQUE_TOLERANCE_NM:
+            self.lost_cycles += 1  # a command was lost: the robot holds an older one
+            last = held
+        cmd = self.plf.Torques(lim(tau, last).tolist())
+        if finished:
+            cmd.motion_finished = True
+        self.ctrl.writeOnce(cmd)
+
+    def _read_in_motion(self) -> None:
+        self._lf_state, _ = self.ctrl.readOnce()
 
     # ---- faults --------------------------------------------------------------------------
     def _on_error(self, e: Exception) -> None:
@@ -366,38 +385,38 @@ class FrankaBackend:
     def _finish(self) -> None:
         """End the running motion cleanly: brake the streamed pose to rest (within the
         rate limits) or ramp the torques to zero, then ``motion_finished``."""
-        ctrl, plf = self.ctrl, self.plf
+        ctrl = self.ctrl
         if ctrl is None:
             return
         self.ctrl = None
         self.stopped = True
         try:
-            if self.inner_loop == "position" and self._pose_limiter is not None:
+            self.ctrl = ctrl
+            if self.inner_loop == "position":
+                # brake to rest on the last commanded pose (within the stream limits),
+                # then end the motion there
+                self._read_in_motion()
+                if self._pose_limiter is None:
+                    self._send_pose(_mat_colmajor(self._lf_state.O_T_EE_c))
+                    self._read_in_motion()
                 lim = self._pose_limiter
                 hold = lim.T.copy()
-                for _ in range(2000):
-                    ctrl.readOnce()
-                    T = lim(hold)
+                for _ in range(5000):
+                    self._send_pose(hold)
+                    self._read_in_motion()
                     if float(np.abs(lim.v).max()) < 1e-6 and float(np.abs(lim.a).max()) < 1e-4:
                         break
-                    hold = T if float(np.abs(lim.v).max()) < 1e-3 else hold
-                    ctrl.writeOnce(plf.CartesianPose(_colmajor(T)))
-                ctrl.readOnce()
-                cmd = plf.CartesianPose(_colmajor(lim.T))
-            elif self.inner_loop == "position":
-                ctrl.readOnce()
-                cmd = plf.CartesianPose(list(self._lf_state.O_T_EE_c))
+                self._send_pose(hold, finished=True)
             else:
                 lim = self._tau_limiter
+                self._read_in_motion()
                 while float(np.abs(lim.last).max()) > 1e-9:
-                    ctrl.readOnce()
-                    ctrl.writeOnce(plf.Torques(lim(self._zero7).tolist()))
-                ctrl.readOnce()
-                cmd = plf.Torques([0.0] * 7)
-            cmd.motion_finished = True
-            ctrl.writeOnce(cmd)
+                    self._send_torque(self._zero7)
+                    self._read_in_motion()
+                self._send_torque(self._zero7, finished=True)
         except Exception as e:
             self._note_fault(f"while stopping: {type(e).__name__}: {e}")
+        self.ctrl = None
 
     def stop(self) -> None:
         """Stop the motion (end of the run, Ctrl-C): clean finish, else ``Robot::stop``."""

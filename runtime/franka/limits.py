@@ -31,6 +31,11 @@ MAX_ROTATIONAL_VELOCITY = 2.5 - LIMIT_EPS
 MAX_ROTATIONAL_ACCELERATION = 17.0 - LIMIT_EPS
 MAX_ROTATIONAL_JERK = 8500.0 - LIMIT_EPS
 MAX_TORQUE_RATE = 1000.0 - LIMIT_EPS
+#: time constant of the stream's catch-up toward the requested pose once it lags (the
+#: requested pose's own velocity passes unchanged): near the target a linear approach
+#: (dead-beat at the jerk limit chatters about it: measured 0.2 mm), far from it the
+#: braking-distance bound
+CATCH_UP_TIME_S = 0.05
 
 
 def _limit3(
@@ -134,11 +139,12 @@ class CartesianRateLimiter:
     def _desired_twist(self, T_cmd: np.ndarray) -> np.ndarray:
         """The twist to ask ``limitRate`` for: the requested pose's own velocity, plus a
         catch-up toward it when the stream lags it (after limiting, a jump, or a recovery)
-        at no more than the speed from which half the acceleration limit still stops in
-        the remaining distance. ``limitRate`` alone differentiates the pose it is given: a
-        request far from the last command becomes a velocity demand of metres per second
-        that it meets at full acceleration and then cannot brake from in time, so it
-        overshoots and circles the target (measured: +-60 mm about a held 70 mm step)."""
+        with a time constant of ``CATCH_UP_TIME_S``, and at no more than the speed from
+        which half the acceleration limit still stops in the remaining distance.
+        ``limitRate`` alone differentiates the pose it is given: a request far from the
+        last command becomes a velocity demand of metres per second that it meets at full
+        acceleration and then cannot brake from in time, so it overshoots and circles the
+        target (measured on franka-sim: +-60 mm about a held 71 mm step)."""
         prev = T_cmd if self.target is None else self.target
         dx = np.empty(6)
         dx[:3] = (T_cmd[:3, 3] - prev[:3, 3]) / DELTA_T
@@ -149,7 +155,7 @@ class CartesianRateLimiter:
         for sl, (_, a_max, _) in ((slice(0, 3), self.lim_t), (slice(3, 6), self.lim_r)):
             en = math.sqrt(float(e[sl] @ e[sl]))
             if en > 1e-12:
-                dx[sl] += e[sl] / en * min(en / DELTA_T, math.sqrt(a_max * en))
+                dx[sl] += e[sl] / en * min(en / CATCH_UP_TIME_S, math.sqrt(a_max * en))
         self.target = np.array(T_cmd, dtype=float)
         return dx
 

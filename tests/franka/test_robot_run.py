@@ -1,0 +1,179 @@
+"""``costream run --robot``: the real pylibfranka client against franka-sim (the libfranka
+network protocol, server version 10) in a private network namespace.
+
+franka-sim runs with ``--enforce-comm-constraints --enforce-motion-limits``: it aborts a
+motion, as the FCI does, after 20 lost cycles or when a commanded signal breaks the
+joint/Cartesian velocity, acceleration, jerk or torque-rate limits — so "no reflex" below
+is the simulator's verdict, and the streamed commands are also checked here.
+
+The default run drives the drill plan's first two stages (pre_grasp in free space; the
+grasp: a guarded descent, then the hand's grasp) with each inner loop; the whole drill
+plan (7 stages, ~19 s of robot time; ~30 s of wall time here with the torque loop, ~70 s
+with the position loop, whose Cartesian checks slow franka-sim to ~0.3x real time) runs
+with ``COSTREAM_FRANKA_FULL=1``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+
+import numpy as np
+import pytest
+
+from costream_runtime.franka.limits import DELTA_T, MAX_TORQUE_RATE
+
+FULL = pytest.mark.skipif(
+    not os.environ.get("COSTREAM_FRANKA_FULL"),
+    reason="the whole drill plan on franka-sim (~100 s): set COSTREAM_FRANKA_FULL=1",
+)
+
+
+def _stream_limits() -> dict[str, float]:
+    import yaml
+
+    from costream_runtime.envelope import ENVELOPES_DIR
+
+    env = yaml.safe_load((ENVELOPES_DIR / "franka_fr3.yaml").read_text())
+    return env["franka"]["stream_limits"]
+
+
+def _check_pose_stream(t: np.ndarray, T: np.ndarray) -> None:
+    """Backward differences of the streamed poses, on ticks one cycle apart, within the
+    stream limits (themselves within libfranka's): what the robot's own check computes."""
+    lim = _stream_limits()
+    p = T[:, :3, 3]
+    one = np.isclose(np.diff(t), DELTA_T, atol=1e-6)
+    ok = one[2:] & one[1:-1] & one[:-2]  # four consecutive states one cycle apart
+    v = np.diff(p, axis=0) / DELTA_T
+    a = np.diff(v, axis=0) / DELTA_T
+    j = np.diff(a, axis=0) / DELTA_T
+    assert ok.sum() > 0.5 * len(ok), "most ticks should answer consecutive cycles"
+    tol = 1.02  # the limiter's own rounding
+    assert np.linalg.norm(v, axis=1).max() <= lim["velocity_mps"] * tol
+    assert np.linalg.norm(a[1:][ok[: len(a) - 1]], axis=1).max() <= (lim["acceleration_mps2"] * tol)
+    assert np.linalg.norm(j[ok[: len(j)]], axis=1).max() <= lim["jerk_mps3"] * tol
+    R = T[:, :3, :3]
+    dR = np.einsum("nij,nkj->nik", R[1:], R[:-1])
+    ang = np.arccos(np.clip((np.trace(dR, axis1=1, axis2=2) - 1) / 2, -1, 1)) / DELTA_T
+    assert ang.max() <= lim["angular_velocity_radps"] * tol
+
+
+def _check_torque_stream(tau: np.ndarray) -> None:
+    assert np.all(np.isfinite(tau))
+    assert np.abs(tau).max(axis=0).tolist() <= [87.0] * 4 + [12.0] * 3
+    rate = np.abs(np.diff(tau, axis=0)).max() / DELTA_T
+    assert rate <= MAX_TORQUE_RATE + 1e-6, rate
+
+
+def _check_run(s: dict, stages: int, loop: str, out) -> None:
+    assert s["robot_errors"] == [], s["robot_errors"]
+    assert s["stages_done"] == stages == s["stages_total"], s["stdout"]
+    assert s["task_success"] and s["returncode"] == 0
+    assert s["inner_loop"] == loop
+    # the hand: the grasp with the width the geometry predicts, closed on the 8 mm shank
+    grasps = [g for g in s["gripper_calls"] if g["action"] == "grasp"]
+    assert len(grasps) == 1 and grasps[0]["ok"], s["gripper_calls"]
+    assert abs(grasps[0]["width_m"] - 0.008) < 0.003
+    # the loop's figures are measured and logged
+    tm = s["timing"]
+    assert tm["ticks"] > 1000 and tm["commands"] >= tm["ticks"] - 5
+    assert tm["lost_cycle_ticks"] <= tm["ticks"] * 0.05
+    assert tm["period_median_ms"] > 0.5 and tm["command_success_rate_min"] > 0.5
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["timing"]["period_p99_ms"] == tm["period_p99_ms"]
+    stream = np.load(out / "stream.npz")
+    if loop == "position":
+        _check_pose_stream(stream["t_s"], stream["cmd"])
+    else:
+        _check_torque_stream(stream["cmd"])
+
+
+@pytest.mark.parametrize("loop", ["position", "torque"])
+def test_free_space_and_grasp_stages_run_with_each_inner_loop(
+    franka_sim, fr3_plans, tmp_path, loop
+):
+    log0 = len(franka_sim.log_text())
+    s = franka_sim.drive(str(fr3_plans["short"]), "--loop", loop, "--out", str(tmp_path))
+    _check_run(s, 2, loop, tmp_path)
+    assert "aborting the motion" not in franka_sim.log_text()[log0:]
+
+
+@FULL
+@pytest.mark.parametrize("loop", ["position", "torque"])
+def test_the_whole_drill_plan_runs_with_each_inner_loop(franka_sim, fr3_plans, tmp_path, loop):
+    s = franka_sim.drive(str(fr3_plans["full"]), "--loop", loop, "--out", str(tmp_path))
+    _check_run(s, 7, loop, tmp_path)
+    releases = [g for g in s["gripper_calls"] if g["action"] == "move" and g["width_m"] > 0.07]
+    assert releases and releases[-1]["ok"]
+
+
+def test_a_stalled_client_trips_the_communication_reflex_and_stops_safely(
+    franka_sim, fr3_plans, tmp_path
+):
+    # 150 ms without an answer: far past the FCI's 20 consecutive lost cycles
+    s = franka_sim.drive(
+        str(fr3_plans["short"]),
+        "--loop",
+        "torque",
+        "--out",
+        str(tmp_path),
+        "--stall-at",
+        "1.0",
+        "--stall-ms",
+        "150",
+    )
+    assert s["returncode"] == 1 and not s["task_success"]
+    assert any("communication_constraints_violation" in e for e in s["robot_errors"])
+    assert s["stages"][0]["name"] == "pre_grasp" and s["stages"][0]["outcome"] == "safe_stop"
+    events = json.loads((tmp_path / "events.json").read_text())
+    stop = [e for e in events if e["kind"] == "safe_stop"]
+    assert stop and stop[0]["guard"] == "robot_error"
+    assert "communication_constraints_violation" in stop[0]["detail"]
+    assert "robot error: communication_constraints_violation" in s["stdout"]
+
+
+@pytest.mark.parametrize(
+    "loop",
+    ["torque", pytest.param("position", marks=FULL)],  # position: ~15 s here
+)
+def test_ctrl_c_stops_the_motion_cleanly(franka_sim, fr3_plans, tmp_path, loop):
+    log0 = len(franka_sim.log_text())
+    s = franka_sim.drive(
+        str(fr3_plans["short"]),
+        "--loop",
+        loop,
+        "--out",
+        str(tmp_path),
+        "--interrupt-at",
+        "1.0",
+    )
+    assert s["interrupted"] and not s["task_success"] and s["returncode"] == 1
+    assert s["robot_errors"] == []  # the motion was finished, not aborted by a reflex
+    assert "INTERRUPTED" in s["stdout"]
+    assert "aborting the motion" not in franka_sim.log_text()[log0:]
+
+
+def _cli(*args: str):
+    from typer.testing import CliRunner
+
+    from costream_compiler.cli import app
+
+    return CliRunner().invoke(app, list(args))
+
+
+def test_robot_refuses_a_plan_for_another_platform(fr3_plans):
+    r = _cli("run", str(fr3_plans["panda"]), "--robot", "127.0.0.1")
+    assert r.exit_code == 2, r.output
+    assert "franka_panda" in r.output and "franka_fr3" in r.output
+
+
+def test_robot_refuses_an_unknown_inner_loop(fr3_plans):
+    r = _cli("run", str(fr3_plans["short"]), "--robot", "127.0.0.1", "--inner-loop", "velocity")
+    assert r.exit_code == 2
+    assert "--inner-loop" in r.output and "position, torque" in r.output
+
+
+def test_sim_and_robot_exclude_each_other(fr3_plans):
+    r = _cli("run", str(fr3_plans["short"]), "--robot", "127.0.0.1", "--sim")
+    assert r.exit_code == 2 and "exclude" in r.output

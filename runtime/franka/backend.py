@@ -449,6 +449,7 @@ class FrankaBackend:
             )
         if self.success_rates:
             sr = self.success_rates[1:] or self.success_rates
+            out["command_success_rate_mean"] = round(float(np.mean(sr)), 4)
             out["command_success_rate_min"] = round(min(sr), 4)
             out["command_success_rate_last"] = round(sr[-1], 4)
         return out

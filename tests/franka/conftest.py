@@ -14,18 +14,17 @@ lost cycle.
 from __future__ import annotations
 
 import json
-import os
 import re
 import shutil
-import signal
 import subprocess
 import sys
-import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
+
+from costream_runtime.franka.simserver import SimServer, can_run
 
 REPO = Path(__file__).resolve().parents[2]
 FSIM = REPO / ".cache" / "franka-sim"
@@ -34,26 +33,21 @@ DRIVER = Path(__file__).with_name("_driver.py")
 OBJECT_WIDTH_M = 0.008
 
 
-def _fifo_ok() -> bool:
-    return shutil.which("chrt") is not None and (
-        subprocess.run(["chrt", "-f", "10", "true"], capture_output=True).returncode == 0
-    )
-
-
 @dataclass
 class FrankaSim:
-    netns: str
-    log: Path
-    fifo: bool
+    server: SimServer
 
-    def prefix(self, prio: int = 45) -> list[str]:
-        """The command prefix that runs a client beside the server."""
-        p = ["ip", "netns", "exec", self.netns]
-        return [*p, "chrt", "-f", str(prio)] if self.fifo else p
+    @property
+    def netns(self) -> str:
+        return self.server.netns
 
     def run(self, args: list[str], timeout: float = 240.0) -> subprocess.CompletedProcess:
         return subprocess.run(
-            [*self.prefix(), *args], capture_output=True, text=True, timeout=timeout, cwd=REPO
+            [*self.server.prefix(), *args],
+            capture_output=True,
+            text=True,
+            timeout=timeout,
+            cwd=REPO,
         )
 
     def drive(self, *args: str, timeout: float = 240.0) -> dict:
@@ -64,64 +58,19 @@ class FrankaSim:
         return json.loads(lines[-1]) | {"returncode": r.returncode, "stdout": r.stdout}
 
     def log_text(self) -> str:
-        return self.log.read_text(errors="replace")
-
-
-def _build_venv() -> None:
-    if not (FSIM / ".installed").exists():
-        subprocess.run(["make", "-s", "franka-sim"], cwd=REPO, check=True, timeout=1200)
-
-
-def _port_open(netns: str) -> bool:
-    probe = (
-        "import socket,sys; s=socket.socket(); s.settimeout(0.5); "
-        "sys.exit(s.connect_ex(('127.0.0.1', 1337)))"
-    )
-    r = subprocess.run(["ip", "netns", "exec", netns, sys.executable, "-c", probe])
-    return r.returncode == 0
+        return self.server.log_text()
 
 
 @pytest.fixture(scope="session")
 def franka_sim(tmp_path_factory: pytest.TempPathFactory) -> Iterator[FrankaSim]:
-    if sys.platform != "linux" or os.geteuid() != 0 or shutil.which("ip") is None:
-        pytest.skip("franka-sim runs in a private network namespace: needs Linux, root, `ip`")
-    _build_venv()
-    netns = f"costream-fsim-{os.getpid()}"
-    subprocess.run(["ip", "netns", "add", netns], check=True)
-    subprocess.run(["ip", "netns", "exec", netns, "ip", "link", "set", "lo", "up"], check=True)
-    fifo = _fifo_ok()
+    why = can_run()
+    if why:
+        pytest.skip(f"franka-sim: {why}")
+    if not (FSIM / ".installed").exists():  # `make test` builds it first; cached after
+        subprocess.run(["make", "-s", "franka-sim"], cwd=REPO, check=True, timeout=1200)
     log = tmp_path_factory.mktemp("franka_sim") / "server.log"
-    env = os.environ | {"FR3_MJCF": str(FSIM / "fr3_meshless.xml"), "MUJOCO_GL": "egl"}
-    cmd = ["ip", "netns", "exec", netns]
-    if fifo:
-        cmd += ["chrt", "-f", "40"]
-    cmd += [
-        str(FSIM / "bin" / "run-franka-sim-server"),
-        "--enforce-comm-constraints",
-        "--enforce-motion-limits",
-        "--gripper-object-width",
-        str(OBJECT_WIDTH_M),
-    ]
-    with open(log, "w") as fh:
-        proc = subprocess.Popen(
-            cmd, stdout=fh, stderr=subprocess.STDOUT, start_new_session=True, env=env
-        )
-    try:
-        t_end = time.monotonic() + 60.0
-        while not _port_open(netns):
-            if proc.poll() is not None or time.monotonic() > t_end:
-                raise RuntimeError(f"franka-sim did not start:\n{log.read_text()[-3000:]}")
-            time.sleep(0.3)
-        yield FrankaSim(netns, log, fifo)
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGTERM)
-            try:
-                proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait(timeout=5)
-        subprocess.run(["ip", "netns", "delete", netns], check=False)
+    with SimServer(FSIM, OBJECT_WIDTH_M, log=log) as server:
+        yield FrankaSim(server)
 
 
 def _fr3_task(src: Path, dst: Path, stages: int | None = None) -> Path:

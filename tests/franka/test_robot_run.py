@@ -89,6 +89,7 @@ def _check_run(s: dict, stages: int, loop: str, out) -> None:
         _check_torque_stream(stream["cmd"])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("loop", ["position", "torque"])
 def test_free_space_and_grasp_stages_run_with_each_inner_loop(
     franka_sim, fr3_plans, tmp_path, loop
@@ -100,6 +101,7 @@ def test_free_space_and_grasp_stages_run_with_each_inner_loop(
 
 
 @FULL
+@pytest.mark.slow
 @pytest.mark.parametrize("loop", ["position", "torque"])
 def test_the_whole_drill_plan_runs_with_each_inner_loop(franka_sim, fr3_plans, tmp_path, loop):
     s = franka_sim.drive(str(fr3_plans["full"]), "--loop", loop, "--out", str(tmp_path))
@@ -108,6 +110,7 @@ def test_the_whole_drill_plan_runs_with_each_inner_loop(franka_sim, fr3_plans, t
     assert releases and releases[-1]["ok"]
 
 
+@pytest.mark.slow
 def test_a_stalled_client_trips_the_communication_reflex_and_stops_safely(
     franka_sim, fr3_plans, tmp_path
 ):

@@ -17,7 +17,7 @@ FSIM_STAMP := $(FSIM)/.installed
 $(STAMP): pyproject.toml setup.py runtime/_tick.c
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e ".[dev,franka]"
+	$(BIN)/pip install --quiet -e ".[dev,franka,gelsight]"
 	$(BIN)/python -m compileall -q costream_compiler runtime > /dev/null  # fast start-up even with PYTHONDONTWRITEBYTECODE
 	touch $(STAMP)
 

@@ -19,11 +19,12 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
 from costream_plan.model import Plan
+from costream_plan.se3 import SE3
 from costream_runtime.franka.backend import INNER_LOOPS
 
 REALTIME = ("enforce", "ignore")
@@ -133,21 +134,32 @@ class _RobotHooks:
             )
 
 
+class Perception(Protocol):
+    """A source of fresh object poses for the ``reground`` recovery (a camera pipeline):
+    the pose of object ``obj_id`` in the robot base frame, observed now."""
+
+    def observe(self, obj_id: str) -> SE3: ...
+
+
 def run_plan_robot(
     plan: Plan,
     opts: RobotOptions,
     echo: Callable[[str], None] = print,
     backend_hook: Callable[[Any], None] | None = None,
+    perception: Perception | None = None,
 ) -> dict[str, Any]:
     """Run ``plan`` on the arm at ``opts.host``. ``backend_hook(backend)`` is called once the
-    backend is connected (tests and the benchmark use it to reach the backend)."""
+    backend is connected (tests and the benchmark use it to reach the backend);
+    ``perception`` serves ``reground`` (without one it backs off and retries in place)."""
     from costream_runtime.executor import Executor
     from costream_runtime.franka.backend import FrankaBackend, FrankaModel
     from costream_runtime.recorder import Recorder
     from costream_runtime.robot_model import RobotModel
 
     settings = check_robot_options(plan, opts)
-    if any(r.action == "reground" for st in plan.stages for r in st.recovery):
+    if perception is None and any(
+        r.action == "reground" for st in plan.stages for r in st.recovery
+    ):
         echo(
             "warning: no perception source on the robot: `reground` recoveries back off and "
             "retry on the current anchor"
@@ -174,7 +186,7 @@ def run_plan_robot(
             raise RuntimeError(f"the arm did not reach the plan's start ({dq:.4f} rad away)")
         rec = Recorder()
         hooks = _RobotHooks(echo, opts.verbose)
-        ex = Executor(plan, backend, model, rec, hooks=hooks, perception=None, tick=opts.tick)
+        ex = Executor(plan, backend, model, rec, hooks=hooks, perception=perception, tick=opts.tick)
         if opts.verbose:
             echo(
                 f"running {len(plan.stages)} stages on the robot at {opts.host} "

@@ -122,7 +122,7 @@ def test_a_stalled_client_trips_the_communication_reflex_and_stops_safely(
         "--out",
         str(tmp_path),
         "--stall-at",
-        "1.0",
+        "0.3",
         "--stall-ms",
         "150",
     )
@@ -136,6 +136,7 @@ def test_a_stalled_client_trips_the_communication_reflex_and_stops_safely(
     assert "robot error: communication_constraints_violation" in s["stdout"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "loop",
     ["torque", pytest.param("position", marks=FULL)],  # position: ~15 s here
@@ -149,7 +150,7 @@ def test_ctrl_c_stops_the_motion_cleanly(franka_sim, fr3_plans, tmp_path, loop):
         "--out",
         str(tmp_path),
         "--interrupt-at",
-        "1.0",
+        "0.5",
     )
     assert s["interrupted"] and not s["task_success"] and s["returncode"] == 1
     assert s["robot_errors"] == []  # the motion was finished, not aborted by a reflex

@@ -25,7 +25,7 @@ from costream_runtime.franka.limits import DELTA_T, MAX_TORQUE_RATE
 
 FULL = pytest.mark.skipif(
     not os.environ.get("COSTREAM_FRANKA_FULL"),
-    reason="the whole drill plan on franka-sim (~100 s): set COSTREAM_FRANKA_FULL=1",
+    reason="the whole drill plan on franka-sim (~70-140 s): set COSTREAM_FRANKA_FULL=1",
 )
 
 
@@ -50,12 +50,16 @@ def _check_pose_stream(t: np.ndarray, T: np.ndarray) -> None:
     j = np.diff(a, axis=0) / DELTA_T
     assert ok.sum() > 0.5 * len(ok), "most ticks should answer consecutive cycles"
     tol = 1.02  # the limiter's own rounding
-    assert np.linalg.norm(v, axis=1).max() <= lim["velocity_mps"] * tol
+    # across lost cycles the robot extrapolated: the speed over the robot's own time
+    dt = np.diff(t)
+    assert (dt > 0).all()
+    speed = np.linalg.norm(np.diff(p, axis=0), axis=1) / dt
+    assert speed.max() <= lim["velocity_mps"] * tol, speed.max()
     assert np.linalg.norm(a[1:][ok[: len(a) - 1]], axis=1).max() <= (lim["acceleration_mps2"] * tol)
     assert np.linalg.norm(j[ok[: len(j)]], axis=1).max() <= lim["jerk_mps3"] * tol
     R = T[:, :3, :3]
     dR = np.einsum("nij,nkj->nik", R[1:], R[:-1])
-    ang = np.arccos(np.clip((np.trace(dR, axis1=1, axis2=2) - 1) / 2, -1, 1)) / DELTA_T
+    ang = np.arccos(np.clip((np.trace(dR, axis1=1, axis2=2) - 1) / 2, -1, 1)) / dt
     assert ang.max() <= lim["angular_velocity_radps"] * tol
 
 

@@ -8,6 +8,8 @@ a robot computer can execute plans compiled elsewhere. The checks are the runtim
     python -m costream_runtime verify plan.json [--require-signature KEY.pub]
     python -m costream_runtime run plan.json --sim [--seed N] [--out DIR] [--quiet]
                                    [--require-signature KEY.pub]
+    python -m costream_runtime run plan.json --robot HOST [--inner-loop position|torque]
+                                   [--realtime enforce|ignore] [--out DIR] [--quiet]
 
 Exit codes as ``costream``: 0 ok, 1 the task failed, 2 invalid input (nothing moved).
 """
@@ -33,6 +35,9 @@ def main(argv: list[str] | None = None) -> int:
             p.add_argument("--seed", type=int, default=0)
             p.add_argument("--out", type=Path, default=None)
             p.add_argument("--quiet", action="store_true")
+            p.add_argument("--robot", default=None, metavar="HOST", help="a Franka FR3")
+            p.add_argument("--inner-loop", default=None, help="--robot: position or torque")
+            p.add_argument("--realtime", default="enforce", help="--robot: enforce or ignore")
     args = ap.parse_args(argv)
 
     from costream_plan.errors import CostreamError
@@ -50,8 +55,17 @@ def main(argv: list[str] | None = None) -> int:
             f"{plan.plan_sha256[:12]})"
         )
         return 0
+    if args.sim and args.robot is not None:
+        print("error: --sim and --robot exclude each other; pass one", file=sys.stderr)
+        return 2
+    if args.robot is not None:
+        from costream_runtime.franka.cli import run_on_robot
+
+        return run_on_robot(
+            plan, args.robot, args.inner_loop, args.realtime, args.out, not args.quiet, None, print
+        )
     if not args.sim:
-        print("error: only --sim is available on this machine; pass --sim", file=sys.stderr)
+        print("error: pass --sim (MuJoCo) or --robot HOST (a Franka arm)", file=sys.stderr)
         return 2
     from costream_runtime.run import RunOptions, run_plan_sim
 

@@ -185,3 +185,12 @@ def test_robot_refuses_an_unknown_inner_loop(fr3_plans):
 def test_sim_and_robot_exclude_each_other(fr3_plans):
     r = _cli("run", str(fr3_plans["short"]), "--robot", "127.0.0.1", "--sim")
     assert r.exit_code == 2 and "exclude" in r.output
+
+
+def test_the_runtime_alone_refuses_a_plan_for_another_platform_too(fr3_plans, capsys):
+    from costream_runtime.__main__ import main
+
+    assert main(["run", str(fr3_plans["panda"]), "--robot", "127.0.0.1"]) == 2
+    err = capsys.readouterr().err
+    assert "franka_panda" in err and "franka_fr3" in err
+    assert main(["run", str(fr3_plans["short"]), "--robot", "127.0.0.1", "--sim"]) == 2

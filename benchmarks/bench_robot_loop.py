@@ -4,8 +4,9 @@ Runs the drill plan (compiled for the FR3) with the ``position`` and the ``torqu
 loop through the real pylibfranka client against franka-sim (the libfranka network
 protocol, with its communication-constraint and motion-limit reflexes enforced) in a
 private network namespace, and reports per loop: the measured period between consecutive
-robot states (median, p99, p99.9, max), the robot's command success rate (mean and
-lowest of its 100-command windows) and whether every stage ran.
+robot states (median, p99, p99.9, max), the runtime's own work per cycle (state in ->
+command out), the robot's command success rate (mean and lowest of its 100-command
+windows) and whether every stage ran.
 
 Figures, not a gate: franka-sim is a Python/MuJoCo process on a shared, non-real-time
 machine, and its pose-interface checks run an inverse kinematics per command (it then
@@ -92,7 +93,9 @@ def main() -> int:
                 f"{loop:8s} loop: {s['stages_done']}/{s['stages_total']} stages, "
                 f"{tm['ticks']} ticks; period median {tm['period_median_ms']:.3f} ms, "
                 f"p99 {tm['period_p99_ms']:.3f} ms, p99.9 {tm['period_p999_ms']:.3f} ms, "
-                f"max {tm['period_max_ms']:.3f} ms; command success rate mean "
+                f"max {tm['period_max_ms']:.3f} ms; work per cycle (state in -> command "
+                f"out) median {tm['work_median_ms']:.3f} ms, p99 {tm['work_p99_ms']:.3f} ms, "
+                f"p99.9 {tm['work_p999_ms']:.3f} ms; command success rate mean "
                 f"{tm['command_success_rate_mean']:.4f}, min {tm['command_success_rate_min']:.3f}; "
                 f"lost-command ticks {tm['lost_cycle_ticks']}; robot errors "
                 f"{s['robot_errors'] or 'none'} ({wall:.0f} s wall)"
@@ -105,6 +108,8 @@ def main() -> int:
             f"{k}_period_ms_median={tm['period_median_ms']:.3f}",
             f"{k}_period_ms_p99={tm['period_p99_ms']:.3f}",
             f"{k}_period_ms_p999={tm['period_p999_ms']:.3f}",
+            f"{k}_work_ms_median={tm['work_median_ms']:.3f}",
+            f"{k}_work_ms_p99={tm['work_p99_ms']:.3f}",
             f"{k}_success_rate_mean={tm['command_success_rate_mean']:.4f}",
             f"{k}_success_rate_min={tm['command_success_rate_min']:.3f}",
             f"{k}_stages_ok={tm['ok']}",

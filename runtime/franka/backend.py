@@ -157,6 +157,9 @@ class FrankaBackend:
         self._periods = np.zeros(600_000)
         self._n_periods = 0
         self._t_last_ns = 0
+        self._work = np.zeros(600_000)
+        self._n_work = 0
+        self._t_state_ns = 0
         self.success_rates: list[float] = []
         self._sr_every = 100
         self.commands = 0
@@ -256,6 +259,7 @@ class FrankaBackend:
             self._periods[self._n_periods] = (now - self._t_last_ns) * 1e-9
             self._n_periods += 1
         self._t_last_ns = now if self.ctrl is not None else 0
+        self._t_state_ns = now
         self._lf_state = st
         t = st.time.to_sec()
         if self._t0 is None:
@@ -287,6 +291,10 @@ class FrankaBackend:
             return self._lf_state
 
     def apply(self, cmd: Command) -> None:
+        if self.ctrl is not None and self._t_state_ns and self._n_work < len(self._work):
+            # the runtime's work this cycle: state in (readOnce returned) -> command out
+            self._work[self._n_work] = (time.perf_counter_ns() - self._t_state_ns) * 1e-9
+            self._n_work += 1
         if self.hand is not None:
             self.hand.post(cmd.gripper)
         if self.ctrl is None:
@@ -431,8 +439,10 @@ class FrankaBackend:
 
     # ---- figures -------------------------------------------------------------------------
     def loop_stats(self) -> dict[str, Any]:
-        """The measured loop period (median, p99, p99.9, max; ms) and the robot's command
-        success rate (the lowest and last of its 100-command samples)."""
+        """The measured loop period (median, p99, p99.9, max; ms), the runtime's own work per
+        cycle (state in -> command out: the tick, guards, the limiter; median, p99, p99.9)
+        and the robot's command success rate (of its 100-command windows: mean, lowest,
+        last)."""
         p = self._periods[: self._n_periods] * 1e3
         out: dict[str, Any] = {
             "ticks": int(self._n_periods),
@@ -446,6 +456,13 @@ class FrankaBackend:
                 period_p999_ms=round(float(np.percentile(p, 99.9)), 4),
                 period_max_ms=round(float(p.max()), 4),
                 late_ticks=int((p > 1.5).sum()),
+            )
+        w = self._work[: self._n_work] * 1e3
+        if len(w):
+            out.update(
+                work_median_ms=round(float(np.median(w)), 4),
+                work_p99_ms=round(float(np.percentile(w, 99)), 4),
+                work_p999_ms=round(float(np.percentile(w, 99.9)), 4),
             )
         if self.success_rates:
             sr = self.success_rates[1:] or self.success_rates

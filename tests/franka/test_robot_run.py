@@ -84,6 +84,7 @@ def _check_run(s: dict, stages: int, loop: str, out) -> None:
     assert tm["ticks"] > 1000 and tm["commands"] >= tm["ticks"] - 5
     assert tm["lost_cycle_ticks"] <= tm["ticks"] * 0.05
     assert tm["period_median_ms"] > 0.5 and tm["command_success_rate_min"] > 0.5
+    assert 0 < tm["work_median_ms"] < tm["period_median_ms"]
     summary = json.loads((out / "summary.json").read_text())
     assert summary["timing"]["period_p99_ms"] == tm["period_p99_ms"]
     stream = np.load(out / "stream.npz")

@@ -182,11 +182,11 @@ def compile(
             write_text_atomic(signature_path(out), sig_text, what="signature file")
     except (CostreamError, SafeIOError) as e:
         _fail(e, fmt)
-    if fmt != "json":  # the scene notes (a second, cheap load: compile_task is the one entry)
-        from costream_compiler.compiler import scene_refinements
+    if fmt != "json":  # the seat notes (a second, cheap load: compile_task is the one entry)
         from costream_compiler.loader import load_task
+        from costream_compiler.seating import seat_parts
 
-        for note in scene_refinements(load_task(task))[1]:
+        for note in seat_parts(load_task(task).task.scene)[1]:
             typer.echo(f"note: {note}", err=True)
     if fmt == "json":
         typer.echo(

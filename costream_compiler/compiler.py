@@ -71,25 +71,12 @@ def _scene_json(lt: LoadedTask) -> dict[str, Any]:
     }
 
 
-def scene_refinements(lt: LoadedTask) -> tuple[Any, list[str]]:
-    """The Scene Summary as the compiler grounds it, and what it changed (notes): a part
-    resting in a better-known seat is located by it (axis and floor,
-    :mod:`costream_compiler.seating`); a grasp about a symmetric part's axis is taken at
-    the turn nearest the hand's (:mod:`costream_compiler.grasp_turns`)."""
-    from costream_compiler.grasp_turns import turn_grasps
+def compile_loaded(lt: LoadedTask) -> Plan:
     from costream_compiler.kinematics import calibrated_tcp_pose
     from costream_compiler.seating import seat_parts
 
-    scene, notes = seat_parts(lt.task.scene)
-    cal = load_calibration(lt.task.platform)
-    scene, turned = turn_grasps(scene, calibrated_tcp_pose(np.array(scene.robot.q), cal))
-    return scene, notes + turned
-
-
-def compile_loaded(lt: LoadedTask) -> Plan:
-    from costream_compiler.kinematics import calibrated_tcp_pose
-
-    scene, _notes = scene_refinements(lt)
+    # a part resting in a better-known seat is located by it (axis and floor)
+    scene, _notes = seat_parts(lt.task.scene)
     if scene is not lt.task.scene:
         lt = dataclasses.replace(lt, task=lt.task.model_copy(update={"scene": scene}))
     task = lt.task

@@ -105,39 +105,3 @@ def test_a_round_bore_keeps_the_free_turn() -> None:
         if t.type == "orientation_align" and t.free_axis
     ]
     assert terms and all(t.turn_symmetry_deg is None for t in terms)
-
-
-@pytest.mark.parametrize(
-    ("task", "part", "turn", "want"),
-    [(DRILL, "drill_bit", 170.0, 0.0), (SQUARE_PEG, "square_peg", 100.0, 10.0)],
-)
-def test_a_grasp_about_a_symmetric_parts_axis_is_taken_nearest_the_hands_turn(
-    task, part, turn, want
-) -> None:
-    """A round bit perceived turned 170 deg is grasped with the hand as it starts (any
-    turn holds it the same way); a square peg turned 100 deg with the hand turned 10 deg
-    (a quarter turn holds it the same way), not 100 deg into the wrist's limit."""
-    import dataclasses
-
-    from costream_compiler.compiler import compile_loaded, scene_refinements
-    from costream_compiler.loader import load_task as load
-
-    lt = load(task)
-    nominal = {s.name: s for s in compile_loaded(lt).stages}["pre_grasp"].goal_tcp_W.to_se3()
-    seen = _moved(lt.task.scene, part, [0, 0, 0], [0, 0, turn])
-    lt2 = dataclasses.replace(lt, task=lt.task.model_copy(update={"scene": seen}))
-    got = {s.name: s for s in compile_loaded(lt2).stages}["pre_grasp"].goal_tcp_W.to_se3()
-    angle = np.degrees(np.linalg.norm((nominal.inverse() @ got).log()[3:]))
-    assert angle == pytest.approx(want, abs=0.6)
-    notes = scene_refinements(lt2)[1]
-    assert any(f"grasp '{part}." in n and "turned" in n for n in notes)
-    assert not any("turned" in n for n in scene_refinements(lt)[1])  # as stated: no turn
-
-
-def test_part_turn_symmetry() -> None:
-    from costream_compiler.grasp_turns import part_turn_symmetry_deg as sym
-
-    assert sym({"type": "cylinder", "radius": 0.004, "height": 0.07}) == 0.0
-    assert sym({"type": "box", "size": [0.01, 0.01, 0.07]}) == 90.0
-    assert sym({"type": "box", "size": [0.1, 0.012, 0.06]}) == 180.0
-    assert sym({"type": "mesh", "path": "x.stl"}) is None

@@ -51,6 +51,17 @@ class StageResult:
     retries: int = 0
     peak_force_n: float = 0.0
 
+    def summary(self) -> dict[str, Any]:
+        """The stage's line in a run's ``summary.json``."""
+        return {
+            "name": self.name,
+            "outcome": self.outcome,
+            "t_start_s": round(self.t_start_s, 4),
+            "t_end_s": round(self.t_end_s, 4),
+            "retries": self.retries,
+            "peak_force_n": round(self.peak_force_n, 3),
+        }
+
 
 @dataclass
 class ExecutionResult:

@@ -118,11 +118,17 @@ class RobotModel:
         self._R = oMf.rotation
         self._p = oMf.translation
         self._J = pin.getFrameJacobian(model, data, tcp, pin.LOCAL_WORLD_ALIGNED)
-        self._nle = pin.nonLinearEffects(model, data, q, dq)
-        self._g = pin.computeGeneralizedGravity(model, data, q)
+        self._nle, self._g = self._dynamics(q, dq)
         self._T_W_tcp = None
         self._M_valid = False
         self._updated = True
+
+    def _dynamics(self, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(nle, g)`` at ``q, dq``: RNEA with zero acceleration and the gravity torques
+        (a backend with its own model of the arm overrides this, e.g. on hardware)."""
+        model, data = self.model, self.data
+        nle = pin.nonLinearEffects(model, data, q, dq)
+        return nle, pin.computeGeneralizedGravity(model, data, q)
 
     def raw_terms(self) -> tuple[np.ndarray, ...]:
         """``(R_W_tcp, p_W_tcp, J_tcp, nle, g)`` of the last update as plain arrays (the

@@ -418,15 +418,7 @@ def run_plan_sim(
         "stages_done": sum(1 for s in result.stages if s.outcome == "done"),
         "stages_total": len(plan.stages),
         "stages": [
-            {
-                "name": s.name,
-                "outcome": s.outcome,
-                "t_start_s": round(s.t_start_s, 4),
-                "t_end_s": round(s.t_end_s, 4),
-                "retries": s.retries,
-                "peak_force_n": round(s.peak_force_n, 3),
-                **stage_limits(plan.stages[i], ablated=opts.ablate == "reactive"),
-            }
+            s.summary() | stage_limits(plan.stages[i], ablated=opts.ablate == "reactive")
             for i, s in enumerate(result.stages)
         ],
         "in_hand": in_hand_report(plan, ex.in_hand),

@@ -37,7 +37,7 @@ import numpy as np
 
 from costream_plan.model import Plan, Stage
 from costream_plan.se3 import SE3
-from costream_plan.symmetry import yaw_symmetry_deg
+from costream_plan.symmetry import turn_deg, yaw_symmetry_deg
 from costream_runtime.sim.true_forces import TrueForceMeter
 
 BUTTON_TRAVEL_FRACTION = 0.95  # pressed: the cap went at least this far of its full travel
@@ -188,11 +188,6 @@ def _watched(scene: dict[str, Any], st: Stage) -> tuple[str, ...]:
 JUDGED_KINDS = ("insert", "place", "press")
 
 
-def _yaw_deg(R: np.ndarray) -> float:
-    """Rotation about z of a rotation matrix (after removing its tilt), degrees."""
-    return math.degrees(math.atan2(R[1, 0] - R[0, 1], R[0, 0] + R[1, 1]))
-
-
 def _wrap_deg(a: float, period: float) -> float:
     """``a`` reduced to the nearest equivalent turn in ``[-period/2, period/2)``."""
     return (a + period / 2.0) % period - period / 2.0
@@ -250,7 +245,7 @@ def _pose_check(
     at 90 deg, a round bore at any angle, when the yaw is not checked)."""
     rel = T_W_tgt.inverse() @ T_W_tool
     R_err = goal.rotation.T @ rel.rotation
-    yaw = _yaw_deg(R_err)
+    yaw = turn_deg(np.eye(3), R_err)  # about the target's axis, tilt removed
     d = rel.translation[:2] - goal.translation[:2]
     m = {
         "depth_m": round(float(rel.translation[2]), 6),
@@ -260,8 +255,8 @@ def _pose_check(
     }
     round_target = symmetry_deg is None
     bad = []
-    if round_target:  # a bore: the play is radial
-        excess = float(np.linalg.norm(d)) - play_m[0]
+    if round_target:  # a bore: the play is radial (the smaller, should the part be tilted)
+        excess = float(np.linalg.norm(d)) - min(play_m)
     else:
         excess = float(np.linalg.norm(np.maximum(np.abs(d) - np.asarray(play_m), 0.0)))
     if any(play_m):

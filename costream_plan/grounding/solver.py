@@ -34,7 +34,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Literal
 
 import numpy as np
@@ -51,6 +51,7 @@ from costream_plan.grounding.residuals import (
     term_value,
 )
 from costream_plan.se3 import SE3
+from costream_plan.symmetry import snap_turn
 
 GroundingMethod = Literal["exact", "warm", "cold"]
 FailureReason = Literal[
@@ -479,15 +480,11 @@ def _snap_turns(terms: Sequence[Residual], result: GroundingResult) -> Grounding
     """Land each free turn declared with a symmetry (``OrientationAlign.turn_symmetry_deg``)
     on the nearest symmetric turn of its target (:func:`costream_plan.symmetry.snap_turn`).
     A turn about a term's free axis leaves that term's cost unchanged."""
-    from dataclasses import replace
-
-    from costream_plan.symmetry import snap_turn
-
     T = result.T_W_I
     turned = False
     for t in terms:
         if isinstance(t, OrientationAlign) and t.free_axis and t.turn_symmetry_deg:
-            k = {"x": 0, "y": 1, "z": 2}[t.free_axis]
+            k = _AXIS_INDEX[t.free_axis]
             R, delta = snap_turn(t.R_W_matrix, T.rotation, t.turn_symmetry_deg, k)
             if abs(delta) > 1e-9:
                 T, turned = SE3(R, T.translation), True

@@ -33,7 +33,6 @@ import time
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
 
 from costream_runtime.backend import Command, RobotState
 from costream_runtime.franka.limits import CartesianRateLimiter, TorqueRateLimiter
@@ -84,22 +83,9 @@ class FrankaModel(RobotModel):
         super().__init__(base.model)
         self.backend = backend
         self._zeros = np.zeros(7)
-        self._nle = self._zeros
-        self._g = self._zeros
 
-    def update(self, q: np.ndarray, dq: np.ndarray) -> None:
-        self._q, self._dq = q, dq
-        model, data, tcp = self.model, self.data, self._tcp_id
-        pin.computeJointJacobians(model, data, q)
-        oMf = pin.updateFramePlacement(model, data, tcp)
-        self._R = oMf.rotation
-        self._p = oMf.translation
-        self._J = pin.getFrameJacobian(model, data, tcp, pin.LOCAL_WORLD_ALIGNED)
-        self._nle = self.backend.coriolis()
-        self._g = self._zeros
-        self._T_W_tcp = None
-        self._M_valid = False
-        self._updated = True
+    def _dynamics(self, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self.backend.coriolis(), self._zeros
 
 
 class FrankaBackend:

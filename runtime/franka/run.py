@@ -216,17 +216,7 @@ def run_plan_robot(
         "interrupted": interrupted,
         "stages_done": sum(1 for s in stages if s.outcome == "done"),
         "stages_total": len(plan.stages),
-        "stages": [
-            {
-                "name": s.name,
-                "outcome": s.outcome,
-                "t_start_s": round(s.t_start_s, 4),
-                "t_end_s": round(s.t_end_s, 4),
-                "retries": s.retries,
-                "peak_force_n": round(s.peak_force_n, 3),
-            }
-            for s in stages
-        ],
+        "stages": [s.summary() for s in stages],
         "completed": completed,
         "task_success": completed and not interrupted,
         "robot_errors": list(backend.faults),

@@ -42,6 +42,20 @@ def bore(diameter: float, chamfer: float = 0.0015, depth: float = 0.04) -> dict:
     }
 
 
+def slot(width: float, length: float, depth: float, chamfer: float | None = None) -> dict:
+    d = {
+        "id": "slot",
+        "type": "slot",
+        "pose": {"pos": [0, 0, 0.03], "quat_wxyz": [0, 1, 0, 0]},
+        "width": width,
+        "length": length,
+        "depth": depth,
+    }
+    if chamfer is not None:
+        d["chamfer"] = chamfer
+    return d
+
+
 def peg(geometry: dict, z: float) -> dict:
     return {
         "id": "peg",
@@ -93,16 +107,9 @@ def test_bore_floor_holds_and_through_hole_does_not():
 
 
 def test_slot_pocket_accepts_a_fitting_block_only():
-    slot = {
-        "id": "slot",
-        "type": "slot",
-        "pose": {"pos": [0, 0, 0.03], "quat_wxyz": [0, 1, 0, 0]},
-        "width": 0.0105,
-        "length": 0.0305,
-        "depth": 0.02,
-    }
+    pocket = slot(0.0105, 0.0305, 0.02)
     block = {"type": "box", "size": [0.01, 0.03, 0.04]}
-    ok = {"objects": [fixture(slot), peg(block, MOUTH_Z + 0.022)]}
+    ok = {"objects": [fixture(pocket), peg(block, MOUTH_Z + 0.022)]}
     assert push_down(ok) == pytest.approx(0.02, abs=2e-4)
     tight = copy.deepcopy(ok)
     tight["objects"][0]["affordances"][0]["width"] = 0.0098
@@ -181,19 +188,11 @@ def test_errors_name_the_object(mutate, match):
 def test_slot_chamfer_guides_an_offset_block_in_and_keeps_the_slot_its_size():
     """A block 1 mm off the slot's axis (0.25 mm clearance a side) slides down a 1.5 mm 45°
     chamfer into the pocket; a block 1 mm wider than the slot stops in the chamfer."""
-    slot = {
-        "id": "slot",
-        "type": "slot",
-        "pose": {"pos": [0, 0, 0.03], "quat_wxyz": [0, 1, 0, 0]},
-        "width": 0.0105,
-        "length": 0.0105,
-        "depth": 0.02,
-        "chamfer": 0.0015,
-    }
+    pocket = slot(0.0105, 0.0105, 0.02, chamfer=0.0015)
     block = {"type": "box", "size": [0.01, 0.01, 0.04]}
     off = peg(block, MOUTH_Z + 0.0205)
     off["pose"]["pos"][0] += 0.001  # the slot frame's x is the world's x here
-    chamfered = {"objects": [fixture(slot), off]}
+    chamfered = {"objects": [fixture(pocket), off]}
     assert push_down(chamfered, force_n=4.0, t_s=1.0) == pytest.approx(0.02, abs=3e-4)
     wide = copy.deepcopy(chamfered)
     wide["objects"][1]["geometry"]["size"] = [0.0115, 0.0115, 0.04]
@@ -202,14 +201,6 @@ def test_slot_chamfer_guides_an_offset_block_in_and_keeps_the_slot_its_size():
 
 
 def test_slot_chamfer_deeper_than_the_slot_is_refused():
-    slot = {
-        "id": "slot",
-        "type": "slot",
-        "pose": {"pos": [0, 0, 0.03], "quat_wxyz": [0, 1, 0, 0]},
-        "width": 0.0105,
-        "length": 0.0105,
-        "depth": 0.002,
-        "chamfer": 0.003,
-    }
+    pocket = slot(0.0105, 0.0105, 0.002, chamfer=0.003)
     with pytest.raises(SceneError, match="chamfer"):
-        build_world({"objects": [fixture(slot)]}, include_robot=False)
+        build_world({"objects": [fixture(pocket)]}, include_robot=False)

@@ -81,6 +81,12 @@ class AsyncTactileResidual:
         self.next_t_s = t_s + self.period_s
         return ok
 
+    def take_grasp_offset(self) -> SE3 | None:
+        """See :meth:`TactileResidual.take_grasp_offset` (no frame is in flight: the
+        reference was just taken)."""
+        self._drain()
+        return self.inner.take_grasp_offset()
+
     def due(self, t_s: float) -> bool:
         """Capture the frames due by ``t_s``; True when an estimate is visible at ``t_s``."""
         if self.inner.T_tcp_s is None:

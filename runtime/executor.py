@@ -423,6 +423,13 @@ class Executor:
             self.in_hand[stage.held_object.id] = nominal
         if self.reactive is not None and self.reactive.set_reference(now, nominal):
             note = self.reactive.grasp_note
+            # The reactive behavior's measurement of the grasp refines the in-hand
+            # estimate (all six axes, through the later stages' tool), unless ablated.
+            C = None if self.ablate or nominal is None else self.reactive.take_grasp_offset()
+            if C is not None:
+                assert stage.held_object is not None
+                self.in_hand[stage.held_object.id] = C @ nominal
+                note += "; the in-hand estimate takes it"
             self._event(Event(now, stage.name, "tactile_reference", "", 0.0, note))
 
     def _in_hand_estimate(self, stage: Stage, T_W_I: SE3) -> SE3:

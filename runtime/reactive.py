@@ -140,6 +140,10 @@ class TactileResidual:
         self._init: SE3 | None = None
         self._last_D = SE3.identity()  # the worker's own copy (process may run off-thread)
         self._D_grasp = SE3.identity()
+        #: the part of ``D`` the residual no longer cancels: the grasp's offset once
+        #: :meth:`take_grasp_offset` has moved it into the in-hand estimate
+        self._D_taken = SE3.identity()
+        self._offset_measured = False
         #: how the grasp's in-hand offset was measured, or why it was not ("" before one)
         self.grasp_note = ""
 
@@ -171,6 +175,8 @@ class TactileResidual:
         self.T_tcp_s = self.source.T_tcp_sensor()
         self._init = None
         self._D_grasp = SE3.identity()
+        self._D_taken = SE3.identity()
+        self._offset_measured = False
         self.grasp_note = "no nominal in-hand pose given: slip is tracked from the grasp"
         if T_tcp_obj_nominal is not None:
             self.grasp_note = self._register_nominal(f, state[0], T_tcp_obj_nominal)
@@ -208,6 +214,7 @@ class TactileResidual:
             return f"in-hand offset not measured (registration not accepted: {why})"
         self.tracker = trial
         self._init = r.T_ref_cur
+        self._offset_measured = True
         self._D_grasp = self._motion(r.T_ref_cur)
         t = self._D_grasp.translation * 1e3
         ang = float(np.degrees(np.linalg.norm(self._D_grasp.log()[3:])))
@@ -215,6 +222,35 @@ class TactileResidual:
             f"in-hand offset from the nominal pose measured: [{t[0]:+.2f}, {t[1]:+.2f}] mm "
             f"in the pad plane, {ang:.2f} deg"
         )
+
+    def take_grasp_offset(self) -> SE3 | None:
+        """Hand the grasp's measured in-hand offset over to the in-hand estimate.
+
+        Returns the correction ``C`` of the part's in-hand pose in the TCP frame
+        (``T_tcp_obj = C · T_tcp_obj_nominal``), or None when no offset was measured
+        (no nominal pose, or its registration was not accepted). From then on the
+        residual cancels only the motion since the grasp (``D · D_grasp⁻¹``): the offset
+        is corrected by re-targeting the stages' tool, along every axis, rather than by
+        the residual, which a stage's composition projects on its owned axes and bounds
+        (an insertion does not own its depth axis, so a part held 2 mm lower than
+        believed would bottom in its cavity).
+
+        The directions the contact cannot observe (along a straight edge, round a smooth
+        rod) stay at the nominal pose: the tracker keeps them at its starting guess.
+        """
+        if self.T_tcp_s is None or not self._offset_measured:
+            return None
+        self._D_taken = self._D_grasp
+        if self.last is not None:
+            self.last = SlipEstimate(
+                self.last.t_s,
+                self.last.D,
+                _IDENTITY,
+                self.last.ok,
+                self.last.lost_track,
+                self._D_grasp,
+            )
+        return self.T_tcp_s @ self._D_grasp @ self.T_tcp_s.inverse()
 
     def _motion(self, T_ref_cur: SE3) -> SE3:
         """The object's motion ``D`` from a contact motion (pad-normal part dropped)."""
@@ -256,4 +292,4 @@ class TactileResidual:
             self._init = r.T_ref_cur
         D = self._motion(r.T_ref_cur)
         self._last_D = D
-        return SlipEstimate(t_s, D, self._residual(D), r.ok, False, g)
+        return SlipEstimate(t_s, D, self._residual(D @ self._D_taken.inverse()), r.ok, False, g)

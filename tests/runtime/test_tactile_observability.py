@@ -99,3 +99,45 @@ def test_compile_time_check_follows_the_window_and_the_declared_surface():
     assert untrackable_reason(card, knurl, low) == ""
     rod = {"type": "cylinder", "radius": 0.004, "height": 0.07}
     assert untrackable_reason(rod, None, low) == ""
+
+
+class _Held(_Still):
+    """A part held off its nominal pose; the model's prediction is noise-free."""
+
+    T_tcp_s = SE3.from_rpy_deg([0.0, 0.01, 0.0], [90.0, 0.0, 0.0])  # pad normal = tcp -y
+
+    def predict(self, T_sensor_obj, indentation_m):
+        return render(self.shape, T_sensor_obj, indentation_m=indentation_m, noise_std=0.0)
+
+    def T_tcp_sensor(self):
+        return self.T_tcp_s
+
+
+def test_the_grasp_offset_moves_into_the_in_hand_estimate_where_the_contact_sees_it():
+    # The part is held 1.5 mm along its edge (unobservable) and 0.4 mm across it (seen)
+    # from where the plan believes; the in-hand estimate takes the seen part only, and
+    # the residual then cancels no more than the motion since the grasp.
+    shape, T0 = BoxShape((0.03, 0.012, 0.02)), SE3.from_translation([0.0, 0.002, 0.01])
+    offset = SE3.from_translation([1.5e-3, 0.4e-3, 0.0])
+    src = _Held(shape, offset @ T0)
+    nominal = src.T_tcp_s @ T0  # T_tcp_obj the plan believes
+    est = TactileResidual(src)
+    assert est.set_reference(0.0, nominal)
+    assert "in-hand offset from the nominal pose measured" in est.grasp_note
+    assert est.last is not None and np.linalg.norm(est.last.residual_tcp.log()) > 0.3e-3
+    C = est.take_grasp_offset()
+    assert C is not None
+    d = src.T_tcp_s.inverse() @ (C @ nominal) @ T0.inverse()  # estimate - nominal (sensor)
+    assert abs(d.translation[1] - 0.4e-3) < 0.03e-3  # across the edge: measured
+    assert abs(d.translation[0]) < 0.01e-3  # along it (1.5 mm off): the nominal, no guess
+    assert np.linalg.norm(est.last.residual_tcp.log()) < 1e-12
+    later = est.process(src.capture(), 0.04)  # the part has not moved since the grasp
+    assert later.ok and np.linalg.norm(later.residual_tcp.translation) < 0.05e-3
+    assert est.take_grasp_offset() is not None  # idempotent: the same offset again
+
+
+def test_no_grasp_offset_is_handed_over_without_a_nominal_pose():
+    shape, T0 = BoxShape((0.03, 0.012, 0.02)), SE3.from_translation([0.0, 0.002, 0.01])
+    est = TactileResidual(_Held(shape, T0))
+    assert est.set_reference(0.0)
+    assert est.take_grasp_offset() is None

@@ -176,7 +176,12 @@ def compile_guards(
     return {"success": success, "failure": failure}
 
 
-def compile_recovery(stage: StageBase, guard: GuardProfile, cal: Calibration) -> list:
+def compile_recovery(
+    stage: StageBase, guard: GuardProfile, cal: Calibration, search: dict | None = None
+) -> list:
+    """R^k. ``search``: the lateral search of a ``search_retry`` rule (from the stage's
+    geometry, see ``stage_compiler._lateral_search``); its attempts are the calibration's
+    ``search_points``."""
     retries = cal.retries[guard.retries]
     out = []
     for r in stage.recovery:
@@ -185,6 +190,11 @@ def compile_recovery(stage: StageBase, guard: GuardProfile, cal: Calibration) ->
             # re-grounding backs off and retries too, from the re-observed anchor
             rule["max_retries"] = retries
             rule["back_off_m"] = cal.back_off_m
+        elif r.action == "search_retry":
+            assert search is not None
+            rule["max_retries"] = cal.search_points
+            rule["back_off_m"] = cal.back_off_m
+            rule["search"] = search
         out.append(rule)
     return out
 

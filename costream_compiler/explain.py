@@ -187,6 +187,12 @@ def _rec_text(r: dict[str, Any]) -> str:
     if "max_retries" in r:
         s += f" (up to {r['max_retries']}x"
         s += f", back off {r['back_off_m'] * 1000:.0f} mm)" if "back_off_m" in r else ")"
+    if "search" in r:
+        a, step = r["search"]["axis_I"], r["search"]["step_m"]
+        s += (
+            f", stepping the anchor {step * 1000:.2f} mm x (+1, -1, +2, -2, ...) along the "
+            f"task frame's [{a[0]:+.2f}, {a[1]:+.2f}, {a[2]:+.2f}]"
+        )
     return s
 
 

@@ -153,7 +153,10 @@ def calibration_problems(plan: Plan) -> list[str]:
                 equal(f"{gp}.translation_m", gd.translation_m, cal.slip_threshold.translation_m)
                 equal(f"{gp}.rotation_rad", gd.rotation_rad, cal.slip_threshold.rotation_rad)
         for i, r in enumerate(s.recovery):
-            if r.action != "safe_stop":
+            if r.action == "search_retry":
+                equal(f"{p}.recovery[{i}].back_off_m", r.back_off_m, cal.back_off_m)
+                equal(f"{p}.recovery[{i}].max_retries", r.max_retries, cal.search_points)
+            elif r.action != "safe_stop":
                 equal(f"{p}.recovery[{i}].back_off_m", r.back_off_m, cal.back_off_m)
                 level(
                     f"{p}.recovery[{i}].max_retries",

@@ -110,6 +110,8 @@ class Calibration(StrictModel):
     no_progress_min_advance_m: PositiveFloat
     retries: dict[str, Annotated[int, Field(ge=0, le=10)]]
     back_off_m: PositiveFloat
+    #: attempts of a ``search_retry`` (points of its lateral search after the first try)
+    search_points: Annotated[int, Field(ge=1, le=10)]
     contact_force_threshold_n: PositiveFloat
     success_tolerance: dict[
         Literal[

@@ -81,6 +81,71 @@ def _turn_symmetry_deg(ref: str, res: FrameResolver) -> float | None:
     return sym if sym is not None and sym < 360.0 else None
 
 
+#: the hand's closing axis in the TCP frame (the Franka Hand's fingers move along its y)
+_CLOSING_AXIS_TCP = np.array([0.0, 1.0, 0.0])
+
+
+def _lateral_search(
+    stage: StageBase,
+    res: FrameResolver,
+    held: HeldObject | None,
+    T_tool_tcp: SE3,
+    goal_tool: SE3,
+    locate,  # type: ignore[no-untyped-def]
+) -> dict[str, Any]:
+    """The lateral search of a ``search_retry`` rule (``LateralSearch`` in the plan).
+
+    Its axis is the task frame's lateral direction across the fingers' closing axis: the
+    fingers centre the part along the closing axis, so what the grasp leaves unknown lies
+    across it (along a card's length, a peg's face). Its step is the cavity's capture
+    range along that axis: its chamfer plus the play the part leaves there, so that
+    neighbouring attempts' capture ranges meet.
+    """
+    i = next(k for k, r in enumerate(stage.recovery) if r.action == "search_retry")
+    where = locate("recovery", i, "action")
+    ref = stage.frames.task_frame or getattr(stage, "target", None) or ""
+    obj_id, _, part = ref.partition(".")
+    obj = res.objects.get(obj_id)
+    aff = next((a for a in obj.affordances if a.id == part), None) if obj and part else None
+    if held is None:
+        raise InputError(Diagnostic(
+            f"stage '{stage.name}': search_retry searches for a cavity with a held part, "
+            "but the robot holds nothing here", where, code="search",
+            choices=["back_off_retry", "reground", "safe_stop"],
+        ))  # fmt: skip
+    if aff is None or aff.type not in ("bore", "slot"):
+        raise InputError(Diagnostic(
+            f"stage '{stage.name}': search_retry needs a cavity as its task frame (a bore or a "
+            f"slot); '{ref}' is {'not an affordance' if aff is None else 'a ' + aff.type}",
+            where, code="search", choices=["back_off_retry", "reground", "safe_stop"],
+        ))  # fmt: skip
+    R_I_tcp = goal_tool.rotation @ T_tool_tcp.rotation
+    c = R_I_tcp @ _CLOSING_AXIS_TCP
+    if float(np.hypot(c[0], c[1])) < 0.5:  # closing along the insertion axis: no preference
+        a = np.array([1.0, 0.0, 0.0])
+    else:
+        a = np.array([-c[1], c[0], 0.0]) / float(np.hypot(c[0], c[1]))
+    from costream_compiler.feasibility import support
+
+    R_I_obj = R_I_tcp @ held.T_obj_tcp.rotation.T
+    half_part = support(res.objects[held.object_id].geometry, R_I_obj, a)
+    if aff.type == "bore":
+        half_span = float(aff.diameter) / 2.0
+    else:
+        w, ln = float(aff.width), float(aff.length)
+        half_span = 0.5 * (abs(float(a[0])) * w + abs(float(a[1])) * ln)
+    play = 0.0 if half_part is None else max(0.0, half_span - half_part)
+    step = float(aff.chamfer or 0.0) + play
+    if step < 1e-4:
+        raise InputError(Diagnostic(
+            f"stage '{stage.name}': search_retry has no capture range to step by: '{ref}' "
+            f"states no chamfer and leaves the held part {play * 1e3:.2f} mm of play across "
+            "the search axis", where, code="search",
+            choices=["back_off_retry", "reground", "safe_stop"],
+        ))  # fmt: skip
+    return {"axis_I": [round(float(v), 9) for v in a], "step_m": round(step, 6)}
+
+
 def _no_solve(method: str, source: str, frame: str | None, problem: list) -> dict[str, Any]:
     """The grounding record of an anchor that needed no solve (taken as it is)."""
     return {
@@ -396,7 +461,14 @@ def compile_stage(
         "controller": (controller := cc.compile_controller(stage, ctrl, cal)),
         "bounds": bounds,
         "guards": cc.compile_guards(stage, bounds, cal, depth, controller["force_target"]),
-        "recovery": cc.compile_recovery(stage, guard, cal),
+        "recovery": cc.compile_recovery(
+            stage,
+            guard,
+            cal,
+            search=_lateral_search(stage, res, ctx.held, T_tool_tcp, goal_tool, locate)
+            if any(r.action == "search_retry" for r in stage.recovery)
+            else None,
+        ),
         "composition": cc.compile_composition(stage, cal),
         "gripper": cc.compile_gripper(stage, cal),
         "held_object": None

@@ -439,7 +439,30 @@ class BackOffRetry(Packet):
     back_off_m: NonNeg
 
 
-RecoveryRule = Annotated[Union[SafeStop, BackOffRetry], Field(discriminator="action")]  # noqa: UP007
+class LateralSearch(Packet):
+    """Where a ``search_retry`` tries next: the k-th retry shifts the stage's anchor by
+    ``step_m · (+1, -1, +2, -2, ...)[k-1]`` along ``axis_I`` (a unit vector of the task
+    frame's x-y plane, across the insertion axis)."""
+
+    axis_I: Vec3
+    step_m: Positive
+
+
+class SearchRetry(Packet):
+    """Back off and retry at the next point of a lateral search about the anchor (a part
+    whose in-hand position is not known along one axis finds the cavity's mouth)."""
+
+    on: RecoveryTrigger
+    action: Literal["search_retry"]
+    max_retries: Annotated[int, Field(ge=0)]
+    back_off_m: NonNeg
+    search: LateralSearch
+
+
+RecoveryRule = Annotated[
+    Union[SafeStop, BackOffRetry, SearchRetry],  # noqa: UP007
+    Field(discriminator="action"),
+]
 
 
 class GripperCommand(Packet):

@@ -260,6 +260,13 @@ def _stage(c: _Checker, k: int, s: Stage) -> None:
         if r.action != "safe_stop":
             c.most(f"{p}.recovery[{i}].back_off_m", r.back_off_m, lim["back_off_m"], " m")
             c.most(f"{p}.recovery[{i}].max_retries", r.max_retries, lim["max_retries"])
+        if r.action == "search_retry":  # the farthest the search moves the anchor
+            q = f"{p}.recovery[{i}].search"
+            a = np.asarray(r.search.axis_I, dtype=float)
+            if abs(float(np.linalg.norm(a)) - 1.0) > 1e-6 or abs(float(a[2])) > 1e-6:
+                c.problems.append(f"{q}.axis_I: must be a unit vector across the task frame's z")
+            reach = r.search.step_m * ((r.max_retries + 1) // 2)
+            c.most(f"{q}.step_m x {(r.max_retries + 1) // 2}", reach, lim["search_offset_m"], " m")
     g = s.gripper
     hw = c.env.hardware
     c.most(f"{p}.gripper.force_n", g.force_n, hw["gripper_continuous_force_n"], " N")

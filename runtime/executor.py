@@ -243,6 +243,7 @@ class Executor:
             0.0,
         )
         residual: Stamped | None = None
+        search_base: SE3 | None = None  # the anchor a search_retry steps about
         min_hold_w = float(self.plan.platform.gripper.holding_min_width_m)
         retries = 0
         peak = 0.0
@@ -390,8 +391,19 @@ class Executor:
                             )
                         )
                         T_W_I = new
+                        search_base = None  # a search goes on about the re-observed anchor
                         tick.set_anchor(T_W_I, T_W_I.rotation if frame == "task" else R_W_F)
                     anchor = Stamped(T_W_I, now)  # re-latched (hold_last if no observation)
+                elif rule.action == "search_retry":
+                    if search_base is None:
+                        search_base = T_W_I
+                    T_W_I, note = self._search_point(rule, sup.retries_used[rule.on], search_base)
+                    # elsewhere the part may stop sooner than where it failed: no_progress
+                    # counts again once the back-off has ended (while the part lags)
+                    replay_to = -math.inf
+                    self._event(Event(now, stage.name, "search", rule.on, 0.0, note))
+                    tick.set_anchor(T_W_I, T_W_I.rotation if frame == "task" else R_W_F)
+                    anchor = Stamped(T_W_I, now)
             # advance nominal time (backwards while backing off)
             if backing_to is not None:
                 t_motion -= self.dt
@@ -498,6 +510,21 @@ class Executor:
             return terms[0].T_W_target
         tol = float(stage.grounding.tolerance)
         return solve(terms, warm_start=T_W_I, tolerance=max(tol, 1e-6)).T_W_I
+
+    @staticmethod
+    def _search_point(rule: Any, attempt: int, base: SE3) -> tuple[SE3, str]:
+        """The anchor of a ``search_retry``'s ``attempt``-th try (1-based): ``base`` shifted
+        by ``step_m`` x (+1, -1, +2, -2, ...)[attempt - 1] along the search axis."""
+        n = (attempt + 1) // 2 * (1 if attempt % 2 else -1)
+        s = rule.search
+        axis = np.asarray(s.axis_I, dtype=float)
+        off_m = float(s.step_m) * n
+        T = base @ SE3.from_translation(axis * off_m)
+        note = (
+            f"try {attempt}/{rule.max_retries}: anchor {off_m * 1e3:+.2f} mm along the task "
+            f"frame's [{axis[0]:+.2f}, {axis[1]:+.2f}, {axis[2]:+.2f}]"
+        )
+        return T, note
 
     @staticmethod
     def _rewind_time(comp: Composer, t_motion: float, progress_m: float, T_tcp_tool: SE3) -> float:

@@ -26,6 +26,7 @@ EVENT_COLOURS = {
     "safe_stop": "#d62728",
     "recovery": "#ff7f0e",
     "reground": "#ff7f0e",
+    "search": "#ff7f0e",
 }
 
 

@@ -49,13 +49,14 @@ VIDEO_MSAA_SAMPLES = 0
 #: how long a guard event stays on screen, s (simulated)
 EVENT_SHOW_S = 2.0
 #: events that get a key frame (besides each stage's first frame and the end)
-KEY_EVENTS = frozenset({"failure", "recovery", "safe_stop", "reground"})
+KEY_EVENTS = frozenset({"failure", "recovery", "safe_stop", "reground", "search"})
 _COLOURS = {
     "success": (90, 220, 110),
     "failure": (255, 90, 80),
     "safe_stop": (255, 90, 80),
     "recovery": (255, 180, 60),
     "reground": (255, 180, 60),
+    "search": (255, 180, 60),
 }
 
 

@@ -236,7 +236,7 @@ FailureGuard = Literal[
     "lost_track",
     "grasp_lost",
 ]
-RecoveryAction = Literal["back_off_retry", "reground", "safe_stop"]
+RecoveryAction = Literal["back_off_retry", "search_retry", "reground", "safe_stop"]
 
 
 class Guards(StrictModel):

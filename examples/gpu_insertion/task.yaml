@@ -85,7 +85,7 @@ stages:
     guards: {profile: high_force_locking, success: [depth_reached],
              failure: [excess_force, no_progress, slip, timeout]}
     recovery:
-      - {on: no_progress, action: back_off_retry}
+      - {on: no_progress, action: search_retry}  # the card may be off along the slot
       - {on: excess_force, action: back_off_retry}
       - {on: slip, action: reground}
       - {on: timeout, action: safe_stop}

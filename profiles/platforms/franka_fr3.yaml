@@ -75,6 +75,8 @@ no_progress_timeout_s: {short: 1.5, medium: 2.5, long: 5.0, disabled: null}
 no_progress_min_advance_m: 0.0005
 retries: {few: 1, some: 2, many: 3}
 back_off_m: 0.01
+# search_retry: points of the lateral search after the first try (+1, -1, +2, -2 steps)
+search_points: 4
 contact_force_threshold_n: 3.0       # "contact made"
 success_tolerance:
   depth_m: 0.0001             # depth_reached fires this close to the planned depth (the

@@ -65,6 +65,7 @@ plan_limits:
   no_progress_timeout_s: 60.0
   back_off_m: 0.05
   max_retries: 5
+  search_offset_m: 0.01     # farthest a search_retry moves a stage's anchor
   slip_translation_m: 0.03
   slip_rotation_rad: 0.5
   joint_limit_margin_min_rad: 0.01

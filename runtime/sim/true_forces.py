@@ -18,7 +18,11 @@ A contact solver's single-step impact peak is not a force a guard could ever see
 runtime's guards act on a filtered wrench estimate, and Franka's own collision reflexes on a
 filtered ``tau_ext``. :class:`TrueForceMeter` therefore reports both the raw per-tick peak and
 the peak of the mean over a short window (``window_s``, stated in the evaluation profile);
-the judge compares the windowed peak with each stage's guard limit.
+the judge compares the windowed peak with each stage's guard limit. The window averages the
+force *vector* (the impulse over the window, as a force sensor's bandwidth does), then
+takes its magnitude: a push sustained over the window counts in full, while a stiff
+contact's tick-to-tick alternation (a card's edge chattering ±24 N on the table as the
+fingers close on it) cancels instead of adding up as a mean of magnitudes would.
 """
 
 from __future__ import annotations
@@ -50,8 +54,8 @@ class TrueForceMeter:
         self._robot = np.zeros(model.ngeom, dtype=bool)
         self._robot[np.asarray(robot_geom_ids, dtype=int)] = True
         self._n = max(1, round(window_s / model.opt.timestep))
-        self._win: deque[float] = deque(maxlen=self._n)
-        self._sum = 0.0
+        self._win: deque[np.ndarray] = deque(maxlen=self._n)
+        self._sum = np.zeros(3)
         self._stage = -1
         self._f6 = np.zeros(6)
         g = np.asarray(model.opt.gravity, dtype=float)
@@ -65,9 +69,15 @@ class TrueForceMeter:
     def force_n(self, held_geom_ids: tuple[int, ...] = (), held_weight_n: float = 0.0) -> float:
         """Magnitude of the total environment contact force on robot + held part now,
         less the world's support of the held part's own weight (``held_weight_n``)."""
+        return float(np.linalg.norm(self.force_W(held_geom_ids, held_weight_n)))
+
+    def force_W(
+        self, held_geom_ids: tuple[int, ...] = (), held_weight_n: float = 0.0
+    ) -> np.ndarray:
+        """:meth:`force_n` as the world-frame vector (a new array)."""
         d = self.data
         if d.ncon == 0:
-            return 0.0
+            return np.zeros(3)
         side = self._sides.get(held_geom_ids)
         if side is None:
             side = self._robot.copy()
@@ -76,7 +86,7 @@ class TrueForceMeter:
         ours = side[d.contact.geom]
         hits = np.flatnonzero(ours[:, 0] != ours[:, 1])
         if not len(hits):
-            return 0.0
+            return np.zeros(3)
         frames = d.contact.frame
         total = np.zeros(3)
         for i in hits:
@@ -88,21 +98,26 @@ class TrueForceMeter:
             support = float(total @ up)
             if support > 0.0:
                 total -= min(support, held_weight_n) * up
-        return float(np.linalg.norm(total))
+        return total
 
     def sample(
         self, stage_index: int, held_geom_ids: tuple[int, ...] = (), held_weight_n: float = 0.0
     ) -> float:
         """Record this tick's force for ``stage_index``; returns the magnitude."""
-        f = self.force_n(held_geom_ids, held_weight_n)
-        if stage_index != self._stage:  # each stage's window starts empty
-            self._stage, self._sum = stage_index, 0.0
+        f_W = self.force_W(held_geom_ids, held_weight_n)
+        f = float(np.linalg.norm(f_W))
+        # Each stage's window starts from rest (a push that ends a stage is not carried
+        # into the next): the mean is over the full window, so a stage's first ticks
+        # cannot read one tick's impact as a 10 ms mean.
+        if stage_index != self._stage:
+            self._stage = stage_index
+            self._sum[:] = 0.0
             self._win.clear()
         if len(self._win) == self._n:
             self._sum -= self._win[0]
-        self._win.append(f)
-        self._sum += f
-        mean = self._sum / len(self._win)
+        self._win.append(f_W)
+        self._sum += f_W
+        mean = float(np.linalg.norm(self._sum)) / self._n
         if f > self.peak_raw_n.get(stage_index, 0.0):
             self.peak_raw_n[stage_index] = f
         if mean > self.peak_n.get(stage_index, 0.0):

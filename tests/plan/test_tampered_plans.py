@@ -97,6 +97,19 @@ def _move_anchor(dx: float) -> Edit:
     return edit
 
 
+def _search(step_m: float, axis: list[float]) -> Edit:
+    """The insertion's no_progress rule turned into a search_retry of this step and axis."""
+
+    def edit(d: dict[str, Any]) -> None:
+        st = _stage(d, "insert")
+        st["recovery"] = [r for r in st["recovery"] if r["on"] != "no_progress"] + [
+            {"on": "no_progress", "action": "search_retry", "max_retries": 4,
+             "back_off_m": 0.01, "search": {"axis_I": axis, "step_m": step_m}}
+        ]  # fmt: skip
+
+    return edit
+
+
 def _old_limits(d: dict[str, Any]) -> None:
     d["platform"]["limits"] = {"joint_torque_nm": [500.0] * 7, "joint_torque_rate_nmps": 1e9}
 
@@ -129,6 +142,14 @@ RESEALED: dict[str, tuple[Edit, str]] = {
     "admittance mass 1e-6 kg": (
         _set("stages.insert.controller.admittance.mass.2", 1e-6),
         "admittance.mass[2] (z) = 1e-06 is below the envelope's 0.5",
+    ),
+    "a search stepping the anchor 5 cm at a time": (
+        _search(0.05, [1.0, 0.0, 0.0]),
+        "search.step_m x 2 = 0.1 m exceeds the envelope's 0.01 m",
+    ),
+    "a search along the insertion axis": (
+        _search(0.001, [0.0, 0.0, 1.0]),
+        "search.axis_I: must be a unit vector across the task frame's z",
     ),
     "stage timeout 1e9 s": (_set("stages.insert.bounds.timeout_s", 1e9), "timeout_s = 1e+09 s"),
     "motion 100x faster": (_speed_up(100.0), "linear speed of its samples"),

@@ -188,6 +188,39 @@ def test_the_worlds_support_of_a_held_parts_weight_is_not_a_robot_force() -> Non
     assert meter.force_n((box,), weight) == 0.0  # in the air: no contact at all
 
 
+def test_the_windowed_true_force_averages_the_vector_so_chatter_cancels() -> None:
+    """A push alternating +-20 N sideways every tick (a stiff contact chattering) has a
+    windowed force of a few newtons, though single ticks read over 10 N; a sustained
+    12 N push down reads 12 N over the window."""
+    import mujoco
+
+    from costream_runtime.sim.true_forces import TrueForceMeter
+
+    xml = """<mujoco><option gravity="0 0 -9.81" timestep="0.001"/><worldbody>
+      <geom name="table" type="plane" size="1 1 0.1" friction="2 0.005 0.0001"/>
+      <body name="part" pos="0 0 0.0101"><freejoint/>
+        <geom name="box" type="box" size="0.01 0.01 0.01" mass="0.5"/></body>
+      </worldbody></mujoco>"""
+    m = mujoco.MjModel.from_xml_string(xml)
+    d = mujoco.MjData(m)
+    part, box = m.body("part").id, m.geom("box").id
+    weight = 0.5 * 9.81
+    meter = TrueForceMeter(m, d, np.array([], dtype=int), window_s=0.01)
+    for _ in range(300):
+        mujoco.mj_step(m, d)
+    for k in range(200):
+        d.xfrc_applied[part, :3] = [20.0 if k % 2 else -20.0, 0.0, 0.0]
+        mujoco.mj_step(m, d)
+        meter.sample(0, (box,), weight)
+    assert meter.peak_raw_n[0] > 10.0  # each tick, friction pushes back
+    assert meter.peak_n[0] < 0.4 * meter.peak_raw_n[0]  # over 10 ms it mostly cancels
+    for _ in range(200):
+        d.xfrc_applied[part, :3] = [0.0, 0.0, -12.0]
+        mujoco.mj_step(m, d)
+        meter.sample(1, (box,), weight)
+    assert meter.peak_n[1] == pytest.approx(12.0, rel=0.1)
+
+
 def test_a_part_seated_off_centre_within_its_cavitys_play_is_in_place():
     """A 100 mm card in a 102 mm slot may rest 1 mm off centre along the slot; the judge
     takes the cavity's play on top of its lateral tolerance, and nothing beyond it."""

@@ -179,8 +179,10 @@ def calibration_problems(plan: Plan) -> list[str]:
         "holding_min_width_m",
         "speed_mps",
         "grasp_epsilon_m",
+        "grasp_speed_mps",
+        "preshape_clearance_m",
     ):
-        equal(f"platform.gripper.{key}", getattr(pg, key), g[key])
+        equal(f"platform.gripper.{key}", getattr(pg, key), g.get(key))
     equal("platform.control_rate_hz", plan.platform.control_rate_hz, cal.hardware.control_rate_hz)
     return out
 

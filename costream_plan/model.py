@@ -66,6 +66,10 @@ class GripperCalibration(Packet):
     holding_min_width_m: NonNeg
     speed_mps: Positive
     grasp_epsilon_m: NonNeg
+    #: the closing speed once the fingers are ``preshape_clearance_m`` from the part's
+    #: expected width (None: the whole grasp at ``speed_mps``)
+    grasp_speed_mps: Positive | None = None
+    preshape_clearance_m: Positive | None = None
 
 
 class Platform(Packet):

@@ -38,7 +38,7 @@
     X(t_tcp_tool, 3) X(res_mask, 6) X(res_max_m, 1) X(res_max_rad, 1) X(rate_t, 1)         \
     X(rate_r, 1) X(adm_active, 1) X(adm_axes, 6) X(adm_inv_m, 6) X(adm_D, 6) X(adm_K, 6)   \
     X(adm_xmax, 6) X(adm_Ft, 6) X(adm_db, 6) X(dt, 1) X(tau_max, 7) X(dtau_max, 1) X(alpha, 1)        \
-    X(q_min, 7) X(q_max, 7)
+    X(q_min, 7) X(q_max, 7) X(t_tool_meas, 3)
 
 #define STATE(X)                                                                           \
     X(F_filt, 6) X(F_bias, 6) X(JJt_inv, 36) X(last_user, 7) X(xi_applied, 6) X(t_last, 1)  \
@@ -606,7 +606,7 @@ static PyObject *Kernel_step(Kernel *k, PyObject *const *args, Py_ssize_t nargs)
     memcpy(O + O_F_F, F_F, sizeof F_F);
     const double *z = P + P_z_I, *pI = P + P_p_W_I, *tt = P + P_t_tcp_tool;
     double tool[3], tool_nom[3];
-    mat3_vec(R, tt, tool);
+    mat3_vec(R, P + P_t_tool_meas, tool); /* where the part is now (tactile) */
     mat3_vec(R_nom, tt, tool_nom);
     double prog = 0.0, prog_nom = 0.0;
     for (int i = 0; i < 3; i++) {

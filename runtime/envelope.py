@@ -345,6 +345,20 @@ def check_plan(plan: Plan, env: Envelope | None = None) -> list[str]:
     )
     c.most("platform.gripper.open_width_m", g.open_width_m, hw["gripper_max_width_m"], " m")
     c.most("platform.gripper.speed_mps", g.speed_mps, hw["gripper_max_speed_mps"], " m/s")
+    if g.grasp_speed_mps is not None:
+        c.most(
+            "platform.gripper.grasp_speed_mps",
+            g.grasp_speed_mps,
+            hw["gripper_max_speed_mps"],
+            " m/s",
+        )
+    if g.preshape_clearance_m is not None:
+        c.most(
+            "platform.gripper.preshape_clearance_m",
+            g.preshape_clearance_m,
+            hw["gripper_max_width_m"],
+            " m",
+        )
     q0 = np.asarray(plan.scene.robot.q)
     bad = np.flatnonzero((q0 < env.q_min) | (q0 > env.q_max))
     for j in bad:

@@ -26,7 +26,13 @@ from costream_runtime.backend import Backend, Command
 from costream_runtime.composer import Composer, Stamped
 from costream_runtime.controllers import CartesianImpedance, TorqueSafety
 from costream_runtime.envelope import enforce, load_envelope
-from costream_runtime.gripper import CLOSING_AXIS_TCP, GripperGoal, grasp_goal_for, move
+from costream_runtime.gripper import (
+    CLOSING_AXIS_TCP,
+    MAX_WIDTH_M,
+    GripperGoal,
+    grasp_goal_for,
+    move,
+)
 from costream_runtime.guards import Observation
 from costream_runtime.recorder import Recorder
 from costream_runtime.robot_model import RobotModel
@@ -122,6 +128,9 @@ class Executor:
         #: the hand's goal, as the real hand is commanded (franka::Gripper move / grasp)
         self.gripper_goal: GripperGoal = move(w0, self.gripper_speed_mps)
         self._width_hist: list[float] = []
+        #: the grasp goal that follows a preshape move (None: none pending)
+        self._pending_grasp: GripperGoal | None = None
+        self._preshape_from_m = 0.0
         self._gripper_moving = False
         self.result = ExecutionResult()
         self.peak_force = 0.0
@@ -288,6 +297,9 @@ class Executor:
                 est = self.reactive.update(now)
                 # stamped with the frame's capture time: the staleness rule sees its age
                 residual = Stamped(est.residual_tcp if est.ok else None, est.t_s)
+                if est.ok:  # progress on the part where the tactile estimate puts it now
+                    T_now = est.residual_tcp.inverse() @ T_tcp_tool
+                    tick.set_measured_tool(T_now.translation)
                 obs.slip_m, obs.slip_rad, obs.tactile_lost = (
                     est.slip_m,
                     est.slip_rad,
@@ -304,8 +316,22 @@ class Executor:
                 and self.gripper.get("command") != "close"
             ):
                 self._width_hist.clear()
-                self.gripper_goal = self._grasp_goal(stage)
+                self._preshape_from_m = s.gripper_width_m
+                self.gripper_goal, self._pending_grasp = self._grasp_goals(stage, s.gripper_width_m)
                 self.gripper = grip.model_dump()
+            elif (
+                self._pending_grasp is not None
+                and self._gripper_settled()
+                # at the preshape width, or stopped short of it on the part (not: not yet
+                # started moving)
+                and (
+                    abs(s.gripper_width_m - self.gripper_goal.width_m) < 1e-3
+                    or s.gripper_width_m < self._preshape_from_m - 1e-3
+                )
+            ):
+                # preshaped: the fingers are near the part; close on it slowly
+                self._width_hist.clear()
+                self.gripper_goal, self._pending_grasp = self._pending_grasp, None
             # guards; progress: the tool's position along the task frame's z (measured)
             progress = float(out[i_prog])
             peak = max(peak, float(out[i_fmag]))
@@ -319,7 +345,9 @@ class Executor:
             obs.q, obs.gripper_width_m = s.q, s.gripper_width_m
             obs.part_in_hand = not holding or s.gripper_width_m >= min_hold_w
             obs.gripper_commanded = self.gripper.get("command", "keep")
-            obs.gripper_settled = needs_gripper and self._gripper_settled()
+            obs.gripper_settled = (
+                needs_gripper and self._pending_grasp is None and self._gripper_settled()
+            )
             # no_progress measures a stall only while the part lags its own nominal motion:
             # not while backing off, replaying, or following a slow nominal
             recovering = backing_to is not None or progress < replay_to
@@ -473,7 +501,24 @@ class Executor:
         est = self.in_hand[ho.id] @ T_obj_tool
         tick.set_tool_estimate(est, T_tcp_tool_plan @ est.inverse())
 
-    def _grasp_goal(self, stage: Stage) -> GripperGoal:
+    def _grasp_goals(
+        self, stage: Stage, width_now_m: float
+    ) -> tuple[GripperGoal, GripperGoal | None]:
+        """The hand's goals for closing on the stage's object: ``(first, then)``.
+
+        With the calibration's ``preshape_clearance_m`` and a predictable width, a fast
+        ``move`` to that clearance short of the part, then the ``grasp`` at
+        ``grasp_speed_mps``; otherwise the grasp alone (``then`` None)."""
+        g = self.plan.platform.gripper
+        slow = g.grasp_speed_mps or g.speed_mps
+        goal = self._grasp_goal(stage, slow)
+        clearance = g.preshape_clearance_m
+        predicted = goal.epsilon_outer_m < MAX_WIDTH_M  # the width is known
+        if clearance is None or not predicted or width_now_m <= goal.width_m + clearance:
+            return goal, None
+        return move(goal.width_m + clearance, self.gripper_speed_mps), goal
+
+    def _grasp_goal(self, stage: Stage, speed_mps: float | None = None) -> GripperGoal:
         """``grasp(width, speed, force, epsilon)`` for the object this stage closes on: the
         width the believed geometry predicts (any width when it cannot be predicted)."""
         obj_id, _, part = (stage.target or "").partition(".")
@@ -484,7 +529,7 @@ class Executor:
         return grasp_goal_for(
             None if obj is None else obj.model_dump(mode="json"),
             None if pose is None else pose.model_dump(mode="json"),
-            self.gripper_speed_mps,
+            speed_mps or self.gripper_speed_mps,
             force,
             eps,
         )

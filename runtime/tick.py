@@ -120,6 +120,9 @@ class StageTick:
         self.F_bias = np.zeros(6)
         self.dt = dt_s
         self.T_tcp_tool = stage.T_tool_tcp.to_se3().inverse()
+        #: the tool's offset in the TCP frame that measured progress uses: the in-hand
+        #: estimate, moved by the tactile estimate of slip since (set_measured_tool)
+        self.t_tool_meas = self.T_tcp_tool.translation.copy()
         self.out = np.zeros(OUT_SIZE)
         self.safe_stop = False  # the composer's fallback asked for a safe stop this tick
         for name, (o, n) in OUT_INDEX.items():
@@ -180,7 +183,15 @@ class StageTick:
         on the estimated tool. Call before the stage's first tick."""
         self.composer.set_tool_correction(C, T_tcp_tool)
         self.T_tcp_tool = T_tcp_tool
+        self.t_tool_meas = T_tcp_tool.translation.copy()
         self.set_anchor(self.T_W_I, self.R_W_F)
+
+    def set_measured_tool(self, t_tcp_tool_m: np.ndarray) -> None:
+        """Where the held tool is in the TCP frame now (the tactile estimate of the part's
+        slip since the grasp applied to the in-hand estimate): progress and the depth guard
+        measure the part where it is, not where it was grasped. The nominal's progress
+        (and so the lag) keeps the estimate the motion was re-targeted on."""
+        self.t_tool_meas[:] = t_tcp_tool_m
 
     def finish(self) -> None:
         """Write the carried state (wrench filter, last safe torque) back for the next stage."""
@@ -235,7 +246,7 @@ class PythonTick(StageTick):
         tau_safe = self.safety(tau - g, g)
         Tn = composed.T_W_nom
         t_tool = self.T_tcp_tool.translation
-        progress = float(self.z_I @ (T.translation + T.rotation @ t_tool - self.p_W_I))
+        progress = float(self.z_I @ (T.translation + T.rotation @ self.t_tool_meas - self.p_W_I))
         nominal = float(self.z_I @ (Tn.translation + Tn.rotation @ t_tool - self.p_W_I))
         self.p_cmd[:] = T_cmd.translation
         self.p_meas[:] = T.translation
@@ -291,6 +302,7 @@ class CompiledTick(StageTick):
         self._p("frame_mode", _FRAME_MODE[comp.frame])
         self._p("R_tcp_tool", comp.T_tcp_tool.rotation)
         self._p("t_tcp_tool", self.T_tcp_tool.translation)
+        self._p("t_tool_meas", self.t_tool_meas)
         self._p("res_mask", comp.residual_mask)
         self._p("res_max_m", comp.max_residual_m)
         self._p("res_max_rad", comp.max_residual_rad)
@@ -396,6 +408,11 @@ class CompiledTick(StageTick):
         self._p("R_tcp_tool", T_tcp_tool.rotation)
         self._p("t_tcp_tool", T_tcp_tool.translation)
         super().set_tool_estimate(T_tcp_tool, C)
+        self._p("t_tool_meas", self.t_tool_meas)
+
+    def set_measured_tool(self, t_tcp_tool_m: np.ndarray) -> None:
+        super().set_measured_tool(t_tcp_tool_m)
+        self._p("t_tool_meas", self.t_tool_meas)
 
     def reset_admittance(self) -> None:
         self._sv("adm_x")[:] = 0.0

@@ -253,7 +253,14 @@ class RecoveryRule(StrictModel):
     """R^k: what to do when a failure guard fires. Retry counts come from the calibration."""
 
     on: FailureGuard
-    action: RecoveryAction
+    action: RecoveryAction = Field(
+        description=(
+            "back_off_retry: back off and retry in place; search_retry: back off and retry "
+            "at the next point of a lateral search about the anchor (a cavity target, a "
+            "held part; steps of the cavity's capture range); reground: re-observe, re-solve "
+            "the anchor, back off and retry; safe_stop: hold and end the task"
+        )
+    )
 
 
 # ---------------------------------------------------------------------------------------

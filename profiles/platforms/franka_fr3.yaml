@@ -130,6 +130,11 @@ gripper:
   # (franka_ros Grasp action, "speed of gripper, default 0.1"); half of it for grasps
   speed_mps: 0.05
   grasp_epsilon_m: 0.005       # libfranka's default grasp tolerance either side
+  # A grasp closes in two goals: move(expected width + preshape_clearance_m, speed_mps),
+  # then grasp(expected width, grasp_speed_mps): the pads meet the part slowly (a card
+  # standing on its edge, closed on at 0.05 m/s, was knocked into the table with 11-15 N).
+  grasp_speed_mps: 0.02
+  preshape_clearance_m: 0.01   # 5 mm each side, past the parts' 3-sigma perception error
 
 home_q: [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]
 motion_resolution:

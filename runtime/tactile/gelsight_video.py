@@ -30,6 +30,19 @@ Calibration file (YAML)::
     depth_threshold_m: 1.0e-5
     background_frames: 5     # frames averaged into I_0 at the start of the stream
     background_image: null   # or a PNG next to the file (then no frames are used)
+    # where the gel sits on the Franka Hand (``--robot --tactile``; see
+    # costream_runtime.franka.tactile.T_tcp_pad): all optional, defaults below
+    pad_finger: left         # the finger carrying the sensor: left (+y of the TCP) or right
+    pad_height_m: 0.0        # gel centre along the TCP z from the TCP
+    pad_inset_m: 0.0         # gel surface behind the finger's inner face (toward the finger)
+    pad_yaw_deg: 0.0         # the image turned about the gel normal (camera mounting)
+
+The pad fields' defaults are the standard Franka Hand fingertip: Franka's TCP (0.1034 m
+from the flange) lies between the fingertips, and libfranka's width is the distance
+between their inner faces (``franka_description`` ``franka_hand.xacro``: finger joints
+0.0584 m from the hand frame, the rubber tip's centre 0.04525 m above them, so 0.25 mm
+above the TCP; the simulated hand puts it at the TCP's height). A GelSight Mini mounted in
+place of a fingertip sets them for its mount.
 
 Reading needs OpenCV (``pip install 'costream[gelsight]'``); a device is given as its
 index (``"0"``) or path (``/dev/video0``), a recording as its file.
@@ -57,6 +70,10 @@ _FIELDS = {
     "depth_threshold_m",
     "background_frames",
     "background_image",
+    "pad_finger",
+    "pad_height_m",
+    "pad_inset_m",
+    "pad_yaw_deg",
 }
 
 
@@ -75,6 +92,10 @@ class GelSightCalibration:
     background_frames: int = 5
     background_image: Path | None = None
     sensor: str = "gelsight_mini"
+    pad_finger: str = "left"
+    pad_height_m: float = 0.0
+    pad_inset_m: float = 0.0
+    pad_yaw_deg: float = 0.0
 
     @property
     def M(self) -> np.ndarray:
@@ -140,24 +161,44 @@ class GelSightCalibration:
             kw["background_image"] = img
         if "sensor" in d:
             kw["sensor"] = str(d["sensor"])
+        if "pad_finger" in d:
+            if d["pad_finger"] not in ("left", "right"):
+                raise CalibrationError(
+                    f"{path}: pad_finger: expected left or right, got {d['pad_finger']!r}"
+                )
+            kw["pad_finger"] = d["pad_finger"]
+        for name, bound in (("pad_height_m", 0.05), ("pad_inset_m", 0.03), ("pad_yaw_deg", 360)):
+            if name in d:
+                v = d[name]
+                ok = isinstance(v, (int, float)) and not isinstance(v, bool)
+                if not ok or not math.isfinite(v) or abs(v) > bound:
+                    raise CalibrationError(
+                        f"{path}: {name}: expected a number within +-{bound}, got {v!r}"
+                    )
+                kw[name] = float(v)
         return cls(**kw)
 
 
 def integrate_gradients(gx: np.ndarray, gy: np.ndarray, step_m: float) -> np.ndarray:
     """Frankot–Chellappa: the height field whose gradient is closest (least squares) to
-    ``(gx, gy)`` (dimensionless slopes on a grid of ``step_m``), mean zero."""
+    ``(gx, gy)`` (dimensionless slopes on a grid of ``step_m``), mean zero.
+
+    Real-input transforms (``scipy.fft.rfft2``: half the spectrum of the mirrored field;
+    the Nyquist column's derivative taken at +pi rather than -pi, a 1e-4 relative change)."""
+    from scipy import fft
+
     H, W = gx.shape
     # mirror to make the field periodic (no wrap-around seams)
     gxe = np.block([[gx, -gx[:, ::-1]], [gx[::-1, :], -gx[::-1, ::-1]]])
     gye = np.block([[gy, gy[:, ::-1]], [-gy[::-1, :], -gy[::-1, ::-1]]])
-    wx = 2 * np.pi * np.fft.fftfreq(2 * W)[None, :]
+    wx = 2 * np.pi * np.fft.rfftfreq(2 * W)[None, :]
     wy = 2 * np.pi * np.fft.fftfreq(2 * H)[:, None]
-    Gx, Gy = np.fft.fft2(gxe), np.fft.fft2(gye)
+    Gx, Gy = fft.rfft2(gxe), fft.rfft2(gye)
     den = wx**2 + wy**2
     den[0, 0] = 1.0
     Z = (-1j * wx * Gx - 1j * wy * Gy) / den
     Z[0, 0] = 0.0
-    z = np.real(np.fft.ifft2(Z))[:H, :W]
+    z = fft.irfft2(Z, s=(2 * H, 2 * W))[:H, :W]
     return z * step_m
 
 

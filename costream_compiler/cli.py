@@ -385,6 +385,23 @@ def run(
         str,
         typer.Option(help="--robot: libfranka's real-time check, 'enforce' or 'ignore'"),
     ] = "enforce",
+    tactile: Annotated[
+        Optional[str],  # noqa: UP045
+        typer.Option(
+            "--tactile",
+            metavar="SOURCE",
+            help="--robot: a GelSight Mini (device index or /dev/videoN) or a recording of "
+            "one, tracked in its own process for the tactile residual",
+        ),
+    ] = None,
+    tactile_calibration: Annotated[
+        Optional[Path],  # noqa: UP045
+        typer.Option(
+            "--tactile-calibration",
+            metavar="FILE",
+            help="--robot --tactile: the GelSight calibration (photometric model, pad mount)",
+        ),
+    ] = None,
 ) -> None:
     """Execute a verified plan (in simulation with --sim, on a Franka with --robot)."""
     from costream_compiler.errors import CostreamError
@@ -403,6 +420,14 @@ def run(
     if robot is not None and video is not None:
         typer.echo("error: --video records simulated runs only (--sim)", err=True)
         raise typer.Exit(2)
+    if robot is None and (tactile is not None or tactile_calibration is not None):
+        opt = "--tactile" if tactile is not None else "--tactile-calibration"
+        typer.echo(
+            f"error: {opt} is for --robot runs (in simulation the tactile frames are "
+            "rendered from the simulated contact)",
+            err=True,
+        )
+        raise typer.Exit(2)
     try:
         p = load_verified_plan(plan, public_key=require_signature)
     except CostreamError as e:
@@ -411,7 +436,18 @@ def run(
         from costream_runtime.franka.cli import run_on_robot
 
         raise typer.Exit(
-            run_on_robot(p, robot, inner_loop, realtime, out, not quiet, tick, typer.echo)
+            run_on_robot(
+                p,
+                robot,
+                inner_loop,
+                realtime,
+                out,
+                not quiet,
+                tick,
+                typer.echo,
+                tactile=tactile,
+                tactile_calibration=tactile_calibration,
+            )
         )
     from costream_compiler.evaluation.profile import judge_tolerances
     from costream_runtime.run import RunOptions, check_perturbation, run_plan_sim

@@ -10,6 +10,7 @@ a robot computer can execute plans compiled elsewhere. The checks are the runtim
                                    [--require-signature KEY.pub] [--video [PATH]]
     python -m costream_runtime run plan.json --robot HOST [--inner-loop position|torque]
                                    [--realtime enforce|ignore] [--out DIR] [--quiet]
+                                   [--tactile SOURCE --tactile-calibration FILE]
 
 Exit codes as ``costream``: 0 ok, 1 the task failed, 2 invalid input (nothing moved).
 """
@@ -41,6 +42,9 @@ def main(argv: list[str] | None = None) -> int:
             p.add_argument("--robot", default=None, metavar="HOST", help="a Franka FR3")
             p.add_argument("--inner-loop", default=None, help="--robot: position or torque")
             p.add_argument("--realtime", default="enforce", help="--robot: enforce or ignore")
+            p.add_argument("--tactile", default=None, metavar="SOURCE",
+                           help="--robot: a GelSight device or recording")  # fmt: skip
+            p.add_argument("--tactile-calibration", type=Path, default=None, metavar="FILE")
     args = ap.parse_args(argv)
 
     from costream_plan.errors import CostreamError
@@ -61,11 +65,24 @@ def main(argv: list[str] | None = None) -> int:
     if args.sim and args.robot is not None:
         print("error: --sim and --robot exclude each other; pass one", file=sys.stderr)
         return 2
+    if args.robot is None and (args.tactile is not None or args.tactile_calibration is not None):
+        opt = "--tactile" if args.tactile is not None else "--tactile-calibration"
+        print(f"error: {opt} is for --robot runs", file=sys.stderr)
+        return 2
     if args.robot is not None:
         from costream_runtime.franka.cli import run_on_robot
 
         return run_on_robot(
-            plan, args.robot, args.inner_loop, args.realtime, args.out, not args.quiet, None, print
+            plan,
+            args.robot,
+            args.inner_loop,
+            args.realtime,
+            args.out,
+            not args.quiet,
+            None,
+            print,
+            tactile=args.tactile,
+            tactile_calibration=args.tactile_calibration,
         )
     if not args.sim:
         print("error: pass --sim (MuJoCo) or --robot HOST (a Franka arm)", file=sys.stderr)

@@ -17,6 +17,8 @@ def run_on_robot(
     verbose: bool,
     tick: str | None,
     echo: Callable[[str], None],
+    tactile: str | None = None,
+    tactile_calibration: Path | None = None,
 ) -> int:
     """Exit code: 0 every stage done, 1 a stage stopped (or Ctrl-C), 2 bad input."""
     from costream_runtime.franka.run import (
@@ -27,7 +29,14 @@ def run_on_robot(
     )
 
     opts = RobotOptions(
-        host=host, inner_loop=inner_loop, realtime=realtime, out_dir=out, verbose=verbose, tick=tick
+        host=host,
+        inner_loop=inner_loop,
+        realtime=realtime,
+        out_dir=out,
+        verbose=verbose,
+        tick=tick,
+        tactile=tactile,
+        tactile_calibration=tactile_calibration,
     )
     try:
         check_robot_options(plan, opts)

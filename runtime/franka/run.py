@@ -10,6 +10,12 @@ robot's command success rate are logged in the summary's ``timing``.
 On hardware without a perception source, the ``reground`` recovery degrades to
 back-off-retry on the current anchor (the executor's behaviour when re-observation returns
 nothing), with a warning.
+
+With ``--tactile SOURCE --tactile-calibration FILE`` a GelSight Mini (or a recording of one)
+is tracked in its own process (:mod:`costream_runtime.franka.tactile`), started before the
+robot is connected; the stages that hold a part and ask for a tactile residual (or watch
+slip / lost track) get it, with the reference taken when the grasp closes. Without it those
+stages run without a residual and a warning says so.
 """
 
 from __future__ import annotations
@@ -43,6 +49,9 @@ class RobotOptions:
     verbose: bool = True
     gripper: bool = True
     tick: str | None = None
+    #: a GelSight source (device index, /dev/videoN or a video file) and its calibration
+    tactile: str | None = None
+    tactile_calibration: Path | None = None
 
 
 def robot_settings(plan: Plan) -> dict[str, Any]:
@@ -98,8 +107,46 @@ def check_robot_options(plan: Plan, opts: RobotOptions) -> dict[str, Any]:
         import pylibfranka  # noqa: F401
     except ImportError:
         raise RobotRunError("--robot needs pylibfranka: pip install 'costream[franka]'") from None
+    check_tactile_options(opts)
     opts.inner_loop = loop
     return settings
+
+
+def check_tactile_options(opts: RobotOptions) -> None:
+    """``--tactile`` / ``--tactile-calibration``: both or neither, an existing source, a
+    calibration that loads, OpenCV installed (RobotRunError naming the option)."""
+    if opts.tactile is None:
+        if opts.tactile_calibration is not None:
+            raise RobotRunError(
+                "--tactile-calibration is given without --tactile SOURCE (a GelSight device "
+                "index, /dev/videoN or a video file)"
+            )
+        return
+    from costream_runtime.franka.tactile import check_tactile_source
+
+    try:
+        check_tactile_source(opts.tactile, opts.tactile_calibration)
+    except ValueError as e:
+        raise RobotRunError(str(e)) from None
+    try:
+        import cv2  # noqa: F401
+    except ImportError:
+        raise RobotRunError("--tactile needs OpenCV: pip install 'costream[gelsight]'") from None
+
+
+def tactile_stages(plan: Plan) -> list[str]:
+    """The stages that would use a tactile residual (the executor's rule: they hold a
+    part and own residual axes or watch slip / lost track)."""
+    return [
+        st.name
+        for st in plan.stages
+        if st.held_object is not None
+        and st.gripper.command != "close"
+        and (
+            bool(st.composition.owned.residual)
+            or bool(st.guards.failure_types() & {"slip", "lost_track"})
+        )
+    ]
 
 
 def _stiffest(plan: Plan) -> np.ndarray:
@@ -164,9 +211,43 @@ def run_plan_robot(
             "warning: no perception source on the robot: `reground` recoveries back off and "
             "retry on the current anchor"
         )
-    backend = FrankaBackend(
-        opts.host, opts.inner_loop, settings, realtime=opts.realtime, gripper=opts.gripper
-    )
+    wanting = tactile_stages(plan)
+    tactile = None
+    if opts.tactile is None and wanting:
+        echo(
+            f"warning: no --tactile source: {len(wanting)} stage(s) ask for a tactile "
+            f"residual or slip / lost-track guards ({', '.join(wanting)}); they run without "
+            "a residual, and those guards cannot fire"
+        )
+    hold: dict[str, Any] = {}
+    if opts.tactile is not None:  # started before the robot is touched: a bad source exits 2
+        from costream_runtime.franka.tactile import HardwareTactileResidual, TactileProcessError
+
+        def width_now() -> float:  # the hand's measured opening (the command without one)
+            b, e = hold.get("backend"), hold.get("executor")
+            if b is not None and b.hand is not None:
+                return float(b.hand.width_m)
+            return float(e.gripper["width_m"]) if e is not None else 0.0
+
+        try:
+            assert opts.tactile_calibration is not None
+            tactile = HardwareTactileResidual(opts.tactile, opts.tactile_calibration, width_now)
+        except TactileProcessError as e:
+            raise RobotRunError(str(e)) from None
+        if opts.verbose:
+            echo(
+                f"tactile: {opts.tactile} at {tactile.fps:g} fps, tracked in process "
+                f"{tactile.pid} (background learned)"
+            )
+    try:
+        backend = FrankaBackend(
+            opts.host, opts.inner_loop, settings, realtime=opts.realtime, gripper=opts.gripper
+        )
+    except BaseException:
+        if tactile is not None:
+            tactile.close()
+        raise
+    hold["backend"] = backend
     interrupted = False
     result = None
     ex = None
@@ -186,7 +267,17 @@ def run_plan_robot(
             raise RuntimeError(f"the arm did not reach the plan's start ({dq:.4f} rad away)")
         rec = Recorder()
         hooks = _RobotHooks(echo, opts.verbose)
-        ex = Executor(plan, backend, model, rec, hooks=hooks, perception=perception, tick=opts.tick)
+        ex = Executor(
+            plan,
+            backend,
+            model,
+            rec,
+            reactive=tactile,
+            hooks=hooks,
+            perception=perception,
+            tick=opts.tick,
+        )
+        hold["executor"] = ex
         if opts.verbose:
             echo(
                 f"running {len(plan.stages)} stages on the robot at {opts.host} "
@@ -206,6 +297,8 @@ def run_plan_robot(
         gc.enable()
         gc.unfreeze()
         backend.close()
+        if tactile is not None:
+            tactile.close()
     stats = backend.loop_stats()
     stages = [] if result is None else result.stages
     completed = bool(result and result.completed)
@@ -225,8 +318,13 @@ def run_plan_robot(
             for g, ok, t in (backend.hand.calls if backend.hand else [])
         ],
         "cartesian_impedance": getattr(backend, "cartesian_impedance", None),
+        "tactile": None
+        if tactile is None
+        else {"source": opts.tactile, "unavailable": tactile.unavailable or None},
     }
     timing = {"wall_s": round(wall, 3), "control_tick": ex.tick_used if ex else None, **stats}
+    if tactile is not None:
+        timing |= tactile.stats()
     if opts.out_dir is not None and ex is not None and result is not None:
         ex.rec.write(
             Path(opts.out_dir), [e.as_dict() for e in result.events], summary | {"timing": timing}
@@ -243,6 +341,20 @@ def run_plan_robot(
             f"max {stats['period_max_ms']:.3f} ms over {stats['ticks']} ticks; command "
             f"success rate >= {stats.get('command_success_rate_min', float('nan')):.3f}"
         )
+    if tactile is not None:
+        t = tactile.stats()
+        age = (
+            f", age when read median {t['tactile_age_median_ms']:.1f} ms, max "
+            f"{t['tactile_age_max_ms']:.1f} ms"
+            if "tactile_age_median_ms" in t
+            else ""
+        )
+        echo(
+            f"  tactile: {t['tactile_frames']} frames tracked, {t['tactile_estimates']} "
+            f"estimates read by the loop{age}"
+        )
+        if tactile.unavailable:
+            echo(f"  note: tactile residual off: {tactile.unavailable}")
     for f in backend.faults:
         echo(f"  robot error: {f}")
     if opts.out_dir is not None:

@@ -154,9 +154,7 @@ def _child(shm_name: str, source: str, cal_path: str) -> int:  # pragma: no cove
         out.write(json.dumps(msg) + "\n")
         out.flush()
 
-    # the control loop may run under SCHED_FIFO: the tracker must never preempt it
-    with contextlib.suppress(AttributeError, OSError, PermissionError):
-        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    _normal_scheduling()  # (already so when started by HardwareTactileResidual)
     shm = shared_memory.SharedMemory(name=shm_name)
     with contextlib.suppress(Exception):  # the parent owns the block (Python < 3.13 would
         from multiprocessing import resource_tracker  # unlink it when this process ends)
@@ -254,6 +252,14 @@ def _child(shm_name: str, source: str, cal_path: str) -> int:  # pragma: no cove
 
 
 # ---- the parent side --------------------------------------------------------------------
+def _normal_scheduling() -> None:
+    """In the forked child before it runs Python: the control loop may run under
+    SCHED_FIFO (libfranka's real-time mode, ``chrt`` in the tests), which a child inherits;
+    the tracker takes the normal policy so that it can never preempt the loop."""
+    with contextlib.suppress(AttributeError, OSError):
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+
+
 class HardwareTactileResidual:
     """The executor's tactile residual fed by the tactile process (see the module text).
 
@@ -314,8 +320,10 @@ class HardwareTactileResidual:
             stdout=subprocess.PIPE,
             text=True,
             bufsize=1,
+            preexec_fn=_normal_scheduling,  # from its first instruction, not after imports
         )
         self._ready = threading.Event()
+        self._closing = False
         self._reader = threading.Thread(target=self._read_notes, daemon=True)
         self._reader.start()
         t_end = time.monotonic() + ready_timeout_s
@@ -350,7 +358,7 @@ class HardwareTactileResidual:
                 self.ended = str(msg[1])
             elif msg[0] == "error":
                 self.error = self.error or str(msg[1])
-        if self.T_tcp_s is not None and not self.unavailable:
+        if self.T_tcp_s is not None and not self.unavailable and not self._closing:
             self.unavailable = "the tactile process has stopped: " + (
                 self.error or self.ended or "no reason given"
             )
@@ -451,7 +459,9 @@ class HardwareTactileResidual:
         return out
 
     def close(self) -> None:
-        """Stop the process (asked, then killed after 3 s) and free the shared block."""
+        """Stop the process (asked, then killed after 3 s) and free the shared block (its
+        last figures stay readable)."""
+        self._closing = True
         if self._proc.poll() is None:
             try:
                 self._proc.stdin.write("null\n")
@@ -468,7 +478,7 @@ class HardwareTactileResidual:
             with contextlib.suppress(OSError):
                 f.close()
         with contextlib.suppress(Exception):
-            self._buf = np.zeros(_N)  # drop the view before the block goes
+            self._buf = self._buf.copy()  # drop the view before the block goes
             self._shm.close()
             self._shm.unlink()
 

@@ -4,6 +4,7 @@ record what was streamed; prints the run's summary as one JSON line at the end.
     python tests/franka/_driver.py PLAN --loop position|torque --out DIR
         [--stall-at T --stall-ms MS]   stall the client once, T s into the run (robot time)
         [--interrupt-at T]             raise KeyboardInterrupt T s into the run (Ctrl-C)
+        [--tactile SOURCE --tactile-calibration FILE]   the GelSight process beside the loop
 
 The streamed commands (after the backend's limits: the pose or the torques actually sent,
 with the robot time of the state they answer) go to DIR/stream.npz.
@@ -27,6 +28,8 @@ def main() -> int:
     ap.add_argument("--stall-at", type=float, default=None)
     ap.add_argument("--stall-ms", type=float, default=0.0)
     ap.add_argument("--interrupt-at", type=float, default=None)
+    ap.add_argument("--tactile", default=None)
+    ap.add_argument("--tactile-calibration", type=Path, default=None)
     a = ap.parse_args()
 
     from costream_compiler.plan import load_verified_plan
@@ -58,7 +61,14 @@ def main() -> int:
 
         backend.apply = recording_apply
 
-    opts = RobotOptions(host="127.0.0.1", inner_loop=a.loop, realtime="ignore", out_dir=a.out)
+    opts = RobotOptions(
+        host="127.0.0.1",
+        inner_loop=a.loop,
+        realtime="ignore",
+        out_dir=a.out,
+        tactile=a.tactile,
+        tactile_calibration=a.tactile_calibration,
+    )
     summary = run_plan_robot(plan, opts, echo=print, backend_hook=hook)
     a.out.mkdir(parents=True, exist_ok=True)
     np.savez(a.out / "stream.npz", t_s=np.asarray(t_s), cmd=np.asarray(sent))

@@ -300,6 +300,7 @@ class HardwareTactileResidual:
         self.ages_s: list[float] = []  # each received estimate's age when the loop took it
         self.stream_t_s: list[float] = []  # and its frame's time in the stream
         self._pending: SlipEstimate | None = None
+        self._T_s_tcp = _IDENTITY
         self._epoch = 0
         self._seen = 0.0
         self._ref_answer: dict[int, str] = {}
@@ -382,6 +383,7 @@ class HardwareTactileResidual:
             return False
         self.unavailable = ""
         self.T_tcp_s = T_tcp_pad(self.width_m(), self.cal)
+        self._T_s_tcp = self.T_tcp_s.inverse()
         self.grasp_note = (
             "hardware: the reference is the observed frame when the grasp closed (no "
             "prediction of the nominal in-hand pose): slip is tracked from the grasp; pad at "
@@ -416,9 +418,8 @@ class HardwareTactileResidual:
             return False  # an estimate against an older reference
         age = self.clock() - c[_T_CAP]
         D = SE3._fast(c[_R].reshape(3, 3).copy(), c[_P].copy())
-        T = self.T_tcp_s
         ok = bool(c[_OK])
-        residual = T @ D.inverse() @ T.inverse() if ok else _IDENTITY
+        residual = self.T_tcp_s @ D.inverse() @ self._T_s_tcp if ok else _IDENTITY
         # the capture time on the loop's clock: the staleness rule sees the real age
         self._pending = SlipEstimate(
             t_s - max(age, 0.0), D, residual, ok, bool(c[_LOST]), _IDENTITY

@@ -139,6 +139,11 @@ def test_the_process_tracks_a_slip_video_and_the_loop_reads_it_at_25_hz(slip_vid
         expect = T_tcp_s @ e.D.inverse() @ T_tcp_s.inverse()
         assert np.allclose(e.residual_tcp.matrix(), expect.matrix(), atol=1e-12)
     assert max(abs(e.D.translation[0]) for _, e in got) > 0.8e-3  # the slide was seen
+    err = max(np.linalg.norm(e.D.translation - [slide_at(round(ts * FPS) - N_BG)
+                                                - slide_at(i_ref), 0, 0])
+              for (_, e), ts in zip(got, stream, strict=True))  # fmt: skip
+    print(f"\n{n} estimates in 3.2 s, age when read median {np.median(age) * 1e3:.1f} ms, max "
+          f"{age.max() * 1e3:.1f} ms, largest slide error {err * 1e3:.3f} mm")  # fmt: skip
     # the loop's side never waits: a counter read per tick, a 21-float copy on a new one
     # (a non-real-time, loaded machine may preempt any call: the tail bounds are loose)
     assert_never_waits(cost)

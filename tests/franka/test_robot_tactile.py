@@ -162,8 +162,8 @@ def test_the_tactile_process_runs_beside_the_loop_without_disturbing_it(
         f"time, age median {np.median(age) * 1e3:.0f} ms, max {age.max() * 1e3:.0f} ms"
     )
     # the loop period is not disturbed beyond this shared machine's run-to-run spread
-    # (measured here: medians 1.014-1.044 ms without the process, 1.023-1.057 ms with it;
-    # lost-cycle ticks 26-72 without, 27-54 with)
+    # (five pairs measured here: medians 1.014-1.044 ms without the process, 1.007-1.057
+    # ms with it; lost-command ticks 5-72 without, 12-54 with)
     assert abs(t1["period_median_ms"] - t0["period_median_ms"]) < 0.1
     assert t1["period_p99_ms"] < max(1.5 * t0["period_p99_ms"], t0["period_p99_ms"] + 0.3)
-    assert t1["lost_cycle_ticks"] <= 0.05 * t1["ticks"]
+    assert t1["lost_cycle_ticks"] <= 0.05 * tac["timing"]["ticks"]

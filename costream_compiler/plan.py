@@ -49,8 +49,15 @@ def calibration_problems(plan: Plan) -> list[str]:
             shown = ", ".join(f"{x:g}" for x in sorted(levels))
             out.append(f"{path} = {v:.6g} is not a calibrated {what} (levels: {shown})")
 
-    def equal(path: str, v: float, want: float) -> None:
-        if not _close(v, want):
+    def equal(path: str, v: float | None, want: float | None) -> None:
+        if v is None or want is None:  # an optional figure: both absent, or a mismatch
+            if v is not want:
+                got = "absent" if v is None else f"{v:.6g}"
+                out.append(
+                    f"{path} = {got}; the calibration gives "
+                    f"{'none' if want is None else f'{want:.6g}'}"
+                )
+        elif not _close(v, want):
             out.append(f"{path} = {v:.6g}; the calibration gives {want:.6g}")
 
     k_t, k_r = (

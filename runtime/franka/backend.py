@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from costream_runtime.backend import Command, RobotState
-from costream_runtime.franka.limits import CartesianRateLimiter, TorqueRateLimiter
+from costream_runtime.franka.limits import DELTA_T, CartesianRateLimiter, TorqueRateLimiter
 from costream_runtime.robot_model import RobotModel
 
 INNER_LOOPS = ("position", "torque")
@@ -132,6 +132,7 @@ class FrankaBackend:
         self.stopped = False  # the motion ended (fault without recovery, or finished)
         self._lf_state: Any = self.robot.read_once()
         self._t0: float | None = None
+        self._t_pose_sent = 0.0  # robot time of the state the last pose answered
         self._t = 0.0
         self._state: RobotState | None = None
         self._T_tcp_EE = np.eye(4)
@@ -310,19 +311,26 @@ class FrankaBackend:
         st = self._lf_state
         lim = self._pose_limiter
         T_c = _mat_colmajor(st.O_T_EE_c)
+        # the robot's clock skipped a cycle (our answer came late: it extrapolated the last
+        # command), or its record of the last command is not ours
+        skipped = self._t - self._t_pose_sent > 1.5 * DELTA_T
         if lim is None:
             lim = self._pose_limiter = CartesianRateLimiter(T_c, self.settings.get("stream_limits"))
-        elif float(np.abs(T_c - lim.T).max()) > LOST_POSE_TOLERANCE:
+        elif skipped or float(np.abs(T_c - lim.T).max()) > LOST_POSE_TOLERANCE:
             # the robot holds another last command than ours: commands were lost and it
             # extrapolated; continue from its record (as libfranka's control loop always
             # does). Not every tick: the record is float32 on the wire (FCI protocol 10)
-            # and its rounding would enter the command's third difference.
+            # and its rounding would enter the command's third difference. The pose
+            # test alone missed a lost cycle of a nearly still arm (its extrapolation
+            # moved < 1 um), whose acceleration the robot then differenced to a jerk
+            # (franka-sim: cartesian_motion_generator_acceleration_discontinuity).
             self.lost_cycles += 1
             lim.follow(
                 T_c,
                 np.asarray(st.O_dP_EE_c, dtype=float),
                 np.asarray(st.O_ddP_EE_c, dtype=float),
             )
+        self._t_pose_sent = self._t
         cmd = self.plf.CartesianPose(_colmajor(lim(T_EE)))
         if finished:
             cmd.motion_finished = True

@@ -22,10 +22,12 @@ import numpy as np
 
 from costream_compiler import controller_compiler as cc
 from costream_compiler.errors import Diagnostic, InputError
+from costream_compiler.feasibility import support
 from costream_compiler.frames import FrameResolver
 from costream_compiler.profiles import Calibration, ControllerProfile, GuardProfile
 from costream_compiler.schema.stage import StageBase
 from costream_plan.se3 import SE3
+from costream_runtime.gripper import CLOSING_AXIS_TCP  # a Franka Hand fact, numpy only
 
 
 @dataclass
@@ -81,10 +83,6 @@ def _turn_symmetry_deg(ref: str, res: FrameResolver) -> float | None:
     return sym if sym is not None and sym < 360.0 else None
 
 
-#: the hand's closing axis in the TCP frame (the Franka Hand's fingers move along its y)
-_CLOSING_AXIS_TCP = np.array([0.0, 1.0, 0.0])
-
-
 def _lateral_search(
     stage: StageBase,
     res: FrameResolver,
@@ -120,13 +118,11 @@ def _lateral_search(
             where, code="search", choices=["back_off_retry", "reground", "safe_stop"],
         ))  # fmt: skip
     R_I_tcp = goal_tool.rotation @ T_tool_tcp.rotation
-    c = R_I_tcp @ _CLOSING_AXIS_TCP
+    c = R_I_tcp @ CLOSING_AXIS_TCP
     if float(np.hypot(c[0], c[1])) < 0.5:  # closing along the insertion axis: no preference
         a = np.array([1.0, 0.0, 0.0])
     else:
         a = np.array([-c[1], c[0], 0.0]) / float(np.hypot(c[0], c[1]))
-    from costream_compiler.feasibility import support
-
     R_I_obj = R_I_tcp @ held.T_obj_tcp.rotation.T
     half_part = support(res.objects[held.object_id].geometry, R_I_obj, a)
     if aff.type == "bore":

@@ -184,20 +184,27 @@ class FrankaHand:
     def close(self) -> None:
         if self._proc.poll() is None:
             self.wait_idle(5.0)
-            try:
-                self._proc.stdin.write("null\n")
-                self._proc.stdin.flush()
-            except (BrokenPipeError, OSError, ValueError):
-                pass
-            try:
-                self._proc.wait(timeout=5.0)
-            except subprocess.TimeoutExpired:
-                self._proc.kill()
-                self._proc.wait(timeout=2.0)
-        self._reader.join(timeout=2.0)
-        for f in (self._proc.stdin, self._proc.stdout):
-            with contextlib.suppress(OSError):
-                f.close()
+        stop_child(self._proc, self._reader, 5.0)
+
+
+def stop_child(proc: subprocess.Popen, reader: threading.Thread, wait_s: float) -> None:
+    """Stop a line-protocol child process: ask (``null``), wait ``wait_s``, then kill;
+    join its reader thread and close its pipes."""
+    if proc.poll() is None:
+        try:
+            proc.stdin.write("null\n")
+            proc.stdin.flush()
+        except (BrokenPipeError, OSError, ValueError):
+            pass
+        try:
+            proc.wait(timeout=wait_s)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(timeout=2.0)
+    reader.join(timeout=2.0)
+    for f in (proc.stdin, proc.stdout):
+        with contextlib.suppress(OSError):
+            f.close()
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -57,6 +57,7 @@ from typing import Any
 import numpy as np
 
 from costream_plan.se3 import SE3
+from costream_runtime.franka.gripper import stop_child
 from costream_runtime.reactive import TACTILE_RATE_HZ, SlipEstimate
 
 __all__ = ["HardwareTactileResidual", "T_tcp_pad", "TactileProcessError", "check_tactile_source"]
@@ -463,21 +464,7 @@ class HardwareTactileResidual:
         """Stop the process (asked, then killed after 3 s) and free the shared block (its
         last figures stay readable)."""
         self._closing = True
-        if self._proc.poll() is None:
-            try:
-                self._proc.stdin.write("null\n")
-                self._proc.stdin.flush()
-            except (BrokenPipeError, OSError, ValueError):
-                pass
-            try:
-                self._proc.wait(timeout=3.0)
-            except subprocess.TimeoutExpired:
-                self._proc.kill()
-                self._proc.wait(timeout=2.0)
-        self._reader.join(timeout=2.0)
-        for f in (self._proc.stdin, self._proc.stdout):
-            with contextlib.suppress(OSError):
-                f.close()
+        stop_child(self._proc, self._reader, 3.0)
         with contextlib.suppress(Exception):
             self._buf = self._buf.copy()  # drop the view before the block goes
             self._shm.close()

@@ -38,7 +38,7 @@
       <geom contype="2" conaffinity="1" condim="3" friction="0.5 0.005 0.0001" rgba="0.92 0.92 0.95 1"/>
       <default class="panda_pad">
         <geom friction="1.0 0.005 0.0001" condim="4" priority="1" solref="0.002 1"
-              solimp="0.9 0.95 0.001 0.5 2" rgba="0.15 0.15 0.15 1"/>
+              solimp="0.99 0.999 0.0001 0.5 2" rgba="0.15 0.15 0.15 1"/>
       </default>
       <default class="panda_finger">
         <joint armature="0.05" damping="2" range="0 0.04" type="slide" axis="0 1 0"/>

@@ -23,12 +23,9 @@ about 0.4 m, aimed at ``camera_focus_W``) and one body per scene object:
   excluded, everything else touches it by friction like any object geom.
 
 Contacts (DESIGN §5): every object geom and the floor get ``solref = (0.002, 1)`` and
-``solimp = (0.99, 0.999, 0.0001, 0.5, 2)``, so a 0.5 mm diametral clearance is resolved
-(µm penetration). Object geoms have priority 0 and condim 3: pad contacts take the pads'
-friction (1.0), condim 4 and their softer impedance :data:`PAD_SOLIMP` (set in the robot
-file), as an elastomer gel is: the rigid setting made a box squeezed flat between the two
-pads blow up (a 10 mm square peg: MuJoCo's bad-acceleration reset or 50-800 N spikes in 6
-of 6 grasps of randomised worlds; 0 of 6 with :data:`PAD_SOLIMP`).
+``solimp = (0.99, 0.999, 0.0001, 0.5, 2)`` — the fingertip pads carry the same in the robot
+file — so a 0.5 mm diametral clearance is resolved (µm penetration). Object geoms have
+priority 0 and condim 3: pad contacts take the pads' friction (1.0) and condim 4.
 
 World options (DESIGN §5): dt = 1 ms, Newton solver, elliptic cone, impratio 10,
 50 iterations, tolerance 1e-8, ``implicitfast``; multi-CCD (multi-contact) stays enabled.
@@ -51,10 +48,6 @@ from costream_runtime.sim.cavities import BoxPiece, Region, bore_pieces, slot_pi
 
 TIGHT_SOLREF: tuple[float, float] = (0.002, 1.0)
 TIGHT_SOLIMP: tuple[float, float, float, float, float] = (0.99, 0.999, 0.0001, 0.5, 2.0)
-#: the finger pads' contact impedance (``panda_pad`` in ``assets/franka_panda.xml``): softer
-#: than :data:`TIGHT_SOLIMP` (impedance 0.9-0.95 over 1 mm instead of 0.99-0.999 over 0.1
-#: mm), the compliance of a gel pad; the solref time constant stays at TIGHT_SOLREF's 2 ms
-PAD_SOLIMP: tuple[float, float, float, float, float] = (0.9, 0.95, 0.001, 0.5, 2.0)
 OBJECT_FRICTION: tuple[float, float, float] = (0.3, 0.005, 0.0001)
 FLOOR_FRICTION: tuple[float, float, float] = (0.8, 0.005, 0.0001)
 CAVITY_TYPES: tuple[str, ...] = ("bore", "slot")

@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 from costream_runtime.sim.world_builder import (
-    PAD_SOLIMP,
     TIGHT_SOLIMP,
     TIGHT_SOLREF,
     SceneError,
@@ -127,12 +126,11 @@ def test_world_options_contacts_and_ids():
     assert opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     assert not opt.disableflags & mujoco.mjtDisableBit.mjDSBL_MULTICCD
     tight = [*info.object_geom_ids["fixture"], *info.object_geom_ids["peg"], info.floor_geom_id]
+    tight += list(info.robot.pad_geom_ids)
     for g in tight:
         np.testing.assert_allclose(model.geom_solref[g], TIGHT_SOLREF)
         np.testing.assert_allclose(model.geom_solimp[g], TIGHT_SOLIMP)
-    for g in info.robot.pad_geom_ids:  # the gel pads: the same time constant, softer
-        np.testing.assert_allclose(model.geom_solref[g], TIGHT_SOLREF)
-        np.testing.assert_allclose(model.geom_solimp[g], PAD_SOLIMP)
+    for g in info.robot.pad_geom_ids:
         assert model.geom_priority[g] == 1 and model.geom_condim[g] == 4
         np.testing.assert_allclose(model.geom_friction[g], [1.0, 0.005, 0.0001])
     assert len(info.object_geom_ids["fixture"]) >= 16 + 1

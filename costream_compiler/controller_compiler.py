@@ -119,10 +119,14 @@ def compile_guards(
     cal: Calibration,
     depth_m: float | None,
     force_target: list[float] | None = None,
+    held_width_m: float | None = None,
 ) -> dict:
     """Guards with numeric thresholds. ``depth_m``: progress needed for ``depth_reached``;
     ``force_target``: the controller's force target (6,), whose progress-axis (z) value is
-    what ``force_reached`` waits for (the calibration's medium force when it has none)."""
+    what ``force_reached`` waits for (the calibration's medium force when it has none);
+    ``held_width_m``: how wide the part the hand holds is across its fingers (None:
+    unknown) — ``released`` then also waits for the fingers to open the calibration's
+    ``preshape_clearance_m`` past it (a 56 mm cup is held wider than half the opening)."""
     target_z = abs(force_target[2]) if force_target else 0.0
     success = []
     for s in stage.guards.success:
@@ -135,9 +139,12 @@ def compile_guards(
         elif s == "object_in_gripper":
             g["min_width_m"] = cal.gripper["holding_min_width_m"]
         elif s == "released":
-            g["min_width_m"] = (
-                cal.gripper["open_width_m"] * cal.success_tolerance["released_width_fraction"]
-            )
+            open_w = float(cal.gripper["open_width_m"])
+            w = open_w * cal.success_tolerance["released_width_fraction"]
+            if held_width_m is not None:  # clear of the part, short of the full opening
+                clear = float(cal.gripper.get("preshape_clearance_m") or 0.005)
+                w = max(w, min(held_width_m + clear, 0.95 * open_w))
+            g["min_width_m"] = round(w, 6)
         elif s == "force_reached":
             g["force_n"] = target_z if target_z > 0.0 else cal.force_target_n["medium"]
             g["fraction"] = cal.success_tolerance["force_fraction"]

@@ -22,7 +22,7 @@ import numpy as np
 
 from costream_compiler import controller_compiler as cc
 from costream_compiler.errors import Diagnostic, InputError
-from costream_compiler.feasibility import support
+from costream_compiler.feasibility import chord, support
 from costream_compiler.frames import FrameResolver
 from costream_compiler.profiles import Calibration, ControllerProfile, GuardProfile
 from costream_compiler.schema.stage import StageBase
@@ -35,6 +35,16 @@ class HeldObject:
     object_id: str
     grasp: str
     T_obj_tcp: SE3  # grasp frame: TCP pose in the object frame
+
+
+def _held_width_m(res: Any, held: HeldObject | None) -> float | None:
+    """How wide the held part is between the fingers (its chord along the closing axis
+    through the grasp frame); None with nothing held or for a mesh part."""
+    obj = res.objects.get(held.object_id) if held is not None else None
+    if obj is None or obj.geometry.type == "mesh":
+        return None
+    T = held.T_obj_tcp
+    return chord(obj.geometry, T.translation, T.rotation[:, 1]) or None
 
 
 @dataclass
@@ -225,8 +235,11 @@ def _motion(
     res: FrameResolver,
     locate,
     task_dir,
+    contact_speed_mps: float | None = None,
 ):  # type: ignore[no-untyped-def]
-    """The tool's nominal motion in I and its nominal goal (where the next stage starts)."""
+    """The tool's nominal motion in I and its nominal goal (where the next stage starts).
+    ``contact_speed_mps``: the fastest a guarded descent may meet its contact (the
+    calibration's figure for the stage's force limit; None: the template's default)."""
     from costream_compiler.motion import templates as mt
 
     p = stage.execution.params
@@ -250,7 +263,8 @@ def _motion(
             if p.overshoot_m is not None
             else (0.0 if stage.kind == "grasp" else cal.overshoot_m)
         )  # type: ignore[attr-defined]
-        m = mt.guarded_descent(T_I_tool_start, goal, lim, overshoot_m=over)
+        kw = {} if contact_speed_mps is None else {"max_contact_speed_mps": contact_speed_mps}
+        m = mt.guarded_descent(T_I_tool_start, goal, lim, overshoot_m=over, **kw)
     elif name == "insertion":
         depth = p.depth_m or 0.0
         goal = SE3.from_translation([0.0, 0.0, depth])
@@ -401,7 +415,10 @@ def compile_stage(
     T_W_I, grounding = _ground(stage, res, ctx, T_W_tool, locate)
     T_I_tool_start = T_W_I.inverse() @ T_W_tool
     try:
-        motion_tool, goal_tool = _motion(stage, T_I_tool_start, T_W_I, cal, res, locate, task_dir)
+        v_contact = (cal.contact_speed_mps or {}).get(guard.force_limit)
+        motion_tool, goal_tool = _motion(
+            stage, T_I_tool_start, T_W_I, cal, res, locate, task_dir, v_contact
+        )
     except ValueError as e:  # a template refused its geometry (e.g. descent off its axis)
         raise InputError(
             Diagnostic(
@@ -456,7 +473,9 @@ def compile_stage(
         },
         "controller": (controller := cc.compile_controller(stage, ctrl, cal)),
         "bounds": bounds,
-        "guards": cc.compile_guards(stage, bounds, cal, depth, controller["force_target"]),
+        "guards": cc.compile_guards(
+            stage, bounds, cal, depth, controller["force_target"], _held_width_m(res, ctx.held)
+        ),
         "recovery": cc.compile_recovery(
             stage,
             guard,

@@ -263,7 +263,7 @@ def _pose_check(
         m["play_m"] = [round(float(p), 6) for p in play_m]
     if excess > tol.lateral_m:
         allowed = f"{tol.lateral_m * 1e3:.2f} mm" + (
-            f" + the cavity's play {play_m[0] * 1e3:.2f} / {play_m[1] * 1e3:.2f} mm"
+            f" + the target's play {play_m[0] * 1e3:.2f} / {play_m[1] * 1e3:.2f} mm"
             if any(play_m)
             else ""
         )

@@ -380,7 +380,8 @@ def _check_placement(scene: Any, loc: Locate) -> list[Diagnostic]:
     for i, o in objs:
         T = o.pose.to_se3()
         s = support(o.geometry, T.rotation, np.array([0.0, 0.0, 1.0]))
-        if s is not None and T.translation[2] - s < -(OVERLAP_TOL_M + _pose_slack_m(o, s)):
+        # a tilt error lowers the far edge of a wide part: its lever is the part's extent
+        if s is not None and T.translation[2] - s < -(OVERLAP_TOL_M + _pose_slack_m(o, _extent(o))):
             out.append(
                 _diag(
                     f"object '{o.id}' reaches {(s - T.translation[2]) * 1000:.1f} mm below "

@@ -284,3 +284,28 @@ def test_a_mesh_travels_inside_the_plan(drill_dir: Path, tmp_path: Path) -> None
     model, _ = build_world(plan["scene"], base_dir=tmp_path / "nowhere")
     assert model.nmesh == 1 and model.mesh_vertnum[0] == 8
     assert runner.invoke(app, ["verify", str(out)]).exit_code == 0
+
+
+def test_a_wide_flat_part_perceived_tilted_within_its_noise_is_not_in_the_table(
+    tmp_path: Path,
+) -> None:
+    """A 200 mm plate with 1 deg of stated tilt noise, perceived tilted 2.2 deg and 1.8 mm
+    low (a randomised trial's perception): its rim dips 8.8 mm below the table, which the
+    tilt noise explains over the plate's radius (the lever is the part's extent, not its
+    half thickness); tilted 10 deg it is refused."""
+    import shutil
+
+    from costream_compiler.compiler import compile_task
+    from tests.conftest import EXAMPLES
+
+    d = tmp_path / "cup"
+    shutil.copytree(EXAMPLES / "cup_to_plate", d)
+    plate = "pose: {pos: [0.5, 0.15, 0.006], quat_wxyz: [1, 0, 0, 0]}"
+    edit(d / "scene.yaml", plate, "pose: {pos: [0.5, 0.15, 0.0042], rpy_deg: [2.2, 0, 0]}")
+    compile_task(d / "task.yaml")
+    edit(
+        d / "scene.yaml",
+        "pose: {pos: [0.5, 0.15, 0.0042], rpy_deg: [2.2, 0, 0]}",
+        "pose: {pos: [0.5, 0.15, 0.006], rpy_deg: [10, 0, 0]}",
+    )
+    compile_expect_error(d / "task.yaml", "'plate' reaches", "below the table top")

@@ -289,8 +289,8 @@ def test_a_mesh_travels_inside_the_plan(drill_dir: Path, tmp_path: Path) -> None
 def test_a_wide_flat_part_perceived_tilted_within_its_noise_is_not_in_the_table(
     tmp_path: Path,
 ) -> None:
-    """A 200 mm plate with 1 deg of stated tilt noise, perceived tilted 2.2 deg and 1.8 mm
-    low (a randomised trial's perception): its rim dips 8.8 mm below the table, which the
+    """A 200 mm plate with 1 deg of stated tilt noise, perceived tilted 2.2 deg and 4.6 mm
+    low (as a randomised trial perceived it): its rim dips 8.4 mm below the table, which the
     tilt noise explains over the plate's radius (the lever is the part's extent, not its
     half thickness); tilted 10 deg it is refused."""
     import shutil
@@ -301,11 +301,11 @@ def test_a_wide_flat_part_perceived_tilted_within_its_noise_is_not_in_the_table(
     d = tmp_path / "cup"
     shutil.copytree(EXAMPLES / "cup_to_plate", d)
     plate = "pose: {pos: [0.5, 0.15, 0.006], quat_wxyz: [1, 0, 0, 0]}"
-    edit(d / "scene.yaml", plate, "pose: {pos: [0.5, 0.15, 0.0042], rpy_deg: [2.2, 0, 0]}")
+    edit(d / "scene.yaml", plate, "pose: {pos: [0.5, 0.15, 0.0014], rpy_deg: [2.2, 0, 0]}")
     compile_task(d / "task.yaml")
     edit(
         d / "scene.yaml",
-        "pose: {pos: [0.5, 0.15, 0.0042], rpy_deg: [2.2, 0, 0]}",
+        "pose: {pos: [0.5, 0.15, 0.0014], rpy_deg: [2.2, 0, 0]}",
         "pose: {pos: [0.5, 0.15, 0.006], rpy_deg: [10, 0, 0]}",
     )
     compile_expect_error(d / "task.yaml", "'plate' reaches", "below the table top")

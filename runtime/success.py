@@ -23,7 +23,10 @@ A press stage whose target is a spring-loaded button (a cap on a slide joint in 
 :mod:`costream_runtime.sim.world_builder`) is judged on the button itself: the cap must have
 travelled to within :data:`BUTTON_TRAVEL_FRACTION` of its full travel, be back out (released)
 at the end, and the true contact force on the cap must have stayed under the force limit of
-every stage it occurred in.
+every stage it occurred in. A button that states ``switch_at`` is a push-on / push-off switch
+(a lamp's): the judge counts how often its cap went past that travel and back out
+(re-armed below :data:`SWITCH_REARM_FRACTION` of it), and the press succeeds when the switch
+was switched exactly once (on, from its off start) and the cap let go.
 """
 
 from __future__ import annotations
@@ -42,6 +45,9 @@ from costream_runtime.sim.true_forces import TrueForceMeter
 
 BUTTON_TRAVEL_FRACTION = 0.95  # pressed: the cap went at least this far of its full travel
 BUTTON_RELEASED_FRACTION = 0.1  # released: at the end the cap is back within this fraction
+#: a push-on / push-off switch re-arms once its cap is back out past this fraction of its
+#: ``switch_at`` travel (the hysteresis of a real switch's latch)
+SWITCH_REARM_FRACTION = 0.5
 
 
 @dataclass(frozen=True)
@@ -107,6 +113,15 @@ class WorldRecord:
         self.max_travel_m = dict.fromkeys(self.buttons, -math.inf)
         #: per button: stage index -> peak |contact force| on the cap, N
         self.peak_force_n: dict[str, dict[int, float]] = {ref: {} for ref in self.buttons}
+        #: per button that is a push-on / push-off switch: its ``switch_at`` travel, m
+        self.switch_at_m: dict[str, float] = {}
+        for ref in self.buttons:
+            _, aff = _part(self.scene, ref)
+            if aff is not None and aff.get("switch_at") is not None:
+                self.switch_at_m[ref] = float(aff["switch_at"])
+        #: per switch: how many times it was switched (pushed past switch_at, then out)
+        self.switch_count: dict[str, int] = dict.fromkeys(self.switch_at_m, 0)
+        self._switch_armed: dict[str, bool] = dict.fromkeys(self.switch_at_m, True)
         #: the environment's contact force on each cap (the same meter as the robot's)
         self._caps = {
             ref: TrueForceMeter(m, self.data, np.asarray(b.geom_ids, dtype=int))
@@ -139,6 +154,13 @@ class WorldRecord:
         self.forces.sample(
             stage_index, self._held_geoms[stage_index], self._held_weight_n[stage_index]
         )
+        for ref, at in self.switch_at_m.items():
+            x = self.travel_m(ref)
+            if self._switch_armed[ref] and x >= at:
+                self.switch_count[ref] += 1
+                self._switch_armed[ref] = False
+            elif x <= SWITCH_REARM_FRACTION * at:
+                self._switch_armed[ref] = True
         for ref in self.buttons:
             self.max_travel_m[ref] = max(self.max_travel_m[ref], self.travel_m(ref))
             peaks = self.peak_force_n[ref]
@@ -162,8 +184,8 @@ def _button_check(plan: Plan, st: Stage, record: WorldRecord) -> dict:
     peaks = record.peak_force_n[ref]
     over = [i for i, f in peaks.items() if f > stages[i].bounds.force_n]
     at = max(peaks, key=peaks.get) if peaks else st.index
-    ok = travel >= BUTTON_TRAVEL_FRACTION * full and final <= BUTTON_RELEASED_FRACTION * full
-    return {
+    released = final <= BUTTON_RELEASED_FRACTION * full
+    out: dict[str, Any] = {
         "stage": st.name,
         "target": ref,
         "travel_m": round(max(travel, final), 6),
@@ -171,8 +193,16 @@ def _button_check(plan: Plan, st: Stage, record: WorldRecord) -> dict:
         "final_travel_m": round(final, 6),
         "peak_contact_force_n": round(peaks.get(at, 0.0), 3),
         "force_limit_n": stages[at].bounds.force_n,
-        "ok": bool(ok and not over),
     }
+    if ref in record.switch_at_m:
+        # a switch: what counts is that it was switched on, once, and let go
+        n = record.switch_count[ref]
+        out |= {"switch_at_m": record.switch_at_m[ref], "switched": n, "on": n % 2 == 1}
+        out["ok"] = bool(n == 1 and released and not over)
+        return out
+    ok = travel >= BUTTON_TRAVEL_FRACTION * full and released
+    out["ok"] = bool(ok and not over)
+    return out
 
 
 def _watched(scene: dict[str, Any], st: Stage) -> tuple[str, ...]:
@@ -369,7 +399,11 @@ def judge(
             checks.append(c)
             if not c["ok"]:
                 failed_stage = failed_stage or st.name
-                reasons.append(f"{st.name}: button not pressed and released within limits")
+                if "switched" in c and c["switched"] != 1:
+                    state = "on" if c["on"] else "off"
+                    reasons.append(f"{st.name}: switch switched {c['switched']} times ({state})")
+                else:
+                    reasons.append(f"{st.name}: button not pressed and released within limits")
             continue
         if not _watched(record.scene, st):
             continue

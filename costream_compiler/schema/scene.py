@@ -169,6 +169,13 @@ class Affordance(StrictModel):
     stiffness: Stiffness | None = Field(
         None, description="button: spring stiffness along the frame's z, N/m"
     )
+    switch_at: Size | None = Field(
+        None,
+        description=(
+            "button: a push-on / push-off switch (a lamp's): each push of the cap past this "
+            "travel (m, less than travel) and back out toggles it; off at the start"
+        ),
+    )
 
     @model_validator(mode="after")
     def _dims(self) -> "Affordance":
@@ -191,6 +198,17 @@ class Affordance(StrictModel):
                 raise ValueError(
                     "a spring-loaded button needs travel (m), stiffness (N/m) and diameter (m); "
                     f"missing {', '.join(need)}"
+                )
+        if self.switch_at is not None:
+            if self.travel is None:
+                raise ValueError(
+                    "switch_at describes the switch of a spring-loaded button (type button "
+                    "with travel, stiffness and diameter)"
+                )
+            if self.switch_at >= self.travel:
+                raise ValueError(
+                    f"switch_at ({self.switch_at:g} m) must be less than the button's travel "
+                    f"({self.travel:g} m): the cap could never reach it"
                 )
         return self
 

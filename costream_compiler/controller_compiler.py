@@ -221,10 +221,13 @@ def compile_composition(stage: StageBase, cal: Calibration) -> dict:
     }
 
 
-def compile_gripper(stage: StageBase, cal: Calibration) -> dict:
+def compile_gripper(stage: StageBase, cal: Calibration, grasp_force_n: float | None = None) -> dict:
+    """The stage's gripper command; a grasp closes with ``grasp_force_n`` when its Scene
+    Summary grasp states one, else with the calibration's grasp force."""
     g = cal.gripper
     if stage.gripper == "close":
-        return {"command": "close", "width_m": 0.0, "force_n": g["grasp_force_n"]}
+        force = g["grasp_force_n"] if grasp_force_n is None else float(grasp_force_n)
+        return {"command": "close", "width_m": 0.0, "force_n": force}
     if stage.gripper == "open":
         return {"command": "open", "width_m": g["open_width_m"], "force_n": g["release_force_n"]}
     return {"command": "keep"}

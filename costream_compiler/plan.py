@@ -16,7 +16,7 @@ from pathlib import Path
 
 from costream_plan.errors import PlanError
 from costream_plan.io import plan_json
-from costream_plan.model import AXES, Plan
+from costream_plan.model import AXES, Plan, Stage
 from costream_plan.safe_io import write_text_atomic
 
 _ROT = (False, False, False, True, True, True)
@@ -172,11 +172,12 @@ def calibration_problems(plan: Plan) -> list[str]:
                     "retry count",
                 )
         gr = s.gripper
+        stated = _stated_grasp_force(plan, s) if gr.command == "close" else None
         level(
             f"{p}.gripper.force_n",
             gr.force_n,
-            {g["grasp_force_n"], g["release_force_n"]},
-            "gripper force",
+            {g["grasp_force_n"], g["release_force_n"]} if stated is None else {stated},
+            "gripper force" if stated is None else "the scene grasp's stated force",
         )
     pg = plan.platform.gripper
     for key in (
@@ -192,6 +193,14 @@ def calibration_problems(plan: Plan) -> list[str]:
         equal(f"platform.gripper.{key}", getattr(pg, key), g.get(key))
     equal("platform.control_rate_hz", plan.platform.control_rate_hz, cal.hardware.control_rate_hz)
     return out
+
+
+def _stated_grasp_force(plan: Plan, stage: Stage) -> float | None:
+    """The grip force the plan's scene states for the grasp a closing stage takes."""
+    obj_id, _, part = (stage.target or "").partition(".")
+    obj = next((o for o in plan.scene.objects if o.id == obj_id), None)
+    g = next((g for g in (obj.grasps if obj else ()) if g.id == part), None)
+    return None if g is None else g.force_n
 
 
 def verify_calibration(plan: Plan, source: str = "plan") -> None:

@@ -37,6 +37,16 @@ class HeldObject:
     T_obj_tcp: SE3  # grasp frame: TCP pose in the object frame
 
 
+def _grasp_force_n(res: Any, stage: StageBase) -> float | None:
+    """The grip force the Scene Summary states for the grasp a closing stage takes."""
+    if stage.gripper != "close":
+        return None
+    obj_id, _, part = (getattr(stage, "target", None) or "").partition(".")
+    obj = res.objects.get(obj_id)
+    g = next((g for g in (obj.grasps if obj else ()) if g.id == part), None)
+    return None if g is None else g.force_n
+
+
 def _held_width_m(res: Any, held: HeldObject | None) -> float | None:
     """How wide the held part is between the fingers (its chord along the closing axis
     through the grasp frame); None with nothing held or for a mesh part."""
@@ -485,7 +495,7 @@ def compile_stage(
             else None,
         ),
         "composition": cc.compile_composition(stage, cal),
-        "gripper": cc.compile_gripper(stage, cal),
+        "gripper": cc.compile_gripper(stage, cal, _grasp_force_n(res, stage)),
         "held_object": None
         if held_after is None
         else {

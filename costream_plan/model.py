@@ -93,6 +93,8 @@ class SceneRecord(BaseModel):
 class Grasp(Packet):
     id: Name
     pose: Pose
+    #: the Scene Summary's grip force for this grasp, N (None: the platform's)
+    force_n: NonNeg | None = None
 
 
 class Affordance(SceneRecord):

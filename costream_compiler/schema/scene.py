@@ -214,10 +214,18 @@ class Affordance(StrictModel):
 
 
 class Grasp(StrictModel):
-    """A grasp: the TCP pose in the object frame when the object is held this way."""
+    """A grasp: the TCP pose in the object frame when the object is held this way, and
+    optionally how hard the hand may squeeze it there (a cup, a thin board)."""
 
     id: Identifier
     pose: Pose
+    force_n: Annotated[float, Field(gt=0.0, le=70.0, allow_inf_nan=False)] | None = Field(
+        None,
+        description=(
+            "grip force for this grasp, N (at most the gripper's continuous force); "
+            "absent: the platform's grasp force"
+        ),
+    )
 
 
 class SceneObject(StrictModel):

@@ -24,8 +24,9 @@ objects:
     geometry_source: {kind: estimated, pose_sigma_m: 0.002, pose_sigma_deg: 1.0}
     grasps:
       # From above, the fingers on the cup's sides 15 mm below its rim; TCP z down the
-      # cup's axis.
-      - {id: body, pose: {pos: [0, 0, 0.025], quat_wxyz: [0, 1, 0, 0]}}
+      # cup's axis. A cup is gripped gently: 20 N (the platform's grasp force is 60 N,
+      # for parts that are pushed into a fit).
+      - {id: body, pose: {pos: [0, 0, 0.025], quat_wxyz: [0, 1, 0, 0]}, force_n: 20.0}
     affordances:
       # The cup's foot: frame at the centre of its bottom face, z pointing out of it
       # (down, onto what it stands on).

@@ -50,3 +50,26 @@ def test_release_waits_for_the_fingers_to_clear_a_wide_part() -> None:
     rel = next(s for s in drill.stages if s.kind == "release")
     g = next(g for g in rel.guards.success if g.type == "released")
     assert g.min_width_m == 0.04
+
+
+def test_a_grasp_closes_with_the_force_its_scene_grasp_states() -> None:
+    """The cup's grasp states 20 N (a cup is gripped gently); the drill bit's states none
+    and closes with the calibration's 60 N. verify accepts the stated force and flags a
+    resealed plan whose grasp squeezes harder than its scene grasp says."""
+    import json
+
+    from costream_compiler.plan import calibration_problems
+    from costream_plan.io import plan_hash
+    from costream_plan.model import Plan
+
+    cup = compile_task(EXAMPLES / "cup_to_plate" / "task.yaml")
+    assert _stage(cup, "grasp").gripper.force_n == 20.0
+    assert not calibration_problems(cup)
+    drill = compile_task(EXAMPLES / "drill_insertion" / "task.yaml")
+    grasp = next(s for s in drill.stages if s.gripper.command == "close")
+    assert grasp.gripper.force_n == load_calibration("franka_panda").gripper["grasp_force_n"]
+    d = json.loads(cup.model_dump_json())
+    next(s for s in d["stages"] if s["name"] == "grasp")["gripper"]["force_n"] = 60.0
+    d["plan_sha256"] = plan_hash(d)
+    problems = calibration_problems(Plan.model_validate_json(json.dumps(d)))
+    assert any("gripper.force_n" in p and "stated force" in p for p in problems), problems

@@ -305,6 +305,16 @@ def task_focus_W(plan: Plan) -> list[float]:
     return [float(v) for v in stages[-1].anchor.to_se3().translation]
 
 
+def recoveries_of(events: list[Event]) -> list[dict[str, Any]]:
+    """The recoveries a run made, in order: stage, the guard that failed, the action taken
+    (``back_off_retry``, ``reground``, ``search_retry``, ...), and the simulated time."""
+    return [
+        {"t_s": round(e.t_s, 3), "stage": e.stage, "guard": e.guard, "action": e.detail.split()[0]}
+        for e in events
+        if e.kind == "recovery" and e.detail
+    ]
+
+
 def failure_of(result: Any, world: dict[str, Any]) -> dict[str, Any]:
     """The failing stage and why: the stage that stopped safely (and the guard event that
     stopped it), else the first world-judge reason (None, None on success)."""
@@ -422,6 +432,7 @@ def run_plan_sim(
             for i, s in enumerate(result.stages)
         ],
         "in_hand": in_hand_report(plan, ex.in_hand),
+        "recoveries": recoveries_of(result.events),
         "completed": result.completed,
         "world": world,
         "task_success": bool(result.completed and world["ok"]),

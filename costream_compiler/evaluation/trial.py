@@ -161,6 +161,7 @@ def run_trial(
         "perturbation_requested_deg": s["perturbation_requested_deg"],
         "perturbation_reached": s["perturbation_reached"],
         "duration_s": s["duration_s"],
+        "recoveries": s["recoveries"],
         "wall_s": round(time.perf_counter() - wall0, 3),
         "judge": {"checks": world["checks"], "reasons": world["reasons"]},
     }

@@ -162,6 +162,7 @@ def test_sweep_same_table_with_jobs_and_resume(tmp_path):
         assert r["world"]["panel"]["true_minus_belief"]["dxyz_m"] != [0.0, 0.0, 0.0]
         assert set(r["physics"]) >= {"pad_friction_factor", "tau_bias_wrench"}
         assert r["wall_s"] > 0 and r["duration_s"] > 0 and "true_peak_force_n" in r
+        assert isinstance(r["recoveries"], list)  # the recoveries the trial made
     # the same seeds draw the same worlds and give the same outcomes, whatever the order
     by_seed = {r["seed"]: r for r in recs}
     recs2 = [json.loads(x) for x in (two / "trials.jsonl").read_text().splitlines()]

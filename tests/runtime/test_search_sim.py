@@ -48,3 +48,6 @@ def test_a_stalled_card_finds_a_slot_off_along_its_length() -> None:
     assert check["ok"] and check["in_place"]["lateral_m"] < 0.002
     searched = [m for m in lines if "search:" in m]
     assert searched and "try 1/4" in searched[0]  # it did stall at the believed slot first
+    # the run's summary (and an evaluation trial's record) lists the recoveries made
+    rec = [(r["stage"], r["guard"], r["action"]) for r in s["recoveries"]]
+    assert ("insert", "no_progress", "search_retry") in rec

@@ -58,11 +58,7 @@ def _scene_json(lt: LoadedTask) -> dict[str, Any]:
         d["pose"] = pose(o.pose)
         if o.geometry.type == "mesh":  # the plan carries the mesh, not a path
             d["geometry"] |= _mesh(lt, i, o.geometry.path)
-        d["grasps"] = [
-            {"id": g.id, "pose": pose(g.pose)}
-            | ({} if g.force_n is None else {"force_n": g.force_n})
-            for g in o.grasps
-        ]
+        d["grasps"] = [{**g.model_dump(exclude_none=True), "pose": pose(g.pose)} for g in o.grasps]
         d["affordances"] = [
             {**a.model_dump(exclude_none=True), "pose": pose(a.pose)} for a in o.affordances
         ]

@@ -113,6 +113,11 @@ def compile_bounds(
     }
 
 
+#: ``released`` never waits for more than this fraction of the full opening (a settled
+#: open hand may stop a little short of it)
+RELEASED_MAX_FRACTION = 0.95
+
+
 def compile_guards(
     stage: StageBase,
     bounds: dict,
@@ -142,8 +147,8 @@ def compile_guards(
             open_w = float(cal.gripper["open_width_m"])
             w = open_w * cal.success_tolerance["released_width_fraction"]
             if held_width_m is not None:  # clear of the part, short of the full opening
-                clear = float(cal.gripper.get("preshape_clearance_m") or 0.005)
-                w = max(w, min(held_width_m + clear, 0.95 * open_w))
+                clear = float(cal.gripper.get("preshape_clearance_m", 0.0))
+                w = max(w, min(held_width_m + clear, RELEASED_MAX_FRACTION * open_w))
             g["min_width_m"] = round(w, 6)
         elif s == "force_reached":
             g["force_n"] = target_z if target_z > 0.0 else cal.force_target_n["medium"]

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from costream_plan.errors import PlanError
 from costream_plan.io import plan_json
-from costream_plan.model import AXES, Plan, Stage
+from costream_plan.model import AXES, Plan
 from costream_plan.safe_io import write_text_atomic
 
 _ROT = (False, False, False, True, True, True)
@@ -172,13 +172,20 @@ def calibration_problems(plan: Plan) -> list[str]:
                     "retry count",
                 )
         gr = s.gripper
-        stated = _stated_grasp_force(plan, s) if gr.command == "close" else None
-        level(
-            f"{p}.gripper.force_n",
-            gr.force_n,
-            {g["grasp_force_n"], g["release_force_n"]} if stated is None else {stated},
-            "gripper force" if stated is None else "the scene grasp's stated force",
-        )
+        grasp = plan.scene.grasp_of(s.target)[1] if gr.command == "close" else None
+        if grasp is not None and grasp.force_n is not None:  # the scene states the grip
+            if gr.force_n is None or not _close(gr.force_n, grasp.force_n):
+                out.append(
+                    f"{p}.gripper.force_n = {gr.force_n}; the scene grasp's stated force "
+                    f"is {grasp.force_n:g} N"
+                )
+        else:
+            level(
+                f"{p}.gripper.force_n",
+                gr.force_n,
+                {g["grasp_force_n"], g["release_force_n"]},
+                "gripper force",
+            )
     pg = plan.platform.gripper
     for key in (
         "open_width_m",
@@ -193,14 +200,6 @@ def calibration_problems(plan: Plan) -> list[str]:
         equal(f"platform.gripper.{key}", getattr(pg, key), g.get(key))
     equal("platform.control_rate_hz", plan.platform.control_rate_hz, cal.hardware.control_rate_hz)
     return out
-
-
-def _stated_grasp_force(plan: Plan, stage: Stage) -> float | None:
-    """The grip force the plan's scene states for the grasp a closing stage takes."""
-    obj_id, _, part = (stage.target or "").partition(".")
-    obj = next((o for o in plan.scene.objects if o.id == obj_id), None)
-    g = next((g for g in (obj.grasps if obj else ()) if g.id == part), None)
-    return None if g is None else g.force_n
 
 
 def verify_calibration(plan: Plan, source: str = "plan") -> None:

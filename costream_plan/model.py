@@ -133,6 +133,13 @@ class Scene(Packet):
     predicates: tuple[Predicate, ...]
     robot: RobotState
 
+    def grasp_of(self, ref: str | None) -> tuple[SceneObject | None, Grasp | None]:
+        """The object and the grasp ``<object>.<grasp>`` names (None where either is not
+        in the scene)."""
+        obj_id, _, part = (ref or "").partition(".")
+        obj = next((o for o in self.objects if o.id == obj_id), None)
+        return obj, next((g for g in (obj.grasps if obj else ()) if g.id == part), None)
+
 
 # ---- grounding (the semantic behavior's stored problem) ----------------------------------
 class TargetRef(Packet):

@@ -521,9 +521,8 @@ class Executor:
     def _grasp_goal(self, stage: Stage, speed_mps: float | None = None) -> GripperGoal:
         """``grasp(width, speed, force, epsilon)`` for the object this stage closes on: the
         width the believed geometry predicts (any width when it cannot be predicted)."""
-        obj_id, _, part = (stage.target or "").partition(".")
-        obj = next((o for o in self.plan.scene.objects if o.id == obj_id), None)
-        pose = next((g.pose for g in (obj.grasps if obj else ()) if g.id == part), None)
+        obj, grasp = self.plan.scene.grasp_of(stage.target)
+        pose = None if grasp is None else grasp.pose
         eps = float(self.plan.platform.gripper.grasp_epsilon_m)
         force = float(stage.gripper.force_n or self.plan.platform.gripper.grasp_force_n)
         return grasp_goal_for(

@@ -21,7 +21,7 @@ PACKAGES = ("costream_compiler", "costream_plan", "runtime")
 #: the LLM prompt's worked example is data it shows, not a branch (costream_compiler/prompt.py)
 ALLOWED = {("costream_compiler/prompt.py", "drill_insertion")}
 #: object ids that are also ordinary words of the schema or the code
-GENERIC = {"fixture", "button", "holder"}
+GENERIC = {"fixture"}
 
 
 def _example_names() -> tuple[set[str], set[str]]:

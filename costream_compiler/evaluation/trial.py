@@ -179,6 +179,7 @@ def _failed(stage: str, reason: str, wall0: float) -> dict[str, Any]:
         "stages_total": 0,
         "perturbation_applied_deg": 0.0,
         "duration_s": 0.0,
+        "recoveries": [],
         "wall_s": round(time.perf_counter() - wall0, 3),
         "judge": {"checks": [], "reasons": [reason]},
     }

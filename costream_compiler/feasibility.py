@@ -5,9 +5,9 @@ They are general geometric tests on the Scene Summary and the compiled stages, w
 knowledge of particular objects:
 
 * cavities the simulated world cannot build (runtime/sim/world_builder.py and cavities.py
-  cut one ``bore`` or ``slot`` per ``box``, axis-aligned, mouth on a face, not deeper than
-  the box, with room for a 1 mm wall): anything else would compile and then either never
-  be cut (a ``socket``) or fail when the world is built;
+  cut ``bore``, ``slot`` and ``socket`` cavities into a ``box``, axis-aligned, mouth on a
+  face, not deeper than the box, with room for a 1 mm wall, several per box when planes
+  separate them): anything else would compile and then fail when the world is built;
 * a mesh path that does not exist, leaves the task's folder or is not a mesh;
 * the robot's start configuration outside the calibrated joint limits;
 * a grasp across a part wider than the gripper opens;
@@ -32,7 +32,7 @@ from costream_compiler.schema.bounds import MAX_STAGE_PATH_M
 from costream_plan.se3 import SE3
 
 #: Cavity types the simulated world can cut, and into which geometry.
-BUILDABLE_CAVITIES = ("bore", "slot")
+BUILDABLE_CAVITIES = ("bore", "slot", "socket")
 CAVITY_TYPES = ("bore", "slot", "socket")
 #: Wall left around a cavity's mouth (cavities.py ``_check_room``), m.
 CAVITY_WALL_M = 1e-3
@@ -69,6 +69,18 @@ def support(geom: Any, R_W_O: np.ndarray, n_W: np.ndarray) -> float | None:
         nz = min(abs(float(n[2])), 1.0)
         return geom.height / 2 * nz + geom.radius * float(np.sqrt(1.0 - nz * nz))
     return None
+
+
+def pad_chord(geom: Any, T_O_G: SE3) -> float:
+    """How wide a box or cylinder is between the pads when the TCP is at ``T_O_G``: the
+    longest chord along the closing axis (the TCP's y) through the pads' square (the TCP's
+    x-z plane, :data:`~costream_runtime.gripper.PAD_HALF_M` either side). A part gripped
+    by the pads' lower edge (a flat package) is held where its edge is, not at the TCP."""
+    from costream_runtime.gripper import PAD_HALF_M  # a Franka Hand fact, numpy only
+
+    R, p = T_O_G.rotation, T_O_G.translation
+    steps = np.linspace(-PAD_HALF_M, PAD_HALF_M, 7)
+    return max(chord(geom, p + a * R[:, 0] + b * R[:, 2], R[:, 1]) for a in steps for b in steps)
 
 
 def chord(geom: Any, p: np.ndarray, u: np.ndarray) -> float:
@@ -159,7 +171,8 @@ def _check_cavities(scene: Any, loc: Locate) -> list[Diagnostic]:
     out = []
     for i, obj in enumerate(scene.objects):
         cavs = _cavities(obj)
-        for n, (j, a) in enumerate(cavs):
+        before = len(out)
+        for j, a in cavs:
             at = loc("objects", i, "affordances", j)
             if a.type not in BUILDABLE_CAVITIES:
                 out.append(
@@ -181,18 +194,43 @@ def _check_cavities(scene: Any, loc: Locate) -> list[Diagnostic]:
                     )
                 )
                 continue
-            if n > 0:
-                out.append(
-                    _diag(
-                        f"object '{obj.id}' already has a cavity ('{cavs[0][1].id}'); the "
-                        "simulated world cuts at most one bore or slot per box",
-                        at,
-                        code="unbuildable",
-                    )
-                )
-                continue
             out += _check_cavity_fit(obj, a, loc, i, j)
+        if len(cavs) > 1 and obj.geometry.type == "box" and len(out) == before:
+            out += _check_cavities_apart(obj, cavs, loc, i)
     return out
+
+
+def _check_cavities_apart(obj: Any, cavs: list[tuple[int, Any]], loc: Locate, i: int):
+    """Several cavities in one box: planes must separate them, with a wall round each (the
+    simulated world cuts each in its own block, runtime/sim/cavities.py ``partition_box``)."""
+    from costream_runtime.sim.cavities import (  # numpy only
+        CavityExtent,
+        bore_half_extent_m,
+        partition_box,
+    )
+
+    extents = []
+    for _, a in cavs:
+        c = a.chamfer or 0.0
+        if a.type == "bore":
+            hx = hy = bore_half_extent_m(a.diameter or 0.0, c, BORE_SIDES)
+        else:
+            hx, hy = (a.width or 0.0) / 2 + c, (a.length or 0.0) / 2 + c
+        extents.append(CavityExtent(a.pose.to_se3(), hx, hy, a.depth or 0.0, c > 0))
+    try:
+        partition_box(np.asarray(obj.geometry.size, float), extents)
+    except ValueError:
+        ids = ", ".join(f"'{a.id}'" for _, a in cavs)
+        return [
+            _diag(
+                f"the cavities {ids} of '{obj.id}' overlap, or no plane through the box "
+                f"separates them with a {CAVITY_WALL_M * 1e3:g} mm wall round each (the "
+                "simulated world cuts each in its own block)",
+                loc("objects", i, "affordances", cavs[-1][0]),
+                code="unbuildable",
+            )
+        ]
+    return []
 
 
 def _check_cavity_fit(obj: Any, a: Any, loc: Locate, i: int, j: int) -> list[Diagnostic]:
@@ -246,7 +284,15 @@ def _check_cavity_fit(obj: Any, a: Any, loc: Locate, i: int, j: int) -> list[Dia
     else:
         half_x, half_y = (a.width or 0) / 2 + c, (a.length or 0) / 2 + c
         what = f"a {a.width:g} m x {a.length:g} m slot"
-    room = min(-lo[0] - half_x, hi[0] - half_x, -lo[1] - half_y, hi[1] - half_y)
+    from costream_runtime.sim.cavities import runs_through  # numpy only
+
+    notch = a.type != "bore"  # a slot or socket may run through its face (a notch)
+    rooms = [float("inf")]
+    if not (notch and runs_through(half_x, lo[0], hi[0])):
+        rooms += [-lo[0] - half_x, hi[0] - half_x]
+    if not (notch and runs_through(half_y, lo[1], hi[1])):
+        rooms += [-lo[1] - half_y, hi[1] - half_y]
+    room = min(rooms)
     if room < CAVITY_WALL_M:
         return [
             _diag(
@@ -340,9 +386,17 @@ def _check_grasps(scene: Any, loc: Locate, cal: Any) -> list[Diagnostic]:
             continue
         for j, g in enumerate(obj.grasps):
             T_O_G = g.pose.to_se3()
-            # the fingers close along the TCP's y axis, through the TCP
-            width = chord(obj.geometry, T_O_G.translation, T_O_G.rotation[:, 1])
-            if width > max_open + 1e-9:
+            # the fingers close along the TCP's y axis, the pads square round the TCP
+            width = pad_chord(obj.geometry, T_O_G)
+            if width <= 0.0:
+                out.append(
+                    _diag(
+                        f"grasp '{g.id}' closes the pads on nothing: no part of '{obj.id}' "
+                        "lies between them (the pads are 18 mm square, centred on the TCP)",
+                        loc("objects", i, "grasps", j, "pose"),
+                    )
+                )
+            elif width > max_open + 1e-9:
                 out.append(
                     _diag(
                         f"grasp '{g.id}' closes the fingers across {width * 1000:.1f} mm of "

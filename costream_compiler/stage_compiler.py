@@ -22,7 +22,7 @@ import numpy as np
 
 from costream_compiler import controller_compiler as cc
 from costream_compiler.errors import Diagnostic, InputError
-from costream_compiler.feasibility import chord, support
+from costream_compiler.feasibility import pad_chord, support
 from costream_compiler.frames import FrameResolver
 from costream_compiler.profiles import Calibration, ControllerProfile, GuardProfile
 from costream_compiler.schema.stage import StageBase
@@ -48,13 +48,12 @@ def _grasp_force_n(res: Any, stage: StageBase) -> float | None:
 
 
 def _held_width_m(res: Any, held: HeldObject | None) -> float | None:
-    """How wide the held part is between the fingers (its chord along the closing axis
-    through the grasp frame); None with nothing held or for a mesh part."""
+    """How wide the held part is between the fingers (its longest chord along the closing
+    axis through the pads); None with nothing held or for a mesh part."""
     obj = res.objects.get(held.object_id) if held is not None else None
     if obj is None or obj.geometry.type == "mesh":
         return None
-    T = held.T_obj_tcp
-    return chord(obj.geometry, T.translation, T.rotation[:, 1]) or None
+    return pad_chord(obj.geometry, held.T_obj_tcp) or None
 
 
 @dataclass
@@ -267,7 +266,9 @@ def _motion(
             goal = SE3.from_translation([0.0, 0.0, -(p.standoff_m or 0.0)])
         m = mt.min_jerk_to(T_I_tool_start, goal, lim)
     elif name == "guarded_descent":
-        goal = SE3.from_translation([0.0, 0.0, 0.0])
+        # the contact is expected at depth_m into the target (a part set into a pocket
+        # meets the pocket's floor); default at the target frame itself
+        goal = SE3.from_translation([0.0, 0.0, p.depth_m or 0.0])
         over = (
             p.overshoot_m
             if p.overshoot_m is not None

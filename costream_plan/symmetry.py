@@ -19,14 +19,48 @@ import numpy as np
 _PLANE = {0: (1, 2), 1: (2, 0), 2: (0, 1)}
 
 
+def _key_boxes(target: dict[str, Any]) -> list[tuple[float, float, float, float]]:
+    """A socket's key tabs as (centre x, centre y, half x, half y) in its frame, m."""
+    sx, sy = float(target["width"]) / 2, float(target["length"]) / 2
+    out = []
+    for k in target.get("keys") or []:
+        side, off = str(k["side"]), float(k.get("offset") or 0.0)
+        w, p = float(k["width"]) / 2, float(k["protrusion"]) / 2
+        sign = 1.0 if side[0] == "+" else -1.0
+        if side[1] == "x":
+            out.append((sign * (sx - p), off, p, w))
+        else:
+            out.append((off, sign * (sy - p), w, p))
+    return out
+
+
+def _keys_map(keys: list[tuple[float, float, float, float]], quarter_turns: int) -> bool:
+    """Do the key tabs map onto themselves under ``quarter_turns`` turns of 90 deg?"""
+    def turn(k: tuple[float, float, float, float]) -> tuple[float, float, float, float]:
+        x, y, hx, hy = k
+        for _ in range(quarter_turns % 4):
+            x, y, hx, hy = -y, x, hy, hx
+        return x, y, hx, hy
+
+    def same(a: tuple[float, ...], b: tuple[float, ...]) -> bool:
+        return all(abs(u - v) < 1e-6 for u, v in zip(a, b, strict=True))
+
+    return all(any(same(turn(k), j) for j in keys) for k in keys)
+
+
 def yaw_symmetry_deg(target: dict[str, Any] | None) -> float | None:
     """The turn about its axis that maps a target cavity onto itself: None for a round
-    bore (any turn), 90 for a square slot, 180 for a rectangular one, 360 otherwise."""
+    bore (any turn), 90 for a square slot, 180 for a rectangular one, 360 otherwise; a
+    socket's orientation keys (``keys``) count: a square socket keyed on one wall takes
+    its part back only at a full turn."""
     if target is None or target.get("diameter") is not None:
         return None
     w, length = target.get("width"), target.get("length")
     if w is not None and length is not None:
-        return 90.0 if math.isclose(float(w), float(length), rel_tol=1e-6) else 180.0
+        keys = _key_boxes(target)
+        if math.isclose(float(w), float(length), rel_tol=1e-6) and _keys_map(keys, 1):
+            return 90.0
+        return 180.0 if _keys_map(keys, 2) else 360.0
     return 360.0
 
 

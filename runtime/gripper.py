@@ -39,6 +39,9 @@ DEFAULT_SPEED_MPS: float = 0.05
 #: the fingers' closing axis in the TCP frame (the line between the two pads; measured on the
 #: MuJoCo model, checked by tests/runtime/test_gripper.py)
 CLOSING_AXIS_TCP: np.ndarray = np.array([0.0, 1.0, 0.0])
+#: half the side of a (square) fingertip pad, centred on the TCP in its x-z plane, m
+#: (the MuJoCo model's pads are 18 x 18 mm)
+PAD_HALF_M: float = 0.009
 
 
 class GripperGoal(NamedTuple):

@@ -6,7 +6,8 @@ simulator's true object poses:
 - **in place**: at the end of the stage, *before* the gripper opens (the moment the task says
   the part is in place): the tool part's depth along the target affordance's z within
   ``depth_m`` of the planned depth, its lateral offset within ``lateral_m``, its axis tilt
-  within ``tilt_deg``, and, for a target that is not a round bore, its yaw about the axis
+  within ``tilt_deg`` (or the target's own ``tilt_tolerance_deg``: a CPU socket asks for
+  1 deg), and, for a target that is not a round bore, its yaw about the axis
   within ``yaw_deg`` of the planned one;
 - **after release** (when a later stage opened the hand and the run finished): it stayed
   seated (lateral and tilt still within tolerance, not pulled out by more than ``depth_m``),
@@ -32,7 +33,7 @@ was switched exactly once (on, from its off start) and the cap let go.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from typing import Any
 
 import mujoco
@@ -309,6 +310,8 @@ def _placement_check(plan: Plan, st: Stage, record: WorldRecord, released: bool)
     scene, tol, i = record.scene, record.tol, st.index
     obj, tool_part = _part(scene, st.tool)
     tgt_obj, tgt = _part(scene, st.target)
+    if tgt and tgt.get("tilt_tolerance_deg") is not None:  # the target's own requirement
+        tol = replace(tol, tilt_deg=float(tgt["tilt_tolerance_deg"]))
     goal = st.goal_tool_I.to_se3()
     want = float(goal.translation[2])
     symmetry = yaw_symmetry_deg(tgt)

@@ -89,7 +89,8 @@ def seat_yaw(
 
     A round part, a round seat (a box turns in a bore if it is in it at all), or a part or
     seat this cannot model: uniform within ``+-yaw_deg``. A box in a slot: one of the turns
-    the slot maps onto itself (90 deg when the part or the slot is square, else 180) plus
+    the slot maps onto itself (90 deg when the part or the slot is square, else 180; a
+    keyed socket's keys count, so a socket keyed on one side takes none but 360) plus
     a uniform play within what the clearance leaves at the drawn lateral offset
     ``(dx, dy)`` (bisection on the rectangle-in-rectangle fit), at most ``yaw_deg``.
     """
@@ -98,7 +99,10 @@ def seat_yaw(
         return float(rng.uniform(-yaw_deg, yaw_deg))
     a, b, _ = fp
     W, L = float(seat["width"]), float(seat.get("length", seat["width"]))
-    sym = 90.0 if math.isclose(a, b) else float(yaw_symmetry_deg(seat) or 360.0)
+    if seat.get("keys"):  # a keyed socket takes its part back only at its own turns
+        sym = float(yaw_symmetry_deg(seat) or 360.0)
+    else:
+        sym = 90.0 if math.isclose(a, b) else float(yaw_symmetry_deg(seat) or 360.0)
     turns = round(360.0 / sym)
     k = int(rng.integers(turns))
     if not _fits(a, b, W, L, 0.0, dx, dy):

@@ -265,9 +265,9 @@ RULES: dict[str, Rule] = {
             "simulated world (the same checks `costream compile` makes, "
             "costream_compiler/feasibility.py): an object inside the table or inside another "
             "object, a grasp across a part wider than the gripper opens, a start configuration "
-            "outside the joint limits, a cavity the world cannot cut (a `socket`, a tilted "
-            "bore, a second cavity in one box, one deeper than its body or without room for "
-            "its wall), or a mesh path that is missing, outside the task's folder or not a "
+            "outside the joint limits, a cavity the world cannot cut (a tilted "
+            "bore, cavities of one box that overlap, one deeper than its body or without "
+            "room for its wall), or a mesh path that is missing, outside the task's folder or not a "
             "mesh. Stage-level checks (reachability by IK, pegs against bores, stage "
             "durations) need the compiled plan and are made by `costream compile` only.",
         ),

@@ -138,6 +138,22 @@ AFFORDANCE_REQUIRED_DIMS: dict[str, tuple[str, ...]] = {
 }
 
 
+class SocketKey(StrictModel):
+    """An orientation key of a socket: a tab standing on the pocket's floor against one of
+    its walls, so that only a part with a matching notch (a ``slot`` cut through its edge)
+    goes in, and only one way round."""
+
+    side: Literal["+x", "-x", "+y", "-y"] = Field(
+        description="the wall the tab stands against (the pocket's ±width/2 along x, "
+        "±length/2 along y)"
+    )
+    offset: Annotated[float, Field(ge=-1.0, le=1.0, allow_inf_nan=False)] = Field(
+        0.0, description="the tab's centre along its wall, from the wall's middle, m"
+    )
+    width: Size = Field(description="the tab's extent along its wall, m")
+    protrusion: Size = Field(description="how far the tab stands out of its wall, m")
+
+
 class Affordance(StrictModel):
     """An interaction part of an object, with its task frame relative to the object.
 
@@ -169,6 +185,18 @@ class Affordance(StrictModel):
     stiffness: Stiffness | None = Field(
         None, description="button: spring stiffness along the frame's z, N/m"
     )
+    keys: Annotated[list[SocketKey], Field(max_length=4)] | None = Field(
+        None, description="socket: orientation keys standing in the pocket"
+    )
+    tilt_tolerance_deg: Annotated[float, Field(gt=0.0, le=30.0, allow_inf_nan=False)] | None = (
+        Field(
+            None,
+            description=(
+                "a part set in this cavity must sit flat within this tilt (degrees) to count "
+                "as seated; absent: the evaluation profile's tolerance"
+            ),
+        )
+    )
     switch_at: Size | None = Field(
         None,
         description=(
@@ -199,6 +227,26 @@ class Affordance(StrictModel):
                     "a spring-loaded button needs travel (m), stiffness (N/m) and diameter (m); "
                     f"missing {', '.join(need)}"
                 )
+        if self.keys:
+            if self.type != "socket":
+                raise ValueError(
+                    f"keys describe a socket's orientation keys; an affordance of type "
+                    f"'{self.type}' cannot have them"
+                )
+            for n, k in enumerate(self.keys):
+                along = self.length if k.side[1] == "x" else self.width
+                across = self.width if k.side[1] == "x" else self.length
+                assert along is not None and across is not None  # required dims, checked above
+                if abs(k.offset) + k.width / 2 > along / 2 + 1e-12:
+                    raise ValueError(
+                        f"keys[{n}]: the tab ({k.width:g} m wide at {k.offset:+g} m) runs past "
+                        f"the end of its wall ({along:g} m long)"
+                    )
+                if k.protrusion >= across:
+                    raise ValueError(
+                        f"keys[{n}]: the tab stands {k.protrusion:g} m out of its wall, as far "
+                        f"as the pocket is wide there ({across:g} m)"
+                    )
         if self.switch_at is not None:
             if self.travel is None:
                 raise ValueError(

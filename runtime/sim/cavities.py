@@ -29,6 +29,10 @@ import numpy as np
 from costream_plan.se3 import SE3
 
 _EPS_M = 1e-9
+#: wall left round a cavity's mouth, m (where the cavity does not run through its face)
+WALL_M = 1e-3
+#: a chamfer's slabs reach this far beyond the chamfered mouth (``_chamfer_slab``), m
+CHAMFER_SLAB_REACH_M = 0.002
 
 
 @dataclass(frozen=True)
@@ -69,19 +73,32 @@ def frame_pieces(
     ``z ∈ [z0, z1]`` (default: from the mouth to the region's bottom)."""
     R = region
     z1 = region.z_max if z1 is None else z1
+    x0, x1 = max(-sx, R.x_min), min(sx, R.x_max)  # a notch may run out of the region
     pieces = [
         _aabb(R.x_min, -sx, R.y_min, R.y_max, z0, z1),
         _aabb(sx, R.x_max, R.y_min, R.y_max, z0, z1),
-        _aabb(-sx, sx, R.y_min, -sy, z0, z1),
-        _aabb(-sx, sx, sy, R.y_max, z0, z1),
+        _aabb(x0, x1, R.y_min, -sy, z0, z1),
+        _aabb(x0, x1, sy, R.y_max, z0, z1),
     ]
     return [p for p in pieces if p is not None]
 
 
-def _check_room(half_x: float, half_y: float, region: Region, what: str) -> None:
-    room = min(-region.x_min - half_x, region.x_max - half_x, -region.y_min - half_y,
-               region.y_max - half_y)  # fmt: skip
-    if room < 1e-3:
+def runs_through(half: float, lo: float, hi: float) -> bool:
+    """Does a cavity of this half-extent along an axis span its whole face there (a notch
+    open at both ends, like a key notch in a part's edge)?"""
+    return half >= max(-lo, hi) - _EPS_M
+
+
+def _check_room(
+    half_x: float, half_y: float, region: Region, what: str, notch: bool = False
+) -> None:
+    """A wall of :data:`WALL_M` round the mouth (a ``notch`` may run through along x or y)."""
+    rooms = []
+    if not (notch and runs_through(half_x, region.x_min, region.x_max)):
+        rooms += [-region.x_min - half_x, region.x_max - half_x]
+    if not (notch and runs_through(half_y, region.y_min, region.y_max)):
+        rooms += [-region.y_min - half_y, region.y_max - half_y]
+    if rooms and min(rooms) < WALL_M:
         raise ValueError(
             f"{what} does not fit in its box: it needs ±{half_x:.4f} m x ±{half_y:.4f} m plus 1 mm "
             f"of wall around the mouth, the box spans x [{region.x_min:.4f}, {region.x_max:.4f}], "
@@ -176,7 +193,11 @@ def slot_pieces(
     h = min(depth_m, region.z_max)
     if c >= h:
         raise ValueError(f"slot chamfer {c} m must be smaller than its depth {h} m")
-    _check_room(sx + c, sy + c, region, "slot")
+    _check_room(sx + c, sy + c, region, "slot", notch=True)
+    if c > 0 and (
+        runs_through(sx, region.x_min, region.x_max) or runs_through(sy, region.y_min, region.y_max)
+    ):
+        raise ValueError("a slot that runs through its face (a notch) takes no chamfer")
     if c > 0:
         pieces = frame_pieces(sx, sy, region, z0=c)
         pieces += frame_pieces(sx + c, sy + c, region, z1=c)
@@ -185,7 +206,83 @@ def slot_pieces(
             pieces.append(_chamfer_slab(np.array([*e_r, 0.0]), inner, side + c + 0.002, c))
     else:
         pieces = frame_pieces(sx, sy, region)
-    floor = _aabb(-sx, sx, -sy, sy, min(depth_m, region.z_max), region.z_max)
+    floor = _aabb(max(-sx, region.x_min), min(sx, region.x_max), max(-sy, region.y_min),
+                  min(sy, region.y_max), min(depth_m, region.z_max), region.z_max)  # fmt: skip
     if floor is not None:
         pieces.append(floor)
     return pieces
+
+
+def bore_half_extent_m(diameter_m: float, chamfer_m: float, n_sides: int = 24) -> float:
+    """Half the square a bore's pieces fill round its axis (without the wall), m."""
+    s = diameter_m / 2 + chamfer_m + 0.002
+    return (s * np.sqrt(2.0) + 0.0005) / np.cos(np.pi / n_sides)
+
+
+@dataclass(frozen=True)
+class CavityExtent:
+    """A cavity to cut in a box: its frame ``T_O_A`` in the box frame, the half-extents of
+    its pieces round its axis (mouth and chamfer included, no wall) and its depth, m."""
+
+    T_O_A: SE3
+    half_x_m: float
+    half_y_m: float
+    depth_m: float
+    chamfered: bool = False
+
+
+@dataclass(frozen=True)
+class Cell:
+    """An axis-aligned block of a box (box frame, m) holding at most one cavity (its index
+    in the list given to :func:`partition_box`, None for solid)."""
+
+    lo: np.ndarray
+    hi: np.ndarray
+    cavity: int | None
+
+
+def _cavity_bounds(size: np.ndarray, c: CavityExtent) -> tuple[np.ndarray, np.ndarray]:
+    """The box-frame block a cavity's pieces and wall need, clipped to the box."""
+    margin = WALL_M + (CHAMFER_SLAB_REACH_M if c.chamfered else 0.0)
+    lo_A = np.array([-c.half_x_m - margin, -c.half_y_m - margin, 0.0])
+    hi_A = np.array([c.half_x_m + margin, c.half_y_m + margin, c.depth_m])
+    corners = np.array([[x, y, z] for x in (lo_A[0], hi_A[0]) for y in (lo_A[1], hi_A[1])
+                        for z in (lo_A[2], hi_A[2])])  # fmt: skip
+    pts = corners @ c.T_O_A.rotation.T + c.T_O_A.translation
+    half = size / 2.0
+    return np.maximum(pts.min(axis=0), -half), np.minimum(pts.max(axis=0), half)
+
+
+def partition_box(size: np.ndarray, cavities: list[CavityExtent]) -> list[Cell]:
+    """Split a box into blocks by planes that cut no cavity, until each block holds at most
+    one cavity (a guillotine cut: a motherboard's slots side by side, a part's key notches
+    in its edges). Each cavity is then cut in its own block as if that block were its box.
+
+    Raises:
+        ValueError: when two cavities (with their walls) overlap or no plane separates them.
+    """
+    size = np.asarray(size, dtype=float)
+    bounds = [_cavity_bounds(size, c) for c in cavities]
+
+    def split(lo: np.ndarray, hi: np.ndarray, items: list[int]) -> list[Cell]:
+        if len(items) <= 1:
+            return [Cell(lo, hi, items[0] if items else None)]
+        for ax in range(3):
+            cuts = sorted({float(bounds[i][k][ax]) for i in items for k in (0, 1)})
+            for cut in cuts:
+                if not lo[ax] + _EPS_M < cut < hi[ax] - _EPS_M:
+                    continue
+                left = [i for i in items if bounds[i][1][ax] <= cut + _EPS_M]
+                right = [i for i in items if bounds[i][0][ax] >= cut - _EPS_M]
+                if left and right and len(left) + len(right) == len(items):
+                    hi_l, lo_r = hi.copy(), lo.copy()
+                    hi_l[ax] = lo_r[ax] = cut
+                    return split(lo, hi_l, left) + split(lo_r, hi, right)
+        a, b = items[0], items[1]
+        raise ValueError(
+            f"cavities {a} and {b} (with a {WALL_M * 1e3:g} mm wall round each) overlap or "
+            "cannot be separated by a plane through the box"
+        )
+
+    half = size / 2.0
+    return split(-half, half, list(range(len(cavities))))

@@ -44,13 +44,22 @@ import numpy as np
 
 from costream_plan.se3 import SE3, matrix_to_quat_wxyz
 from costream_runtime.robot_model import ARM_JOINT_NAMES, FINGER_JOINT_NAMES, panda_asset_path
-from costream_runtime.sim.cavities import BoxPiece, Region, bore_pieces, slot_pieces
+from costream_runtime.sim.cavities import (
+    WALL_M,
+    BoxPiece,
+    CavityExtent,
+    Region,
+    bore_half_extent_m,
+    bore_pieces,
+    partition_box,
+    slot_pieces,
+)
 
 TIGHT_SOLREF: tuple[float, float] = (0.002, 1.0)
 TIGHT_SOLIMP: tuple[float, float, float, float, float] = (0.99, 0.999, 0.0001, 0.5, 2.0)
 OBJECT_FRICTION: tuple[float, float, float] = (0.3, 0.005, 0.0001)
 FLOOR_FRICTION: tuple[float, float, float] = (0.8, 0.005, 0.0001)
-CAVITY_TYPES: tuple[str, ...] = ("bore", "slot")
+CAVITY_TYPES: tuple[str, ...] = ("bore", "slot", "socket")
 GEOMETRY_TYPES: tuple[str, ...] = ("box", "cylinder", "sphere", "mesh")
 PAD_GEOMS: tuple[str, ...] = ("panda_leftfinger_pad", "panda_rightfinger_pad")
 CAMERAS: tuple[str, ...] = ("overview", "side", "closeup")
@@ -193,9 +202,11 @@ def _cavity_region(size: np.ndarray, T_O_A: SE3, where: str) -> Region:
     return Region(lo[0], hi[0], lo[1], hi[1], hi[2])
 
 
-def _add_pieces(body: Any, oid: str, pieces: list[BoxPiece], T_O_A: SE3, rgba: list[float]):
+def _add_pieces(
+    body: Any, oid: str, pieces: list[BoxPiece], T_O_A: SE3, rgba: list[float], first: int = 0
+):
     geoms = []
-    for i, p in enumerate(pieces):
+    for i, p in enumerate(pieces, start=first):
         T = T_O_A @ p.T_A_box
         g = body.add_geom(
             name=f"{oid}/piece{i}",
@@ -206,6 +217,87 @@ def _add_pieces(body: Any, oid: str, pieces: list[BoxPiece], T_O_A: SE3, rgba: l
             rgba=rgba,
         )
         geoms.append(g)
+    return geoms
+
+
+def _cavity_extent(aff: Mapping[str, Any], awhere: str) -> CavityExtent:
+    try:
+        T_O_A = _pose(aff.get("pose", {}), f"{awhere}.pose")
+        c = float(aff.get("chamfer") or 0.0)
+        depth = float(aff["depth"])
+        if aff["type"] == "bore":
+            h = bore_half_extent_m(float(aff["diameter"]), c)
+            return CavityExtent(T_O_A, h, h, depth, c > 0)
+        hx, hy = float(aff["width"]) / 2 + c, float(aff["length"]) / 2 + c
+        return CavityExtent(T_O_A, hx, hy, depth, c > 0)
+    except (KeyError, TypeError, ValueError) as e:
+        raise SceneError(f"{awhere}: {e}") from e
+
+
+def key_pieces(aff: Mapping[str, Any]) -> list[BoxPiece]:
+    """The key tabs of a socket (cavity frame A): each a block standing on the floor of the
+    pocket against one of its walls, ``protrusion`` into it, ``width`` along the wall."""
+    sx, sy = float(aff["width"]) / 2, float(aff["length"]) / 2
+    depth = float(aff["depth"])
+    out = []
+    for k in aff.get("keys") or []:
+        side, off = str(k["side"]), float(k.get("offset") or 0.0)
+        w, p = float(k["width"]) / 2, float(k["protrusion"])
+        sign = 1.0 if side[0] == "+" else -1.0
+        wall = sx if side[1] == "x" else sy
+        # the tab reaches WALL_M into the wall it stands on (one body: pieces overlap)
+        a, b = sign * (wall - p), sign * (wall + WALL_M)
+        n0, n1 = min(a, b), max(a, b)
+        if side[1] == "x":
+            lo, hi = (n0, off - w), (n1, off + w)
+        else:
+            lo, hi = (off - w, n0), (off + w, n1)
+        half = 0.5 * np.array([hi[0] - lo[0], hi[1] - lo[1], depth])
+        T = SE3.from_translation([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, depth / 2])
+        out.append(BoxPiece(half, T))
+    return out
+
+
+def _add_cut_box(
+    body: Any, oid: str, size: np.ndarray, cavities: list[Mapping[str, Any]], where: str,
+    rgba: list[float],
+) -> list[Any]:
+    """A box with its cavities cut, each in its own block of the box (:func:`partition_box`),
+    the rest of the box solid."""
+    wheres = [f"{where}.affordances[{a.get('id')!r}]" for a in cavities]
+    extents = [_cavity_extent(a, w) for a, w in zip(cavities, wheres, strict=True)]
+    try:
+        cells = partition_box(size, extents)
+    except ValueError as e:
+        ids = [a.get("id") for a in cavities]
+        raise SceneError(f"{where}: cavities {ids}: {e}") from e
+    geoms: list[Any] = []
+    n = 0
+    for cell in cells:
+        centre, cell_size = (cell.lo + cell.hi) / 2, cell.hi - cell.lo
+        if cell.cavity is None:
+            g = body.add_geom(name=f"{oid}/piece{n}", type=mujoco.mjtGeom.mjGEOM_BOX,
+                              size=list(cell_size / 2), pos=list(centre), rgba=rgba)  # fmt: skip
+            geoms.append(g)
+            n += 1
+            continue
+        aff, awhere, ext = cavities[cell.cavity], wheres[cell.cavity], extents[cell.cavity]
+        T_C_A = SE3.from_translation(-centre) @ ext.T_O_A
+        region = _cavity_region(cell_size, T_C_A, awhere)
+        try:
+            if aff["type"] == "bore":
+                pieces = bore_pieces(float(aff["diameter"]), float(aff["depth"]),
+                                     float(aff.get("chamfer") or 0.0), region)  # fmt: skip
+            else:
+                pieces = slot_pieces(float(aff["width"]), float(aff["length"]),
+                                     float(aff["depth"]), region,
+                                     float(aff.get("chamfer") or 0.0))  # fmt: skip
+                pieces += key_pieces(aff)
+        except (KeyError, TypeError, ValueError) as e:
+            raise SceneError(f"{awhere}: {e}") from e
+        new = _add_pieces(body, oid, pieces, ext.T_O_A, rgba, first=n)
+        geoms += new
+        n += len(new)
     return geoms
 
 
@@ -281,27 +373,8 @@ def _add_object(spec: mujoco.MjSpec, obj: Mapping[str, Any], idx: int, base_dir:
     geoms: list[Any] = []
     if kind == "box":
         size = np.asarray(geom["size"], dtype=float)
-        if len(cavities) > 1:
-            raise SceneError(f"{where}: at most one bore/slot per box, got {len(cavities)}")
         if cavities:
-            aff = cavities[0]
-            awhere = f"{where}.affordances[{aff.get('id')!r}]"
-            T_O_A = _pose(aff.get("pose", {}), f"{awhere}.pose")
-            region = _cavity_region(size, T_O_A, awhere)
-            try:
-                if aff["type"] == "bore":
-                    pieces = bore_pieces(
-                        float(aff["diameter"]), float(aff["depth"]),
-                        float(aff.get("chamfer") or 0.0), region,
-                    )  # fmt: skip
-                else:
-                    pieces = slot_pieces(
-                        float(aff["width"]), float(aff["length"]), float(aff["depth"]), region,
-                        float(aff.get("chamfer") or 0.0),
-                    )  # fmt: skip
-            except (KeyError, ValueError) as e:
-                raise SceneError(f"{awhere}: {e}") from e
-            geoms = _add_pieces(body, oid, pieces, T_O_A, rgba)
+            geoms = _add_cut_box(body, oid, size, cavities, where, rgba)
         else:
             geoms = [body.add_geom(name=oid, type=mujoco.mjtGeom.mjGEOM_BOX,
                                    size=list(size / 2), rgba=rgba)]  # fmt: skip

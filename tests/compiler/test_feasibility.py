@@ -36,11 +36,12 @@ def located_in(text: str, fname: str) -> int:
 @pytest.mark.parametrize(
     ("old", "new", "fragments"),
     [
-        (  # a socket compiled before but was never cut in the world
+        (  # a second cavity overlapping the first one in the same box
             HOLDER_BORE + "\n         diameter: 0.0095, depth: 0.02, chamfer: 0.001}",
-            HOLDER_BORE.replace("type: bore", "type: socket")
-            + "\n         width: 0.0095, length: 0.0095, depth: 0.02}",
-            ["'socket' cavity cannot be built", "valid choices: bore, slot"],
+            HOLDER_BORE + "\n         diameter: 0.0095, depth: 0.02, chamfer: 0.001}\n"
+            "      - {id: pocket, type: socket, pose: {pos: [0.004, 0, 0.015], "
+            "quat_wxyz: [0, 1, 0, 0]}, width: 0.01, length: 0.01, depth: 0.005}",
+            ["overlap, or no plane", "'socket_bore', 'pocket'"],
         ),
         (  # a tilted bore compiled and then raised in the world builder
             "{id: bore, type: bore, pose: {pos: [0, 0, 0.025], quat_wxyz: [0, 1, 0, 0]}",

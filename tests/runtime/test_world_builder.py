@@ -204,3 +204,111 @@ def test_slot_chamfer_deeper_than_the_slot_is_refused():
     pocket = slot(0.0105, 0.0105, 0.002, chamfer=0.003)
     with pytest.raises(SceneError, match="chamfer"):
         build_world({"objects": [fixture(pocket)]}, include_robot=False)
+
+
+def ray_depth(model: mujoco.MjModel, x: float, y: float, top_z: float = MOUTH_Z) -> float:
+    """How far below ``top_z`` a vertical ray at world (x, y) first meets the built solid."""
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    geomid = np.zeros(1, dtype=np.int32)
+    d = mujoco.mj_ray(model, data, np.array([x, y, top_z + 0.05]), np.array([0.0, 0.0, -1.0]),
+                      None, 1, -1, geomid)  # fmt: skip
+    return d - 0.05 if d >= 0 else np.inf
+
+
+def test_two_slots_and_a_bore_in_one_box_are_each_cut_to_their_own_depth():
+    """A motherboard-like box carries several cavities: each is cut in its own block, solid
+    between them (rays down the mouths meet their floors; between them, the top face)."""
+    a = slot(0.01, 0.03, 0.02) | {"id": "a", "pose": {"pos": [-0.03, 0, 0.03],
+                                                        "quat_wxyz": [0, 1, 0, 0]}}  # fmt: skip
+    b = slot(0.006, 0.05, 0.01) | {"id": "b", "pose": {"pos": [0.0, 0, 0.03],
+                                                         "quat_wxyz": [0, 1, 0, 0]}}  # fmt: skip
+    c = bore(0.0085, 0.0, 0.04) | {"id": "c", "pose": {"pos": [0.035, 0.02, 0.03],
+                                                          "quat_wxyz": [0, 1, 0, 0]}}  # fmt: skip
+    box = fixture(None)
+    box["affordances"] = [a, b, c]
+    model, _ = build_world({"objects": [box]}, include_robot=False)
+    x0, y0 = 0.55, 0.15
+    assert ray_depth(model, x0 - 0.03, y0 + 0.012) == pytest.approx(0.02, abs=1e-6)
+    assert ray_depth(model, x0, y0 - 0.02) == pytest.approx(0.01, abs=1e-6)
+    assert ray_depth(model, x0 + 0.035, y0 + 0.02) == pytest.approx(0.04, abs=1e-6)
+    for x, y in ((x0 - 0.015, y0), (x0 + 0.015, y0 - 0.02), (x0 + 0.05, y0 - 0.05)):
+        assert ray_depth(model, x, y) == pytest.approx(0.0, abs=1e-6)  # solid top face
+
+
+def test_cavities_that_overlap_are_refused_naming_them():
+    a = slot(0.01, 0.03, 0.02) | {"id": "a"}
+    b = slot(0.01, 0.03, 0.02) | {"id": "b", "pose": {"pos": [0.008, 0, 0.03],
+                                                        "quat_wxyz": [0, 1, 0, 0]}}  # fmt: skip
+    box = fixture(None)
+    box["affordances"] = [a, b]
+    with pytest.raises(SceneError, match=r"cavities \['a', 'b'\].*overlap") as e:
+        build_world({"objects": [box]}, include_robot=False)
+    assert "scene.objects[0]" in str(e.value)
+
+
+def test_a_slot_as_long_as_its_face_is_a_notch_open_at_both_ends():
+    """A key notch through a flat part's edge: a horizontal ray through the notch passes the
+    part; one beside it meets the edge; a chamfered notch is refused."""
+    notch = {"id": "notch", "type": "slot", "width": 0.003, "length": 0.006, "depth": 0.002,
+             "pose": {"pos": [0.02, 0.01, 0.0], "quat_wxyz": [0.5, -0.5, -0.5, 0.5]}}  # fmt: skip
+    part = fixture(notch, size=(0.04, 0.04, 0.006))
+    part["pose"]["pos"] = [0.0, 0.0, 0.1]
+    model, _ = build_world({"objects": [part]}, include_robot=False)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    geomid = np.zeros(1, dtype=np.int32)
+
+    def hit_x(y: float, z: float) -> float:  # where a ray along -x from x = 0.1 meets it
+        d = mujoco.mj_ray(model, data, np.array([0.1, y, z]), np.array([-1.0, 0, 0]), None, 1,
+                          -1, geomid)  # fmt: skip
+        return 0.1 - d
+
+    for z in (0.098, 0.1, 0.102):  # through the whole thickness
+        assert hit_x(0.01, z) == pytest.approx(0.018, abs=1e-6)  # the notch's bottom
+    assert hit_x(0.014, 0.1) == pytest.approx(0.02, abs=1e-6)  # the edge beside it
+    notch["chamfer"] = 0.0005
+    with pytest.raises(SceneError, match="notch"):
+        build_world({"objects": [part]}, include_robot=False)
+
+
+def test_a_socket_is_a_pocket_with_its_key_tabs_standing_in_it():
+    sock = {"id": "sock", "type": "socket", "width": 0.0406, "length": 0.0406, "depth": 0.0012,
+            "pose": {"pos": [0, 0, 0.03], "quat_wxyz": [0, 1, 0, 0]},
+            "keys": [{"side": "+x", "offset": -0.012, "width": 0.002, "protrusion": 0.0015}]}
+    model, _ = build_world({"objects": [fixture(sock)]}, include_robot=False)
+    x0, y0 = 0.55, 0.15  # the socket frame is turned 180 deg about x: its y is the world's -y
+    assert ray_depth(model, x0, y0) == pytest.approx(0.0012, abs=1e-6)  # the pocket's floor
+    assert ray_depth(model, x0 + 0.0196, y0 + 0.012) == pytest.approx(0.0, abs=1e-6)  # the tab
+    assert ray_depth(model, x0 + 0.0196, y0 - 0.012) == pytest.approx(0.0012, abs=1e-6)
+    assert ray_depth(model, x0 - 0.0196, y0 + 0.012) == pytest.approx(0.0012, abs=1e-6)
+
+
+def test_a_cpu_with_notches_goes_into_its_keyed_socket_one_way_round_only():
+    """Physics: the notched package drops onto the floor when its notches meet the tabs, and
+    stays on the tab (at the mouth) turned by 180 deg."""
+    sock = {"id": "sock", "type": "socket", "width": 0.0406, "length": 0.0406, "depth": 0.0012,
+            "chamfer": 0.0005, "pose": {"pos": [0, 0, 0.03], "quat_wxyz": [0, 1, 0, 0]},
+            "keys": [{"side": "+x", "offset": -0.012, "width": 0.002, "protrusion": 0.0015},
+                     {"side": "-x", "offset": -0.012, "width": 0.002, "protrusion": 0.0015}]}
+    notches = [
+        {"id": "n1", "type": "slot", "width": 0.003, "length": 0.0045, "depth": 0.002,
+         "pose": {"pos": [0.02, 0.012, 0], "quat_wxyz": [0.5, -0.5, -0.5, 0.5]}},
+        {"id": "n2", "type": "slot", "width": 0.003, "length": 0.0045, "depth": 0.002,
+         "pose": {"pos": [-0.02, 0.012, 0], "quat_wxyz": [0.5, -0.5, 0.5, -0.5]}},
+    ]  # fmt: skip
+
+    def drop(yaw_quat: list[float]) -> float:
+        cpu = peg({"type": "box", "size": [0.04, 0.04, 0.0045]}, MOUTH_Z + 0.0025)
+        cpu["pose"]["quat_wxyz"] = yaw_quat
+        cpu["affordances"] = copy.deepcopy(notches)
+        scene = {"objects": [fixture(sock), cpu]}
+        model, info = build_world(scene, include_robot=False)
+        data = mujoco.MjData(model)
+        for _ in range(600):
+            data.xfrc_applied[info.object_body_id["peg"], 2] = -2.0
+            mujoco.mj_step(model, data)
+        return MOUTH_Z - (data.xpos[info.object_body_id["peg"], 2] - 0.00225)
+
+    assert drop([1, 0, 0, 0]) == pytest.approx(0.0012, abs=2e-4)  # seated on the floor
+    assert drop([0, 0, 0, 1]) < 0.0005  # turned 180 deg: held up by the tabs

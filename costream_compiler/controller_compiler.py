@@ -90,6 +90,12 @@ def compile_controller(stage: StageBase, profile: ControllerProfile, cal: Calibr
         },
         "nullspace_stiffness": cal.nullspace_stiffness_nmprad,
         "nullspace_posture_q": list(cal.home_q),
+        "integral": {
+            "rate_per_s": float(cal.tracking_integral["rate_per_s"]),
+            "max_force_n": float(cal.tracking_integral["max_force_n"]),
+            "max_torque_nm": float(cal.tracking_integral["max_torque_nm"]),
+            "freeze_force_n": float(cal.contact_force_threshold_n),
+        },
     }
 
 

@@ -113,6 +113,8 @@ class Calibration(StrictModel):
     #: attempts of a ``search_retry`` (points of its lateral search after the first try)
     search_points: Annotated[int, Field(ge=1, le=10)]
     contact_force_threshold_n: PositiveFloat
+    #: integral action on the impedance's pose error (see the platform file)
+    tracking_integral: dict[Literal["rate_per_s", "max_force_n", "max_torque_nm"], NonNegFloat]
     #: per force-limit level: the fastest a guarded descent meets its contact (the arm's
     #: momentum then stops in one contact; see the platform file); absent: 0.03 m/s
     contact_speed_mps: dict[str, PositiveFloat] | None = None

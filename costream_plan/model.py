@@ -301,6 +301,19 @@ class ErrorClip(Packet):
     rotation_rad: Positive
 
 
+class TrackingIntegral(Packet):
+    """Integral action on the impedance's pose error (friction and payload errors leave the
+    arm short of its command): the error is integrated at ``rate_per_s`` x the stiffness of
+    each axis of the composition frame into a wrench bounded by ``max_force_n`` /
+    ``max_torque_nm``, on every axis but a force target's; frozen while the estimated
+    contact force exceeds ``freeze_force_n``. All zero: none."""
+
+    rate_per_s: NonNeg
+    max_force_n: NonNeg
+    max_torque_nm: NonNeg
+    freeze_force_n: Positive
+
+
 class Controller(Packet):
     """The compliant controller's gains. Admittance runs on the compliant axes the
     composition's force ownership gives to the force loop (when ``mode`` is admittance)."""
@@ -316,6 +329,7 @@ class Controller(Packet):
     error_clip: ErrorClip
     nullspace_stiffness: NonNeg
     nullspace_posture_q: Vec7
+    integral: TrackingIntegral
 
 
 class Bounds(Packet):

@@ -36,6 +36,7 @@ def _key_boxes(target: dict[str, Any]) -> list[tuple[float, float, float, float]
 
 def _keys_map(keys: list[tuple[float, float, float, float]], quarter_turns: int) -> bool:
     """Do the key tabs map onto themselves under ``quarter_turns`` turns of 90 deg?"""
+
     def turn(k: tuple[float, float, float, float]) -> tuple[float, float, float, float]:
         x, y, hx, hy = k
         for _ in range(quarter_turns % 4):

@@ -14,7 +14,8 @@
  *           x       = admittance step on F_F = blockdiag(R_W_F^T) (F_filt - F_bias)
  *           T_cmd   = (exp(R_W_F x_r) R_cmd, p_cmd + R_W_F x_t)
  *           e       = clip([p_cmd - p; log(R_cmd R^T)])
- *           tau     = J^T (K_W e - D_W (J dq - v_ff)) + nle + N (k_ns (q_ns - q) - d_ns dq)
+ *           I_F     = clamp(R_W_F^T I_W + g_F (R_W_F^T e) dt, -+I_max)  unless |F_rel| > freeze
+ *           tau     = J^T (K_W e - D_W (J dq - v_ff) + I_W) + nle + N (k_ns (q_ns - q) - d_ns dq)
  *           user    = clamp(tau - g, last_user -+ dtau);  total = clamp(user + g, -+tau_max)
  *           margin  = min_i min(q_i - q_min_i, q_max_i - q_i)       (the joint-limit guard)
  *
@@ -38,19 +39,19 @@
     X(t_tcp_tool, 3) X(res_mask, 6) X(res_max_m, 1) X(res_max_rad, 1) X(rate_t, 1)         \
     X(rate_r, 1) X(adm_active, 1) X(adm_axes, 6) X(adm_inv_m, 6) X(adm_D, 6) X(adm_K, 6)   \
     X(adm_xmax, 6) X(adm_Ft, 6) X(adm_db, 6) X(dt, 1) X(tau_max, 7) X(dtau_max, 1) X(alpha, 1)        \
-    X(q_min, 7) X(q_max, 7) X(t_tool_meas, 3)
+    X(q_min, 7) X(q_max, 7) X(t_tool_meas, 3) X(int_gain, 6) X(int_max, 6) X(int_freeze, 1)
 
 #define STATE(X)                                                                           \
     X(F_filt, 6) X(F_bias, 6) X(JJt_inv, 36) X(last_user, 7) X(xi_applied, 6) X(t_last, 1)  \
     X(last_res, 6) X(adm_x, 6) X(adm_v, 6) X(last_cmd_R, 9) X(last_cmd_p, 3)               \
     X(has_last_cmd, 1) X(last_nom_R, 9) X(last_nom_p, 3) X(has_last_nom, 1) X(seg_k, 1)    \
-    X(res_R, 9) X(res_t, 3)
+    X(res_R, 9) X(res_t, 3) X(int_W, 6)
 
 /* the first 34 entries are the recorder's columns p_cmd .. tau, in its order */
 #define OUT(X)                                                                             \
     X(p_cmd, 3) X(p_meas, 3) X(rot_err, 3) X(F_rel, 6) X(xi, 6) X(adm, 6) X(tau, 7)        \
     X(F_F, 6) X(progress, 1) X(lag, 1) X(pose_err, 1) X(fmag, 1) X(p_nom, 3) X(R_cmd, 9)   \
-    X(R_nom, 9) X(saturated, 1) X(joint_margin, 1)
+    X(R_nom, 9) X(saturated, 1) X(joint_margin, 1) X(integral, 6)
 
 #define ENUM_OFF(name, n) P_##name, P_##name##_end = P_##name + (n) - 1,
 enum { PARAMS(ENUM_OFF) P_SIZE };
@@ -545,6 +546,21 @@ static PyObject *Kernel_step(Kernel *k, PyObject *const *args, Py_ssize_t nargs)
     if (n > P[P_clip_m]) for (int i = 0; i < 3; i++) e[i] *= P[P_clip_m] / n;
     n = norm3(e + 3);
     if (n > P[P_clip_rad]) for (int i = 3; i < 6; i++) e[i] *= P[P_clip_rad] / n;
+    /* --- tracking integral (friction, payload error), frozen in contact --- */
+    double *IW = S + S_int_W;
+    if (!(norm3(F_rel) > P[P_int_freeze])) {
+        double eF[6], IF[6];
+        const double *RF = P + P_R_W_F;
+        mat3t_vec(RF, e, eF);
+        mat3t_vec(RF, e + 3, eF + 3);
+        mat3t_vec(RF, IW, IF);
+        mat3t_vec(RF, IW + 3, IF + 3);
+        for (int i = 0; i < 6; i++)
+            IF[i] = clampd(IF[i] + P[P_int_gain + i] * eF[i] * P[P_dt], -P[P_int_max + i],
+                           P[P_int_max + i]);
+        mat3_vec(RF, IF, IW);
+        mat3_vec(RF, IF + 3, IW + 3);
+    }
     double v[6], vff[6], Fc[6];
     velocity(k, t, vff);
     for (int i = 0; i < 6; i++) {
@@ -555,7 +571,7 @@ static PyObject *Kernel_step(Kernel *k, PyObject *const *args, Py_ssize_t nargs)
     for (int i = 0; i < 6; i++) {
         double s = 0.0;
         for (int j = 0; j < 6; j++) s += P[P_KW + 6 * i + j] * e[j] - P[P_DW + 6 * i + j] * v[j];
-        Fc[i] = s;
+        Fc[i] = s + IW[i];
     }
     /* nullspace posture: N y = y - J^T JJt_inv J y */
     double y[7], Jy[6], Wy[6], tau[7];
@@ -627,6 +643,7 @@ static PyObject *Kernel_step(Kernel *k, PyObject *const *args, Py_ssize_t nargs)
         margin = fmin(margin, fmin(q[c] - P[P_q_min + c], P[P_q_max + c] - q[c]));
     }
     O[O_joint_margin] = margin;
+    memcpy(O + O_integral, IW, 6 * sizeof(double));
     Py_RETURN_NONE;
 }
 

@@ -116,21 +116,61 @@ class CartesianImpedance:
         v_cmd: np.ndarray | None = None,
         JJt_inv: np.ndarray | None = None,
         N: np.ndarray | None = None,
+        e: np.ndarray | None = None,
+        F_add_W: np.ndarray | None = None,
     ) -> np.ndarray:
         """Total joint torque (gravity included, since ``nle`` includes it).
 
         ``JJt_inv`` / ``N`` may be passed in when the caller refreshes them less often
-        than every tick (the executor does, every few ms).
+        than every tick (the executor does, every few ms); ``e`` the pose error when the
+        caller has computed it (:meth:`pose_error`); ``F_add_W`` a wrench added to the
+        impedance's (world axes: the tracking integral's).
         """
-        e = self.pose_error(T_cmd, T)
+        e = self.pose_error(T_cmd, T) if e is None else e
         v = J @ dq
         if v_cmd is not None:
             v = v - v_cmd
         F = self._KW @ e - self._DW @ v
+        if F_add_W is not None:
+            F = F + F_add_W
         if N is None:
             N = nullspace_projector(J, JJt_inv)
         tau_ns = N @ (self.k_ns * (self.q_ns - q) - self.d_ns * dq)
         return J.T @ F + nle + tau_ns
+
+
+class TrackingIntegral:
+    """Integral action on the impedance's pose error, in the composition frame's axes.
+
+    Joint friction and a payload the model does not know leave a Cartesian impedance short
+    of its command by ``F / K`` (about 1 mm at 2000 N/m under 0.1-0.5 N m of joint friction).
+    Each tick the clipped pose error ``e`` (world axes) is integrated into a wrench
+    ``I_F += rate_per_s * K_F * (R_W_F^T e) dt``, clamped per axis to ``max_force_n`` /
+    ``max_torque_nm`` (0 on a force target's axes, which the admittance drives), and
+    frozen while ``|F_rel| > freeze_force_n`` (a contact is not friction: no wind-up
+    against it). The wrench is kept in world axes (``I_W``) and carried across stages, so
+    a stage change does not drop the correction the arm is standing on.
+    """
+
+    def __init__(self, ctrl: Controller, dt_s: float) -> None:
+        ig = ctrl.integral
+        K = np.asarray(ctrl.stiffness, dtype=float)
+        target = np.asarray(ctrl.force_target, dtype=float) != 0.0
+        self.gain = np.where(target, 0.0, float(ig.rate_per_s) * K)
+        cap = np.array([ig.max_force_n] * 3 + [ig.max_torque_nm] * 3, dtype=float)
+        self.max = np.where(target, 0.0, cap)
+        self.freeze_n = float(ig.freeze_force_n)
+        self.dt = dt_s
+
+    def step(self, I_W: np.ndarray, e_W: np.ndarray, fmag: float, R_W_F: np.ndarray) -> None:
+        """Advance ``I_W`` (6, world axes) in place by one tick of error ``e_W``."""
+        if fmag > self.freeze_n:
+            return
+        I_F = np.concatenate([R_W_F.T @ I_W[:3], R_W_F.T @ I_W[3:]])
+        e_F = np.concatenate([R_W_F.T @ e_W[:3], R_W_F.T @ e_W[3:]])
+        I_F = np.clip(I_F + self.gain * e_F * self.dt, -self.max, self.max)
+        I_W[:3] = R_W_F @ I_F[:3]
+        I_W[3:] = R_W_F @ I_F[3:]
 
 
 def admittance_axes(ctrl: Controller, ownership: Ownership) -> np.ndarray:

@@ -140,6 +140,23 @@ def _stage(c: _Checker, k: int, s: Stage) -> None:
         lim["error_clip_rotation_rad"],
         " rad",
     )
+    ig = ct.integral
+    c.most(f"{p}.controller.integral.rate_per_s", ig.rate_per_s, lim["integral_rate_per_s"], "/s")
+    c.most(
+        f"{p}.controller.integral.max_force_n", ig.max_force_n, lim["integral_max_force_n"], " N"
+    )
+    c.most(
+        f"{p}.controller.integral.max_torque_nm",
+        ig.max_torque_nm,
+        lim["integral_max_torque_nm"],
+        " Nm",
+    )
+    c.most(
+        f"{p}.controller.integral.freeze_force_n",
+        ig.freeze_force_n,
+        lim["integral_freeze_force_n"],
+        " N",
+    )
     a = ct.admittance
     c.per_axis_min(
         f"{p}.controller.admittance.mass",

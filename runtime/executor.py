@@ -121,6 +121,8 @@ class Executor:
         enforce(plan)
         self.safety = TorqueSafety(self.envelope.torque_limits(), self.dt)
         self.F_filt = np.zeros(6)
+        #: the tracking integral's wrench (world axes), carried from stage to stage
+        self.integral_W = np.zeros(6)
         g = plan.platform.gripper
         w0 = float(plan.scene.robot.gripper_width)
         self.gripper = {"command": "keep", "width_m": w0, "force_n": g.release_force_n}
@@ -202,6 +204,7 @@ class Executor:
             self.ablate,
             q_limits=(self._q_min, self._q_max),
             kind=self.tick_kind,
+            integral_W=self.integral_W,
         )
 
     def run_stage(self, stage: Stage, tick: StageTick | None = None) -> StageResult:

@@ -38,6 +38,7 @@ from costream_runtime.controllers import (
     Admittance,
     CartesianImpedance,
     TorqueSafety,
+    TrackingIntegral,
     jjt_inverse,
     nullspace_projector,
     wrench_from_tau_ext,
@@ -70,6 +71,7 @@ OUT_FIELDS: tuple[tuple[str, int], ...] = (
     ("R_nom", 9),  # nominal TCP rotation (row-major)
     ("saturated", 1),  # 1 when torque safety limited this tick's command
     ("joint_margin", 1),  # distance of the nearest joint to its limit, rad
+    ("integral", 6),  # the tracking integral's wrench after this tick, world axes
 )
 OUT_INDEX: dict[str, tuple[int, int]] = {}
 _o = 0
@@ -102,6 +104,7 @@ class StageTick:
         dt_s: float,
         ablate_admittance: bool = False,
         q_limits: tuple[np.ndarray, np.ndarray] | None = None,
+        integral_W: np.ndarray | None = None,
     ) -> None:
         T_W_I = stage.anchor.to_se3()
         inf = np.full(7, np.inf)
@@ -117,6 +120,9 @@ class StageTick:
             self.admittance.active = False
         self.safety = safety
         self.F_filt = F_filt  # carried across stages (the executor's array)
+        #: the tracking integral's wrench, world axes: carried across stages like F_filt
+        self.integral_W = np.zeros(6) if integral_W is None else integral_W
+        self.integrator = TrackingIntegral(stage.controller, dt_s)
         self.F_bias = np.zeros(6)
         self.dt = dt_s
         self.T_tcp_tool = stage.T_tool_tcp.to_se3().inverse()
@@ -241,7 +247,12 @@ class PythonTick(StageTick):
         T = model.T_W_tcp
         J = model.J_tcp
         N = nullspace_projector(J, self.JJt_inv)
-        tau = self.impedance.torque(T_cmd, T, J, q, dq, model.nle, v_cmd, self.JJt_inv, N)
+        e = self.impedance.pose_error(T_cmd, T)
+        fmag = math.sqrt(float(F_rel[:3] @ F_rel[:3]))
+        self.integrator.step(self.integral_W, e, fmag, self.R_W_F)
+        tau = self.impedance.torque(
+            T_cmd, T, J, q, dq, model.nle, v_cmd, self.JJt_inv, N, e=e, F_add_W=self.integral_W
+        )
         g = model.gravity
         tau_safe = self.safety(tau - g, g)
         Tn = composed.T_W_nom
@@ -260,12 +271,13 @@ class PythonTick(StageTick):
         out[OUT_INDEX["lag"][0]] = nominal - progress
         d = Tn.translation - T.translation
         out[OUT_INDEX["pose_err"][0]] = math.sqrt(float(d @ d))
-        out[OUT_INDEX["fmag"][0]] = math.sqrt(float(F_rel[:3] @ F_rel[:3]))
+        out[OUT_INDEX["fmag"][0]] = fmag
         self.p_nom[:] = Tn.translation
         self.R_cmd[:] = T_cmd.rotation.ravel()
         self.R_nom[:] = Tn.rotation.ravel()
         out[OUT_INDEX["saturated"][0]] = float(self.safety.saturated)
         out[OUT_INDEX["joint_margin"][0]] = float(np.minimum(q - self.q_min, self.q_max - q).min())
+        self.integral[:] = self.integral_W
         self.safe_stop = composed.safe_stop
 
     def set_anchor(self, T_W_I: SE3, R_W_F: np.ndarray) -> None:
@@ -323,6 +335,9 @@ class CompiledTick(StageTick):
         self._p("alpha", WRENCH_FILTER_ALPHA)
         self._p("q_min", self.q_min)
         self._p("q_max", self.q_max)
+        self._p("int_gain", self.integrator.gain)
+        self._p("int_max", self.integrator.max)
+        self._p("int_freeze", self.integrator.freeze_n)
         self._s("t_last", math.nan)
         self._load_anchor()
         # the residual stream's staleness and fallbacks (decided here, applied in C)
@@ -365,6 +380,7 @@ class CompiledTick(StageTick):
             self._p("R_W_F", self.R_W_F)
         self._s("F_filt", self.F_filt)
         self._s("last_user", self.safety.last_user)
+        self._s("int_W", self.integral_W)
 
     def _load_gains(self) -> None:
         K_W, D_W = self.impedance.gains_world
@@ -421,6 +437,7 @@ class CompiledTick(StageTick):
     def finish(self) -> None:
         self.F_filt[:] = self._get_F_filt
         self.safety.last_user = self._sv("last_user").copy()
+        self.integral_W[:] = self._sv("int_W")
 
 
 def make_tick(*args: Any, kind: str | None = None, **kw: Any) -> StageTick:

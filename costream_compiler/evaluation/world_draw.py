@@ -72,6 +72,22 @@ def _seat(container: dict[str, Any], T_c: SE3, T_part: SE3) -> dict[str, Any] | 
     return min(cav, key=dist)
 
 
+def _clearance_m(part: dict[str, Any], seat: dict[str, Any] | None) -> float:
+    """How far the part's centre may sit off its seat's axis along either seat axis (the
+    smaller; infinite where the part or the seat is not modelled here)."""
+    fp = _footprint(part)
+    if fp is None or seat is None:
+        return math.inf
+    a, b, _ = fp
+    if seat.get("diameter") is not None:
+        return max(0.0, (float(seat["diameter"]) - max(a, b)) / 2.0)
+    if seat.get("width") is None:
+        return math.inf
+    W, L = float(seat["width"]), float(seat.get("length", seat["width"]))
+    fit = min(W - a, L - b) if a <= W and b <= L else min(W - b, L - a)
+    return max(0.0, fit / 2.0)
+
+
 def _fits(a: float, b: float, W: float, L: float, th: float, dx: float, dy: float) -> bool:
     c, s = abs(math.cos(th)), abs(math.sin(th))
     return a * c + b * s <= W - 2 * abs(dx) and a * s + b * c <= L - 2 * abs(dy)
@@ -107,7 +123,8 @@ def seat_yaw(
     k = int(rng.integers(turns))
     if not _fits(a, b, W, L, 0.0, dx, dy):
         a, b = b, a  # the belief holds it across the slot's other way (then turned by 90)
-    lo, hi = 0.0, math.radians(min(yaw_deg, sym / 2.0))
+    # the fit test is monotonic in the turn only up to 45 deg (a square fits again at 90)
+    lo, hi = 0.0, math.radians(min(yaw_deg, sym / 2.0, 45.0))
     if _fits(a, b, W, L, hi, dx, dy):  # the fit is even in the angle
         lo = hi
     for _ in range(40 if lo < hi else 0):
@@ -154,8 +171,11 @@ def draw_world(
             T_c = true_pose(c, (*seen, oid))
             T_rel = belief[c].inverse() @ T  # the seat relation the belief states
             play = pl["contained"]
-            dx, dy = rng.uniform(-play["xy_m"], play["xy_m"], 2)
             seat = _seat(objs[c], T_c, T_c @ T_rel)
+            # never further off than the seat's clearance lets the part be (a CPU in its
+            # tray's pocket has 0.3 mm a side, less than the profile's play)
+            xy = min(float(play["xy_m"]), _clearance_m(o, seat))
+            dx, dy = rng.uniform(-xy, xy, 2)
             yaw = seat_yaw(rng, o, seat, float(play["yaw_deg"]), float(dx), float(dy))
             T = T_c @ T_rel
             T = SE3.from_translation([dx, dy, 0.0]) @ SE3(T.rotation, T.translation)

@@ -267,8 +267,8 @@ RULES: dict[str, Rule] = {
             "object, a grasp across a part wider than the gripper opens, a start configuration "
             "outside the joint limits, a cavity the world cannot cut (a tilted "
             "bore, cavities of one box that overlap, one deeper than its body or without "
-            "room for its wall), or a mesh path that is missing, outside the task's folder or not a "
-            "mesh. Stage-level checks (reachability by IK, pegs against bores, stage "
+            "room for its wall), or a mesh path that is missing, outside the task's folder or "
+            "not a mesh. Stage-level checks (reachability by IK, pegs against bores, stage "
             "durations) need the compiled plan and are made by `costream compile` only.",
         ),
     ]

@@ -71,6 +71,13 @@ back_off_m: 0.01
 # search_retry: points of the lateral search after the first try (+1, -1, +2, -2 steps)
 search_points: 4
 contact_force_threshold_n: 3.0       # "contact made"
+# Integral action on the impedance's pose error: joint friction (and a payload the model
+# does not know) leave a Cartesian impedance short of its command by F / K -- ~1 mm at the
+# high stiffness under 0.1-0.5 N m of joint friction (randomised trials, measured). The
+# pose error is integrated into a bounded extra wrench (rate_per_s x stiffness per axis;
+# at most max_force_n / max_torque_nm), on every axis but a force target's, and frozen
+# while the wrench estimate exceeds contact_force_threshold_n (no wind-up in contact).
+tracking_integral: {rate_per_s: 2.0, max_force_n: 5.0, max_torque_nm: 0.5}
 # The fastest a guarded descent may meet its contact, per guard force limit: the arm's
 # reflected mass stops within a few ms on a rigid support, so the impact scales with this
 # speed. Measured in simulation (a 150 g cup set on a plate, delicate_placement): at 20 mm/s

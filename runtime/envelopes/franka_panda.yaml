@@ -40,6 +40,12 @@ plan_limits:
   nullspace_stiffness_nmprad: 50.0
   error_clip_translation_m: 0.02
   error_clip_rotation_rad: 0.1
+  # the integral action's extra wrench and rate: a few newtons, as a friction compensation
+  # is (the force guards' lowest limit is 10 N); a rate under 1/(10 ms)
+  integral_rate_per_s: 10.0
+  integral_max_force_n: 8.0
+  integral_max_torque_nm: 1.0
+  integral_freeze_force_n: 10.0
   admittance_mass_min_translation_kg: 0.5
   admittance_mass_min_rotation_kgm2: 0.005
   admittance_damping_translation_nspm: 2000.0

@@ -259,7 +259,11 @@ def key_pieces(aff: Mapping[str, Any]) -> list[BoxPiece]:
 
 
 def _add_cut_box(
-    body: Any, oid: str, size: np.ndarray, cavities: list[Mapping[str, Any]], where: str,
+    body: Any,
+    oid: str,
+    size: np.ndarray,
+    cavities: list[Mapping[str, Any]],
+    where: str,
     rgba: list[float],
 ) -> list[Any]:
     """A box with its cavities cut, each in its own block of the box (:func:`partition_box`),

@@ -1,6 +1,6 @@
 """Cup -> plate in the simulated world, judged on the true cup: set down upright on the
 plate and left standing; and the judge catches a cup that tips over when the plate is not
-where the plan believes it (the cup lands on the plate's rim)."""
+where the plan believes it (11 cm off: the cup lands on the plate's rim, its centre outside)."""
 
 from __future__ import annotations
 
@@ -31,7 +31,7 @@ def test_the_cup_stands_on_the_plate_after_the_hand_has_left(plan) -> None:  # t
 
 def test_a_cup_set_on_the_plates_rim_tips_over_and_fails(plan) -> None:  # type: ignore[no-untyped-def]
     s = run_plan_sim(
-        plan, RunOptions(seed=0, displace="plate:0.1,0,0", verbose=False), echo=lambda _m: None
+        plan, RunOptions(seed=0, displace="plate:0.11,0,0", verbose=False), echo=lambda _m: None
     )
     assert not s["task_success"]
     check = next(c for c in s["world"]["checks"] if c.get("stage") == "place")

@@ -290,7 +290,9 @@ def _motion(
             wiggle_amplitude_rad=s["wiggle_amplitude_rad"],
         )
     elif name == "press_and_hold":
-        goal = SE3.from_translation([0.0, 0.0, 0.0])
+        # the press starts where the part meets what it presses (depth_m into the target:
+        # a board seated in a slot presses on from there); default at the target frame
+        goal = SE3.from_translation([0.0, 0.0, p.depth_m or 0.0])
         depth = cal.overshoot_m if p.press_depth_m is None else p.press_depth_m  # 0 is valid
         m = mt.press_and_hold(T_I_tool_start, goal, depth, dwell, lim)
     elif name == "lift":

@@ -27,10 +27,14 @@ compliant_insertion:
   compliant_axes: [x, y, rx, ry]
   stiffness: {x: medium, y: medium, z: medium, rx: medium, ry: medium, rz: high}
 high_force_press:
-  description: Force-controlled normal axis with low normal stiffness, for latching.
+  description: >-
+    Latching presses (a board into a latching slot): the force_press with the high force
+    target. The normal axis stays stiff so that the impedance can exert the target within
+    its error clip (2000 N/m x 10 mm = 20 N; lint CS111); the admittance on it pushes the
+    command on until the part pushes back with the target.
   mode: admittance
   compliant_axes: [z]
-  stiffness: {x: high, y: high, z: low, rx: high, ry: high, rz: high}
+  stiffness: {x: high, y: high, z: high, rx: high, ry: high, rz: high}
   force_target: {z: high}
 force_press:
   description: >-

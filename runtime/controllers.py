@@ -146,19 +146,22 @@ class TrackingIntegral:
     of its command by ``F / K`` (about 1 mm at 2000 N/m under 0.1-0.5 N m of joint friction).
     Each tick the clipped pose error ``e`` (world axes) is integrated into a wrench
     ``I_F += rate_per_s * K_F * (R_W_F^T e) dt``, clamped per axis to ``max_force_n`` /
-    ``max_torque_nm`` (0 on a force target's axes, which the admittance drives), and
-    frozen while ``|F_rel| > freeze_force_n`` (a contact is not friction: no wind-up
-    against it). The wrench is kept in world axes (``I_W``) and carried across stages, so
-    a stage change does not drop the correction the arm is standing on.
+    ``max_torque_nm``, and frozen while ``|F_rel| > freeze_force_n`` (a contact is not
+    friction: no wind-up against it). On the axes the force loop owns (the admittance's,
+    and a force target's) it does not integrate: the part's contact decides where the arm
+    goes there, and the correction stays what it was. The wrench is kept in world axes
+    (``I_W``) and carried across stages, so a stage change does not drop the correction
+    the arm is standing on.
     """
 
-    def __init__(self, ctrl: Controller, dt_s: float) -> None:
+    def __init__(self, ctrl: Controller, dt_s: float, force_axes: np.ndarray | None = None) -> None:
         ig = ctrl.integral
         K = np.asarray(ctrl.stiffness, dtype=float)
-        target = np.asarray(ctrl.force_target, dtype=float) != 0.0
-        self.gain = np.where(target, 0.0, float(ig.rate_per_s) * K)
-        cap = np.array([ig.max_force_n] * 3 + [ig.max_torque_nm] * 3, dtype=float)
-        self.max = np.where(target, 0.0, cap)
+        held = np.asarray(ctrl.force_target, dtype=float) != 0.0
+        if force_axes is not None:
+            held = held | np.asarray(force_axes, dtype=bool)
+        self.gain = np.where(held, 0.0, float(ig.rate_per_s) * K)
+        self.max = np.array([ig.max_force_n] * 3 + [ig.max_torque_nm] * 3, dtype=float)
         self.freeze_n = float(ig.freeze_force_n)
         self.dt = dt_s
 

@@ -28,6 +28,12 @@ every stage it occurred in. A button that states ``switch_at`` is a push-on / pu
 (a lamp's): the judge counts how often its cap went past that travel and back out
 (re-armed below :data:`SWITCH_REARM_FRACTION` of it), and the press succeeds when the switch
 was switched exactly once (on, from its off start) and the cap let go.
+
+A press stage whose target is a latching slot (a slot with ``latch``: a spring seat and
+two latches, :mod:`costream_runtime.sim.world_builder`) is judged on the slot at the end
+of the run: the detent caught the seat (it was pushed down past its seating force), both
+latches are shut within :data:`LATCH_SHUT_DEG`, the part sits at the slot's depth, and the
+hand let go of it.
 """
 
 from __future__ import annotations
@@ -46,6 +52,7 @@ from costream_runtime.sim.true_forces import TrueForceMeter
 
 BUTTON_TRAVEL_FRACTION = 0.95  # pressed: the cap went at least this far of its full travel
 BUTTON_RELEASED_FRACTION = 0.1  # released: at the end the cap is back within this fraction
+LATCH_SHUT_DEG = 3.0  # a latch is shut within this angle of its closed stop
 #: a push-on / push-off switch re-arms once its cap is back out past this fraction of its
 #: ``switch_at`` travel (the hysteresis of a real switch's latch)
 SWITCH_REARM_FRACTION = 0.5
@@ -110,6 +117,12 @@ class WorldRecord:
         self._watch = {st.index: _watched(self.scene, st) for st in plan.stages}
         known = getattr(backend.info, "buttons", {})
         refs = {st.target for st in plan.stages if st.kind == "press"}
+        #: latching slots that a press stage targets (the backend's detent says latched)
+        self.latches = {
+            ref: backend.info.latches[ref]
+            for ref in sorted(refs)
+            if ref in getattr(backend.info, "latches", {})
+        }
         self.buttons = {ref: known[ref] for ref in sorted(refs) if ref in known}
         self.max_travel_m = dict.fromkeys(self.buttons, -math.inf)
         #: per button: stage index -> peak |contact force| on the cap, N
@@ -204,6 +217,51 @@ def _button_check(plan: Plan, st: Stage, record: WorldRecord) -> dict:
     ok = travel >= BUTTON_TRAVEL_FRACTION * full and released
     out["ok"] = bool(ok and not over)
     return out
+
+
+def _latch_check(plan: Plan, st: Stage, record: WorldRecord, released: bool) -> dict[str, Any]:
+    """A press into a latching slot: the seat went down and the detent caught it, both
+    latches are shut, the part sits at the slot's depth, and (once the hand opened) the
+    hand let go of it and it is still held there."""
+    ref, lt = st.target, record.latches[st.target]
+    backend, tol = record.backend, record.tol
+    latched = bool(backend.latched.get(ref, False))
+    q = record.data.qpos
+    shut = [
+        math.degrees(abs(float(q[a]) - c)) <= LATCH_SHUT_DEG
+        for a, c in zip(lt.hinge_qposadr, lt.closed_rad, strict=True)
+    ]
+    obj, tool_part = _part(record.scene, st.tool)
+    tgt_obj, tgt = _part(record.scene, st.target)
+    T_W_tool = backend.true_object_pose(obj["id"]) @ SE3.from_dict(tool_part["pose"])
+    T_W_tgt = backend.true_object_pose(tgt_obj["id"]) @ SE3.from_dict(tgt["pose"])
+    depth = float((T_W_tgt.inverse() @ T_W_tool).translation[2])
+    want = float(tgt["depth"])
+    reasons = []
+    if not latched:
+        reasons.append("not latched (the seat was not pushed down past its seating force)")
+    if not all(shut):
+        reasons.append(f"latches not shut ({sum(shut)} of 2)")
+    if abs(depth - want) > tol.depth_m:
+        reasons.append(
+            f"part at {depth * 1e3:.2f} mm, the slot's depth {want * 1e3:.2f} ± "
+            f"{tol.depth_m * 1e3:.2f} mm"
+        )
+    let_go = not any(backend.fingers_in_contact(obj["id"])) if released else None
+    if released and not let_go:
+        reasons.append("the hand did not let go")
+    return {
+        "stage": st.name,
+        "target": ref,
+        "object": obj["id"],
+        "latched": latched,
+        "latches_shut": sum(shut),
+        "depth_m": round(depth, 6),
+        "slot_depth_m": want,
+        "let_go": let_go,
+        "reasons": [f"{st.name}: {r}" for r in reasons],
+        "ok": not reasons,
+    }
 
 
 def _watched(scene: dict[str, Any], st: Stage) -> tuple[str, ...]:
@@ -408,11 +466,18 @@ def judge(
                 else:
                     reasons.append(f"{st.name}: button not pressed and released within limits")
             continue
-        if not _watched(record.scene, st):
-            continue
         opened_later = any(
             s.gripper.command == "open" and s.index in ran for s in stages[st.index + 1 :]
         )
+        if st.kind == "press" and st.target in record.latches:
+            c = _latch_check(plan, st, record, released=completed and opened_later)
+            checks.append(c)
+            if c["reasons"]:
+                failed_stage = failed_stage or st.name
+            reasons += c["reasons"]
+            continue
+        if not _watched(record.scene, st):
+            continue
         c = _placement_check(plan, st, record, released=completed and opened_later)
         checks.append(c)
         if c["reasons"]:

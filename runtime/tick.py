@@ -118,11 +118,12 @@ class StageTick:
         self.admittance = Admittance(stage.controller, stage.composition.owned, dt_s)
         if ablate_admittance:
             self.admittance.active = False
+        adm = self.admittance
+        self.integrator = TrackingIntegral(stage.controller, dt_s, adm.axes if adm.active else None)
         self.safety = safety
         self.F_filt = F_filt  # carried across stages (the executor's array)
         #: the tracking integral's wrench, world axes: carried across stages like F_filt
         self.integral_W = np.zeros(6) if integral_W is None else integral_W
-        self.integrator = TrackingIntegral(stage.controller, dt_s)
         self.F_bias = np.zeros(6)
         self.dt = dt_s
         self.T_tcp_tool = stage.T_tool_tcp.to_se3().inverse()

@@ -23,9 +23,10 @@ surface_wiping       surface_wiping
 Why: ``surface_wiping`` guards disable the no-progress timeout and expect sustained
 contact, which only the wiping controller's force band provides; any other guard's
 no-progress timeout trips during a wipe (the wipe makes no progress along z by design).
-``high_force_press`` commands a normal force (25 N on the Panda) at or over the force
-limit of every guard but ``high_force_locking`` (10, 25 and 20 N), so the guard would
-stop the press it is meant to watch; likewise ``force_press``'s 10 N target reaches
+``high_force_press`` commands a normal force (18 N on the Panda) over the force limit of
+``delicate_placement`` (10 N) and close to those of ``rigid_insertion`` and
+``surface_wiping`` (25 and 20 N), which the press's contact transient crosses, so the guard
+would stop the press it is meant to watch; likewise ``force_press``'s 10 N target reaches
 ``delicate_placement``'s 10 N limit.
 """
 

@@ -154,6 +154,22 @@ class SocketKey(StrictModel):
     protrusion: Size = Field(description="how far the tab stands out of its wall, m")
 
 
+class SlotLatch(StrictModel):
+    """A latching slot (a DIMM socket's): its floor is a spring-loaded seat that gives way
+    only past ``force_n``; pushed down by ``travel`` to the slot's ``depth``, it closes two
+    latches at the slot's ends, whose tabs swing in over the slot ``tab_height`` above its
+    mouth and reach ``tab_reach`` in past its ends (into notches of the part), and a detent
+    keeps it there. A board not pushed past the force stays unlatched; one whose notches
+    are not where the tabs go keeps them from closing."""
+
+    force_n: Annotated[float, Field(gt=0.0, le=40.0, allow_inf_nan=False)] = Field(
+        description="the seating force: the seat gives way above it, N"
+    )
+    travel: Size = Field(description="the seat's stroke, m; it ends at the slot's depth")
+    tab_height: Size = Field(description="the closed tabs' centre above the slot's mouth, m")
+    tab_reach: Size = Field(description="how far the closed tabs reach in past the slot's ends, m")
+
+
 class Affordance(StrictModel):
     """An interaction part of an object, with its task frame relative to the object.
 
@@ -184,6 +200,9 @@ class Affordance(StrictModel):
     )
     stiffness: Stiffness | None = Field(
         None, description="button: spring stiffness along the frame's z, N/m"
+    )
+    latch: SlotLatch | None = Field(
+        None, description="slot: a spring seat and two latches that close when it is pushed in"
     )
     keys: Annotated[list[SocketKey], Field(max_length=4)] | None = Field(
         None, description="socket: orientation keys standing in the pocket"
@@ -226,6 +245,23 @@ class Affordance(StrictModel):
                 raise ValueError(
                     "a spring-loaded button needs travel (m), stiffness (N/m) and diameter (m); "
                     f"missing {', '.join(need)}"
+                )
+        if self.latch is not None:
+            if self.type != "slot":
+                raise ValueError(
+                    f"latch describes a latching slot; an affordance of type '{self.type}' "
+                    "cannot have one"
+                )
+            assert self.depth is not None and self.length is not None
+            if self.latch.travel >= self.depth:
+                raise ValueError(
+                    f"latch.travel ({self.latch.travel:g} m) must be less than the slot's "
+                    f"depth ({self.depth:g} m): the seat's stroke ends at the depth"
+                )
+            if self.latch.tab_reach >= self.length / 2:
+                raise ValueError(
+                    f"latch.tab_reach ({self.latch.tab_reach:g} m) reaches past the slot's "
+                    f"middle ({self.length / 2:g} m from each end)"
                 )
         if self.keys:
             if self.type != "socket":

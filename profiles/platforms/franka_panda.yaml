@@ -59,7 +59,7 @@ admittance:
   # insertion speed, which the admittance turned into 1.4-1.9 mm and 0.7 deg of drift.
   deadband: {force_n: 1.5, torque_nm: 0.4}
 
-force_target_n: {low: 5.0, medium: 10.0, high: 25.0}
+force_target_n: {low: 5.0, medium: 10.0, high: 18.0}  # high: within the stiff axis x error clip (20 N)
 
 # Guard thresholds. Collision thresholds in Franka's examples are 20 N / 20 Nm.
 force_limit_n: {low: 10.0, medium: 25.0, high: 50.0, medium_band: 20.0}

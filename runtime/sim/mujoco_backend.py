@@ -44,7 +44,7 @@ from costream_plan.se3 import SE3
 from costream_runtime.backend import Command, RobotState
 from costream_runtime.gripper import GripperGoal
 from costream_runtime.sim.franka_hand import SimFrankaHand
-from costream_runtime.sim.world_builder import SceneError, build_world
+from costream_runtime.sim.world_builder import SceneError, apply_detents, build_world
 
 GRIPPER_MAX_FORCE_N: float = 70.0
 GRIPPER_MAX_WIDTH_M: float = 0.08
@@ -119,6 +119,9 @@ class MujocoBackend:
         #: (an evaluation trial's model mismatch, on both tau_J and tau_ext as on a Franka)
         self.tau_bias_Nm: np.ndarray | None = None
         self.tau_drift_Nm_per_s: np.ndarray | None = None
+        #: latching slots (``<object>.<affordance>``): has the detent caught the seat?
+        self.latched: dict[str, bool] = dict.fromkeys(self.info.latches, False)
+        self._latch_watch = list(self.info.latches.items())
 
         robot = scene.get("robot", {}) or {}
         q0 = np.asarray(robot.get("q", [0, -0.785, 0, -2.356, 0, 1.571, 0.785]), dtype=float)
@@ -189,7 +192,13 @@ class MujocoBackend:
                 else:
                     del self._wrenches[body]
         mujoco.mj_step(self.model, d)
+        if self._latch_watch:
+            self._detents()
         self._tau_J, self._tau_ext = self._sense()
+
+    def _detents(self) -> None:
+        if apply_detents(self.model, self.data, self._latch_watch, self.latched):
+            self._latch_watch = [(r, lt) for r, lt in self._latch_watch if not self.latched[r]]
 
     # ---- internals ---------------------------------------------------------------------
     def _width(self) -> float:

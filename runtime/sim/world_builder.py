@@ -73,6 +73,21 @@ BUTTON_CAP_SKIRT_M: float = 0.008  # cap length beyond its travel (hidden in the
 #: the spring is integrated explicitly: a stiff one gets joint armature (plunger inertia) so
 #: that its natural frequency with the cap stays at most this many radians per time step
 BUTTON_MAX_OMEGA_DT: float = 0.5
+#: a latching slot (``latch``): its seat plate's thickness, the seat's mass, how much the
+#: seat's spring force rises over its stroke (a fraction of the seating force), the gap
+#: between the slot's end (its chamfer's edge) and a latch's hinge line, the hinge's
+#: height over the mouth, a latch arm's thickness and mass, its tab's thickness, and how
+#: far a latch stands open (it closes as the seat goes down: a linkage, an equality
+#: constraint between the two joints)
+LATCH_SEAT_T_M: float = 0.001
+LATCH_SEAT_MASS_KG: float = 0.05
+LATCH_SPRING_RISE: float = 0.1
+LATCH_GAP_M: float = 0.0005
+LATCH_HINGE_LIFT_M: float = 0.0005
+LATCH_ARM_T_M: float = 0.002
+LATCH_ARM_MASS_KG: float = 0.005
+LATCH_TAB_T_M: float = 0.0015
+LATCH_OPEN_DEG: float = 35.0
 
 
 class SceneError(ValueError):
@@ -111,6 +126,45 @@ class ButtonIds:
 
 
 @dataclass(frozen=True)
+class LatchIds:
+    """MuJoCo indices of one latching slot (sim ground truth for the judge; the backend's
+    detent keeps the seat down once it went to :data:`LATCH_DETENT_FRACTION` of its
+    travel). ``seat_qposadr`` holds the seat's travel (0 at rest, ``travel_m`` at the
+    slot's depth); ``hinge_qposadr`` the two latches' angles (0 open, ``closed_rad`` shut)."""
+
+    seat_joint_id: int
+    seat_qposadr: int
+    travel_m: float
+    hinge_qposadr: tuple[int, int]
+    closed_rad: tuple[float, float]
+    geom_ids: tuple[int, ...]
+
+
+#: the seat latches (the detent catches it) once it went this far of its travel
+LATCH_DETENT_FRACTION: float = 0.95
+
+
+def apply_detents(
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    watch: list[tuple[str, LatchIds]],
+    latched: dict[str, bool],
+) -> bool:
+    """The latching slots' detents, after a step: once a seat went
+    :data:`LATCH_DETENT_FRACTION` of its travel down it cannot come back up (its joint's
+    rest stop moves to where it is), so its latches stay shut over the part. Marks
+    ``latched[ref]``; returns whether any caught this step."""
+    caught = False
+    for ref, lt in watch:
+        x = float(data.qpos[lt.seat_qposadr])
+        if not latched[ref] and x >= LATCH_DETENT_FRACTION * lt.travel_m:
+            latched[ref] = True
+            model.jnt_range[lt.seat_joint_id, 0] = x
+            caught = True
+    return caught
+
+
+@dataclass(frozen=True)
 class WorldInfo:
     """Names → MuJoCo ids of the built world.
 
@@ -123,6 +177,7 @@ class WorldInfo:
         floor_geom_id: the floor plane.
         cameras: camera names.
         buttons: spring-loaded buttons by ``<object>.<affordance>``.
+        latches: latching slots by ``<object>.<affordance>``.
     """
 
     object_body_id: dict[str, int]
@@ -133,6 +188,7 @@ class WorldInfo:
     floor_geom_id: int
     cameras: tuple[str, ...] = field(default=CAMERAS)
     buttons: dict[str, ButtonIds] = field(default_factory=dict)
+    latches: dict[str, LatchIds] = field(default_factory=dict)
 
 
 def _look_at_quat(pos: np.ndarray, target: np.ndarray) -> np.ndarray:
@@ -220,6 +276,99 @@ def _add_pieces(
     return geoms
 
 
+def _cut_depth(aff: Mapping[str, Any]) -> float:
+    """How deep a cavity is cut: its depth, and under a latching slot's seat its plate."""
+    depth = float(aff["depth"])
+    return depth + LATCH_SEAT_T_M if aff.get("latch") else depth
+
+
+def _add_latch(spec: mujoco.MjSpec, body: Any, oid: str, aff: Mapping[str, Any], where: str):
+    """A latching slot's seat and latches in ``body`` (see :class:`LatchIds`)."""
+    try:
+        lt = aff["latch"]
+        F, travel = float(lt["force_n"]), float(lt["travel"])
+        tab_h, reach = float(lt["tab_height"]), float(lt["tab_reach"])
+        w, length, depth = float(aff["width"]), float(aff["length"]), float(aff["depth"])
+    except (KeyError, TypeError, ValueError) as e:
+        raise SceneError(
+            f"{where}: a latching slot needs width, length, depth and latch "
+            "{force_n, travel, tab_height, tab_reach}"
+        ) from e  # fmt: skip
+    T_O_A = _pose(aff.get("pose", {}), f"{where}.pose")
+    name = f"{oid}/{aff['id']}"
+    # the seat: a plate on the slot's floor, on a slide along the slot's z, its spring
+    # preloaded to the seating force against the joint's rest stop
+    seat = body.add_body(name=f"{name}/seat", pos=list(T_O_A.translation),
+                         quat=list(T_O_A.quat_wxyz))  # fmt: skip
+    m = LATCH_SEAT_MASS_KG
+    seat.mass, seat.ipos, seat.explicitinertial = m, [0, 0, depth - travel], True
+    seat.inertia = [m * 1e-4] * 3
+    js = seat.add_joint(name=f"{name}/seat", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, 1])
+    js.range, js.limited = [0.0, travel], mujoco.mjtLimited.mjLIMITED_TRUE
+    k = LATCH_SPRING_RISE * F / travel
+    m_eff = max(m, k * (spec.option.timestep / BUTTON_MAX_OMEGA_DT) ** 2)
+    js.armature = m_eff - m
+    js.stiffness = [k, 0.0, 0.0]
+    js.springref = -F / k
+    js.damping = [2.0 * math.sqrt(k * m_eff), 0.0, 0.0]
+    js.solref_limit, js.solimp_limit = list(TIGHT_SOLREF), list(TIGHT_SOLIMP)
+    g = seat.add_geom(name=f"{name}/seat", type=mujoco.mjtGeom.mjGEOM_BOX,
+                      size=[w / 2 - 1e-4, length / 2 - 1e-4, LATCH_SEAT_T_M / 2],
+                      pos=[0, 0, depth - travel + LATCH_SEAT_T_M / 2],
+                      rgba=[0.2, 0.5, 0.2, 1.0])  # fmt: skip
+    _tight(g)
+    spec.add_exclude(name=f"{name}/seat/housing", bodyname1=oid, bodyname2=f"{name}/seat")
+    # the latches: arms on hinges along the slot's x beyond its ends, built open (turned out
+    # by LATCH_OPEN_DEG); the seat's stroke turns them shut (an equality of the two joints)
+    gap = LATCH_GAP_M + float(aff.get("chamfer") or 0.0)
+    half_x = max(w / 2, 0.002) + 0.001
+    lift = tab_h - LATCH_HINGE_LIFT_M  # the tab's centre above the hinge
+    height = lift + LATCH_TAB_T_M / 2 + 0.0005
+    open_rad = math.radians(LATCH_OPEN_DEG)
+    for s, tag in ((1.0, "+"), (-1.0, "-")):
+        hinge_A = np.array([0.0, s * (length / 2 + gap), -LATCH_HINGE_LIFT_M])
+        th = s * open_rad  # turned out: the arm's top leans away from the slot
+        R_open = np.array([[1, 0, 0], [0, math.cos(th), -math.sin(th)],
+                           [0, math.sin(th), math.cos(th)]])  # fmt: skip
+        T = T_O_A @ SE3(R_open, hinge_A)
+        lb = body.add_body(name=f"{name}/latch{tag}", pos=list(T.translation),
+                           quat=list(T.quat_wxyz))  # fmt: skip
+        ma = LATCH_ARM_MASS_KG
+        lb.mass, lb.ipos, lb.explicitinertial = ma, [0, s * LATCH_ARM_T_M / 2, -height / 2], True
+        lb.inertia = [ma * height * height / 3] * 3
+        jh = lb.add_joint(name=f"{name}/latch{tag}", type=mujoco.mjtJoint.mjJNT_HINGE,
+                          axis=[1, 0, 0])  # fmt: skip
+        jh.range = sorted([0.0, -th])
+        jh.limited = mujoco.mjtLimited.mjLIMITED_TRUE
+        jh.solref_limit, jh.solimp_limit = list(TIGHT_SOLREF), list(TIGHT_SOLIMP)
+        jh.damping = [0.001, 0.0, 0.0]
+        arm = lb.add_geom(name=f"{name}/latch{tag}/arm", type=mujoco.mjtGeom.mjGEOM_BOX,
+                          size=[half_x, LATCH_ARM_T_M / 2, height / 2],
+                          pos=[0, s * LATCH_ARM_T_M / 2, -height / 2],
+                          rgba=[0.9, 0.9, 0.85, 1.0])  # fmt: skip
+        tab_len = gap + reach
+        tab = lb.add_geom(name=f"{name}/latch{tag}/tab", type=mujoco.mjtGeom.mjGEOM_BOX,
+                          size=[half_x, tab_len / 2, LATCH_TAB_T_M / 2],
+                          pos=[0, -s * tab_len / 2, -lift],
+                          rgba=[0.9, 0.9, 0.85, 1.0])  # fmt: skip
+        _tight(arm)
+        _tight(tab)
+        spec.add_exclude(name=f"{name}/latch{tag}/housing", bodyname1=oid,
+                         bodyname2=f"{name}/latch{tag}")  # fmt: skip
+        spec.add_exclude(name=f"{name}/latch{tag}/seat", bodyname1=f"{name}/seat",
+                         bodyname2=f"{name}/latch{tag}")  # fmt: skip
+        eq = spec.add_equality(name=f"{name}/latch{tag}/linkage")
+        eq.type = mujoco.mjtEq.mjEQ_JOINT
+        eq.objtype = mujoco.mjtObj.mjOBJ_JOINT
+        eq.name1, eq.name2 = f"{name}/latch{tag}", f"{name}/seat"
+        eq.data = [0.0, -th / travel, 0.0, 0.0, 0.0] + [0.0] * (len(eq.data) - 5)
+        eq.solref, eq.solimp = list(TIGHT_SOLREF), list(TIGHT_SOLIMP)
+
+
+def _latching_slots(obj: Mapping[str, Any]) -> list[Mapping[str, Any]]:
+    return [a for a in obj.get("affordances", []) if a.get("type") == "slot" and a.get("latch")]
+
+
 def _cavity_extent(aff: Mapping[str, Any], awhere: str) -> CavityExtent:
     try:
         T_O_A = _pose(aff.get("pose", {}), f"{awhere}.pose")
@@ -229,7 +378,7 @@ def _cavity_extent(aff: Mapping[str, Any], awhere: str) -> CavityExtent:
             h = bore_half_extent_m(float(aff["diameter"]), c)
             return CavityExtent(T_O_A, h, h, depth, c > 0)
         hx, hy = float(aff["width"]) / 2 + c, float(aff["length"]) / 2 + c
-        return CavityExtent(T_O_A, hx, hy, depth, c > 0)
+        return CavityExtent(T_O_A, hx, hy, _cut_depth(aff), c > 0)
     except (KeyError, TypeError, ValueError) as e:
         raise SceneError(f"{awhere}: {e}") from e
 
@@ -294,7 +443,7 @@ def _add_cut_box(
                                      float(aff.get("chamfer") or 0.0), region)  # fmt: skip
             else:
                 pieces = slot_pieces(float(aff["width"]), float(aff["length"]),
-                                     float(aff["depth"]), region,
+                                     _cut_depth(aff), region,
                                      float(aff.get("chamfer") or 0.0))  # fmt: skip
                 pieces += key_pieces(aff)
         except (KeyError, TypeError, ValueError) as e:
@@ -412,6 +561,10 @@ def _add_object(spec: mujoco.MjSpec, obj: Mapping[str, Any], idx: int, base_dir:
         body.explicitinertial = True
     for aff in _spring_buttons(obj):
         _add_button(spec, body, oid, aff, f"{where}.affordances[{aff.get('id')!r}]")
+    for aff in _latching_slots(obj):
+        if kind != "box":
+            raise SceneError(f"{where}: a latching slot is cut into a box")
+        _add_latch(spec, body, oid, aff, f"{where}.affordances[{aff.get('id')!r}]")
 
 
 def default_focus_W(scene: Mapping[str, Any]) -> np.ndarray:
@@ -448,6 +601,7 @@ def build_spec(
     the origin of the plan's main task frame (default: :func:`default_focus_W`)."""
     spec = mujoco.MjSpec.from_file(str(panda_asset_path())) if include_robot else mujoco.MjSpec()
     spec.modelname = "costream_world"
+    spec.compiler.degree = False  # joint ranges below are in radians (as the robot file's)
     _set_options(spec)
     spec.visual.global_.offwidth = 1280
     spec.visual.global_.offheight = 960
@@ -481,6 +635,7 @@ def world_info(model: mujoco.MjModel, scene: Mapping[str, Any]) -> WorldInfo:
 
     body_ids, geom_ids, qadr, dadr = {}, {}, {}, {}
     buttons: dict[str, ButtonIds] = {}
+    latches: dict[str, LatchIds] = {}
     for obj in scene.get("objects", []):
         name = str(obj["id"])
         b = oid(mujoco.mjtObj.mjOBJ_BODY, name)
@@ -498,6 +653,25 @@ def world_info(model: mujoco.MjModel, scene: Mapping[str, Any]) -> WorldInfo:
                 joint_id=jb,
                 qposadr=int(model.jnt_qposadr[jb]),
                 travel_m=float(aff["travel"]),
+            )
+        for aff in _latching_slots(obj):
+            ref = f"{name}/{aff['id']}"
+            js = oid(mujoco.mjtObj.mjOBJ_JOINT, f"{ref}/seat")
+            hinges = [oid(mujoco.mjtObj.mjOBJ_JOINT, f"{ref}/latch{t}") for t in "+-"]
+            parts = [
+                oid(mujoco.mjtObj.mjOBJ_BODY, f"{ref}/{p}") for p in ("seat", "latch+", "latch-")
+            ]
+            open_rad = math.radians(LATCH_OPEN_DEG)
+            latches[f"{name}.{aff['id']}"] = LatchIds(
+                seat_joint_id=js,
+                seat_qposadr=int(model.jnt_qposadr[js]),
+                travel_m=float(aff["latch"]["travel"]),
+                hinge_qposadr=(
+                    int(model.jnt_qposadr[hinges[0]]),
+                    int(model.jnt_qposadr[hinges[1]]),
+                ),
+                closed_rad=(-open_rad, open_rad),
+                geom_ids=tuple(int(g) for g in np.flatnonzero(np.isin(model.geom_bodyid, parts))),
             )
     robot = None
     if oid(mujoco.mjtObj.mjOBJ_JOINT, ARM_JOINT_NAMES[0]) >= 0:
@@ -528,6 +702,7 @@ def world_info(model: mujoco.MjModel, scene: Mapping[str, Any]) -> WorldInfo:
         robot=robot,
         floor_geom_id=oid(mujoco.mjtObj.mjOBJ_GEOM, "floor"),
         buttons=buttons,
+        latches=latches,
     )
 
 

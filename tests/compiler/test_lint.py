@@ -92,7 +92,8 @@ def _press_under_delicate(t: dict, fail: bool) -> None:
 
 
 def _unreachable_force(t: dict, fail: bool) -> None:
-    # high_force_press: 25 N along z at 300 N/m, clipped to 0.01 m of error: at most 3 N
+    # high_force_press: 18 N along z at 2000 N/m; under a 5 mm error clip (the fixture
+    # small_error_clip) at most 10 N; force_press's 10 N stays within it
     _press_under_delicate(t, False)
     _stage(t, "insert")["execution"]["controller_profile"] = (
         "high_force_press" if fail else "force_press"
@@ -125,6 +126,23 @@ def _no_recovery(t: dict, fail: bool) -> None:
 def _residual_limit(t: dict, fail: bool) -> None:
     # `loose` exceeds the limit of the shrunk calibration (see the autouse fixture)
     _stage(t, "insert")["composition"]["residual_bounds"] = "loose" if fail else "tight"
+
+
+@pytest.fixture
+def small_error_clip(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The real Panda calibration with the impedance's error clip cut to 5 mm (so that
+    the high force target, 18 N, is beyond what its stiff axis can exert: CS111)."""
+    from costream_compiler import profiles
+
+    real = profiles.load_calibration("franka_panda")
+    clip = profiles.TransRot(translation_m=0.005, rotation_rad=real.error_clip.rotation_rad)
+    small = real.model_copy(update={"error_clip": clip})
+    orig = profiles.load_calibration
+
+    def load(platform: str) -> profiles.Calibration:
+        return small if platform == "franka_panda" else orig(platform)
+
+    monkeypatch.setattr(profiles, "load_calibration", load)
 
 
 @pytest.fixture
@@ -227,6 +245,8 @@ def test_rule_fails_and_passes(
 ) -> None:
     if rule == "CS106":
         request.getfixturevalue("small_residual_limit")
+    if rule == "CS111":
+        request.getfixturevalue("small_error_clip")
     for fail in (True, False):
         task = _drill()
         scene = _load(DRILL / "scene.yaml")

@@ -75,9 +75,17 @@ def test_the_integral_grows_with_the_error_is_bounded_and_freezes_in_contact() -
     assert I2[0] > 0 and abs(I2[1]) < 1e-15
 
 
-def test_no_integral_on_an_axis_with_a_force_target() -> None:
+def test_no_integration_on_the_axes_the_force_loop_owns() -> None:
     ti, _ = _integral(force_target=(0.0, 0.0, 10.0, 0.0, 0.0, 0.0))
     I_W = np.zeros(6)
     for _ in range(1000):
         ti.step(I_W, np.array([0.001, 0.001, 0.001, 0.0, 0.0, 0.0]), 0.0, np.eye(3))
     assert I_W[2] == 0.0 and I_W[0] > 0.0 and I_W[1] > 0.0
+    # the admittance's axes (an insertion's lateral ones): what was integrated stays
+    plan = compile_task(EXAMPLES / "cpu_placement" / "task.yaml")
+    owned = np.array([True, True, False, False, False, False])
+    ti = TrackingIntegral(plan.stages[0].controller, 0.001, owned)
+    I_W = np.array([1.0, -1.0, 0.0, 0.0, 0.0, 0.0])
+    for _ in range(1000):
+        ti.step(I_W, np.array([0.001, 0.001, 0.001, 0.0, 0.0, 0.0]), 0.0, np.eye(3))
+    assert I_W[0] == 1.0 and I_W[1] == -1.0 and I_W[2] > 0.0

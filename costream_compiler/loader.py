@@ -45,8 +45,14 @@ class LoadedTask:
     stages_yaml: LoadedYaml
     stages_prefix: tuple[str | int, ...]
     sources: dict[str, str] = field(default_factory=dict)  # name -> sha256
+    #: where each run of stages came from when a list of templates was expanded:
+    #: (first stage index, its expansion); empty: all from ``stages_yaml``
+    stage_segments: list[tuple[int, LoadedYaml]] = field(default_factory=list)
 
     def stage_location(self, index: int, *path: str | int):  # type: ignore[no-untyped-def]
+        for start, yaml in reversed(self.stage_segments):
+            if index >= start:
+                return yaml.location((index - start, *path))
         return self.stages_yaml.location((*self.stages_prefix, index, *path))
 
     def scene_location(self, *path: str | int):  # type: ignore[no-untyped-def]
@@ -99,27 +105,50 @@ def load_task(path: Path) -> LoadedTask:
     else:
         scene_yaml, scene_prefix, scene = task_yaml, ("scene",), tf.scene
 
-    # --- stages: written out or expanded from a template ------------------------------
+    # --- stages: written out or expanded from one template or a list of them -----------
+    segments: list[tuple[int, LoadedYaml]] = []
     if tf.template is not None:
         from costream_compiler.templates import expand_template
 
-        stages_yaml, template_sources = expand_template(
-            tf.template, scene, task_yaml.location(("template",))
-        )
-        sources.update(template_sources)
-        stages_prefix: tuple[str | int, ...] = ()
+        many = isinstance(tf.template, list)
+        calls = tf.template if isinstance(tf.template, list) else [tf.template]
+        stages = []
+        for j, call in enumerate(calls):
+            where = ("template", j) if many else ("template",)
+            expanded, template_sources = expand_template(call, scene, task_yaml.location(where))
+            sources.update(template_sources)
+            part = validate_model(_StageList, expanded, ()).root
+            prefix = call.prefix or (str(call.params.get("object")) if many else None)
+            if many and not call.params.get("object") and call.prefix is None:
+                raise InputError(
+                    Diagnostic(
+                        f"template '{call.name}' in a list of templates needs a 'prefix' for "
+                        "its stage names (it has no 'object' parameter to take one from)",
+                        task_yaml.location(where),
+                        code="schema",
+                    )
+                )
+            if prefix:
+                part = [st.model_copy(update={"name": f"{prefix}_{st.name}"}) for st in part]
+            segments.append((len(stages), expanded))
+            stages += part
+        stages_yaml, stages_prefix = segments[0][1], ()
     else:
         stages_yaml, stages_prefix = task_yaml, ("stages",)
-
-    if tf.template is not None:
-        stages = validate_model(_StageList, stages_yaml, stages_prefix).root
-    else:
         stages = tf.stages or []
     task = ResolvedTask(
         instruction=tf.instruction, platform=tf.platform, scene=scene, stages=stages, lint=tf.lint
     )
     loaded = LoadedTask(
-        task, path, task_yaml, scene_yaml, scene_prefix, stages_yaml, stages_prefix, sources
+        task,
+        path,
+        task_yaml,
+        scene_yaml,
+        scene_prefix,
+        stages_yaml,
+        stages_prefix,
+        sources,
+        segments if len(segments) > 1 else [],
     )
     diags = cross_check(loaded)
     if diags:

@@ -13,10 +13,18 @@ PlatformId = Literal["franka_panda", "franka_fr3"]
 
 
 class TemplateCall(StrictModel):
-    """Expand a stage template from ``templates/`` instead of writing stages out."""
+    """Expand a stage template from ``templates/`` instead of writing stages out.
+
+    A task may give a list of calls: their expansions run one after the other (an assembly:
+    place the CPU, insert the RAM, install the GPU, each written as its template with only
+    the objects changing). Each call's stage names then get a ``prefix`` (default: the
+    call's ``object`` parameter), so that ``cpu_grasp`` and ``ram_grasp`` stay apart."""
 
     name: Identifier
     params: dict[str, Any] = Field(default_factory=dict)
+    prefix: Identifier | None = Field(
+        None, description="prepended to the expansion's stage names as '<prefix>_<name>'"
+    )
 
 
 class LintConfig(StrictModel):
@@ -32,7 +40,9 @@ class TaskFile(StrictModel):
     platform: PlatformId
     scene: Scene | Annotated[str, Field(min_length=1, max_length=256)]
     stages: Annotated[list[Stage], Field(max_length=MAX_STAGES)] | None = None
-    template: TemplateCall | None = None
+    template: (
+        TemplateCall | Annotated[list[TemplateCall], Field(min_length=1, max_length=12)] | None
+    ) = None
     lint: LintConfig = Field(default_factory=LintConfig)
     #: overrides of the platform's evaluation profile for ``costream eval`` (same shape as
     #: ``profiles/evaluation/<platform>.yaml``; checked by ``costream eval``, not compiled)

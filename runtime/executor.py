@@ -127,8 +127,10 @@ class Executor:
         w0 = float(plan.scene.robot.gripper_width)
         self.gripper = {"command": "keep", "width_m": w0, "force_n": g.release_force_n}
         self.gripper_speed_mps = float(g.speed_mps)
-        #: the hand's goal, as the real hand is commanded (franka::Gripper move / grasp)
-        self.gripper_goal: GripperGoal = move(w0, self.gripper_speed_mps)
+        #: the hand's goal, as the real hand is commanded (franka::Gripper move / grasp);
+        #: a task that starts with a part in the hand keeps gripping it (a move to its width
+        #: would leave the pads touching it with no squeeze, and it would slide out)
+        self.gripper_goal: GripperGoal = self._start_goal(w0)
         self._width_hist: list[float] = []
         #: the grasp goal that follows a preshape move (None: none pending)
         self._pending_grasp: GripperGoal | None = None
@@ -503,6 +505,23 @@ class Executor:
         T_obj_tool = ho.T_obj_tcp.to_se3() @ T_tcp_tool_plan
         est = self.in_hand[ho.id] @ T_obj_tool
         tick.set_tool_estimate(est, T_tcp_tool_plan @ est.inverse())
+
+    def _start_goal(self, width_m: float) -> GripperGoal:
+        """The hand's goal before the first stage: ``move`` to the start width, or the
+        ``grasp`` of the part the scene says it already holds (as the first stage holds it)."""
+        held = self.plan.stages[0].held_object if self.plan.stages else None
+        if self.plan.scene.robot.held_object is None or held is None:
+            return move(width_m, self.gripper_speed_mps)
+        g = self.plan.platform.gripper
+        obj, grasp = self.plan.scene.grasp_of(f"{held.id}.{held.grasp}")
+        force = float((grasp.force_n if grasp is not None else None) or g.grasp_force_n)
+        return grasp_goal_for(
+            None if obj is None else obj.model_dump(mode="json"),
+            held.T_obj_tcp.model_dump(mode="json"),
+            g.grasp_speed_mps or g.speed_mps,
+            force,
+            float(g.grasp_epsilon_m),
+        )
 
     def _grasp_goals(
         self, stage: Stage, width_now_m: float

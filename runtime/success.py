@@ -29,6 +29,11 @@ every stage it occurred in. A button that states ``switch_at`` is a push-on / pu
 (re-armed below :data:`SWITCH_REARM_FRACTION` of it), and the press succeeds when the switch
 was switched exactly once (on, from its off start) and the cap let go.
 
+A wipe stage over a surface that states ``marking`` (marker ink on a whiteboard) is judged
+on what the true world erased (:class:`WipeRecord`): the cells of the marked rectangle
+the held tool's face passed over while the true normal force between them lay inside the
+marking's force band; it succeeds when at least the marking's ``min_erased`` fraction is.
+
 A press stage whose target is a latching slot (a slot with ``latch``: a spring seat and
 two latches, :mod:`costream_runtime.sim.world_builder`) is judged on the slot at the end
 of the run: the detent caught the seat (it was pushed down past its seating force), both
@@ -39,6 +44,7 @@ hand let go of it.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, fields, replace
 from typing import Any
 
@@ -78,6 +84,95 @@ class JudgeTolerances:
         if bad:
             raise ValueError(f"judge: unknown {bad}; valid choices: {', '.join(sorted(names))}")
         return cls(**{k: float(v) for k, v in d.items()})
+
+
+#: a marked surface is sampled every this many ticks while it is wiped (the tool moves
+#: at most a few tenths of a millimetre in between), on cells of this side, m
+WIPE_SAMPLE_EVERY = 5
+WIPE_CELL_M = 0.002
+
+
+class WipeRecord:
+    """Ground truth of a wipe over a marked surface (``marking`` on a ``surface``): which
+    cells of the marked rectangle the held tool's face passed over while the true normal
+    force between it and the surface (its mean over the judge's force window) was inside
+    the marking's force band, and how that force was distributed while they touched."""
+
+    def __init__(self, record: "WorldRecord", st: Stage) -> None:
+        scene, backend = record.scene, record.backend
+        self.backend, self.stage_index = backend, st.index
+        self.tgt_obj, tgt = _part(scene, st.target)
+        self.tool_obj, tool = _part(scene, st.tool)
+        # the ink is a property of the true world (a trial's world may differ from the plan)
+        world = getattr(backend, "scene", None) or scene
+        _, true_tgt = _part(world, st.target)
+        mk = (true_tgt or tgt)["marking"]
+        self.lo, self.hi = (float(v) for v in mk["force_band_n"])
+        self.min_erased = float(mk["min_erased"])
+        self.T_O_S = SE3.from_dict(tgt["pose"])
+        self.T_O_tool = SE3.from_dict(tool["pose"])
+        lx, ly = (float(v) for v in mk["size"])
+        nx, ny = max(1, round(lx / WIPE_CELL_M)), max(1, round(ly / WIPE_CELL_M))
+        xs = (np.arange(nx) + 0.5) * lx / nx - lx / 2
+        ys = (np.arange(ny) + 0.5) * ly / ny - ly / 2
+        X, Y = np.meshgrid(xs, ys, indexing="ij")
+        self.cells_S = np.column_stack([X.ravel(), Y.ravel(), np.zeros(X.size)])
+        self.erased = np.zeros(len(self.cells_S), dtype=bool)
+        # the tool face's half extents in its own x and y (the part's box, seen from it)
+        R_tool_O = self.T_O_tool.rotation.T
+        geom = self.tool_obj.get("geometry")
+        self.half = tuple(_half_extent(geom, R_tool_O, u) or 0.0 for u in np.eye(3)[:2])
+        geoms = np.asarray(backend.info.object_geom_ids[self.tgt_obj["id"]], dtype=int)
+        self.meter = TrueForceMeter(record.model, record.data, geoms)
+        n = max(1, round(record.tol.force_window_s / record.model.opt.timestep))
+        self._window: deque[float] = deque(maxlen=n)
+        self._tick = 0
+        self.touching_ticks = 0
+        self.in_band_ticks = 0
+        self.peak_normal_n = 0.0
+
+    def sample(self) -> None:
+        """One tick: the true normal force (its mean over the judge's force window, as the
+        stages' force check takes it); every WIPE_SAMPLE_EVERY ticks, the cells under the
+        tool's face erased when that force is in the band."""
+        b = self.backend
+        T_W_S = b.true_object_pose(self.tgt_obj["id"]) @ self.T_O_S
+        self._window.append(float(self.meter.force_W() @ T_W_S.rotation[:, 2]))
+        self._tick += 1
+        if self._tick % WIPE_SAMPLE_EVERY:
+            return
+        f = sum(self._window) / len(self._window)
+        if f <= 0.05:  # not pressing on it
+            return
+        self.touching_ticks += 1
+        self.peak_normal_n = max(self.peak_normal_n, f)
+        if not self.lo <= f <= self.hi:
+            return
+        self.in_band_ticks += 1
+        T_W_tool = b.true_object_pose(self.tool_obj["id"]) @ self.T_O_tool
+        T_tool_S = T_W_tool.inverse() @ T_W_S
+        p = self.cells_S @ T_tool_S.rotation.T + T_tool_S.translation
+        self.erased |= (np.abs(p[:, 0]) <= self.half[0]) & (np.abs(p[:, 1]) <= self.half[1])
+
+    def check(self, st: Stage) -> dict[str, Any]:
+        frac = float(self.erased.mean())
+        reasons = []
+        if frac < self.min_erased:
+            reasons.append(
+                f"{st.name}: erased {frac:.0%} of the marking, less than its {self.min_erased:.0%}"
+            )
+        band = self.in_band_ticks / self.touching_ticks if self.touching_ticks else 0.0
+        return {
+            "stage": st.name,
+            "target": st.target,
+            "erased_fraction": round(frac, 4),
+            "min_erased": self.min_erased,
+            "force_band_n": [self.lo, self.hi],
+            "contact_in_band_fraction": round(band, 4),
+            "peak_normal_force_n": round(self.peak_normal_n, 3),
+            "reasons": reasons,
+            "ok": not reasons,
+        }
 
 
 class WorldRecord:
@@ -129,13 +224,21 @@ class WorldRecord:
         self.peak_force_n: dict[str, dict[int, float]] = {ref: {} for ref in self.buttons}
         #: per button that is a push-on / push-off switch: its ``switch_at`` travel, m
         self.switch_at_m: dict[str, float] = {}
+        world = getattr(backend, "scene", None) or self.scene  # the true world's switches
         for ref in self.buttons:
-            _, aff = _part(self.scene, ref)
+            _, aff = _part(world, ref)
             if aff is not None and aff.get("switch_at") is not None:
                 self.switch_at_m[ref] = float(aff["switch_at"])
         #: per switch: how many times it was switched (pushed past switch_at, then out)
         self.switch_count: dict[str, int] = dict.fromkeys(self.switch_at_m, 0)
         self._switch_armed: dict[str, bool] = dict.fromkeys(self.switch_at_m, True)
+        #: wipe stages over a marked surface: stage index -> what the true world erased
+        self.wipes: dict[int, WipeRecord] = {}
+        for st in plan.stages:
+            if st.kind == "wipe" and st.target and st.tool != "tcp":
+                _, aff = _part(self.scene, st.target)
+                if aff is not None and aff.get("marking"):
+                    self.wipes[st.index] = WipeRecord(self, st)
         #: the environment's contact force on each cap (the same meter as the robot's)
         self._caps = {
             ref: TrueForceMeter(m, self.data, np.asarray(b.geom_ids, dtype=int))
@@ -168,6 +271,9 @@ class WorldRecord:
         self.forces.sample(
             stage_index, self._held_geoms[stage_index], self._held_weight_n[stage_index]
         )
+        wipe = self.wipes.get(stage_index)
+        if wipe is not None:
+            wipe.sample()
         for ref, at in self.switch_at_m.items():
             x = self.travel_m(ref)
             if self._switch_armed[ref] and x >= at:
@@ -469,6 +575,13 @@ def judge(
         opened_later = any(
             s.gripper.command == "open" and s.index in ran for s in stages[st.index + 1 :]
         )
+        if st.index in record.wipes:
+            c = record.wipes[st.index].check(st)
+            checks.append(c)
+            if c["reasons"]:
+                failed_stage = failed_stage or st.name
+            reasons += c["reasons"]
+            continue
         if st.kind == "press" and st.target in record.latches:
             c = _latch_check(plan, st, record, released=completed and opened_later)
             checks.append(c)

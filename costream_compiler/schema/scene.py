@@ -170,6 +170,31 @@ class SlotLatch(StrictModel):
     tab_reach: Size = Field(description="how far the closed tabs reach in past the slot's ends, m")
 
 
+class SurfaceMarking(StrictModel):
+    """Marker ink on a surface (a whiteboard's), for a wiping task and its judge: a
+    rectangle ``size`` [x, y] (m) centred on the surface frame, erased wherever the held
+    tool's face passes over it pressing with a normal force inside ``force_band_n``; the
+    wipe succeeds when at least ``min_erased`` of it is erased."""
+
+    size: Annotated[list[Size], Field(min_length=2, max_length=2)] = Field(
+        description="the marked rectangle [x, y], m, centred on the surface frame"
+    )
+    force_band_n: Annotated[
+        list[Annotated[float, Field(ge=0.0, le=50.0, allow_inf_nan=False)]],
+        Field(min_length=2, max_length=2),
+    ] = Field(description="[lowest, highest] normal force that erases, N")
+    min_erased: Annotated[float, Field(gt=0.0, le=1.0, allow_inf_nan=False)] = Field(
+        description="the fraction of the marked rectangle a wipe must erase"
+    )
+
+    @model_validator(mode="after")
+    def _band(self) -> "SurfaceMarking":
+        lo, hi = self.force_band_n
+        if not lo < hi:
+            raise ValueError(f"force_band_n [{lo:g}, {hi:g}]: the lowest must be below the highest")
+        return self
+
+
 class Affordance(StrictModel):
     """An interaction part of an object, with its task frame relative to the object.
 
@@ -200,6 +225,9 @@ class Affordance(StrictModel):
     )
     stiffness: Stiffness | None = Field(
         None, description="button: spring stiffness along the frame's z, N/m"
+    )
+    marking: SurfaceMarking | None = Field(
+        None, description="surface: marker ink a wipe erases (its judge reads the true world)"
     )
     latch: SlotLatch | None = Field(
         None, description="slot: a spring seat and two latches that close when it is pushed in"
@@ -246,6 +274,11 @@ class Affordance(StrictModel):
                     "a spring-loaded button needs travel (m), stiffness (N/m) and diameter (m); "
                     f"missing {', '.join(need)}"
                 )
+        if self.marking is not None and self.type != "surface":
+            raise ValueError(
+                f"marking describes ink on a surface; an affordance of type '{self.type}' "
+                "cannot have it"
+            )
         if self.latch is not None:
             if self.type != "slot":
                 raise ValueError(

@@ -98,7 +98,7 @@ class WipeRecord:
     force between it and the surface (its mean over the judge's force window) was inside
     the marking's force band, and how that force was distributed while they touched."""
 
-    def __init__(self, record: "WorldRecord", st: Stage) -> None:
+    def __init__(self, record: WorldRecord, st: Stage) -> None:
         scene, backend = record.scene, record.backend
         self.backend, self.stage_index = backend, st.index
         self.tgt_obj, tgt = _part(scene, st.target)

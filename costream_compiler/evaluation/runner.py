@@ -189,7 +189,47 @@ def tabulate(records: Iterable[dict[str, Any]], conditions: list[str]) -> dict[s
                 "sim_unstable": len(every) - len(rs),
             }
         rows.append(row)
+        rows += _subtask_rows(t, cells, conditions)
     return {"conditions": conditions, "rows": rows}
+
+
+def _subtask_rows(
+    task: str, cells: dict[tuple[str, str], list[dict[str, Any]]], conditions: list[str]
+) -> list[dict[str, Any]]:
+    """For a task the judge checks at several stages (an assembly's subtasks): one row per
+    judged stage, ``<task> / <stage>``, counting the trials in which that stage's world check
+    ran and held (one that never ran, the run having stopped before it, counts as failed)."""
+    stages: list[str] = []
+    for c in conditions:
+        for r in cells.get((task, c), []):
+            for chk in (r.get("judge") or {}).get("checks", []):
+                if chk.get("stage") and chk["stage"] not in stages:
+                    stages.append(chk["stage"])
+    if len(stages) < 2:
+        return []
+    out = []
+    for st in stages:
+        row: dict[str, Any] = {"task": f"{task} / {st}", "subtask_of": task}
+        for c in conditions:
+            rs = [r for r in cells.get((task, c), []) if not r.get("sim_unstable")]
+            k = sum(
+                any(
+                    chk.get("stage") == st and chk.get("ok")
+                    for chk in (r.get("judge") or {}).get("checks", [])
+                )
+                for r in rs
+            )
+            lo, hi = wilson_interval(k, len(rs))
+            row[c] = {
+                "successes": k,
+                "trials": len(rs),
+                "wilson95": [round(lo, 3), round(hi, 3)],
+                "failures_by_stage": {},
+                "perturbation_not_reached": 0,
+                "sim_unstable": 0,
+            }
+        out.append(row)
+    return out
 
 
 def table_markdown(table: dict[str, Any], profile_paths: list[str]) -> str:

@@ -1,6 +1,6 @@
 # yaml-language-server: $schema=../../specs/scene.schema.json
 # Scene Summary of the whiteboard wiping task (the paper's Table 1): a whiteboard lies on
-# the table with a marker scribble on it (a 160 x 80 mm rectangle); the hand already holds
+# the table with a marker scribble on it (a 120 x 60 mm rectangle); the hand already holds
 # an eraser (a 60 x 40 x 30 mm felt block). The ink comes off where the eraser's felt passes
 # pressing with 2-20 N. The floor of the simulated world is the table top (z = 0); the
 # robot base is at the origin.
@@ -18,7 +18,7 @@ objects:
       - id: face
         type: surface
         pose: {pos: [0, 0, 0.01], rpy_deg: [180, 0, 0]}
-        marking: {size: [0.16, 0.08], force_band_n: [2.0, 20.0], min_erased: 0.8}
+        marking: {size: [0.12, 0.06], force_band_n: [2.0, 20.0], min_erased: 0.8}
   - id: eraser
     class: eraser
     pose: {pos: [0.4, 0.0, 0.3], quat_wxyz: [1, 0, 0, 0]}

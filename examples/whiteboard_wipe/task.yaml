@@ -13,5 +13,5 @@ template:
   params:
     tool: eraser.felt
     target: whiteboard.face
-    region_m: [0.12, 0.06]
-    lane_spacing_m: 0.03
+    region_m: [0.06, 0.04]
+    lane_spacing_m: 0.02

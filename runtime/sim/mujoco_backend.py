@@ -5,16 +5,20 @@ and calls ``mujoco.mj_step`` once (dt = 1 ms). The sensed torques of the followi
 :meth:`MujocoBackend.read` are computed from that step's quantities (all evaluated by the
 step's ``mj_forward`` at the state it started from):
 
-    tau_J   = qfrc_actuator[arm]                                      (+ noise)
-    tau_ext = (M(q) qacc + qfrc_bias − qfrc_passive − qfrc_actuator)[arm]   (+ noise)
+    tau_J   = (qfrc_actuator + qfrc_jointfriction)[arm]                         (+ noise)
+    tau_ext = (M(q) qacc + qfrc_bias − qfrc_passive − tau_J)[arm]                (+ noise)
 
 i.e. the external generalized force is recovered by inverse dynamics of the robot's own
 motion (``mujoco.mj_mulM`` with ``data.qacc`` and the bias forces ``C dq + g``), like
-Franka's model-based ``tau_ext_hat_filtered``; contact forces themselves (``efc_force``,
-``mj_contactForce``) are never read. It equals ``J^T F_ext`` for the wrench ``F_ext`` the
-world applies to the robot, with a one-tick lag. Gaussian noise of ``torque_noise_std_Nm``
-from a generator seeded with ``seed`` is added to both, so the same scene and seed give
-identical trajectories.
+Franka's model-based ``tau_ext_hat_filtered``. The joint torque sensors sit on the link
+side of each joint, as the Franka's do: they measure the torque the drive passes on to the
+link, its joint friction (MuJoCo ``frictionloss``, the constraint rows of type
+``mjCNSTR_FRICTION_DOF`` at the arm's own joints) already taken off, so that friction
+slows the arm but is not mistaken for an external wrench. Contact forces themselves
+(contact rows of ``efc_force``, ``mj_contactForce``) are never read. It equals
+``J^T F_ext`` for the wrench ``F_ext`` the world applies to the robot, with a one-tick lag.
+Gaussian noise of ``torque_noise_std_Nm`` from a generator seeded with ``seed`` is added to
+both, so the same scene and seed give identical trajectories.
 
 The gripper is a force-limited position servo on the opening width (``panda_gripper``),
 driven by :class:`~costream_runtime.sim.franka_hand.SimFrankaHand` with the real hand's
@@ -147,6 +151,11 @@ class MujocoBackend:
         self._qfrc_actuator, self._actuator_force = d.qfrc_actuator, d.actuator_force
         self._tau_J, self._tau_ext = self._sense()
 
+    @property
+    def _has_friction(self) -> bool:
+        """Does any arm joint have friction (an evaluation trial's, set after the build)?"""
+        return bool(np.any(self.model.dof_frictionloss[self._arm_v] > 0.0))
+
     # ---- Backend protocol --------------------------------------------------------------
     def read(self) -> RobotState:
         """State at the current time (torques sensed over the last step)."""
@@ -213,10 +222,21 @@ class MujocoBackend:
         self._gripper_force = force_n
         self.model.actuator_forcerange[self._grip_act] = (-force_n, force_n)
 
+    def _joint_friction(self) -> np.ndarray:
+        """The arm joints' friction torques of the last step (``frictionloss`` rows)."""
+        d = self.data
+        out = np.zeros(self.model.nv)
+        n = d.nefc
+        if n and self._has_friction:
+            rows = np.flatnonzero(d.efc_type[:n] == mujoco.mjtConstraint.mjCNSTR_FRICTION_DOF)
+            if len(rows):
+                np.add.at(out, d.efc_id[rows], d.efc_force[rows])
+        return out[self._arm_v]
+
     def _sense(self) -> tuple[np.ndarray, np.ndarray]:
         mujoco.mj_mulM(self.model, self.data, self._Mqacc, self._qacc)
         v = self._arm_v
-        tau_act = self._qfrc_actuator[v].copy()
+        tau_act = self._qfrc_actuator[v] + self._joint_friction()
         tau_ext = self._Mqacc[v] + self._qfrc_bias[v] - self._qfrc_passive[v] - tau_act
         if self._noise_std > 0:
             if self._noise_i >= len(self._noise):

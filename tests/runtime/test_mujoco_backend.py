@@ -196,6 +196,31 @@ def test_free_motion_tau_ext_is_noise_only(robot):
     assert exts.std(axis=0) == pytest.approx(np.full(7, 0.05), rel=0.25)
 
 
+def test_joint_friction_slows_the_arm_but_is_no_external_torque(robot):
+    """The torque sensors are on the link side (as the Franka's): Coulomb friction in the
+    joints (0.4 N m each, an evaluation trial's) holds the arm back, and tau_J carries it,
+    but tau_ext stays zero in free motion; pressing still reads the contact."""
+    _, q = grasp_scene(robot)
+    scene = {"objects": [], "robot": {"q": q.tolist(), "gripper_width": 0.08}}
+    b = MujocoBackend(scene, seed=5, torque_noise_std_Nm=0.0)
+    b.model.dof_frictionloss[b.info.robot.arm_dofadr] = 0.4
+    fric = []
+    for k in range(300):
+        q_des = q + 0.3 * np.sin(2 * np.pi * k / 300) * np.array([1, 0, 1, 0, 1, 0, 1.0])
+        hold(b, robot, q_des, 1, 0.08, 20.0)
+        s = b.read()
+        assert np.abs(s.tau_ext).max() < 1e-6, s.tau_ext
+        fric.append(s.tau_J - b.data.ctrl[:7])  # what the link got less what the motor gave
+    assert np.abs(np.array(fric)).max() == pytest.approx(0.4, abs=1e-6)  # friction is there
+    scene, _, T_des = press_scene(robot)
+    b = MujocoBackend(scene, torque_noise_std_Nm=0.0)
+    b.model.dof_frictionloss[b.info.robot.arm_dofadr] = 0.4
+    s = impedance(b, robot, T_des, 20.0, 600)
+    robot.update(s.q, s.dq)
+    F_est = np.linalg.pinv(robot.J_tcp.T) @ s.tau_ext
+    np.testing.assert_allclose(F_est[:3], contact_force_on_robot(b), atol=1.0)
+
+
 def test_same_seed_same_trajectory(robot):
     scene, _ = grasp_scene(robot)
 

@@ -121,7 +121,19 @@ def compile_bounds(
 
 #: ``released`` never waits for more than this fraction of the full opening (a settled
 #: open hand may stop a little short of it)
+#: a thin part is still held while the fingers stand at this fraction of its width or more
+HOLDING_MIN_FRACTION = 0.5
 RELEASED_MAX_FRACTION = 0.95
+
+
+def _holding_min_width_m(cal: Calibration, held_width_m: float | None) -> float:
+    """The opening below which the hand holds nothing: the calibration's, or half the held
+    part's width when that is less (a 1.2 mm board squeezed between the pads reads under
+    the calibration's 1 mm and is still held)."""
+    w = float(cal.gripper["holding_min_width_m"])
+    if held_width_m is not None and held_width_m > 0.0:
+        w = min(w, round(HOLDING_MIN_FRACTION * held_width_m, 6))
+    return w
 
 
 def compile_guards(
@@ -135,8 +147,9 @@ def compile_guards(
     """Guards with numeric thresholds. ``depth_m``: progress needed for ``depth_reached``;
     ``force_target``: the controller's force target (6,), whose progress-axis (z) value is
     what ``force_reached`` waits for (the calibration's medium force when it has none);
-    ``held_width_m``: how wide the part the hand holds is across its fingers (None:
-    unknown) — ``released`` then also waits for the fingers to open the calibration's
+    ``held_width_m``: how wide the part the hand holds (or, closing, grasps) is across its
+    fingers (None: unknown) — ``object_in_gripper`` and ``grasp_lost`` take half of it as
+    their width when that is under the calibration's; ``released`` also waits for the fingers to open the calibration's
     ``preshape_clearance_m`` past it (a 56 mm cup is held wider than half the opening)."""
     target_z = abs(force_target[2]) if force_target else 0.0
     success = []
@@ -148,7 +161,7 @@ def compile_guards(
             g["depth_m"] = depth_m
             g["tolerance_m"] = cal.success_tolerance["depth_m"]
         elif s == "object_in_gripper":
-            g["min_width_m"] = cal.gripper["holding_min_width_m"]
+            g["min_width_m"] = _holding_min_width_m(cal, held_width_m)
         elif s == "released":
             open_w = float(cal.gripper["open_width_m"])
             w = open_w * cal.success_tolerance["released_width_fraction"]
@@ -181,7 +194,7 @@ def compile_guards(
         elif f == "timeout":
             g["timeout_s"] = bounds["timeout_s"]
         elif f == "grasp_lost":
-            g["min_width_m"] = cal.gripper["holding_min_width_m"]
+            g["min_width_m"] = _holding_min_width_m(cal, held_width_m)
         failure.append(g)
     # Safety guards every stage has, whatever the spec lists (not optional in the runtime).
     present = {g["type"] for g in failure}

@@ -487,7 +487,12 @@ def compile_stage(
         "controller": (controller := cc.compile_controller(stage, ctrl, cal)),
         "bounds": bounds,
         "guards": cc.compile_guards(
-            stage, bounds, cal, depth, controller["force_target"], _held_width_m(res, ctx.held)
+            stage,
+            bounds,
+            cal,
+            depth,
+            controller["force_target"],
+            _held_width_m(res, ctx.held or held_after),
         ),
         "recovery": cc.compile_recovery(
             stage,

@@ -103,3 +103,21 @@ def test_a_part_in_a_keyed_socket_is_drawn_the_right_way_round_within_its_play()
     assert max(abs(y) for y in yaws) < 1.0  # 0.3 mm of play a side over 40 mm: < 1 deg
     plain = [seat_yaw(rng, cpu, SOCKET, 180.0, 0.0001, 0.0001) for _ in range(300)]
     assert {round(y / 90.0) % 4 for y in plain} == {0, 1, 2, 3}  # unkeyed: any quarter turn
+
+
+def test_a_thin_board_counts_as_held_down_to_half_its_width() -> None:
+    """A 1.2 mm board squeezed between the pads reads under the calibration's 1 mm
+    'holding nothing' width; its grasp and lift guards take half its width instead."""
+    from costream_compiler.compiler import compile_task
+
+    def widths(name: str) -> set[float]:
+        plan = compile_task(EXAMPLES / name / "task.yaml")
+        return {
+            g.min_width_m
+            for st in plan.stages
+            for g in (*st.guards.success, *st.guards.failure)
+            if g.type in ("object_in_gripper", "grasp_lost")
+        }
+
+    assert widths("ram_insertion") == {0.0006}
+    assert widths("gpu_insertion") == {0.001}  # a 12 mm card: the calibration's

@@ -149,8 +149,9 @@ def compile_guards(
     what ``force_reached`` waits for (the calibration's medium force when it has none);
     ``held_width_m``: how wide the part the hand holds (or, closing, grasps) is across its
     fingers (None: unknown) — ``object_in_gripper`` and ``grasp_lost`` take half of it as
-    their width when that is under the calibration's; ``released`` also waits for the fingers to open the calibration's
-    ``preshape_clearance_m`` past it (a 56 mm cup is held wider than half the opening)."""
+    their width when that is under the calibration's; ``released`` also waits for the
+    fingers to open the calibration's ``preshape_clearance_m`` past it (a 56 mm cup is
+    held wider than half the opening)."""
     target_z = abs(force_target[2]) if force_target else 0.0
     success = []
     for s in stage.guards.success:

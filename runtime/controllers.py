@@ -147,7 +147,9 @@ class TrackingIntegral:
     Each tick the clipped pose error ``e`` (world axes) is integrated into a wrench
     ``I_F += rate_per_s * K_F * (R_W_F^T e) dt``, clamped per axis to ``max_force_n`` /
     ``max_torque_nm``, and frozen while ``|F_rel| > freeze_force_n`` (a contact is not
-    friction: no wind-up against it). On the axes the force loop owns (the admittance's,
+    friction: no wind-up against it) -- except in a stage with a force target (a wipe, a
+    press), which is in contact by design: there the motion axes keep following their path
+    against the contact's friction (a wipe's eraser lagged 4-8 mm behind its lanes). On the axes the force loop owns (the admittance's,
     and a force target's) it does not integrate: the part's contact decides where the arm
     goes there, and the correction stays what it was. The wrench is kept in world axes
     (``I_W``) and carried across stages, so a stage change does not drop the correction
@@ -162,7 +164,10 @@ class TrackingIntegral:
             held = held | np.asarray(force_axes, dtype=bool)
         self.gain = np.where(held, 0.0, float(ig.rate_per_s) * K)
         self.max = np.array([ig.max_force_n] * 3 + [ig.max_torque_nm] * 3, dtype=float)
-        self.freeze_n = float(ig.freeze_force_n)
+        # a stage with a force target (a wipe, a press) is in contact by design: its motion
+        # axes follow their path against the contact's friction, so they never freeze
+        target = np.asarray(ctrl.force_target, dtype=float) != 0.0
+        self.freeze_n = math.inf if target.any() else float(ig.freeze_force_n)
         self.dt = dt_s
 
     def step(self, I_W: np.ndarray, e_W: np.ndarray, fmag: float, R_W_F: np.ndarray) -> None:

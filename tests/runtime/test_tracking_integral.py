@@ -89,3 +89,14 @@ def test_no_integration_on_the_axes_the_force_loop_owns() -> None:
     for _ in range(1000):
         ti.step(I_W, np.array([0.001, 0.001, 0.001, 0.0, 0.0, 0.0]), 0.0, np.eye(3))
     assert I_W[0] == 1.0 and I_W[1] == -1.0 and I_W[2] > 0.0
+
+
+def test_a_stage_with_a_force_target_never_freezes_its_motion_axes() -> None:
+    """A wipe is in contact by design: its lanes are followed against the eraser's
+    friction (the integral keeps integrating above the contact threshold)."""
+    plan = compile_task(EXAMPLES / "whiteboard_wipe" / "task.yaml")
+    wipe = next(st for st in plan.stages if st.kind == "wipe")
+    ti = TrackingIntegral(wipe.controller, 0.001)
+    I_W = np.zeros(6)
+    ti.step(I_W, np.array([0.001, 0.0, 0.001, 0.0, 0.0, 0.0]), 50.0, np.eye(3))
+    assert I_W[0] > 0.0 and I_W[2] == 0.0  # lateral follows; the force-target normal holds

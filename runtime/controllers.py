@@ -149,9 +149,10 @@ class TrackingIntegral:
     ``max_torque_nm``, and frozen while ``|F_rel| > freeze_force_n`` (a contact is not
     friction: no wind-up against it) -- except in a stage with a force target (a wipe, a
     press), which is in contact by design: there the motion axes keep following their path
-    against the contact's friction (a wipe's eraser lagged 4-8 mm behind its lanes). On the axes the force loop owns (the admittance's,
-    and a force target's) it does not integrate: the part's contact decides where the arm
-    goes there, and the correction stays what it was. The wrench is kept in world axes
+    against the contact's friction (a wipe's eraser lagged 4-8 mm behind its lanes). On
+    the axes the force loop owns (the admittance's, and a force target's) it does not
+    integrate: the part's contact decides where the arm goes there, and the correction
+    stays what it was. The wrench is kept in world axes
     (``I_W``) and carried across stages, so a stage change does not drop the correction
     the arm is standing on.
     """

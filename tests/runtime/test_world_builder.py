@@ -272,16 +272,23 @@ def test_a_slot_as_long_as_its_face_is_a_notch_open_at_both_ends():
         build_world({"objects": [part]}, include_robot=False)
 
 
-def test_a_socket_is_a_pocket_with_its_key_tabs_standing_in_it():
-    sock = {
+def cpu_socket(keys: list[str], chamfer: float = 0.0) -> dict:
+    """A 40.6 mm square socket 1.2 mm deep, a key tab on each wall of ``keys`` (12 mm
+    toward the socket frame's -y from the wall's middle)."""
+    return {
         "id": "sock",
         "type": "socket",
         "width": 0.0406,
         "length": 0.0406,
         "depth": 0.0012,
+        "chamfer": chamfer,
         "pose": {"pos": [0, 0, 0.03], "quat_wxyz": [0, 1, 0, 0]},
-        "keys": [{"side": "+x", "offset": -0.012, "width": 0.002, "protrusion": 0.0015}],
+        "keys": [{"side": k, "offset": -0.012, "width": 0.002, "protrusion": 0.0015} for k in keys],
     }
+
+
+def test_a_socket_is_a_pocket_with_its_key_tabs_standing_in_it():
+    sock = cpu_socket(["+x"])
     model, _ = build_world({"objects": [fixture(sock)]}, include_robot=False)
     x0, y0 = 0.55, 0.15  # the socket frame is turned 180 deg about x: its y is the world's -y
     assert ray_depth(model, x0, y0) == pytest.approx(0.0012, abs=1e-6)  # the pocket's floor
@@ -293,19 +300,7 @@ def test_a_socket_is_a_pocket_with_its_key_tabs_standing_in_it():
 def test_a_cpu_with_notches_goes_into_its_keyed_socket_one_way_round_only():
     """Physics: the notched package drops onto the floor when its notches meet the tabs, and
     stays on the tab (at the mouth) turned by 180 deg."""
-    sock = {
-        "id": "sock",
-        "type": "socket",
-        "width": 0.0406,
-        "length": 0.0406,
-        "depth": 0.0012,
-        "chamfer": 0.0005,
-        "pose": {"pos": [0, 0, 0.03], "quat_wxyz": [0, 1, 0, 0]},
-        "keys": [
-            {"side": "+x", "offset": -0.012, "width": 0.002, "protrusion": 0.0015},
-            {"side": "-x", "offset": -0.012, "width": 0.002, "protrusion": 0.0015},
-        ],
-    }
+    sock = cpu_socket(["+x", "-x"], chamfer=0.0005)
     notches = [
         {"id": "n1", "type": "slot", "width": 0.003, "length": 0.0045, "depth": 0.002,
          "pose": {"pos": [0.02, 0.012, 0], "quat_wxyz": [0.5, -0.5, -0.5, 0.5]}},

@@ -226,11 +226,12 @@ class MujocoBackend:
         """The arm joints' friction torques of the last step (``frictionloss`` rows)."""
         d = self.data
         out = np.zeros(self.model.nv)
-        n = d.nefc
-        if n and self._has_friction:
-            rows = np.flatnonzero(d.efc_type[:n] == mujoco.mjtConstraint.mjCNSTR_FRICTION_DOF)
-            if len(rows):
-                np.add.at(out, d.efc_id[rows], d.efc_force[rows])
+        nf = d.nf  # the friction rows follow the equality rows (MuJoCo's row order)
+        if nf and self._has_friction:
+            ne = d.ne
+            rows = slice(ne, ne + nf)
+            dof = d.efc_type[rows] == mujoco.mjtConstraint.mjCNSTR_FRICTION_DOF
+            out[d.efc_id[rows][dof]] = d.efc_force[rows][dof]  # one row per DOF
         return out[self._arm_v]
 
     def _sense(self) -> tuple[np.ndarray, np.ndarray]:

@@ -30,6 +30,7 @@ objects:
         width: 0.0016
         length: 0.135
         depth: 0.005
+        chamfer: 0.0005
         latch: {force_n: 10.0, travel: 0.0015, tab_height: 0.008, tab_reach: 0.0025}
       - {id: pcie_top, type: slot, pose: {pos: [0.0, 0.05, 0.01], rpy_deg: [180, 0, 0]},
          width: 0.0135, length: 0.102, depth: 0.008, chamfer: 0.0015}

@@ -1,7 +1,8 @@
 # yaml-language-server: $schema=../../specs/scene.schema.json
 # Scene Summary of the RAM insertion task (the paper's Table 1): a memory module (a DIMM:
 # a board 133 x 31 x 1.2 mm, 20 g, with a notch in each end) stands in a calibrated tray;
-# a motherboard fixture has a latching DIMM slot: 1.6 mm wide (0.2 mm of play a side),
+# a motherboard fixture has a latching DIMM slot: 1.6 mm wide (0.2 mm of play a side, a
+# 0.5 mm lead-in chamfer round its mouth),
 # 135 mm long, 5 mm deep to its floor. The slot's floor is a spring seat that gives way
 # only past 10 N: pushed down its 1.5 mm stroke, it swings the latches at the slot's ends
 # shut, their tabs into the module's notches, and a detent keeps them there.
@@ -24,6 +25,7 @@ objects:
         width: 0.0016
         length: 0.135
         depth: 0.005
+        chamfer: 0.0005
         latch: {force_n: 10.0, travel: 0.0015, tab_height: 0.008, tab_reach: 0.0025}
   - id: ram_tray
     class: tray

@@ -203,20 +203,13 @@ def _check_cavities(scene: Any, loc: Locate) -> list[Diagnostic]:
 def _check_cavities_apart(obj: Any, cavs: list[tuple[int, Any]], loc: Locate, i: int):
     """Several cavities in one box: planes must separate them, with a wall round each (the
     simulated world cuts each in its own block, runtime/sim/cavities.py ``partition_box``)."""
-    from costream_runtime.sim.cavities import (  # numpy only
-        CavityExtent,
-        bore_half_extent_m,
-        partition_box,
-    )
+    from costream_runtime.sim.cavities import cavity_extent, partition_box  # numpy only
 
-    extents = []
-    for _, a in cavs:
-        c = a.chamfer or 0.0
-        if a.type == "bore":
-            hx = hy = bore_half_extent_m(a.diameter or 0.0, c, BORE_SIDES)
-        else:
-            hx, hy = (a.width or 0.0) / 2 + c, (a.length or 0.0) / 2 + c
-        extents.append(CavityExtent(a.pose.to_se3(), hx, hy, a.depth or 0.0, c > 0))
+    extents = [
+        cavity_extent(a.type, a.pose.to_se3(), a.depth or 0.0, a.chamfer or 0.0, a.diameter,
+                      a.width, a.length, latched=a.latch is not None)
+        for _, a in cavs
+    ]  # fmt: skip
     try:
         partition_box(np.asarray(obj.geometry.size, float), extents)
     except ValueError:
@@ -260,11 +253,20 @@ def _check_cavity_fit(obj: Any, a: Any, loc: Locate, i: int, j: int) -> list[Dia
             )
         ]
     body_depth = float(hi[2])
-    if a.depth is not None and a.depth > body_depth + 1e-9:
+    from costream_runtime.sim.cavities import LATCH_SEAT_T_M  # numpy only
+
+    cut = (a.depth or 0.0) + (LATCH_SEAT_T_M if getattr(a, "latch", None) else 0.0)
+    if a.depth is not None and cut > body_depth + 1e-9:
         return [
             _diag(
-                f"{a.type} depth {a.depth:g} m is deeper than the body it is cut into "
-                f"({body_depth:g} m along the cavity's z)",
+                f"{a.type} depth {a.depth:g} m"
+                + (
+                    f" and its latch's {LATCH_SEAT_T_M * 1e3:g} mm seat plate"
+                    if cut > a.depth
+                    else ""
+                )
+                + f" is deeper than the body it is cut into ({body_depth:g} m along the "
+                "cavity's z)",
                 loc("objects", i, "affordances", j, "depth"),
             )
         ]
@@ -277,9 +279,10 @@ def _check_cavity_fit(obj: Any, a: Any, loc: Locate, i: int, j: int) -> list[Dia
             )
         ]
     if a.type == "bore":
+        from costream_runtime.sim.cavities import bore_half_extent_m  # numpy only
+
         r = (a.diameter or 0) / 2
-        reach = ((r + c + 0.002) * np.sqrt(2.0) + 0.0005) / np.cos(np.pi / BORE_SIDES)
-        half_x = half_y = reach
+        half_x = half_y = bore_half_extent_m(a.diameter or 0.0, c, BORE_SIDES)
         what = f"a {2 * r * 1000:g} mm bore"
     else:
         half_x, half_y = (a.width or 0) / 2 + c, (a.length or 0) / 2 + c

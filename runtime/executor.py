@@ -514,13 +514,20 @@ class Executor:
             return move(width_m, self.gripper_speed_mps)
         g = self.plan.platform.gripper
         obj, grasp = self.plan.scene.grasp_of(f"{held.id}.{held.grasp}")
-        force = float((grasp.force_n if grasp is not None else None) or g.grasp_force_n)
+        force = (grasp.force_n if grasp is not None else None) or g.grasp_force_n
+        return self._closing_goal(obj, held.T_obj_tcp, force, g.grasp_speed_mps or g.speed_mps)
+
+    def _closing_goal(
+        self, obj: Any, T_obj_tcp: Any, force_n: float, speed_mps: float
+    ) -> GripperGoal:
+        """``grasp(width, speed, force, epsilon)`` on ``obj`` held at ``T_obj_tcp`` (plan
+        models; either None: any width)."""
         return grasp_goal_for(
             None if obj is None else obj.model_dump(mode="json"),
-            held.T_obj_tcp.model_dump(mode="json"),
-            g.grasp_speed_mps or g.speed_mps,
-            force,
-            float(g.grasp_epsilon_m),
+            None if T_obj_tcp is None else T_obj_tcp.model_dump(mode="json"),
+            speed_mps,
+            float(force_n),
+            float(self.plan.platform.gripper.grasp_epsilon_m),
         )
 
     def _grasp_goals(
@@ -544,16 +551,9 @@ class Executor:
         """``grasp(width, speed, force, epsilon)`` for the object this stage closes on: the
         width the believed geometry predicts (any width when it cannot be predicted)."""
         obj, grasp = self.plan.scene.grasp_of(stage.target)
+        force = stage.gripper.force_n or self.plan.platform.gripper.grasp_force_n
         pose = None if grasp is None else grasp.pose
-        eps = float(self.plan.platform.gripper.grasp_epsilon_m)
-        force = float(stage.gripper.force_n or self.plan.platform.gripper.grasp_force_n)
-        return grasp_goal_for(
-            None if obj is None else obj.model_dump(mode="json"),
-            None if pose is None else pose.model_dump(mode="json"),
-            speed_mps or self.gripper_speed_mps,
-            force,
-            eps,
-        )
+        return self._closing_goal(obj, pose, force, speed_mps or self.gripper_speed_mps)
 
     def _reground(self, stage: Stage, T_W_I: SE3) -> SE3 | None:
         """Solve the stage's stored grounding problem again on freshly observed object poses

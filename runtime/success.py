@@ -121,7 +121,9 @@ class WipeRecord:
         # the tool face's half extents in its own x and y (the part's box, seen from it)
         R_tool_O = self.T_O_tool.rotation.T
         geom = self.tool_obj.get("geometry")
-        self.half = tuple(_half_extent(geom, R_tool_O, u) or 0.0 for u in np.eye(3)[:2])
+        half = [_half_extent(geom, R_tool_O, u) for u in np.eye(3)[:2]]
+        #: None: the tool's face cannot be measured (a mesh tool): the check says so
+        self.half = None if None in half else (float(half[0]), float(half[1]))
         geoms = np.asarray(backend.info.object_geom_ids[self.tgt_obj["id"]], dtype=int)
         self.meter = TrueForceMeter(record.model, record.data, geoms)
         n = max(1, round(record.tol.force_window_s / record.model.opt.timestep))
@@ -149,6 +151,8 @@ class WipeRecord:
         if not self.lo <= f <= self.hi:
             return
         self.in_band_ticks += 1
+        if self.half is None:
+            return
         T_W_tool = b.true_object_pose(self.tool_obj["id"]) @ self.T_O_tool
         T_tool_S = T_W_tool.inverse() @ T_W_S
         p = self.cells_S @ T_tool_S.rotation.T + T_tool_S.translation
@@ -157,7 +161,13 @@ class WipeRecord:
     def check(self, st: Stage) -> dict[str, Any]:
         frac = float(self.erased.mean())
         reasons = []
-        if frac < self.min_erased:
+        if self.half is None:
+            reasons.append(
+                f"{st.name}: the judge cannot measure the face of a "
+                f"{self.tool_obj.get('geometry', {}).get('type')} tool (box and cylinder only), "
+                "so nothing is counted as erased"
+            )
+        elif frac < self.min_erased:
             reasons.append(
                 f"{st.name}: erased {frac:.0%} of the marking, less than its {self.min_erased:.0%}"
             )

@@ -231,6 +231,32 @@ class CavityExtent:
     chamfered: bool = False
 
 
+#: a latching slot's seat plate, below the slot's depth (the cavity is cut that much deeper)
+LATCH_SEAT_T_M: float = 0.001
+
+
+def cavity_extent(
+    kind: str,
+    T_O_A: SE3,
+    depth_m: float,
+    chamfer_m: float = 0.0,
+    diameter_m: float | None = None,
+    width_m: float | None = None,
+    length_m: float | None = None,
+    latched: bool = False,
+) -> CavityExtent:
+    """What a ``bore``, ``slot`` or ``socket`` cut needs in its box (the world builder cuts
+    it so; the compiler checks it against the box and the other cavities with it): half its
+    mouth's extents, and its depth, under a latching slot's seat plate included."""
+    c = float(chamfer_m or 0.0)
+    depth = float(depth_m) + (LATCH_SEAT_T_M if latched else 0.0)
+    if kind == "bore":
+        h = bore_half_extent_m(float(diameter_m or 0.0), c)
+        return CavityExtent(T_O_A, h, h, depth, c > 0)
+    hx, hy = float(width_m or 0.0) / 2 + c, float(length_m or 0.0) / 2 + c
+    return CavityExtent(T_O_A, hx, hy, depth, c > 0)
+
+
 @dataclass(frozen=True)
 class Cell:
     """An axis-aligned block of a box (box frame, m) holding at most one cavity (its index

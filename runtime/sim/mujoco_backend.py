@@ -151,11 +151,6 @@ class MujocoBackend:
         self._qfrc_actuator, self._actuator_force = d.qfrc_actuator, d.actuator_force
         self._tau_J, self._tau_ext = self._sense()
 
-    @property
-    def _has_friction(self) -> bool:
-        """Does any arm joint have friction (an evaluation trial's, set after the build)?"""
-        return bool(np.any(self.model.dof_frictionloss[self._arm_v] > 0.0))
-
     # ---- Backend protocol --------------------------------------------------------------
     def read(self) -> RobotState:
         """State at the current time (torques sensed over the last step)."""
@@ -226,8 +221,8 @@ class MujocoBackend:
         """The arm joints' friction torques of the last step (``frictionloss`` rows)."""
         d = self.data
         out = np.zeros(self.model.nv)
-        nf = d.nf  # the friction rows follow the equality rows (MuJoCo's row order)
-        if nf and self._has_friction:
+        nf = d.nf  # the friction rows follow the equality rows (MuJoCo's row order); none
+        if nf:  # without any joint friction
             ne = d.ne
             rows = slice(ne, ne + nf)
             dof = d.efc_type[rows] == mujoco.mjtConstraint.mjCNSTR_FRICTION_DOF

@@ -45,12 +45,13 @@ import numpy as np
 from costream_plan.se3 import SE3, matrix_to_quat_wxyz
 from costream_runtime.robot_model import ARM_JOINT_NAMES, FINGER_JOINT_NAMES, panda_asset_path
 from costream_runtime.sim.cavities import (
+    LATCH_SEAT_T_M,
     WALL_M,
     BoxPiece,
     CavityExtent,
     Region,
-    bore_half_extent_m,
     bore_pieces,
+    cavity_extent,
     partition_box,
     slot_pieces,
 )
@@ -79,7 +80,6 @@ BUTTON_MAX_OMEGA_DT: float = 0.5
 #: height over the mouth, a latch arm's thickness and mass, its tab's thickness, and how
 #: far a latch stands open (it closes as the seat goes down: a linkage, an equality
 #: constraint between the two joints)
-LATCH_SEAT_T_M: float = 0.001
 LATCH_SEAT_MASS_KG: float = 0.05
 LATCH_SPRING_RISE: float = 0.1
 LATCH_GAP_M: float = 0.0005
@@ -276,12 +276,6 @@ def _add_pieces(
     return geoms
 
 
-def _cut_depth(aff: Mapping[str, Any]) -> float:
-    """How deep a cavity is cut: its depth, and under a latching slot's seat its plate."""
-    depth = float(aff["depth"])
-    return depth + LATCH_SEAT_T_M if aff.get("latch") else depth
-
-
 def _add_latch(spec: mujoco.MjSpec, body: Any, oid: str, aff: Mapping[str, Any], where: str):
     """A latching slot's seat and latches in ``body`` (see :class:`LatchIds`)."""
     try:
@@ -371,14 +365,16 @@ def _latching_slots(obj: Mapping[str, Any]) -> list[Mapping[str, Any]]:
 
 def _cavity_extent(aff: Mapping[str, Any], awhere: str) -> CavityExtent:
     try:
-        T_O_A = _pose(aff.get("pose", {}), f"{awhere}.pose")
-        c = float(aff.get("chamfer") or 0.0)
-        depth = float(aff["depth"])
-        if aff["type"] == "bore":
-            h = bore_half_extent_m(float(aff["diameter"]), c)
-            return CavityExtent(T_O_A, h, h, depth, c > 0)
-        hx, hy = float(aff["width"]) / 2 + c, float(aff["length"]) / 2 + c
-        return CavityExtent(T_O_A, hx, hy, _cut_depth(aff), c > 0)
+        return cavity_extent(
+            str(aff["type"]),
+            _pose(aff.get("pose", {}), f"{awhere}.pose"),
+            float(aff["depth"]),
+            float(aff.get("chamfer") or 0.0),
+            aff.get("diameter"),
+            aff.get("width"),
+            aff.get("length"),
+            latched=bool(aff.get("latch")),
+        )
     except (KeyError, TypeError, ValueError) as e:
         raise SceneError(f"{awhere}: {e}") from e
 
@@ -443,7 +439,7 @@ def _add_cut_box(
                                      float(aff.get("chamfer") or 0.0), region)  # fmt: skip
             else:
                 pieces = slot_pieces(float(aff["width"]), float(aff["length"]),
-                                     _cut_depth(aff), region,
+                                     ext.depth_m, region,
                                      float(aff.get("chamfer") or 0.0))  # fmt: skip
                 pieces += key_pieces(aff)
         except (KeyError, TypeError, ValueError) as e:

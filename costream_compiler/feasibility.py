@@ -60,11 +60,21 @@ def _diag(msg: str, loc: SourceLocation, code: str = "infeasible", **kw: Any) ->
 # --- solids -------------------------------------------------------------------------------
 
 
-def support(geom: Any, R_W_O: np.ndarray, n_W: np.ndarray) -> float | None:
-    """Half-extent of a box or cylinder along unit ``n_W`` (None for meshes)."""
-    n = R_W_O.T @ n_W
+def box_half(geom: Any) -> np.ndarray | None:
+    """Half extents of a box, or of a cloth laid flat (its sheet as a thin box); else None."""
     if geom.type == "box":
-        return float(np.abs(n) @ (np.asarray(geom.size) / 2))
+        return np.asarray(geom.size, dtype=float) / 2
+    if geom.type == "cloth":
+        return np.array([geom.size[0], geom.size[1], geom.thickness], dtype=float) / 2
+    return None
+
+
+def support(geom: Any, R_W_O: np.ndarray, n_W: np.ndarray) -> float | None:
+    """Half-extent of a box, cylinder or flat cloth along unit ``n_W`` (None for meshes)."""
+    n = R_W_O.T @ n_W
+    half = box_half(geom)
+    if half is not None:
+        return float(np.abs(n) @ half)
     if geom.type == "cylinder":
         nz = min(abs(float(n[2])), 1.0)
         return geom.height / 2 * nz + geom.radius * float(np.sqrt(1.0 - nz * nz))
@@ -75,19 +85,43 @@ def pad_chord(geom: Any, T_O_G: SE3) -> float:
     """How wide a box or cylinder is between the pads when the TCP is at ``T_O_G``: the
     longest chord along the closing axis (the TCP's y) through the pads' square (the TCP's
     x-z plane, :data:`~costream_runtime.gripper.PAD_HALF_M` either side). A part gripped
-    by the pads' lower edge (a flat package) is held where its edge is, not at the TCP."""
-    from costream_runtime.gripper import PAD_HALF_M  # a Franka Hand fact, numpy only
+    by the pads' lower edge (a flat package) is held where its edge is, not at the TCP.
+
+    A cloth is pinched, not spanned: where the line between the pads crosses its sheet the
+    pads gather it and close on one layer, its ``thickness``."""
+    from costream_runtime.gripper import MAX_WIDTH_M, PAD_HALF_M  # a Franka Hand fact, numpy only
 
     R, p = T_O_G.rotation, T_O_G.translation
     steps = np.linspace(-PAD_HALF_M, PAD_HALF_M, 7)
+    if geom.type == "cloth":  # the open pads' span: does the sheet lie between them?
+        open_half = MAX_WIDTH_M / 2
+        reach = [
+            _segment_in_box(box_half(geom), p + a * R[:, 0] + b * R[:, 2], R[:, 1], open_half)
+            for a in steps
+            for b in steps
+        ]
+        return float(geom.thickness) if max(reach) > 0.0 else 0.0
     return max(chord(geom, p + a * R[:, 0] + b * R[:, 2], R[:, 1]) for a in steps for b in steps)
+
+
+def _segment_in_box(half: Any, p: np.ndarray, u: np.ndarray, t_max: float) -> float:
+    """Length of the segment ``p + t u``, ``|t| <= t_max``, inside the box of ``half``."""
+    lo, hi = -t_max, t_max
+    for i in range(3):
+        if abs(u[i]) < 1e-12:
+            if abs(p[i]) > half[i]:
+                return 0.0
+            continue
+        t0, t1 = sorted(((-half[i] - p[i]) / u[i], (half[i] - p[i]) / u[i]))
+        lo, hi = max(lo, t0), min(hi, t1)
+    return float(max(0.0, hi - lo))
 
 
 def chord(geom: Any, p: np.ndarray, u: np.ndarray) -> float:
     """Length of the line ``p + t u`` (object frame, unit ``u``) inside a box or cylinder."""
     lo, hi = -np.inf, np.inf
-    if geom.type == "box":
-        half = np.asarray(geom.size) / 2
+    if box_half(geom) is not None:
+        half = box_half(geom)
         axes = range(3)
     else:
         half = np.array([0.0, 0.0, geom.height / 2])
@@ -116,7 +150,7 @@ def chord(geom: Any, p: np.ndarray, u: np.ndarray) -> float:
 
 
 def _axes(geom: Any, R: np.ndarray) -> list[np.ndarray]:
-    return [R[:, i] for i in range(3)] if geom.type == "box" else [R[:, 2]]
+    return [R[:, i] for i in range(3)] if box_half(geom) is not None else [R[:, 2]]
 
 
 def penetration(o1: Any, o2: Any) -> float | None:

@@ -119,7 +119,13 @@ def expected_grasp_width(obj: dict[str, Any], grasp_pose: dict[str, Any]) -> flo
         return float(2.0 * r * np.linalg.norm(axis_obj[:2]) + h * abs(axis_obj[2]))
     if kind == "sphere":
         return float(2.0 * geom["radius"])
+    if kind == "cloth":  # pinched: the pads gather the sheet and close on one layer
+        return float(geom["thickness"])
     return None
+
+
+#: a pinched cloth may gather up to this many layers between the pads (a fold or two)
+CLOTH_MAX_LAYERS: int = 4
 
 
 def grasp_goal_for(
@@ -134,4 +140,6 @@ def grasp_goal_for(
     width = expected_grasp_width(obj, grasp_pose) if obj and grasp_pose else None
     if width is None:
         return grasp(0.0, speed_mps, force_n, 0.0, MAX_WIDTH_M)
+    if obj is not None and (obj.get("geometry") or {}).get("type") == "cloth":  # or folded
+        return grasp(width, speed_mps, force_n, width / 2, (CLOTH_MAX_LAYERS - 1) * width)
     return grasp(width, speed_mps, force_n, epsilon_m, epsilon_m)

@@ -362,13 +362,21 @@ def run_plan_sim(
     belief = _scene_dict(plan)
     reactives: dict[str, Any] = {}
     held_ids = {s.held_object.id for s in plan.stages if s.held_object}
+    #: parts held in a stage that composes a tactile residual or guards on slip
+    tactile_ids = {
+        s.held_object.id
+        for s in plan.stages
+        if s.held_object
+        and (s.composition.owned.residual or s.guards.failure_types() & {"slip", "lost_track"})
+    }
     if opts.ablate == "reactive":
         held_ids = set()  # the ablation: no tactile residual for any part
     for obj in (o for o in belief["objects"] if o["id"] in held_ids):
         try:
             shape = tactile_shape(backend, obj)
         except ValueError as e:  # a geom or relief the simulated sensor cannot draw
-            echo(f"warning: no tactile residual for '{obj['id']}': {e}")
+            if obj["id"] in tactile_ids:  # else no stage would have used it
+                echo(f"warning: no tactile residual for '{obj['id']}': {e}")
             continue
         inner = TactileResidual(SimTactileSource(backend, obj["id"], shape, opts.seed))
         reactives[obj["id"]] = AsyncTactileResidual(inner)  # own thread, 60 ms latency

@@ -39,6 +39,13 @@ two latches, :mod:`costream_runtime.sim.world_builder`) is judged on the slot at
 of the run: the detent caught the seat (it was pushed down past its seating force), both
 latches are shut within :data:`LATCH_SHUT_DEG`, the part sits at the slot's depth, and the
 hand let go of it.
+
+A place (or insert) stage that carries a deformable part (a cloth) into a cavity (an open
+box's ``socket``, a ``slot`` or a ``bore``) is judged on its vertices (:func:`inside_fraction`):
+the share of them within the cavity's walls and below its mouth, in the true world, once
+the hand has let go and left; it must be at least the cavity's ``min_inside_fraction``
+(:data:`DEFAULT_MIN_INSIDE_FRACTION` when unstated). The share at the end of the stage,
+before release, is reported beside it.
 """
 
 from __future__ import annotations
@@ -62,6 +69,8 @@ LATCH_SHUT_DEG = 3.0  # a latch is shut within this angle of its closed stop
 #: a push-on / push-off switch re-arms once its cap is back out past this fraction of its
 #: ``switch_at`` travel (the hysteresis of a real switch's latch)
 SWITCH_REARM_FRACTION = 0.5
+#: the share of a deformable part's vertices a cavity must hold when it states none
+DEFAULT_MIN_INSIDE_FRACTION = 0.9
 
 
 @dataclass(frozen=True)
@@ -201,15 +210,18 @@ class WorldRecord:
         root = m.body_rootid[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "panda_link0")]
         robot_geoms = np.flatnonzero(m.body_rootid[m.geom_bodyid] == root)
         self.forces = TrueForceMeter(m, self.data, robot_geoms, self.tol.force_window_s)
-        geoms = backend.info.object_geom_ids
+        geoms = dict(backend.info.object_geom_ids)
+        bodies = {k: [b] for k, b in backend.info.object_body_id.items()}
+        for k, c in getattr(backend.info, "cloths", {}).items():  # a flex, its vertex bodies
+            geoms[k] = (self.forces.flex_side_id(c.flex_id),)
+            bodies[k] = list(c.body_ids)
         self._held_geoms = [
             tuple(geoms.get(st.held_object.id, ())) if st.held_object else () for st in plan.stages
         ]
         g = float(np.linalg.norm(m.opt.gravity))
-        bodies = backend.info.object_body_id
         #: the held part's true weight per stage (the world's support of it is not counted)
         self._held_weight_n = [
-            float(m.body_mass[bodies[st.held_object.id]]) * g
+            float(m.body_mass[bodies[st.held_object.id]].sum()) * g
             if st.held_object and st.held_object.id in bodies
             else 0.0
             for st in plan.stages
@@ -249,6 +261,9 @@ class WorldRecord:
                 _, aff = _part(self.scene, st.target)
                 if aff is not None and aff.get("marking"):
                     self.wipes[st.index] = WipeRecord(self, st)
+        #: stages that put a cloth into a cavity: stage index -> its share inside at the end
+        self.cloths = set(getattr(backend.info, "cloths", {}))
+        self.inside_at_end: dict[int, float] = {}
         #: the environment's contact force on each cap (the same meter as the robot's)
         self._caps = {
             ref: TrueForceMeter(m, self.data, np.asarray(b.geom_ids, dtype=int))
@@ -259,6 +274,9 @@ class WorldRecord:
         """Keep the true poses a stage is judged on, as they are now (its end)."""
         ids = self._watch.get(stage_index, ())
         self.at_end[stage_index] = {i: self.backend.true_object_pose(i) for i in ids}
+        st = self.plan.stages[stage_index]
+        if _containment(self, st):
+            self.inside_at_end[stage_index] = inside_fraction(self, st)[0]
 
     def finish(self) -> None:
         """The run ended: the last stage that ran ends now."""
@@ -304,6 +322,68 @@ def _part(scene: dict[str, Any], ref: str) -> tuple[dict[str, Any], dict[str, An
     obj = next(o for o in scene["objects"] if o["id"] == obj_id)
     parts = obj.get("affordances", []) + obj.get("grasps", [])
     return obj, next((p for p in parts if p["id"] == part), None)
+
+
+def _containment(record: WorldRecord, st: Stage) -> bool:
+    """Does ``st`` put a deformable part (a cloth) into a cavity?"""
+    if st.kind not in JUDGED_KINDS or not st.target or "." not in st.target:
+        return False
+    if st.held_object is None or st.held_object.id not in record.cloths:
+        return False
+    _, aff = _part(record.scene, st.target)
+    return aff is not None and aff.get("type") in ("bore", "slot", "socket")
+
+
+def inside_fraction(record: WorldRecord, st: Stage) -> tuple[float, int]:
+    """``(share, n)``: the share of the held cloth's ``n`` vertices now inside the target
+    cavity (true world): within its walls (a bore's diameter; a slot's or socket's width
+    along x, length along y) and between its mouth and its floor (0 <= z <= depth)."""
+    assert st.held_object is not None and st.target
+    tgt_obj, aff = _part(record.scene, st.target)
+    assert aff is not None
+    T_W_A = record.backend.true_object_pose(tgt_obj["id"]) @ SE3.from_dict(aff["pose"])
+    p = T_W_A.inverse() @ record.backend.cloth_vertices_W(st.held_object.id)
+    depth = float(aff["depth"])
+    inside = (p[:, 2] >= 0.0) & (p[:, 2] <= depth)
+    if aff["type"] == "bore":
+        inside &= np.hypot(p[:, 0], p[:, 1]) <= float(aff["diameter"]) / 2
+    else:
+        inside &= np.abs(p[:, 0]) <= float(aff["width"]) / 2
+        inside &= np.abs(p[:, 1]) <= float(aff["length"]) / 2
+    return float(inside.mean()), len(p)
+
+
+def _containment_check(st: Stage, record: WorldRecord, released: bool) -> dict[str, Any]:
+    assert st.held_object is not None and st.target
+    cloth = st.held_object.id
+    _, aff = _part(record.scene, st.target)
+    assert aff is not None
+    need = float(aff.get("min_inside_fraction") or DEFAULT_MIN_INSIDE_FRACTION)
+    check: dict[str, Any] = {
+        "stage": st.name,
+        "object": cloth,
+        "target": st.target,
+        "min_inside_fraction": need,
+        "inside_fraction_before_release": record.inside_at_end.get(st.index),
+    }
+    reasons = []
+    if not released:
+        reasons.append("the run ended before the hand let go of it")
+    else:
+        share, n = inside_fraction(record, st)
+        let_go = not any(record.backend.fingers_in_contact(cloth))
+        check["after_release"] = {"inside_fraction": round(share, 4), "vertices": n,
+                                  "let_go": let_go}  # fmt: skip
+        if share < need:
+            reasons.append(
+                f"{share:.0%} of {cloth}'s {n} vertices inside {st.target} after release, "
+                f"needs {need:.0%}"
+            )
+        if not let_go:
+            reasons.append("the hand did not let go")
+    check["reasons"] = [f"{st.name}: {r}" for r in reasons]
+    check["ok"] = not reasons
+    return check
 
 
 def _button_check(plan: Plan, st: Stage, record: WorldRecord) -> dict:
@@ -594,6 +674,13 @@ def judge(
             continue
         if st.kind == "press" and st.target in record.latches:
             c = _latch_check(plan, st, record, released=completed and opened_later)
+            checks.append(c)
+            if c["reasons"]:
+                failed_stage = failed_stage or st.name
+            reasons += c["reasons"]
+            continue
+        if _containment(record, st):
+            c = _containment_check(st, record, released=completed and opened_later)
             checks.append(c)
             if c["reasons"]:
                 failed_stage = failed_stage or st.name

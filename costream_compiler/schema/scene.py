@@ -54,7 +54,49 @@ class MeshGeometry(StrictModel):
     scale: MeshScale = 1.0
 
 
-Geometry = Annotated[BoxGeometry | CylinderGeometry | MeshGeometry, Field(discriminator="type")]
+#: most vertices a cloth's mesh may have (each is a 3-DOF body in the simulated world)
+MAX_CLOTH_VERTICES = 400
+
+
+class ClothGeometry(StrictModel):
+    """A cloth (a towel, a garment laid out): a sheet ``size`` [x, y] lying in the object
+    frame's x-y plane, centred on its origin, ``thickness`` thick. The simulated world
+    meshes it into a grid of about ``spacing`` pitch (a MuJoCo flex: the vertices carry the
+    mass, the edges do not stretch, the sheet bends and folds freely); its pose is the
+    frame that best fits its vertices onto the flat sheet."""
+
+    type: Literal["cloth"]
+    size: Annotated[list[Size], Field(min_length=2, max_length=2)] = Field(
+        description="the sheet's extents [x, y] laid flat, m"
+    )
+    thickness: Annotated[float, Field(ge=0.001, le=0.02, allow_inf_nan=False)] = Field(
+        description="the layer's thickness, m (1-20 mm)"
+    )
+    spacing: Annotated[float, Field(ge=0.004, le=0.1, allow_inf_nan=False)] = Field(
+        0.01, description="the simulated mesh's pitch, m (rounded so the sheet's edges lie on it)"
+    )
+
+    def counts(self) -> tuple[int, int]:
+        """Vertices along x and y."""
+        return tuple(max(2, round(e / self.spacing) + 1) for e in self.size)  # type: ignore[return-value]
+
+    @model_validator(mode="after")
+    def _mesh(self) -> "ClothGeometry":
+        nx, ny = self.counts()
+        if nx * ny > MAX_CLOTH_VERTICES:
+            raise ValueError(
+                f"a {self.size[0]:g} x {self.size[1]:g} m cloth at {self.spacing:g} m pitch has "
+                f"{nx * ny} vertices, more than {MAX_CLOTH_VERTICES}; use a larger spacing"
+            )
+        return self
+
+
+Geometry = Annotated[
+    BoxGeometry | CylinderGeometry | MeshGeometry | ClothGeometry, Field(discriminator="type")
+]
+
+#: geometry types that deform (their pose is fitted to their vertices; no rigid tactile model)
+DEFORMABLE_GEOMETRIES = ("cloth",)
 
 
 SurfaceReliefKind = Literal["smooth", "flutes", "knurl", "grain"]
@@ -201,15 +243,17 @@ class Affordance(StrictModel):
     Cavities are cut in the simulated world: a ``bore`` (``diameter``, ``depth``, optional
     ``chamfer``) along the frame's z; a ``slot`` with ``width`` along the
     frame's x, ``length`` along its y, ``depth`` along z (into the part) and an optional
-    45° ``chamfer`` round its mouth. A ``socket``
-    has the dimensions of a slot but the simulated world cannot cut it, so a task with one
-    is refused when it compiles (costream_compiler/feasibility.py).
+    45° ``chamfer`` round its mouth; a ``socket`` (a pocket, an open box's inside) with the
+    dimensions of a slot and optional orientation ``keys``.
 
     A ``button`` with ``travel`` and ``stiffness`` is a spring-loaded push button: a round
     cap of ``diameter`` whose top face is the frame's origin at rest, on a prismatic joint
     along the frame's z. Pressed, it moves in against a spring of ``stiffness`` N/m until
     it stops at ``travel`` metres; let go, the spring returns it. A ``button`` without them
     is a rigid part of its object.
+
+    A cavity's ``min_inside_fraction`` is what a deformable part (a cloth) put into it must
+    leave inside: the share of its vertices within the cavity's walls, below its mouth.
     """
 
     id: Identifier
@@ -241,6 +285,15 @@ class Affordance(StrictModel):
             description=(
                 "a part set in this cavity must sit flat within this tilt (degrees) to count "
                 "as seated; absent: the evaluation profile's tolerance"
+            ),
+        )
+    )
+    min_inside_fraction: Annotated[float, Field(gt=0.0, le=1.0, allow_inf_nan=False)] | None = (
+        Field(
+            None,
+            description=(
+                "cavity: the share of a deformable part's vertices (a cloth's) that must end "
+                "inside it, within its walls and below its mouth; absent: 0.9"
             ),
         )
     )
@@ -316,6 +369,11 @@ class Affordance(StrictModel):
                         f"keys[{n}]: the tab stands {k.protrusion:g} m out of its wall, as far "
                         f"as the pocket is wide there ({across:g} m)"
                     )
+        if self.min_inside_fraction is not None and self.type not in ("bore", "slot", "socket"):
+            raise ValueError(
+                f"min_inside_fraction describes what a cavity holds; an affordance of type "
+                f"'{self.type}' is not a cavity (bore, slot, socket)"
+            )
         if self.switch_at is not None:
             if self.travel is None:
                 raise ValueError(
@@ -343,6 +401,10 @@ class Grasp(StrictModel):
             "absent: the platform's grasp force"
         ),
     )
+
+
+#: affordances that are cut into or built onto a rigid body
+_RIGID_AFFORDANCES = ("bore", "slot", "socket", "button", "shaft", "handle")
 
 
 class SceneObject(StrictModel):
@@ -381,6 +443,20 @@ class SceneObject(StrictModel):
                 f"object '{self.id}': relief 'flutes' needs a cylinder geometry, "
                 f"got '{self.geometry.type}' (use knurl, grain or smooth)"
             )
+        if self.geometry.type in DEFORMABLE_GEOMETRIES:
+            what = f"object '{self.id}' is a {self.geometry.type}"
+            if self.fixed:
+                raise ValueError(f"{what}: a deformable object cannot be fixed")
+            if self.surface is not None and self.surface.relief != "smooth":
+                raise ValueError(
+                    f"{what}: the simulated tactile sensor draws reliefs on rigid parts only"
+                )
+            rigid = [a.id for a in self.affordances if a.type in _RIGID_AFFORDANCES]
+            if rigid:
+                raise ValueError(
+                    f"{what}: it cannot carry cavities or buttons ({', '.join(rigid)}); "
+                    "a deformable object has grasps and surface, edge or tip affordances"
+                )
         return self
 
 

@@ -123,6 +123,7 @@ Relation = Literal[
     "insert_into",
     "press_on",
     "place_on",
+    "place_in",
     "wipe_over",
     "release",
     "retreat_from",

@@ -48,7 +48,7 @@ from costream_plan.se3 import SE3
 from costream_runtime.backend import Command, RobotState
 from costream_runtime.gripper import GripperGoal
 from costream_runtime.sim.franka_hand import SimFrankaHand
-from costream_runtime.sim.world_builder import SceneError, apply_detents, build_world
+from costream_runtime.sim.world_builder import SceneError, apply_detents, build_world, fit_pose
 
 GRIPPER_MAX_FORCE_N: float = 70.0
 GRIPPER_MAX_WIDTH_M: float = 0.08
@@ -254,14 +254,19 @@ class MujocoBackend:
         try:
             return self.info.object_body_id[object_id]
         except KeyError:
-            raise KeyError(
-                f"no object {object_id!r}; objects: {sorted(self.info.object_body_id)}"
-            ) from None
+            if object_id in self.info.cloths:
+                raise KeyError(f"object {object_id!r} is a cloth: it has no rigid body") from None
+            known = sorted([*self.info.object_body_id, *self.info.cloths])
+            raise KeyError(f"no object {object_id!r}; objects: {known}") from None
 
     def _place_held(self, held: Any) -> None:
         oid = held if isinstance(held, str) else held.get("object", held.get("id"))
         grasp_id = None if isinstance(held, str) else held.get("grasp")
         obj = next((o for o in self.scene.get("objects", []) if o.get("id") == oid), None)
+        if oid in self.info.cloths:
+            raise SceneError(
+                f"scene.robot.held_object: {oid!r} is a cloth; a run cannot start holding one"
+            )
         if obj is None or self.info.object_qposadr.get(oid) is None:
             raise SceneError(f"scene.robot.held_object: {oid!r} is not a free object")
         grasps = obj.get("grasps", [])
@@ -281,9 +286,18 @@ class MujocoBackend:
 
     # ---- simulation-only ground truth (never for controllers) ---------------------------
     def true_object_pose(self, object_id: str) -> SE3:
-        """Ground-truth pose ``T_W_obj`` of an object's body (sim only)."""
+        """Ground-truth pose ``T_W_obj`` of an object's body (sim only); of a cloth, the
+        flat sheet's best fit to its vertices (:func:`~.world_builder.fit_pose`)."""
+        cloth = self.info.cloths.get(object_id)
+        if cloth is not None:
+            return fit_pose(cloth.rest_O, self.cloth_vertices_W(object_id))
         b = self._object(object_id)
         return SE3.from_pos_quat(self.data.xpos[b], self.data.xquat[b])
+
+    def cloth_vertices_W(self, object_id: str) -> np.ndarray:
+        """Ground-truth positions (n, 3) of a cloth's vertices, world frame (sim only)."""
+        c = self.info.cloths[object_id]
+        return self.data.flexvert_xpos[c.vert_adr : c.vert_adr + c.vert_num].copy()
 
     def true_T_W_tcp(self) -> SE3:
         """Ground-truth TCP pose from MuJoCo's ``tcp`` site (sim only)."""
@@ -296,9 +310,15 @@ class MujocoBackend:
 
     def tactile_shape(self, object_id: str, texture: Any = None) -> Any:
         """The object's geoms (type, size, pose in its body frame, mesh hull) as the
-        simulated GelSight's shape, with ``texture`` on its box/cylinder/capsule parts."""
+        simulated GelSight's shape, with ``texture`` on its box/cylinder/capsule parts.
+
+        Raises:
+            ValueError: for a cloth (the simulated sensor draws rigid solids only).
+        """
         from costream_runtime.tactile.solids import shape_from_mujoco
 
+        if object_id in self.info.cloths:
+            raise ValueError("a cloth has no rigid shape for the simulated GelSight to draw")
         return shape_from_mujoco(self.model, self.info.object_geom_ids[object_id], texture)
 
     def true_grip_force_n(self) -> float:
@@ -308,9 +328,18 @@ class MujocoBackend:
     def fingers_in_contact(self, object_id: str) -> tuple[bool, bool]:
         """Whether the (left, right) finger touches the object (contact geometry; sim only)."""
         m, d = self.model, self.data
-        obj_geoms = set(self.info.object_geom_ids[self._object_name(object_id)])
         left, right = self.info.robot.finger_body_ids
         touch = [False, False]
+        cloth = self.info.cloths.get(object_id)
+        if cloth is not None:  # flex contacts: the flex side has geom -1, flex = its id
+            for c in d.contact[: d.ncon]:
+                for i in (0, 1):
+                    if c.flex[i] == cloth.flex_id and c.geom[1 - i] >= 0:
+                        body = m.geom_bodyid[c.geom[1 - i]]
+                        touch[0] |= body == left
+                        touch[1] |= body == right
+            return bool(touch[0]), bool(touch[1])
+        obj_geoms = set(self.info.object_geom_ids[self._object_name(object_id)])
         for c in d.contact[: d.ncon]:
             for g_obj, g_other in ((c.geom1, c.geom2), (c.geom2, c.geom1)):
                 if g_obj in obj_geoms:

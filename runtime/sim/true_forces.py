@@ -51,7 +51,8 @@ class TrueForceMeter:
         window_s: float = 0.01,
     ) -> None:
         self.model, self.data = model, data
-        self._robot = np.zeros(model.ngeom, dtype=bool)
+        # one flag per geom, then per flex (a flex side of a contact has geom -1)
+        self._robot = np.zeros(model.ngeom + model.nflex, dtype=bool)
         self._robot[np.asarray(robot_geom_ids, dtype=int)] = True
         self._n = max(1, round(window_s / model.opt.timestep))
         self._win: deque[np.ndarray] = deque(maxlen=self._n)
@@ -65,6 +66,10 @@ class TrueForceMeter:
         self.peak_raw_n: dict[int, float] = {}
         #: stage index -> peak of the windowed mean magnitude, N
         self.peak_n: dict[int, float] = {}
+
+    def flex_side_id(self, flex_id: int) -> int:
+        """The id that stands for a flex (a held cloth) among ``held_geom_ids``."""
+        return int(self.model.ngeom) + int(flex_id)
 
     def force_n(self, held_geom_ids: tuple[int, ...] = (), held_weight_n: float = 0.0) -> float:
         """Magnitude of the total environment contact force on robot + held part now,
@@ -83,7 +88,10 @@ class TrueForceMeter:
             side = self._robot.copy()
             side[list(held_geom_ids)] = True
             self._sides[held_geom_ids] = side
-        ours = side[d.contact.geom]
+        geom = d.contact.geom
+        if self.model.nflex:
+            geom = np.where(geom >= 0, geom, self.model.ngeom + d.contact.flex)
+        ours = side[geom]
         hits = np.flatnonzero(ours[:, 0] != ours[:, 1])
         if not len(hits):
             return np.zeros(3)

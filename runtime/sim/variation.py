@@ -2,10 +2,11 @@
 
 Drawn by :func:`draw_physics` from the evaluation profile's ``physics`` and
 ``model_mismatch`` blocks (one seeded generator per trial), applied by :func:`apply_physics`
-to the MuJoCo world (friction per contact pair, object masses, unmodelled joint friction,
-joint-torque sensor bias and drift) and by :func:`mismatched_model` to the controller's
-Pinocchio model (a payload mass and centre-of-mass error at the flange). Every number drawn
-is returned as plain data, so that a trial records what it ran with.
+to the MuJoCo world (friction per contact pair, object masses (a cloth's: its vertices'),
+unmodelled joint friction, joint-torque sensor bias and drift) and by
+:func:`mismatched_model` to the controller's Pinocchio model (a payload mass and
+centre-of-mass error at the flange). Every number drawn is returned as plain data, so that
+a trial records what it ran with.
 
 Friction per contact pair: the pads carry MuJoCo contact ``priority`` 1, so a pad's friction
 alone decides the pad-part pair; scaling each object's geoms scales its pairs with the world
@@ -74,10 +75,14 @@ def apply_physics(backend: Any, model: RobotModel, phys: dict[str, Any]) -> None
     for oid, f in phys["object_friction_factor"].items():
         for gid in info.object_geom_ids.get(oid, ()):
             m.geom_friction[gid, 0] *= f
+        if oid in info.cloths:
+            m.flex_friction[info.cloths[oid].flex_id, 0] *= f
     for oid, f in phys["mass_factor"].items():
-        b = info.object_body_id[oid]
-        m.body_mass[b] *= f
-        m.body_inertia[b] *= f
+        cloth = info.cloths.get(oid)
+        bodies = cloth.body_ids if cloth is not None else [info.object_body_id[oid]]
+        for b in bodies:  # a cloth's mass is its vertices'
+            m.body_mass[b] *= f
+            m.body_inertia[b] *= f
     dof = np.asarray(info.robot.arm_dofadr, dtype=int)
     m.dof_frictionloss[dof] = phys["joint_friction_nm"]
     s = backend.read()

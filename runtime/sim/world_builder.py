@@ -9,6 +9,9 @@ about 0.4 m, aimed at ``camera_focus_W``) and one body per scene object:
   with that cavity cut physically (:mod:`costream_runtime.sim.cavities`);
 * ``cylinder`` (axis = local z), ``sphere`` and convex ``mesh`` (file path relative to the
   plan, optional ``scale``) geoms;
+* ``cloth`` → a MuJoCo flex, not a body: a ``flexcomp`` grid laid flat in the object's x-y
+  plane (one 3-DOF vertex body each, the mass shared among them, inextensible edges, a
+  layer of the cloth's thickness, no self-collision), ``<object>/flex``;
 * a free joint unless the object is ``fixed``; the body's inertia is that of the solid
   primitive with the scene's mass (so a held drill bit's density is mass / volume);
 * per spring-loaded ``button`` affordance (``travel``, ``stiffness``, ``diameter``) a push
@@ -61,7 +64,11 @@ TIGHT_SOLIMP: tuple[float, float, float, float, float] = (0.99, 0.999, 0.0001, 0
 OBJECT_FRICTION: tuple[float, float, float] = (0.3, 0.005, 0.0001)
 FLOOR_FRICTION: tuple[float, float, float] = (0.8, 0.005, 0.0001)
 CAVITY_TYPES: tuple[str, ...] = ("bore", "slot", "socket")
-GEOMETRY_TYPES: tuple[str, ...] = ("box", "cylinder", "sphere", "mesh")
+GEOMETRY_TYPES: tuple[str, ...] = ("box", "cylinder", "sphere", "mesh", "cloth")
+#: a cloth's contacts: softer than the rigid parts' (a fabric layer gives), MuJoCo solref
+CLOTH_SOLREF: tuple[float, float] = (0.02, 1.0)
+#: damping of a cloth's inextensible edges (their equality constraints), s
+CLOTH_EDGE_DAMPING: float = 0.002
 PAD_GEOMS: tuple[str, ...] = ("panda_leftfinger_pad", "panda_rightfinger_pad")
 CAMERAS: tuple[str, ...] = ("overview", "side", "closeup")
 #: where the overview camera looks (the workspace in front of the robot, world frame, m)
@@ -165,6 +172,36 @@ def apply_detents(
 
 
 @dataclass(frozen=True)
+class ClothIds:
+    """A cloth's flex: its id, its vertices and their places on the flat sheet.
+
+    Attributes:
+        flex_id: the MuJoCo flex.
+        vert_adr: its first vertex in ``flexvert_xpos``.
+        vert_num: how many vertices it has.
+        body_ids: the vertex bodies (each carries its share of the mass).
+        rest_O: (n, 3) the vertices laid flat, in the object frame (the sheet's centre).
+    """
+
+    flex_id: int
+    vert_adr: int
+    vert_num: int
+    body_ids: np.ndarray
+    rest_O: np.ndarray
+
+
+def fit_pose(rest_O: np.ndarray, points_W: np.ndarray) -> SE3:
+    """The rigid pose ``T_W_O`` that best maps ``rest_O`` onto ``points_W`` (least squares,
+    Kabsch): a deformed cloth's frame, the flat sheet's best fit to where its vertices are."""
+    a, b = rest_O.mean(axis=0), points_W.mean(axis=0)
+    H = (rest_O - a).T @ (points_W - b)
+    U, _, Vt = np.linalg.svd(H)
+    D = np.diag([1.0, 1.0, float(np.sign(np.linalg.det(Vt.T @ U.T))) or 1.0])
+    R = Vt.T @ D @ U.T
+    return SE3(R, b - R @ a)
+
+
+@dataclass(frozen=True)
 class WorldInfo:
     """Names → MuJoCo ids of the built world.
 
@@ -178,6 +215,7 @@ class WorldInfo:
         cameras: camera names.
         buttons: spring-loaded buttons by ``<object>.<affordance>``.
         latches: latching slots by ``<object>.<affordance>``.
+        cloths: cloth objects (a flex, no body of their own) by object id.
     """
 
     object_body_id: dict[str, int]
@@ -189,6 +227,7 @@ class WorldInfo:
     cameras: tuple[str, ...] = field(default=CAMERAS)
     buttons: dict[str, ButtonIds] = field(default_factory=dict)
     latches: dict[str, LatchIds] = field(default_factory=dict)
+    cloths: dict[str, ClothIds] = field(default_factory=dict)
 
 
 def _look_at_quat(pos: np.ndarray, target: np.ndarray) -> np.ndarray:
@@ -500,6 +539,33 @@ def _add_button(
     spec.add_exclude(name=f"{name}/housing", bodyname1=oid, bodyname2=name)
 
 
+def _add_cloth(
+    spec: mujoco.MjSpec, oid: str, geom: Mapping[str, Any], mass: float, T_W_O: SE3, where: str
+) -> None:
+    """A cloth as a MuJoCo ``flexcomp`` grid in the object's x-y plane (2-D flex, one 3-DOF
+    body per vertex, inextensible edges, no self-collision), attached under ``<oid>/``."""
+    try:
+        lx, ly = (float(v) for v in geom["size"])
+        t = float(geom["thickness"])
+        pitch = float(geom.get("spacing", 0.01))
+    except (KeyError, TypeError, ValueError):
+        raise SceneError(f"{where}.geometry: a cloth needs size [x, y] and thickness") from None
+    nx, ny = (max(2, round(e / pitch) + 1) for e in (lx, ly))
+    p, q = T_W_O.translation, T_W_O.quat_wxyz
+    fr = " ".join(f"{v:g}" for v in OBJECT_FRICTION)
+    xml = f"""<mujoco><worldbody>
+  <flexcomp name="flex" type="grid" dim="2" count="{nx} {ny} 1"
+      spacing="{lx / (nx - 1):.9g} {ly / (ny - 1):.9g} {pitch:.9g}" radius="{t / 2:.9g}"
+      pos="{p[0]:.9g} {p[1]:.9g} {p[2]:.9g}" quat="{q[0]:.9g} {q[1]:.9g} {q[2]:.9g} {q[3]:.9g}"
+      mass="{mass:.9g}" rgba="0.25 0.45 0.75 1">
+    <contact condim="3" selfcollide="none" friction="{fr}"
+        solref="{CLOTH_SOLREF[0]:g} {CLOTH_SOLREF[1]:g}"/>
+    <edge equality="true" damping="{CLOTH_EDGE_DAMPING:g}"/>
+  </flexcomp>
+</worldbody></mujoco>"""
+    spec.attach(mujoco.MjSpec.from_string(xml), prefix=f"{oid}/", frame=spec.worldbody.add_frame())
+
+
 def _add_object(spec: mujoco.MjSpec, obj: Mapping[str, Any], idx: int, base_dir: Path) -> None:
     oid = str(obj.get("id", f"object{idx}"))
     where = f"scene.objects[{idx}] ({oid!r})"
@@ -512,6 +578,11 @@ def _add_object(spec: mujoco.MjSpec, obj: Mapping[str, Any], idx: int, base_dir:
     if mass <= 0:
         raise SceneError(f"{where}.mass: must be > 0, got {mass}")
     fixed = bool(obj.get("fixed", False))
+    if kind == "cloth":
+        if fixed:
+            raise SceneError(f"{where}: a cloth cannot be fixed")
+        _add_cloth(spec, oid, geom, mass, T_W_O, where)
+        return
     body = spec.worldbody.add_body(
         name=oid, pos=list(T_W_O.translation), quat=list(T_W_O.quat_wxyz)
     )
@@ -632,8 +703,12 @@ def world_info(model: mujoco.MjModel, scene: Mapping[str, Any]) -> WorldInfo:
     body_ids, geom_ids, qadr, dadr = {}, {}, {}, {}
     buttons: dict[str, ButtonIds] = {}
     latches: dict[str, LatchIds] = {}
+    cloths: dict[str, ClothIds] = {}
     for obj in scene.get("objects", []):
         name = str(obj["id"])
+        if (obj.get("geometry") or {}).get("type") == "cloth":
+            cloths[name] = _cloth_ids(model, name, _pose(obj.get("pose", {}), name))
+            continue
         b = oid(mujoco.mjtObj.mjOBJ_BODY, name)
         body_ids[name] = b
         geom_ids[name] = tuple(int(g) for g in np.flatnonzero(model.geom_bodyid == b))
@@ -699,7 +774,18 @@ def world_info(model: mujoco.MjModel, scene: Mapping[str, Any]) -> WorldInfo:
         floor_geom_id=oid(mujoco.mjtObj.mjOBJ_GEOM, "floor"),
         buttons=buttons,
         latches=latches,
+        cloths=cloths,
     )
+
+
+def _cloth_ids(model: mujoco.MjModel, name: str, T_W_O: SE3) -> ClothIds:
+    f = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_FLEX, f"{name}/flex")
+    adr, n = int(model.flex_vertadr[f]), int(model.flex_vertnum[f])
+    bodies = model.flex_vertbodyid[adr : adr + n].copy()
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    rest_W = data.xpos[bodies]  # as built: laid flat at the scene's pose
+    return ClothIds(f, adr, n, bodies, (rest_W - T_W_O.translation) @ T_W_O.rotation)
 
 
 def build_world(

@@ -188,6 +188,39 @@ def test_the_worlds_support_of_a_held_parts_weight_is_not_a_robot_force() -> Non
     assert meter.force_n((box,), weight) == 0.0  # in the air: no contact at all
 
 
+def test_the_true_force_reads_a_held_cloth_by_its_flex() -> None:
+    """Flex contacts name the flex, not a geom (MuJoCo's geom -1): a cloth lying on the
+    table is no force on a robot whose geom happens to come last; held, the table's
+    support of its weight is taken off; pushed down with 3 N, it reads 3 N."""
+    import mujoco
+
+    from costream_runtime.sim.true_forces import TrueForceMeter
+
+    xml = """<mujoco><option gravity="0 0 -9.81" timestep="0.001"/><worldbody>
+      <geom name="table" type="plane" size="1 1 0.1"/>
+      <flexcomp name="cloth" type="grid" count="5 5 1" spacing="0.02 0.02 0.02"
+          pos="0 0 0.0021" radius="0.002" dim="2" mass="0.1">
+        <contact condim="3" selfcollide="none"/><edge equality="true"/></flexcomp>
+      <body name="hand" pos="0.5 0 0.5"><geom name="last" type="sphere" size="0.01"/></body>
+      </worldbody></mujoco>"""
+    m = mujoco.MjModel.from_xml_string(xml)
+    d = mujoco.MjData(m)
+    for _ in range(300):
+        mujoco.mj_step(m, d)
+    assert d.ncon > 0 and (d.contact.geom[: d.ncon] == -1).any()
+    meter = TrueForceMeter(m, d, np.array([m.geom("last").id]))
+    assert meter.force_n() == 0.0  # the cloth's contacts are not the robot's
+    cloth = (meter.flex_side_id(0),)
+    weight = 0.1 * 9.81
+    assert meter.force_n(cloth) == pytest.approx(weight, rel=0.05)  # the table holds it up
+    assert meter.force_n(cloth, weight) < 0.05 * weight
+    verts = m.flex_vertbodyid[m.flex_vertadr[0] : m.flex_vertadr[0] + m.flex_vertnum[0]]
+    for _ in range(300):
+        d.xfrc_applied[verts, 2] = -3.0 / len(verts)
+        mujoco.mj_step(m, d)
+    assert meter.force_n(cloth, weight) == pytest.approx(3.0, rel=0.05)
+
+
 def test_the_windowed_true_force_averages_the_vector_so_chatter_cancels() -> None:
     """A push alternating +-20 N sideways every tick (a stiff contact chattering) has a
     windowed force of a few newtons, though single ticks read over 10 N; a sustained

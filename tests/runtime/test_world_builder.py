@@ -322,3 +322,52 @@ def test_a_cpu_with_notches_goes_into_its_keyed_socket_one_way_round_only():
 
     assert drop([1, 0, 0, 0]) == pytest.approx(0.0012, abs=2e-4)  # seated on the floor
     assert drop([0, 0, 0, 1]) < 0.0005  # turned 180 deg: held up by the tabs
+
+
+def _towel(pos=(0.5, 0.1, 0.002), yaw_deg=30.0) -> dict:
+    h = np.radians(yaw_deg) / 2
+    return {
+        "id": "towel",
+        "class": "towel",
+        "pose": {"pos": list(pos), "quat_wxyz": [np.cos(h), 0.0, 0.0, np.sin(h)]},
+        "geometry": {"type": "cloth", "size": [0.12, 0.1], "thickness": 0.004, "spacing": 0.01},
+        "mass": 0.05,
+        "grasps": [],
+        "affordances": [],
+    }
+
+
+def test_a_cloth_is_a_flex_laid_flat_at_its_pose() -> None:
+    from costream_runtime.sim.world_builder import fit_pose
+    from costream_plan.se3 import SE3
+
+    model, info = build_world({"objects": [_towel()]}, include_robot=False)
+    c = info.cloths["towel"]
+    assert "towel" not in info.object_body_id  # no rigid body of its own
+    assert c.vert_num == 13 * 11 and model.nflex == 1
+    assert np.allclose(c.rest_O.min(axis=0), [-0.06, -0.05, 0.0], atol=1e-9)
+    assert np.allclose(c.rest_O.max(axis=0), [0.06, 0.05, 0.0], atol=1e-9)
+    assert model.body_mass[c.body_ids].sum() == pytest.approx(0.05)
+    assert model.flex_radius[c.flex_id] == pytest.approx(0.002)
+    data = mujoco.MjData(model)
+    for _ in range(300):  # it settles on the floor where it lies
+        mujoco.mj_step(model, data)
+    pts = data.flexvert_xpos[c.vert_adr : c.vert_adr + c.vert_num]
+    T = fit_pose(c.rest_O, pts)
+    want = SE3.from_pos_quat(_towel()["pose"]["pos"], _towel()["pose"]["quat_wxyz"])
+    dp, da = T.distance(want)
+    assert dp < 5e-4 and np.degrees(da) < 0.5
+    # a folded cloth's frame: the best fit, not any one vertex
+    half = pts[:, 0] > 0.5
+    folded = pts.copy()
+    folded[half, 2] += 0.01
+    assert fit_pose(c.rest_O, folded).translation[2] == pytest.approx(
+        pts[:, 2].mean() + 0.01 * half.mean(), abs=1e-9
+    )
+
+
+def test_a_fixed_cloth_is_refused() -> None:
+    towel = _towel()
+    towel["fixed"] = True
+    with pytest.raises(SceneError, match="cannot be fixed"):
+        build_world({"objects": [towel]}, include_robot=False)

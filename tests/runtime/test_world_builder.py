@@ -338,8 +338,8 @@ def _towel(pos=(0.5, 0.1, 0.002), yaw_deg=30.0) -> dict:
 
 
 def test_a_cloth_is_a_flex_laid_flat_at_its_pose() -> None:
-    from costream_runtime.sim.world_builder import fit_pose
     from costream_plan.se3 import SE3
+    from costream_runtime.sim.world_builder import fit_pose
 
     model, info = build_world({"objects": [_towel()]}, include_robot=False)
     c = info.cloths["towel"]

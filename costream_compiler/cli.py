@@ -152,8 +152,9 @@ def compile(
 
     Without -o: runs/NAME.plan.json in the current folder, never beside the task's sources.
     """
-    from costream_compiler.compiler import compile_task
+    from costream_compiler.compiler import compile_loaded
     from costream_compiler.errors import CostreamError
+    from costream_compiler.loader import load_task
     from costream_compiler.plan import write_plan
     from costream_plan.safe_io import SafeIOError, check_output_path, write_text_atomic
 
@@ -163,7 +164,8 @@ def compile(
     try:
         # a bad -o fails before the work, not after (runs/ is made only once it compiled)
         check_output_path(out.parent if make_dir else out, what="plan file")
-        plan = compile_task(task)
+        notes: list[str] = []  # what the compiler changed in the scene as written
+        plan = compile_loaded(load_task(task), notes)
         sig_text = None
         if sign is not None:
             from costream_plan.signing import sign_plan
@@ -182,11 +184,8 @@ def compile(
             write_text_atomic(signature_path(out), sig_text, what="signature file")
     except (CostreamError, SafeIOError) as e:
         _fail(e, fmt)
-    if fmt != "json":  # the seat notes (a second, cheap load: compile_task is the one entry)
-        from costream_compiler.loader import load_task
-        from costream_compiler.seating import seat_parts
-
-        for note in seat_parts(load_task(task).task.scene)[1]:
+    if fmt != "json":
+        for note in notes:
             typer.echo(f"note: {note}", err=True)
     if fmt == "json":
         typer.echo(

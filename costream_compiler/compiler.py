@@ -71,16 +71,63 @@ def _scene_json(lt: LoadedTask) -> dict[str, Any]:
     }
 
 
-def compile_loaded(lt: LoadedTask) -> Plan:
-    from costream_compiler.kinematics import calibrated_tcp_pose
+def compile_loaded(lt: LoadedTask, notes: list[str] | None = None) -> Plan:
+    """Compile a loaded task; ``notes`` (when given) receives what the compiler changed in
+    the scene as written (a part located by its seat, a grasp turned half a turn)."""
+    from costream_compiler.grasp_turn import turn_grasps
     from costream_compiler.seating import seat_parts
 
+    notes = [] if notes is None else notes
     # a part resting in a better-known seat is located by it (axis and floor)
-    scene, _notes = seat_parts(lt.task.scene)
+    scene, seat_notes = seat_parts(lt.task.scene)
+    notes += seat_notes
+    if scene is not lt.task.scene:
+        lt = dataclasses.replace(lt, task=lt.task.model_copy(update={"scene": scene}))
+    cal = load_calibration(lt.task.platform)
+    from costream_compiler.errors import InputError
+    from costream_compiler.feasibility import scene_diagnostics
+
+    task_dir = lt.task_path.resolve().parent
+    diags = scene_diagnostics(lt.task.scene, lt.scene_location, cal, task_dir)
+    if diags:  # before grounding and sampling: an impossible scene is refused at once
+        raise InputError(diags)
+
+    def compile_with(scene: Any) -> list[dict[str, Any]]:
+        return _compile_stages(
+            dataclasses.replace(lt, task=lt.task.model_copy(update={"scene": scene})), cal
+        )
+
+    # a grasp the fingers can take either way round is taken the way that keeps the arm
+    # off its joint limits
+    scene, stages = turn_grasps(lt.task.scene, compile_with, cal, notes)
     if scene is not lt.task.scene:
         lt = dataclasses.replace(lt, task=lt.task.model_copy(update={"scene": scene}))
     task = lt.task
-    cal = load_calibration(task.platform)
+    sources = dict(sorted(lt.sources.items()))
+    for name, path in profile_source_files(task.platform).items():
+        sources[name] = file_sha256(path)
+    plan = {
+        "schema_version": PLAN_SCHEMA_VERSION,
+        "compiler_version": __version__,
+        "platform": {
+            "id": task.platform,
+            "calibration_sha256": calibration_sha256(task.platform),
+            "control_rate_hz": float(cal.hardware.control_rate_hz),
+            "gripper": dict(cal.gripper),
+        },
+        "instruction": task.instruction,
+        "sources": sources,
+        "scene": _scene_json(lt),
+        "stages": stages,
+    }
+    return seal(plan)
+
+
+def _compile_stages(lt: LoadedTask, cal: Any) -> list[dict[str, Any]]:
+    """The stage packets of ``lt`` (its scene checked already); raises InputError."""
+    from costream_compiler.kinematics import calibrated_tcp_pose
+
+    task = lt.task
     ctrl_lib, guard_lib = controller_profiles(), guard_profiles()
     res = FrameResolver(task.scene)
     robot = task.scene.robot
@@ -101,11 +148,8 @@ def compile_loaded(lt: LoadedTask) -> Plan:
         held = HeldObject(obj.id, g.id, g.pose.to_se3())
     task_dir = lt.task_path.resolve().parent
     from costream_compiler.errors import InputError
-    from costream_compiler.feasibility import scene_diagnostics, stage_diagnostics
+    from costream_compiler.feasibility import stage_diagnostics
 
-    diags = scene_diagnostics(task.scene, lt.scene_location, cal, task_dir)
-    if diags:  # before grounding and sampling: an impossible scene is refused at once
-        raise InputError(diags)
     ctx = StageContext(calibrated_tcp_pose(np.array(robot.q), cal), held, None, None)
     stages = []
     for k, st in enumerate(task.stages):
@@ -128,24 +172,7 @@ def compile_loaded(lt: LoadedTask) -> Plan:
     diags = stage_diagnostics(task.stages, stages, res, cal, robot.q, lt.stage_location)
     if diags:
         raise InputError(diags)
-    sources = dict(sorted(lt.sources.items()))
-    for name, path in profile_source_files(task.platform).items():
-        sources[name] = file_sha256(path)
-    plan = {
-        "schema_version": PLAN_SCHEMA_VERSION,
-        "compiler_version": __version__,
-        "platform": {
-            "id": task.platform,
-            "calibration_sha256": calibration_sha256(task.platform),
-            "control_rate_hz": float(cal.hardware.control_rate_hz),
-            "gripper": dict(cal.gripper),
-        },
-        "instruction": task.instruction,
-        "sources": sources,
-        "scene": _scene_json(lt),
-        "stages": stages,
-    }
-    return seal(plan)
+    return stages
 
 
 def compile_task(path: Path) -> Plan:

@@ -598,14 +598,17 @@ def _check_motion(k: int, st: Any, packet: dict[str, Any], cal: Any, locate: Loc
     return out
 
 
-def stage_tcp_targets(packet: dict[str, Any]) -> list[tuple[float, SE3]]:
-    """(time into the motion, TCP pose in the world) at REACH_SAMPLES points of a stage."""
+def stage_tcp_targets(packet: dict[str, Any], n: int = REACH_SAMPLES) -> list[tuple[float, SE3]]:
+    """(time into the motion, TCP pose in the world) at ``n`` points of a stage.
+
+    A packet's motion samples are the TCP's in the task frame (``T_I_tcp = T_I_tool
+    T_tool_tcp``, right-multiplied when the stage compiled), so the TCP is the anchor
+    times a sample."""
     T_W_I = SE3.from_dict(packet["anchor"])
-    T_tool_tcp = SE3.from_dict(packet["T_tool_tcp"])
     m = packet["motion"]
     t, pos, quat = m["t"], m["pos"], m["quat_wxyz"]
-    idx = sorted({round(x) for x in np.linspace(0, len(t) - 1, REACH_SAMPLES)})
-    return [(t[i], T_W_I @ SE3.from_pos_quat(pos[i], quat[i]) @ T_tool_tcp) for i in idx]
+    idx = sorted({round(x) for x in np.linspace(0, len(t) - 1, n)})
+    return [(t[i], T_W_I @ SE3.from_pos_quat(pos[i], quat[i])) for i in idx]
 
 
 def _check_reach(

@@ -77,6 +77,11 @@ class ExecutionResult:
     safe_stopped: bool = False
 
 
+def _motion_start(stage: Stage) -> SE3:
+    """The first sample of a stage's nominal motion: ``T_I_tcp(0)``."""
+    return SE3.from_pos_quat(stage.motion.pos[0], stage.motion.quat_wxyz[0])
+
+
 def _dist(a: np.ndarray, b: np.ndarray) -> float:
     d = a - b
     return math.sqrt(float(d @ d))
@@ -215,6 +220,12 @@ class Executor:
         T_W_I = tick.T_W_I
         frame = tick.frame
         s = self._read()
+        if stage.grounding.source == "current_pose":
+            # anchored at the TCP pose the stage starts from: where the arm is, not where the
+            # plan expected it (a guarded descent that met contact early, a press that
+            # stopped on its part); the motion's first sample is the nominal start
+            T_W_I = self.model.T_W_tcp @ _motion_start(stage).inverse()
+            tick.set_anchor(T_W_I, T_W_I.rotation if frame == "task" else tick.R_W_F)
         tick.begin(self.model.raw_terms()[0])
         R_W_F = tick.R_W_F
         self.tick_used = tick.kind

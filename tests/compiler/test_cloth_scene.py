@@ -76,7 +76,14 @@ def test_an_edge_pinch_holds_one_layer() -> None:
 def test_put_into_lets_go_above_the_opening() -> None:
     plan = compile_task(EXAMPLES / "clothes_to_box" / "task.yaml")
     names = [s.name for s in plan.stages]
-    assert names == ["pre_grasp", "grasp", "lift", "transfer", "place", "release", "retreat"]
+    assert names == [
+        "pre_grasp", "touch", "grasp", "lift", "transfer", "place", "release", "retreat"
+    ]  # fmt: skip
+    # the pinch height comes from contact: the touch may go 4 mm past the grasp frame, the
+    # grasp starts where it stopped (anchored on the measured TCP at run time)
+    touch, grasp = plan.stages[1], plan.stages[2]
+    assert touch.guards.success[0].type == "contact_made"
+    assert grasp.grounding.source == "current_pose" and grasp.gripper.command == "close"
     place = plan.stages[names.index("place")]
     assert place.relation == "place_in" and place.held_object.id == "towel"
     box = next(o for o in plan.scene.objects if o.id == "storage_box")

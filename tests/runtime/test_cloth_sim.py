@@ -32,7 +32,12 @@ def test_the_towel_ends_in_the_box(plan) -> None:  # type: ignore[no-untyped-def
     after = c["after_release"]
     assert after["vertices"] == 81 and after["let_go"]
     assert after["inside_fraction"] >= 0.9
-    assert s["world"]["true_peak_force_n"] < 10.0  # the delicate-placement limit
+    forces = {f["stage"]: f for f in s["world"]["stage_forces"]}
+    assert all(f["ok"] for f in forces.values())  # each under its own guard's limit
+    # the pinch presses on the table (rigid_insertion's 25 N); carrying and letting go
+    # stay under the delicate-placement limit
+    assert forces["grasp"]["guard_limit_n"] == 25.0
+    assert max(forces[k]["true_peak_force_n"] for k in ("lift", "transfer", "place")) < 10.0
 
 
 def test_a_towel_hanging_over_the_wall_fails(plan) -> None:  # type: ignore[no-untyped-def]

@@ -143,10 +143,10 @@ def test_internal_error_is_one_line_and_exit_3(tmp_path: Path, plan_path: Path) 
     """An injected bug (a function that raises) reaches main(): one line, exit 3."""
     code = (
         "import sys\n"
-        "import costream_compiler.compiler as c\n"
+        "import costream_compiler.loader as c\n"
         "def broken(path):\n"
         "    raise KeyError('stages')\n"
-        "c.compile_task = broken\n"
+        "c.load_task = broken\n"
         "from costream_compiler.cli import main\n"
         f"sys.argv = ['costream', 'compile', {str(plan_path)!r}, '-o', 'x.json']\n"
         "main()\n"

@@ -38,6 +38,7 @@ from costream_compiler.data import data_dir
 from costream_compiler.errors import Diagnostic, InputError, SourceLocation
 from costream_compiler.schema.common import ControllerProfileId, GuardProfileId, SpeedLevel
 from costream_compiler.schema.scene import Scene
+from costream_compiler.schema.stage import RecoveryAction
 from costream_compiler.schema.task import TemplateCall
 from costream_compiler.yaml_loader import LoadedYaml, load_yaml_text
 
@@ -56,6 +57,7 @@ ParamType = Literal[
     "speed",
     "residual_bounds",
     "search",
+    "recovery_action",
 ]
 _CHOICES: dict[str, tuple[str, ...]] = {
     "controller_profile": get_args(ControllerProfileId),
@@ -63,6 +65,7 @@ _CHOICES: dict[str, tuple[str, ...]] = {
     "speed": get_args(SpeedLevel),
     "residual_bounds": ("none", "tight", "medium", "loose"),
     "search": ("none", "spiral", "wiggle"),
+    "recovery_action": get_args(RecoveryAction),
 }
 _HEADER = re.compile(r"\A\s*\{#(.*?)#\}", re.DOTALL)
 _MARK = re.compile(r"\s*#@@L(\d+)$")

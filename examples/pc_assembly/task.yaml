@@ -18,4 +18,4 @@ template:
   - name: peg_insertion
     params: {object: gpu, grasp: gpu.top_edge, tool: gpu.connector,
              target: motherboard.pcie_top, depth_m: 0.006, insert_guard: high_force_locking,
-             residual_bounds: loose}
+             residual_bounds: loose, stall_recovery: search_retry}

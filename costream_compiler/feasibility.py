@@ -104,35 +104,36 @@ def pad_chord(geom: Any, T_O_G: SE3) -> float:
     return max(chord(geom, p + a * R[:, 0] + b * R[:, 2], R[:, 1]) for a in steps for b in steps)
 
 
-def _segment_in_box(half: Any, p: np.ndarray, u: np.ndarray, t_max: float) -> float:
-    """Length of the segment ``p + t u``, ``|t| <= t_max``, inside the box of ``half``."""
-    lo, hi = -t_max, t_max
-    for i in range(3):
+def _clip_slabs(
+    half: Any, axes: Any, p: np.ndarray, u: np.ndarray, lo: float, hi: float
+) -> tuple[float, float]:
+    """The part ``[lo, hi]`` of the line ``p + t u`` between the slabs ``|x_i| <= half[i]``
+    for ``i`` in ``axes`` (empty: ``lo >= hi``)."""
+    for i in axes:
         if abs(u[i]) < 1e-12:
             if abs(p[i]) > half[i]:
-                return 0.0
+                return 0.0, 0.0
             continue
         t0, t1 = sorted(((-half[i] - p[i]) / u[i], (half[i] - p[i]) / u[i]))
         lo, hi = max(lo, t0), min(hi, t1)
+    return lo, hi
+
+
+def _segment_in_box(half: Any, p: np.ndarray, u: np.ndarray, t_max: float) -> float:
+    """Length of the segment ``p + t u``, ``|t| <= t_max``, inside the box of ``half``."""
+    lo, hi = _clip_slabs(half, range(3), p, u, -t_max, t_max)
     return float(max(0.0, hi - lo))
 
 
 def chord(geom: Any, p: np.ndarray, u: np.ndarray) -> float:
     """Length of the line ``p + t u`` (object frame, unit ``u``) inside a box or cylinder."""
-    lo, hi = -np.inf, np.inf
-    if box_half(geom) is not None:
-        half = box_half(geom)
-        axes = range(3)
+    half = box_half(geom)
+    if half is not None:
+        lo, hi = _clip_slabs(half, range(3), p, u, -np.inf, np.inf)
     else:
-        half = np.array([0.0, 0.0, geom.height / 2])
-        axes = (2,)
-    for i in axes:
-        if abs(u[i]) < 1e-12:
-            if abs(p[i]) > half[i]:
-                return 0.0
-            continue
-        t0, t1 = sorted(((-half[i] - p[i]) / u[i], (half[i] - p[i]) / u[i]))
-        lo, hi = max(lo, t0), min(hi, t1)
+        lo, hi = _clip_slabs(np.array([0.0, 0.0, geom.height / 2]), (2,), p, u, -np.inf, np.inf)
+    if lo >= hi:
+        return 0.0
     if geom.type == "cylinder":
         a = u[0] ** 2 + u[1] ** 2
         b = 2 * (p[0] * u[0] + p[1] * u[1])

@@ -11,8 +11,9 @@ pads close along the TCP's y axis and the window's long side runs along the TCP'
 short side along the TCP's z (``runtime/assets/franka_panda.xml``, site
 ``gelsight_pad``). The face under the pad is the one whose normal is closest to the
 TCP's y; it is reported when its edges lie outside the window along both of its axes.
-Cylinders (the contact line's direction and ends move), spheres, meshes and textured
-parts are never reported: the runtime estimator makes the final call from the image
+A cloth always is (it deforms; the residual models a rigid part's slip). Cylinders (the
+contact line's direction and ends move), spheres, meshes and textured parts are never
+reported: the runtime estimator makes the final call from the image
 itself and says why when it cannot track.
 """
 
@@ -40,6 +41,11 @@ def untrackable_reason(
         surface: its ``surface`` entry (None or absent: smooth).
         T_obj_tcp: the grasp, the TCP pose in the object frame.
     """
+    if geometry.get("type") == "cloth":
+        return (
+            "a cloth deforms in the hand: the tactile residual tracks a rigid part's slip "
+            "and has no model of a pinched, folding sheet"
+        )
     if surface and surface.get("relief", "smooth") != "smooth":
         return ""
     if geometry.get("type") != "box":

@@ -96,3 +96,10 @@ def test_put_into_lets_go_above_the_opening() -> None:
     # the lift takes the hanging towel (120 mm) clear of the box's 80 mm rim
     lift = plan.stages[names.index("lift")]
     assert lift.goal_tcp_W.to_se3().translation[2] > 0.12 + 0.08
+
+
+def test_no_tactile_residual_on_a_cloth() -> None:
+    from costream_compiler.tactile_observability import untrackable_reason
+
+    geom = {"type": "cloth", "size": [0.12, 0.12], "thickness": 0.004, "spacing": 0.015}
+    assert "deforms" in untrackable_reason(geom, None, SE3.identity())

@@ -365,8 +365,10 @@ class Executor:
                 needs_gripper and self._pending_grasp is None and self._gripper_settled()
             )
             # no_progress measures a stall only while the part lags its own nominal motion:
-            # not while backing off, replaying, or following a slow nominal
-            recovering = backing_to is not None or progress < replay_to
+            # not while backing off, replaying, or following a slow nominal; a replay
+            # counts again once it is back within min_advance of where it failed (one that
+            # stalls just short of that point is stalled, not recovering)
+            recovering = backing_to is not None or progress < replay_to - min_lag_m
             if sup.suppressed and not recovering:
                 sup.suppressed.clear()  # the replay is back where the failure happened
             if has_no_progress and (recovering or float(out[i_lag]) < min_lag_m):

@@ -84,10 +84,15 @@ tracking_integral: {rate_per_s: 2.0, max_force_n: 5.0, max_torque_nm: 0.5}
 # 57 N for one tick, 10.9 N over the judge's 10 ms window, above the low 10 N limit.
 contact_speed_mps: {low: 0.01, medium: 0.03, high: 0.03, medium_band: 0.03}
 success_tolerance:
-  depth_m: 0.0001             # depth_reached fires this close to the planned depth (the
+  depth_m: 0.0003             # depth_reached fires this close to the planned depth (the
                               # world judge wants it within 0.8 mm: evaluation profile);
                               # the nominal runs insertion_overtravel_m past it, so the
-                              # guard, not the end of the motion, decides where it stops
+                              # guard, not the end of the motion, decides where it stops.
+                              # Progress is measured on the part's estimated in-hand pose,
+                              # good to a few tenths of a mm along the insertion: at 0.1 mm
+                              # a DIMM seated in its slot read 0.16 mm short and never
+                              # ended its stage (randomised trials: 2 of 20 alone, 6 of 20
+                              # in the assembly)
   motion_pose_error_m: 0.004  # motion_done needs the TCP this close to the nominal end
   motion_settle_s: 0.5        # ... and, where the force loop owns an axis, this long past its end
   released_width_fraction: 0.5  # released: fingers opened past this fraction of full width

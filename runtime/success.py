@@ -34,6 +34,11 @@ on what the true world erased (:class:`WipeRecord`): the cells of the marked rec
 the held tool's face passed over while the true normal force between them lay inside the
 marking's force band; it succeeds when at least the marking's ``min_erased`` fraction is.
 
+A judged stage followed, before the hand lets go, by another judged stage on the same target
+with the same part (a DIMM seated, then pressed until its slot latches) is reported but not
+counted (``superseded_by``): the later stage's end is the moment the task says the part is
+in place, and its own check decides.
+
 A press stage whose target is a latching slot (a slot with ``latch``: a spring seat and
 two latches, :mod:`costream_runtime.sim.world_builder`) is judged on the slot at the end
 of the run: the detent caught the seat (it was pushed down past its seating force), both
@@ -322,6 +327,22 @@ def _part(scene: dict[str, Any], ref: str) -> tuple[dict[str, Any], dict[str, An
     obj = next(o for o in scene["objects"] if o["id"] == obj_id)
     parts = obj.get("affordances", []) + obj.get("grasps", [])
     return obj, next((p for p in parts if p["id"] == part), None)
+
+
+def _finished_by(stages: Any, st: Stage, ran: set[int]) -> Stage | None:
+    """The later stage that ran and goes on acting on ``st``'s target with the same held
+    part before the hand lets go of it (a DIMM's seat, then its latch press): the moment
+    the task says the part is in place is that stage's end, not ``st``'s. None if none."""
+    if st.held_object is None or not st.target:
+        return None
+    for s2 in stages[st.index + 1 :]:
+        if s2.gripper.command == "open" or s2.held_object is None:
+            return None
+        if s2.held_object.id != st.held_object.id:
+            return None
+        if s2.target == st.target and s2.kind in JUDGED_KINDS and s2.index in ran:
+            return s2
+    return None
 
 
 def _containment(record: WorldRecord, st: Stage) -> bool:
@@ -681,15 +702,15 @@ def judge(
             continue
         if _containment(record, st):
             c = _containment_check(st, record, released=completed and opened_later)
-            checks.append(c)
-            if c["reasons"]:
-                failed_stage = failed_stage or st.name
-            reasons += c["reasons"]
+        elif _watched(record.scene, st):
+            c = _placement_check(plan, st, record, released=completed and opened_later)
+        else:
             continue
-        if not _watched(record.scene, st):
-            continue
-        c = _placement_check(plan, st, record, released=completed and opened_later)
         checks.append(c)
+        later = _finished_by(stages, st, ran)
+        if later is not None:  # reported, not counted: a later stage claims the part's place
+            c["superseded_by"] = later.name
+            continue
         if c["reasons"]:
             failed_stage = failed_stage or st.name
         reasons += c["reasons"]

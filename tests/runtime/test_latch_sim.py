@@ -39,6 +39,9 @@ def test_the_module_is_latched_at_the_slots_depth(plan) -> None:  # type: ignore
     assert c["latched"] and c["latches_shut"] == 2 and c["let_go"]
     assert c["depth_m"] == pytest.approx(0.005, abs=0.0002)
     assert s["world"]["true_peak_force_n"] < 50.0  # the locking guard's limit
+    # the seat stage's own check is reported, but the latch press decides the part's place
+    seat = next(c for c in s["world"]["checks"] if c.get("stage") == "seat")
+    assert seat["superseded_by"] == "latch"
 
 
 def test_a_seat_stiffer_than_the_press_leaves_the_module_unlatched(plan) -> None:  # type: ignore[no-untyped-def]

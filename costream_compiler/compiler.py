@@ -71,6 +71,13 @@ def _scene_json(lt: LoadedTask) -> dict[str, Any]:
     }
 
 
+def _with_scene(lt: LoadedTask, scene: Any) -> LoadedTask:
+    """``lt`` with its task's scene replaced (``lt`` itself when it is the same scene)."""
+    if scene is lt.task.scene:
+        return lt
+    return dataclasses.replace(lt, task=lt.task.model_copy(update={"scene": scene}))
+
+
 def compile_loaded(lt: LoadedTask, notes: list[str] | None = None) -> Plan:
     """Compile a loaded task; ``notes`` (when given) receives what the compiler changed in
     the scene as written (a part located by its seat, a grasp turned half a turn)."""
@@ -81,8 +88,7 @@ def compile_loaded(lt: LoadedTask, notes: list[str] | None = None) -> Plan:
     # a part resting in a better-known seat is located by it (axis and floor)
     scene, seat_notes = seat_parts(lt.task.scene)
     notes += seat_notes
-    if scene is not lt.task.scene:
-        lt = dataclasses.replace(lt, task=lt.task.model_copy(update={"scene": scene}))
+    lt = _with_scene(lt, scene)
     cal = load_calibration(lt.task.platform)
     from costream_compiler.errors import InputError
     from costream_compiler.feasibility import scene_diagnostics
@@ -93,15 +99,12 @@ def compile_loaded(lt: LoadedTask, notes: list[str] | None = None) -> Plan:
         raise InputError(diags)
 
     def compile_with(scene: Any) -> list[dict[str, Any]]:
-        return _compile_stages(
-            dataclasses.replace(lt, task=lt.task.model_copy(update={"scene": scene})), cal
-        )
+        return _compile_stages(_with_scene(lt, scene), cal)
 
     # a grasp the fingers can take either way round is taken the way that keeps the arm
     # off its joint limits
     scene, stages = turn_grasps(lt.task.scene, compile_with, cal, notes)
-    if scene is not lt.task.scene:
-        lt = dataclasses.replace(lt, task=lt.task.model_copy(update={"scene": scene}))
+    lt = _with_scene(lt, scene)
     task = lt.task
     sources = dict(sorted(lt.sources.items()))
     for name, path in profile_source_files(task.platform).items():

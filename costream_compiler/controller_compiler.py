@@ -121,9 +121,9 @@ def compile_bounds(
 
 #: ``released`` never waits for more than this fraction of the full opening (a settled
 #: open hand may stop a little short of it)
+RELEASED_MAX_FRACTION = 0.95
 #: a thin part is still held while the fingers stand at this fraction of its width or more
 HOLDING_MIN_FRACTION = 0.5
-RELEASED_MAX_FRACTION = 0.95
 
 
 def _holding_min_width_m(cal: Calibration, held_width_m: float | None) -> float:

@@ -80,14 +80,19 @@ def joint_margins(packets: list[dict[str, Any]], cal: Any, q_start: Any) -> list
     return out
 
 
+def _grasp_ref(packet: dict[str, Any]) -> str | None:
+    """``<object>.<grasp>`` the stage holds (or closes on) the part by; None: nothing."""
+    h = packet.get("held_object")
+    return f"{h['id']}.{h['grasp']}" if h else None
+
+
 def _closing_grasps(packets: list[dict[str, Any]], held_at_start: str | None) -> list[str]:
-    refs = []
+    refs: list[str] = []
     for p in packets:
-        if p.get("gripper", {}).get("command") == "close" and p.get("held_object"):
-            h = p["held_object"]
-            ref = f"{h['id']}.{h['grasp']}"
-            if h["id"] != held_at_start and ref not in refs:
-                refs.append(ref)
+        ref = _grasp_ref(p)
+        closing = p.get("gripper", {}).get("command") == "close"
+        if closing and ref and p["held_object"]["id"] != held_at_start and ref not in refs:
+            refs.append(ref)
     return refs
 
 
@@ -163,9 +168,10 @@ def turn_grasps(
 
     packets = compile_stages(scene)
     q0 = scene.robot.q
-    for ref in _closing_grasps(packets, scene.robot.held_object):
-        margins = joint_margins(packets, cal, q0)
-        a, b = _segments_from_targets(packets, ref)
+    refs_closed = _closing_grasps(packets, scene.robot.held_object)
+    margins = joint_margins(packets, cal, q0) if refs_closed else []
+    for ref in refs_closed:
+        a, b = _stretch(packets, ref)
         base = min(margins[a : b + 1])
         if base >= TURN_MARGIN_RAD:
             continue
@@ -179,9 +185,9 @@ def turn_grasps(
             seg = min(m2[a : b + 1])
             better = best is None or seg > best[0]
             if better and seg - base >= TURN_GAIN_RAD and min(m2) >= min(margins) - 1e-9:
-                best = (seg, refs, other, other_packets)
+                best = (seg, refs, other, other_packets, m2)
         if best is not None:
-            seg, refs, scene, packets = best
+            seg, refs, scene, packets, margins = best
             why = [
                 "the fingers swapped" if r == ref else f"'{r}' is the same cavity turned"
                 for r in refs
@@ -195,18 +201,11 @@ def turn_grasps(
     return scene, packets
 
 
-def _segments_from_targets(packets: list[dict[str, Any]], ref: str) -> tuple[int, int]:
+def _stretch(packets: list[dict[str, Any]], ref: str) -> tuple[int, int]:
     """(first, last) stage index of ``ref``'s stretch: from the first stage aimed at the
     grasp frame (its approach) to the stage after the last that holds the part by it."""
-    first = next(
-        (k for k, p in enumerate(packets) if p.get("target") == ref),
-        None,
-    )
-    holding = [
-        k
-        for k, p in enumerate(packets)
-        if p.get("held_object") and f"{p['held_object']['id']}.{p['held_object']['grasp']}" == ref
-    ]
+    first = next((k for k, p in enumerate(packets) if p.get("target") == ref), None)
+    holding = [k for k, p in enumerate(packets) if _grasp_ref(p) == ref]
     a = min([k for k in (first, *holding) if k is not None])
     b = min(max(holding) + 1, len(packets) - 1)
     return a, b

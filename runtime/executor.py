@@ -77,6 +77,14 @@ class ExecutionResult:
     safe_stopped: bool = False
 
 
+def uses_tactile(stage: Stage) -> bool:
+    """Does ``stage`` read the tactile estimate (a residual it composes, or a slip or
+    lost-track guard)?"""
+    return bool(stage.composition.owned.residual) or bool(
+        stage.guards.failure_types() & {"slip", "lost_track"}
+    )
+
+
 def _motion_start(stage: Stage) -> SE3:
     """The first sample of a stage's nominal motion: ``T_I_tcp(0)``."""
     return SE3.from_pos_quat(stage.motion.pos[0], stage.motion.quat_wxyz[0])
@@ -252,10 +260,7 @@ class Executor:
             and not self.ablate
             and holding
             and self.reactive.T_tcp_s is not None
-            and (
-                bool(stage.composition.owned.residual)
-                or bool(stage.guards.failure_types() & {"slip", "lost_track"})
-            )
+            and uses_tactile(stage)
         )
         if use_tactile:
             self.reactive.next_t_s = t0

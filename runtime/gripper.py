@@ -140,6 +140,6 @@ def grasp_goal_for(
     width = expected_grasp_width(obj, grasp_pose) if obj and grasp_pose else None
     if width is None:
         return grasp(0.0, speed_mps, force_n, 0.0, MAX_WIDTH_M)
-    if obj is not None and (obj.get("geometry") or {}).get("type") == "cloth":  # or folded
+    if (obj or {}).get("geometry", {}).get("type") == "cloth":  # squeezed to half, or folded
         return grasp(width, speed_mps, force_n, width / 2, (CLOTH_MAX_LAYERS - 1) * width)
     return grasp(width, speed_mps, force_n, epsilon_m, epsilon_m)

@@ -14,7 +14,7 @@ import numpy as np
 
 from costream_plan.model import AXES, Plan, Stage
 from costream_plan.se3 import so3_log
-from costream_runtime.executor import Executor, Hooks
+from costream_runtime.executor import Executor, Hooks, uses_tactile
 from costream_runtime.supervisor import Event
 
 _PERTURB = re.compile(r"^rotate:(?P<deg>[0-9.]+)deg@(?P<stage>[A-Za-z_][\w\-]*)\+(?P<t>[0-9.]+)s$")
@@ -363,12 +363,7 @@ def run_plan_sim(
     reactives: dict[str, Any] = {}
     held_ids = {s.held_object.id for s in plan.stages if s.held_object}
     #: parts held in a stage that composes a tactile residual or guards on slip
-    tactile_ids = {
-        s.held_object.id
-        for s in plan.stages
-        if s.held_object
-        and (s.composition.owned.residual or s.guards.failure_types() & {"slip", "lost_track"})
-    }
+    tactile_ids = {s.held_object.id for s in plan.stages if s.held_object and uses_tactile(s)}
     if opts.ablate == "reactive":
         held_ids = set()  # the ablation: no tactile residual for any part
     for obj in (o for o in belief["objects"] if o["id"] in held_ids):

@@ -329,18 +329,27 @@ def _part(scene: dict[str, Any], ref: str) -> tuple[dict[str, Any], dict[str, An
     return obj, next((p for p in parts if p["id"] == part), None)
 
 
-def _finished_by(stages: Any, st: Stage, ran: set[int]) -> Stage | None:
-    """The later stage that ran and goes on acting on ``st``'s target with the same held
-    part before the hand lets go of it (a DIMM's seat, then its latch press): the moment
-    the task says the part is in place is that stage's end, not ``st``'s. None if none."""
+def _judged(record: WorldRecord, st: Stage) -> bool:
+    """Does the judge check ``st`` itself (a button, a latching slot, a wipe, a cloth put
+    into a cavity, a placed part)?"""
+    if st.kind == "press" and (st.target in record.buttons or st.target in record.latches):
+        return True
+    return st.index in record.wipes or _containment(record, st) or bool(_watched(record.scene, st))
+
+
+def _finished_by(record: WorldRecord, st: Stage) -> Stage | None:
+    """The later stage that ran, goes on acting on ``st``'s target with the same held part
+    before the hand lets go of it (a DIMM's seat, then its latch press) and is judged
+    itself: the moment the task says the part is in place is that stage's end, not
+    ``st``'s. None if none."""
     if st.held_object is None or not st.target:
         return None
-    for s2 in stages[st.index + 1 :]:
+    for s2 in record.plan.stages[st.index + 1 :]:
         if s2.gripper.command == "open" or s2.held_object is None:
             return None
         if s2.held_object.id != st.held_object.id:
             return None
-        if s2.target == st.target and s2.kind in JUDGED_KINDS and s2.index in ran:
+        if s2.target == st.target and s2.index in record.ran and _judged(record, s2):
             return s2
     return None
 
@@ -707,7 +716,7 @@ def judge(
         else:
             continue
         checks.append(c)
-        later = _finished_by(stages, st, ran)
+        later = _finished_by(record, st)
         if later is not None:  # reported, not counted: a later stage claims the part's place
             c["superseded_by"] = later.name
             continue

@@ -78,7 +78,9 @@ class ClothGeometry(StrictModel):
 
     def counts(self) -> tuple[int, int]:
         """Vertices along x and y."""
-        return tuple(max(2, round(e / self.spacing) + 1) for e in self.size)  # type: ignore[return-value]
+        from costream_plan.cloth import grid_counts
+
+        return grid_counts(self.size, self.spacing)
 
     @model_validator(mode="after")
     def _mesh(self) -> "ClothGeometry":

@@ -344,7 +344,8 @@ STAGE_KINDS: dict[str, dict[str, Any]] = {
     "pre_grasp": {"target": True, "templates": ("min_jerk_to", "transfer")},
     "grasp": {
         "target": True,
-        "templates": ("guarded_descent", "min_jerk_to", "hold"),
+        # lift: a pinch that rises off the surface it touched before it closes
+        "templates": ("guarded_descent", "min_jerk_to", "hold", "lift"),
         "gripper": "close",
     },
     "lift": {"target": False, "templates": ("lift",)},

@@ -331,19 +331,13 @@ class MujocoBackend:
         left, right = self.info.robot.finger_body_ids
         touch = [False, False]
         cloth = self.info.cloths.get(object_id)
-        if cloth is not None:  # flex contacts: the flex side has geom -1, flex = its id
-            for c in d.contact[: d.ncon]:
-                for i in (0, 1):
-                    if c.flex[i] == cloth.flex_id and c.geom[1 - i] >= 0:
-                        body = m.geom_bodyid[c.geom[1 - i]]
-                        touch[0] |= body == left
-                        touch[1] |= body == right
-            return bool(touch[0]), bool(touch[1])
-        obj_geoms = set(self.info.object_geom_ids[self._object_name(object_id)])
+        obj_geoms = set() if cloth else set(self.info.object_geom_ids[self._object_name(object_id)])
         for c in d.contact[: d.ncon]:
-            for g_obj, g_other in ((c.geom1, c.geom2), (c.geom2, c.geom1)):
-                if g_obj in obj_geoms:
-                    body = m.geom_bodyid[g_other]
+            for i in (0, 1):
+                # a flex's side of a contact has geom -1 and names the flex instead
+                ours = c.flex[i] == cloth.flex_id if cloth else c.geom[i] in obj_geoms
+                if ours and c.geom[1 - i] >= 0:
+                    body = m.geom_bodyid[c.geom[1 - i]]
                     touch[0] |= body == left
                     touch[1] |= body == right
         return bool(touch[0]), bool(touch[1])

@@ -45,6 +45,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from costream_plan.cloth import grid_counts
 from costream_plan.se3 import SE3, matrix_to_quat_wxyz
 from costream_runtime.robot_model import ARM_JOINT_NAMES, FINGER_JOINT_NAMES, panda_asset_path
 from costream_runtime.sim.cavities import (
@@ -550,7 +551,7 @@ def _add_cloth(
         pitch = float(geom.get("spacing", 0.01))
     except (KeyError, TypeError, ValueError):
         raise SceneError(f"{where}.geometry: a cloth needs size [x, y] and thickness") from None
-    nx, ny = (max(2, round(e / pitch) + 1) for e in (lx, ly))
+    nx, ny = grid_counts((lx, ly), pitch)
     p, q = T_W_O.translation, T_W_O.quat_wxyz
     fr = " ".join(f"{v:g}" for v in OBJECT_FRICTION)
     xml = f"""<mujoco><worldbody>
@@ -782,9 +783,8 @@ def _cloth_ids(model: mujoco.MjModel, name: str, T_W_O: SE3) -> ClothIds:
     f = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_FLEX, f"{name}/flex")
     adr, n = int(model.flex_vertadr[f]), int(model.flex_vertnum[f])
     bodies = model.flex_vertbodyid[adr : adr + n].copy()
-    data = mujoco.MjData(model)
-    mujoco.mj_kinematics(model, data)
-    rest_W = data.xpos[bodies]  # as built: laid flat at the scene's pose
+    # the vertex bodies are the world's children, placed where the grid was laid flat
+    rest_W = model.body_pos[bodies]
     return ClothIds(f, adr, n, bodies, (rest_W - T_W_O.translation) @ T_W_O.rotation)
 
 

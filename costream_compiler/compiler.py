@@ -82,12 +82,15 @@ def compile_loaded(lt: LoadedTask, notes: list[str] | None = None) -> Plan:
     """Compile a loaded task; ``notes`` (when given) receives what the compiler changed in
     the scene as written (a part located by its seat, a grasp turned half a turn)."""
     from costream_compiler.grasp_turn import turn_grasps
-    from costream_compiler.seating import seat_parts
+    from costream_compiler.seating import rest_on_table, seat_parts
 
     notes = [] if notes is None else notes
-    # a part resting in a better-known seat is located by it (axis and floor)
+    # a part resting in a better-known seat is located by it (axis and floor), a part
+    # resting on the table by the table (height and tilt)
     scene, seat_notes = seat_parts(lt.task.scene)
     notes += seat_notes
+    scene, rest_notes = rest_on_table(scene)
+    notes += rest_notes
     lt = _with_scene(lt, scene)
     cal = load_calibration(lt.task.platform)
     from costream_compiler.errors import InputError

@@ -121,3 +121,96 @@ def _seated(part: SceneObject, holder: SceneObject) -> tuple[SceneObject | None,
         f"{name}: located by its seat '{holder.id}.{cav.id}' (axis and floor; moved "
         f"{np.linalg.norm(d) * 1e3:.2f} mm from the perceived pose)"
     )
+
+
+# --- a part resting on the table --------------------------------------------------------
+
+#: the table's top is the world's z = 0 plane (the cell's calibrated frame)
+_UP = _Z
+#: a part perceived tilted this much beyond its own stated sigmas is not resting flat
+TILT_FLOOR_DEG = 0.5
+
+
+def _rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The smallest rotation taking unit ``a`` onto unit ``b``."""
+    v = np.cross(a, b)
+    s, c = float(np.linalg.norm(v)), float(np.clip(a @ b, -1.0, 1.0))
+    if s < 1e-12:
+        return np.eye(3)
+    k = v / s
+    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + s * K + (1 - c) * (K @ K)
+
+
+def _level(part: SceneObject, R: np.ndarray) -> np.ndarray:
+    """The part's rotation turned the least that puts it flat on the table: a box on the
+    face nearest to facing down, a cylinder on an end (axis within 45 deg of vertical) or
+    on its side (its axis made horizontal)."""
+    if part.geometry.type == "cylinder":
+        a = R[:, 2]
+        if abs(float(a @ _UP)) >= math.cos(math.radians(45.0)):
+            return _rotation_between(a if a @ _UP > 0 else -a, _UP) @ R
+        flat = a - float(a @ _UP) * _UP
+        return _rotation_between(a, flat / np.linalg.norm(flat)) @ R
+    i = int(np.argmax(np.abs(R[2, :])))  # the body axis nearest to vertical
+    a = R[:, i] if R[2, i] > 0 else -R[:, i]
+    return _rotation_between(a, _UP) @ R
+
+
+def rest_on_table(scene: Scene) -> tuple[Scene, list[str]]:
+    """The scene with every movable part that perception puts on the table located by the
+    table: its height and tilt are the table's (it rests on it under gravity), its place on
+    the table and its turn about the vertical stay perceived. One note per part it moves.
+
+    The table top is the world's z = 0 plane, known as well as the cell's frame; a part's
+    perceived pose carries its ``geometry_source`` noise in all six coordinates, and the
+    grasp height follows it: a card perceived 2.4 mm low is grasped 2.4 mm further down its
+    edge than planned, and after the grasp only the tactile image (when the edge lies in
+    the gel's window) could tell. Applies to box and cylinder parts that are not fixed, not
+    held and not ``in`` a container, whose perceived lowest point lies within 3 of their
+    own sigmas of the table and whose tilt from resting flat is within 3 sigmas (plus
+    :data:`TILT_FLOOR_DEG`); meshes and cloths (a cloth need not lie flat) stay as
+    perceived."""
+    contained = {p.args[0] for p in scene.predicates if p.relation in ("in", "inside") and p.args}
+    held = scene.robot.held_object
+    notes: list[str] = []
+    out: dict[str, SceneObject] = {}
+    for o in scene.objects:
+        if o.fixed or o.id == held or o.id in contained:
+            continue
+        if o.geometry.type not in ("box", "cylinder"):
+            continue
+        T = o.pose.to_se3()
+        R = T.rotation
+        low = float(T.translation[2]) - float(support(o.geometry, R, _UP) or 0.0)
+        src = o.geometry_source
+        extent = max(float(support(o.geometry, R, e) or 0.0) for e in _EYE3)
+        gate_m = SIGMA_GATE * (src.pose_sigma_m + math.radians(src.pose_sigma_deg) * extent)
+        if abs(low) > max(gate_m, 1e-4):
+            continue  # not on the table (on something else, or in the air)
+        R_flat = _level(o, R)
+        tilt = math.degrees(
+            math.acos(float(np.clip((np.trace(R_flat @ R.T) - 1.0) / 2.0, -1.0, 1.0)))
+        )
+        tilt_gate = SIGMA_GATE * src.pose_sigma_deg + TILT_FLOOR_DEG
+        if tilt > tilt_gate:
+            notes.append(
+                f"'{o.id}' on the table: left as perceived (tilted {tilt:.1f} deg from "
+                f"resting flat, more than its {tilt_gate:.1f} deg uncertainty)"
+            )
+            continue
+        z = float(support(o.geometry, R_flat, _UP) or 0.0)
+        p = np.array([T.translation[0], T.translation[1], z])
+        dz = z - float(T.translation[2])
+        if abs(dz) >= 1e-9 or tilt >= 1e-7:  # (as written, the pose stays as it is)
+            flat = SE3(R_flat, p)
+            pose = Pose(pos=flat.translation.tolist(), quat_wxyz=flat.quat_wxyz.tolist())
+            out[o.id] = o.model_copy(update={"pose": pose})
+        notes.append(
+            f"'{o.id}' rests on the table: height and tilt from the table's plane (moved "
+            f"{dz * 1e3:+.2f} mm up, levelled by {tilt:.2f} deg)"
+        )
+    if not out:
+        return scene, notes
+    objects = [out.get(o.id, o) for o in scene.objects]
+    return scene.model_copy(update={"objects": objects}), notes

@@ -105,3 +105,77 @@ def test_a_round_bore_keeps_the_free_turn() -> None:
         if t.type == "orientation_align" and t.free_axis
     ]
     assert terms and all(t.turn_symmetry_deg is None for t in terms)
+
+
+GPU = REPO / "examples" / "gpu_insertion" / "task.yaml"
+CUP = REPO / "examples" / "cup_to_plate" / "task.yaml"
+
+
+def test_a_card_perceived_low_and_tilted_on_the_table_rests_on_it() -> None:
+    """A part on the table takes its height and tilt from the table's plane: a card
+    perceived 2.4 mm low (it would be grasped 2.4 mm further down its edge than planned,
+    and inserted that much short) and tilted 1.2 deg stands on z = 0, upright, where it was
+    perceived on the table and turned as perceived about the vertical."""
+    from costream_compiler.seating import rest_on_table
+
+    scene = load_task(GPU).task.scene
+    seen = _moved(scene, "gpu", [0.003, -0.002, -0.0024], [0.9, -0.8, 11.0])
+    fused, notes = rest_on_table(seen)
+    card = {o.id: o for o in fused.objects}["gpu"].pose.to_se3()
+    before = {o.id: o for o in seen.objects}["gpu"].pose.to_se3()
+    assert card.translation[2] == pytest.approx(0.03, abs=1e-9)  # 60 mm card on z = 0
+    np.testing.assert_allclose(card.translation[:2], before.translation[:2], atol=1e-12)
+    assert card.rotation[2, 2] == pytest.approx(1.0, abs=1e-12)  # upright
+    yaw = np.degrees(np.arctan2(card.rotation[1, 0], card.rotation[0, 0]))
+    assert yaw == pytest.approx(11.0, abs=0.2)
+    assert any("'gpu' rests on the table" in n and "+2.40 mm up" in n for n in notes)
+    # a fixture (the motherboard) is never moved
+    assert {o.id: o for o in fused.objects}["motherboard"] == {
+        o.id: o for o in seen.objects
+    }["motherboard"]
+
+
+def test_parts_not_resting_flat_on_the_table_are_left_as_perceived() -> None:
+    from costream_compiler.seating import rest_on_table
+
+    scene = load_task(GPU).task.scene
+    # 20 mm up: on something else, or in the air (beyond 3 sigma of 2 mm + tilt lever)
+    high = _moved(scene, "gpu", [0.0, 0.0, 0.02], [0, 0, 0])
+    fused, notes = rest_on_table(high)
+    assert fused is high and not any("'gpu'" in n for n in notes)
+    # leaning 15 deg (3 sigma of 1.5 deg is 4.5): leaning on something, not resting flat
+    leaning = _moved(scene, "gpu", [0.0, 0.0, -0.0075], [15.0, 0, 0])
+    fused, notes = rest_on_table(leaning)
+    assert fused is leaning
+    assert any("'gpu' on the table: left as perceived (tilted 15.0 deg" in n for n in notes)
+    # a part `in` a holder is the seat's business (the drill bit)
+    drill = load_task(DRILL).task.scene
+    bit = _moved(drill, "drill_bit", [0.0, 0.0, -0.001], [0.5, 0, 0])
+    assert rest_on_table(bit)[0] is bit
+
+
+def test_a_cylinder_rests_on_its_end_or_on_its_side() -> None:
+    from costream_compiler.seating import rest_on_table
+
+    scene = load_task(CUP).task.scene
+    cup = {o.id: o for o in scene.objects}["cup"]
+    h = cup.geometry.height
+    seen = _moved(scene, "cup", [0.0, 0.0, 0.0015], [1.0, 0.5, 0.0])
+    T = {o.id: o for o in rest_on_table(seen)[0].objects}["cup"].pose.to_se3()
+    assert T.rotation[2, 2] == pytest.approx(1.0, abs=1e-12)
+    assert T.translation[2] == pytest.approx(h / 2, abs=1e-9)
+    # the same cup perceived lying on its side, 1 deg off horizontal, 1 mm high
+    z_side = cup.geometry.radius + 0.001 - cup.pose.to_se3().translation[2]
+    side = _moved(scene, "cup", [0.0, 0.0, z_side], [91.0, 0.0, 0.0])
+    T = {o.id: o for o in rest_on_table(side)[0].objects}["cup"].pose.to_se3()
+    assert T.rotation[2, 2] == pytest.approx(0.0, abs=1e-12)  # axis horizontal
+    assert T.translation[2] == pytest.approx(cup.geometry.radius, abs=1e-9)
+
+
+def test_every_example_compiles_to_the_same_plan_as_written() -> None:
+    """The rest is the identity on a scene as written (parts modelled resting flat)."""
+    from costream_compiler.seating import rest_on_table
+
+    for task in sorted((REPO / "examples").glob("*/task.yaml")):
+        scene = load_task(task).task.scene
+        assert rest_on_table(scene)[0] is scene, task.parent.name

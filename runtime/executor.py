@@ -340,6 +340,7 @@ class Executor:
                 self._preshape_from_m = s.gripper_width_m
                 self.gripper_goal, self._pending_grasp = self._grasp_goals(stage, s.gripper_width_m)
                 self.gripper = grip.model_dump()
+                tick.hold_integral()  # the arm stands still while the fingers close
             elif (
                 self._pending_grasp is not None
                 and self._gripper_settled()

@@ -184,6 +184,14 @@ class StageTick:
     def reset_admittance(self) -> None:
         raise NotImplementedError
 
+    def hold_integral(self) -> None:
+        """The tracking integral holds its wrench for the rest of the stage: the fingers
+        are closing on a part, and an arm still creeping onto its goal would drag the part
+        it grips (a card standing on the table, gripped while the arm rose 0.5 mm, jolted
+        on the table at 13-60 N). Where the arm stands when the fingers close is what the
+        in-hand estimate measures."""
+        self.integrator.freeze_n = -1.0  # above every force magnitude: never integrates
+
     def set_tool_estimate(self, T_tcp_tool: SE3, C: SE3) -> None:
         """The held tool's estimated in-hand pose (measured at the grasp): the nominal motion
         is re-targeted (see :meth:`Composer.set_tool_correction`) and progress is measured
@@ -434,6 +442,10 @@ class CompiledTick(StageTick):
     def reset_admittance(self) -> None:
         self._sv("adm_x")[:] = 0.0
         self._sv("adm_v")[:] = 0.0
+
+    def hold_integral(self) -> None:
+        super().hold_integral()
+        self._p("int_freeze", self.integrator.freeze_n)
 
     def finish(self) -> None:
         self.F_filt[:] = self._get_F_filt

@@ -135,6 +135,10 @@ def test_compiled_tick_matches_the_reference_every_tick(
                 t.reset_admittance()
         if k == 1000:  # a broken torque computation: both hold the last safe command
             model._nle = np.full(7, np.nan)
+        if k == 1200:  # the fingers close: the tracking integral holds from here on
+            held = ref.integral.copy()
+            for t in (ref, fast):
+                t.hold_integral()
         for t in (ref, fast):
             t.step(model, q, dq, t_motion, now, anchor, residual, backing)
         np.testing.assert_allclose(fast.out, ref.out, rtol=1e-9, atol=1e-9, err_msg=f"tick {k}")
@@ -148,6 +152,9 @@ def test_compiled_tick_matches_the_reference_every_tick(
     assert checked == 1500
     # the sequence did exercise what it claims to
     assert np.abs(ref.adm).max() > 0.0
+    assert np.abs(held).max() > 0.0  # it had integrated, and held from tick 1200
+    np.testing.assert_array_equal(ref.integral, held)
+    np.testing.assert_allclose(fast.integral, held, rtol=0, atol=1e-12)
     assert math.isfinite(float(ref.tau.sum()))
 
 

@@ -179,3 +179,13 @@ def test_every_example_compiles_to_the_same_plan_as_written() -> None:
     for task in sorted((REPO / "examples").glob("*/task.yaml")):
         scene = load_task(task).task.scene
         assert rest_on_table(scene)[0] is scene, task.parent.name
+
+
+def test_a_cloth_on_the_table_is_left_as_perceived_and_says_so() -> None:
+    from costream_compiler.seating import rest_on_table
+
+    scene = load_task(REPO / "examples" / "clothes_to_box" / "task.yaml").task.scene
+    seen = _moved(scene, "towel", [0.0, 0.0, 0.0015], [1.0, 0.0, 0.0])
+    fused, notes = rest_on_table(seen)
+    assert fused is seen
+    assert any("'towel'" in n and "left as perceived (a cloth need not lie flat)" in n for n in notes)

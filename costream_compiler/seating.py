@@ -179,8 +179,11 @@ def rest_on_table(scene: Scene) -> tuple[Scene, list[str]]:
         if o.fixed or o.id == held or o.id in contained:
             continue
         if o.geometry.type not in ("box", "cylinder"):
-            what = "a cloth need not lie flat" if o.geometry.type == "cloth" else (
-                "a mesh's resting face is not known")
+            what = (
+                "a cloth need not lie flat"
+                if o.geometry.type == "cloth"
+                else ("a mesh's resting face is not known")
+            )
             notes.append(f"'{o.id}' on the table or not: left as perceived ({what})")
             continue
         T = o.pose.to_se3()

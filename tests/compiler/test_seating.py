@@ -130,9 +130,9 @@ def test_a_card_perceived_low_and_tilted_on_the_table_rests_on_it() -> None:
     assert yaw == pytest.approx(11.0, abs=0.2)
     assert any("'gpu' rests on the table" in n and "+2.40 mm up" in n for n in notes)
     # a fixture (the motherboard) is never moved
-    assert {o.id: o for o in fused.objects}["motherboard"] == {
-        o.id: o for o in seen.objects
-    }["motherboard"]
+    assert {o.id: o for o in fused.objects}["motherboard"] == {o.id: o for o in seen.objects}[
+        "motherboard"
+    ]
 
 
 def test_parts_not_resting_flat_on_the_table_are_left_as_perceived() -> None:
@@ -188,4 +188,5 @@ def test_a_cloth_on_the_table_is_left_as_perceived_and_says_so() -> None:
     seen = _moved(scene, "towel", [0.0, 0.0, 0.0015], [1.0, 0.0, 0.0])
     fused, notes = rest_on_table(seen)
     assert fused is seen
-    assert any("'towel'" in n and "left as perceived (a cloth need not lie flat)" in n for n in notes)
+    said = "left as perceived (a cloth need not lie flat)"
+    assert any("'towel'" in n and said in n for n in notes)

@@ -136,6 +136,20 @@ def _holding_min_width_m(cal: Calibration, held_width_m: float | None) -> float:
     return w
 
 
+def _depth_tolerance_m(cal: Calibration, depth_m: float | None, floor_m: float | None) -> float:
+    """How close to its depth ``depth_reached`` fires: within ``success_tolerance.depth_m``
+    where the part meets its cavity's floor or seat there (a DIMM on its spring seat reads a
+    few tenths of a millimetre short on its estimated in-hand pose, and cannot go on), within
+    ``depth_free_running_m`` where the floor (``floor_m``) lies deeper than that (a bit 20 mm
+    into a 30 mm bore runs free, and stopping 0.3 mm short of the depth only adds to the
+    in-hand estimate's error; the judge wants 0.8 mm)."""
+    seated = float(cal.success_tolerance["depth_m"])
+    free = cal.success_tolerance.get("depth_free_running_m")
+    if free is None or depth_m is None or floor_m is None or depth_m + seated >= floor_m:
+        return seated
+    return float(free)
+
+
 def compile_guards(
     stage: StageBase,
     bounds: dict,
@@ -143,6 +157,7 @@ def compile_guards(
     depth_m: float | None,
     force_target: list[float] | None = None,
     held_width_m: float | None = None,
+    floor_m: float | None = None,
 ) -> dict:
     """Guards with numeric thresholds. ``depth_m``: progress needed for ``depth_reached``;
     ``force_target``: the controller's force target (6,), whose progress-axis (z) value is
@@ -160,7 +175,7 @@ def compile_guards(
             g["force_n"] = cal.contact_force_threshold_n
         elif s == "depth_reached":
             g["depth_m"] = depth_m
-            g["tolerance_m"] = cal.success_tolerance["depth_m"]
+            g["tolerance_m"] = _depth_tolerance_m(cal, depth_m, floor_m)
         elif s == "object_in_gripper":
             g["min_width_m"] = _holding_min_width_m(cal, held_width_m)
         elif s == "released":

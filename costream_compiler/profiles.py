@@ -121,6 +121,7 @@ class Calibration(StrictModel):
     success_tolerance: dict[
         Literal[
             "depth_m",
+            "depth_free_running_m",
             "motion_pose_error_m",
             "motion_settle_s",
             "released_width_fraction",

@@ -90,6 +90,21 @@ def grounding_problem(stage: StageBase, task_frame: str, res: FrameResolver) -> 
     return out
 
 
+def _floor_depth_m(ref: str | None, res: FrameResolver) -> float | None:
+    """How deep into a cavity affordance a part meets what stops it: the floor of a bore,
+    slot or socket with a ``depth``, or a latching slot's spring seat (its depth less the
+    latch's travel); None for any other target."""
+    if not ref:
+        return None
+    obj_id, _, part = ref.partition(".")
+    obj = res.objects.get(obj_id)
+    aff = next((a for a in obj.affordances if a.id == part), None) if obj and part else None
+    if aff is None or aff.type not in ("bore", "slot", "socket") or not aff.depth:
+        return None
+    latch = getattr(aff, "latch", None)
+    return float(aff.depth) - (float(latch.travel) if latch is not None else 0.0)
+
+
 def _turn_symmetry_deg(ref: str, res: FrameResolver) -> float | None:
     """The turn symmetry about z of a cavity affordance (90 square slot, 180 rectangular);
     None where the turn is free (a round bore) or the target states no cavity shape."""
@@ -493,6 +508,7 @@ def compile_stage(
             depth,
             controller["force_target"],
             _held_width_m(res, ctx.held or held_after),
+            _floor_depth_m(getattr(stage, "target", None), res),
         ),
         "recovery": cc.compile_recovery(
             stage,

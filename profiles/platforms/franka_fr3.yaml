@@ -100,6 +100,10 @@ success_tolerance:
                               # a DIMM seated in its slot read 0.16 mm short and never
                               # ended its stage (randomised trials: 2 of 20 alone, 6 of 20
                               # in the assembly)
+  depth_free_running_m: 0.0001  # ... where the cavity's floor lies deeper than the planned
+                              # depth (the part runs free there): stopping 0.3 mm short only
+                              # added to the in-hand estimate's error (drill bits 20 mm into
+                              # a 30 mm bore: 15 of 100 randomised trials 0.8-2 mm short)
   motion_pose_error_m: 0.004  # motion_done needs the TCP this close to the nominal end
   motion_settle_s: 0.5        # ... and, where the force loop owns an axis, this long past its end
   released_width_fraction: 0.5  # released: fingers opened past this fraction of full width

@@ -54,6 +54,11 @@ GRIPPER_MAX_FORCE_N: float = 70.0
 GRIPPER_MAX_WIDTH_M: float = 0.08
 
 
+#: m/s or rad/s: no degree of freedom of this cell moves this fast in physics (the arm's
+#: joints reach 2.6 rad/s, a dropped part a few m/s); faster is a diverged integration
+DIVERGED_SPEED: float = 100.0
+
+
 def _as_index(idx: np.ndarray) -> slice | np.ndarray:
     """A slice when the indices are consecutive (views, no gather: the 1 kHz path), else them."""
     idx = np.asarray(idx, dtype=int)
@@ -102,6 +107,8 @@ class MujocoBackend:
             raise SceneError("the world has no robot")
         self.data = mujoco.MjData(self.model)
         self.dt_s = float(self.model.opt.timestep)
+        #: some degree of freedom moved faster than DIVERGED_SPEED (see :meth:`unstable`)
+        self._diverged = False
         self._rng = np.random.default_rng(seed)
         self._noise_std = float(torque_noise_std_Nm)
         self._noise = np.zeros((0, 14))
@@ -196,6 +203,8 @@ class MujocoBackend:
                 else:
                     del self._wrenches[body]
         mujoco.mj_step(self.model, d)
+        if not self._diverged and float(np.abs(d.qvel).max()) > DIVERGED_SPEED:
+            self._diverged = True
         if self._latch_watch:
             self._detents()
         self._tau_J, self._tau_ext = self._sense()
@@ -357,9 +366,12 @@ class MujocoBackend:
         self._wrenches[self._object(object_id)] = (w, float(self.data.time) + float(duration_s))
 
     def unstable(self) -> bool:
-        """MuJoCo found the simulation unstable (NaN / huge accelerations) and reset it:
-        what follows is not physics, so a run with this set proves nothing either way."""
-        return int(self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number) > 0
+        """MuJoCo found the simulation unstable (NaN / huge accelerations) and reset it, or
+        the integration diverged short of that (a degree of freedom faster than
+        :data:`DIVERGED_SPEED`: a drill bit wedged between opening pads left at 500 m/s for
+        280 km): what follows is not physics, so a run with this set proves nothing either
+        way."""
+        return self._diverged or int(self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number) > 0
 
     # ---- visualisation -----------------------------------------------------------------
     def render(self, camera: str = "overview", width: int = 640, height: int = 480) -> np.ndarray:

@@ -274,3 +274,17 @@ def test_render_offscreen_egl():
     )
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.strip().endswith("(120, 160, 3) True")
+
+
+def test_a_diverged_integration_counts_as_unstable(robot):
+    """A body flung faster than anything in the cell moves (an integration that diverged
+    without MuJoCo's bad-acceleration reset) marks the run unstable: not evidence."""
+    scene, _ = grasp_scene(robot)
+    b = MujocoBackend(scene, torque_noise_std_Nm=0.0)
+    for _ in range(20):  # unpowered: the arm sags, slowly in 20 ms
+        b.apply(Command(np.zeros(7), 0.08, 0.0))
+    assert not b.unstable()
+    dof = b.model.jnt_dofadr[b.model.body_jntadr[b.info.object_body_id["drill_bit"]]]
+    b.data.qvel[dof : dof + 3] = [0.0, 0.0, 150.0]  # m/s
+    b.apply(Command(np.zeros(7), 0.08, 0.0))
+    assert b.unstable()

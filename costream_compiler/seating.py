@@ -98,15 +98,7 @@ def _seated(part: SceneObject, holder: SceneObject) -> tuple[SceneObject | None,
     # the seated pose: the part's axis on the cavity's, its end on the cavity's floor, its
     # turn about the axis as perceived (the smallest rotation that aligns the axes)
     axis = z_S if z_P @ z_S > 0 else -z_S
-    v = np.cross(z_P, axis)
-    s, c = float(np.linalg.norm(v)), float(z_P @ axis)
-    if s < 1e-12:
-        R_fix = np.eye(3)
-    else:
-        k = v / s
-        K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-        R_fix = np.eye(3) + s * K + (1 - c) * (K @ K)
-    R = R_fix @ T_W_part.rotation
+    R = _rotation_between(z_P, axis) @ T_W_part.rotation
     centre = T_W_S.translation + z_S * (float(cav.depth) - half)
     d = centre - T_W_part.translation
     gate = SIGMA_GATE * ps.pose_sigma_m * math.sqrt(3.0) + _clearance(part, cav)

@@ -90,15 +90,19 @@ def grounding_problem(stage: StageBase, task_frame: str, res: FrameResolver) -> 
     return out
 
 
+def _affordance(ref: str | None, res: FrameResolver) -> Any | None:
+    """The affordance ``<object>.<affordance>`` names, or None (no such part, or a frame
+    that is not an object's affordance)."""
+    obj_id, _, part = (ref or "").partition(".")
+    obj = res.objects.get(obj_id)
+    return next((a for a in obj.affordances if a.id == part), None) if obj and part else None
+
+
 def _floor_depth_m(ref: str | None, res: FrameResolver) -> float | None:
     """How deep into a cavity affordance a part meets what stops it: the floor of a bore,
     slot or socket with a ``depth``, or a latching slot's spring seat (its depth less the
     latch's travel); None for any other target."""
-    if not ref:
-        return None
-    obj_id, _, part = ref.partition(".")
-    obj = res.objects.get(obj_id)
-    aff = next((a for a in obj.affordances if a.id == part), None) if obj and part else None
+    aff = _affordance(ref, res)
     if aff is None or aff.type not in ("bore", "slot", "socket") or not aff.depth:
         return None
     latch = getattr(aff, "latch", None)
@@ -110,9 +114,7 @@ def _turn_symmetry_deg(ref: str, res: FrameResolver) -> float | None:
     None where the turn is free (a round bore) or the target states no cavity shape."""
     from costream_plan.symmetry import yaw_symmetry_deg
 
-    obj_id, _, part = ref.partition(".")
-    obj = res.objects.get(obj_id)
-    aff = next((a for a in obj.affordances if a.id == part), None) if obj and part else None
+    aff = _affordance(ref, res)
     sym = yaw_symmetry_deg(aff.model_dump()) if aff is not None else None
     return sym if sym is not None and sym < 360.0 else None
 
@@ -136,9 +138,7 @@ def _lateral_search(
     i = next(k for k, r in enumerate(stage.recovery) if r.action == "search_retry")
     where = locate("recovery", i, "action")
     ref = stage.frames.task_frame or getattr(stage, "target", None) or ""
-    obj_id, _, part = ref.partition(".")
-    obj = res.objects.get(obj_id)
-    aff = next((a for a in obj.affordances if a.id == part), None) if obj and part else None
+    aff = _affordance(ref, res)
     if held is None:
         raise InputError(Diagnostic(
             f"stage '{stage.name}': search_retry searches for a cavity with a held part, "

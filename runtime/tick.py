@@ -190,7 +190,7 @@ class StageTick:
         it grips (a card standing on the table, gripped while the arm rose 0.5 mm, jolted
         on the table at 13-60 N). Where the arm stands when the fingers close is what the
         in-hand estimate measures."""
-        self.integrator.freeze_n = -1.0  # above every force magnitude: never integrates
+        self.integrator.freeze_n = -1.0  # every force magnitude exceeds it: never integrates
 
     def set_tool_estimate(self, T_tcp_tool: SE3, C: SE3) -> None:
         """The held tool's estimated in-hand pose (measured at the grasp): the nominal motion

@@ -203,8 +203,9 @@ class MujocoBackend:
                 else:
                     del self._wrenches[body]
         mujoco.mj_step(self.model, d)
-        if not self._diverged and float(np.abs(d.qvel).max()) > DIVERGED_SPEED:
-            self._diverged = True
+        if not self._diverged:  # (no temporary array on the 1 kHz path)
+            qv = d.qvel
+            self._diverged = max(float(qv.max()), -float(qv.min())) > DIVERGED_SPEED
         if self._latch_watch:
             self._detents()
         self._tau_J, self._tau_ext = self._sense()

@@ -37,6 +37,8 @@ geometry between two object poses (the ground truth of
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass, field
 from functools import cache
 from typing import Protocol
@@ -610,7 +612,8 @@ def render(
         shape: the held object's geometry (:class:`CylinderShape`, :class:`BoxShape`).
         T_sensor_obj: object pose in the sensor frame, as the physics engine gives it
             (surface touching ``z = 0`` when in contact).
-        indentation_m: how far the object is pushed into the gel (0.3-1 mm at 70 N).
+        indentation_m: how far the object is pushed into the gel (0.3-1 mm at 70 N), a
+            signed offset along the pad normal (see :func:`contact_motion`).
         grip_force_n: instead of ``indentation_m``: the force pressing the object onto
             the gel; the indentation follows from the gel model (see
             :class:`GelSightSpec`) and the object's geometry under the pad.
@@ -630,9 +633,13 @@ def render(
         raise ValueError(f"T_sensor_obj must be an SE3, got {type(T_sensor_obj).__name__}")
     if (indentation_m is None) == (grip_force_n is None):
         raise ValueError("give exactly one of indentation_m and grip_force_n")
-    load = {"indentation_m": indentation_m, "grip_force_n": grip_force_n}
+    # The indentation is a signed offset along the pad normal: negative where the physics
+    # already holds the object's surface below the pad's plane (a soft contact) by more
+    # than the gel model would push it in (a force-solved indentation comes out so).
+    if indentation_m is not None and not math.isfinite(indentation_m):
+        raise ValueError(f"indentation_m must be a finite number, got {indentation_m!r}")
     _require_nonneg(
-        **{k: v for k, v in load.items() if v is not None},
+        **({} if grip_force_n is None else {"grip_force_n": grip_force_n}),
         noise_std=noise_std,
         blur_sigma_px=blur_sigma_px,
         mask_threshold_m=mask_threshold_m,

@@ -113,12 +113,24 @@ def test_box_edges_in_the_patch():
 def test_render_rejects_bad_parameters():
     with pytest.raises(ValueError, match="indentation_m"):
         render(BIT, T_S_BIT, indentation_m=float("nan"))
-    with pytest.raises(ValueError, match="indentation_m"):
-        render(BIT, T_S_BIT, indentation_m=-1e-3)
+    with pytest.raises(ValueError, match="grip_force_n"):
+        render(BIT, T_S_BIT, grip_force_n=-1.0)
     with pytest.raises(ValueError, match="SE3"):
         render(BIT, np.eye(4), indentation_m=IND_M)  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="radius_m"):
         CylinderShape(0.0, 0.05)
+
+
+def test_indentation_is_a_signed_offset():
+    """A part the physics already holds 1 mm into the pad's plane (a soft contact) and
+    pushed in by ``IND_M - 1 mm`` (negative) is the same contact as the part on the plane
+    pushed in by ``IND_M``."""
+    sunk = SE3.from_translation([0.0, 0.0, -1e-3]) @ T_S_BIT
+    a = render(BIT, T_S_BIT, indentation_m=IND_M)
+    b = render(BIT, sunk, indentation_m=IND_M - 1e-3)
+    assert IND_M - 1e-3 < 0.0 and a.mask.any()
+    np.testing.assert_allclose(b.depth, a.depth, atol=1e-12)
+    np.testing.assert_array_equal(b.mask, a.mask)
 
 
 def test_contact_motion_round_trip():

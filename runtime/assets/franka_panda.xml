@@ -30,6 +30,15 @@
 -->
 <mujoco model="franka_panda">
   <compiler angle="radian" autolimits="true"/>
+  <asset>
+    <!-- The fingertip pad (18 x 6 x 18 mm) as a convex mesh of its box: MuJoCo's dedicated
+         box-box collider gives a box part between two pads a contact set that flips
+         between one corner and four points from one step to the next, and under the
+         stiff contacts that spun a squeezed 10 mm square peg out of the grasp (traced:
+         1 -> 4 -> 1 contacts per pad at 1-16 N, then 900 m/s). The convex collider
+         (multi-point CCD) keeps the face contact. Same shape, same contact parameters. -->
+    <mesh name="panda_pad_mesh" vertex="-0.009 -0.003 -0.009 -0.009 -0.003 0.009 -0.009 0.003 -0.009 -0.009 0.003 0.009 0.009 -0.003 -0.009 0.009 -0.003 0.009 0.009 0.003 -0.009 0.009 0.003 0.009"/>
+  </asset>
 
   <default>
     <default class="panda">
@@ -115,7 +124,7 @@
                       <inertial pos="0 0 0" mass="0.015" diaginertia="2.375e-06 2.375e-06 7.5e-07"/>
                       <joint name="panda_finger_joint1" class="panda_finger"/>
                       <geom name="panda_leftfinger_col" type="box" pos="0 0.009 0.018" size="0.009 0.007 0.018"/>
-                      <geom name="panda_leftfinger_pad" class="panda_pad" type="box" pos="0 0.003 0.045" size="0.009 0.003 0.009"/>
+                      <geom name="panda_leftfinger_pad" class="panda_pad" type="mesh" mesh="panda_pad_mesh" pos="0 0.003 0.045"/>
                       <!-- GelSight pad frame: centre of the left pad's contact surface, z toward the object. -->
                       <site name="gelsight_pad" pos="0 0 0.045" quat="0.7071067811865476 0.7071067811865476 0 0"
                             size="0.003" rgba="0 0 1 1"/>
@@ -124,7 +133,7 @@
                       <inertial pos="0 0 0" mass="0.015" diaginertia="2.375e-06 2.375e-06 7.5e-07"/>
                       <joint name="panda_finger_joint2" class="panda_finger"/>
                       <geom name="panda_rightfinger_col" type="box" pos="0 0.009 0.018" size="0.009 0.007 0.018"/>
-                      <geom name="panda_rightfinger_pad" class="panda_pad" type="box" pos="0 0.003 0.045" size="0.009 0.003 0.009"/>
+                      <geom name="panda_rightfinger_pad" class="panda_pad" type="mesh" mesh="panda_pad_mesh" pos="0 0.003 0.045"/>
                     </body>
                   </body>
                 </body>

@@ -12,8 +12,15 @@ saturates the force limit, so that
 - a blocked finger squeezes with exactly the force limit (``grasp``: the goal's force, at
   most 70 N continuous; ``move``: the backend's moving force) and no wound-up reference
   pushes it through the part; a release starts at once;
-- ``is_grasped`` is reported as libfranka does: the last goal was a grasp and the fingers
-  rest within its width tolerance.
+- the squeeze of a grasp builds up once the fingers are blocked: the force limit starts at
+  the moving force and rises to the goal's force at :data:`GRASP_FORCE_RATE_N_PER_S`, as the
+  hand's force controller ramps its current rather than stepping it. (Stepped, a 10 mm
+  square peg closed on at a 2 deg yaw offset took the full 60 N on one corner per pad and
+  spun out of the grasp in 10 of 20 randomised worlds; ramped, the pads turn it flat
+  against them at 20-30 N first.)
+- ``is_grasped`` is reported as libfranka does: the last goal was a grasp, its squeeze has
+  built up, and the fingers rest within its width tolerance (libfranka's ``grasp`` returns
+  once the force is applied).
 """
 
 from __future__ import annotations
@@ -29,6 +36,10 @@ from costream_runtime.gripper import (
 _LEAD_FACTOR = 2.0
 #: finger speed below which a grasp counts as at rest, m/s
 _REST_SPEED_MPS = 0.005
+#: how fast a grasp's squeeze rises once the fingers are blocked, N/s (0 -> 60 N in 0.3 s)
+GRASP_FORCE_RATE_N_PER_S = 200.0
+#: the fingers count as blocked once the reference leads them by this fraction of its limit
+_BLOCKED_LEAD = 0.9
 
 
 class SimFrankaHand:
@@ -52,8 +63,9 @@ class SimFrankaHand:
         self.moving_force_n = float(moving_force_n)
         self.goal = goal or GripperGoal("move", width_m, MAX_SPEED_MPS)
         self.ref_m = float(width_m)
-        self.force_n = self._force(self.goal)
-        if self.goal.action == "grasp":
+        #: the force limit now, N; ``goal_force_n``: what the goal squeezes with
+        self.goal_force_n = self.force_n = self._force(self.goal)
+        if self.goal.action == "grasp":  # a part already held: squeezed from the start
             self.ref_m = max(0.0, width_m - _LEAD_FACTOR * self.force_n / self.kp)
         self._legacy: tuple[float, float] | None = None
 
@@ -62,11 +74,14 @@ class SimFrankaHand:
         return min(f, CONTINUOUS_FORCE_N)
 
     def set_goal(self, goal: GripperGoal) -> None:
-        """A new goal (the same object again is a no-op: executors pass it every tick)."""
-        if goal is self.goal:
+        """A new goal (the same goal again is a no-op: executors pass it every tick)."""
+        if goal is self.goal or goal == self.goal:
             return
         self.goal = goal
-        self.force_n = self._force(goal)
+        self.goal_force_n = self._force(goal)
+        # a grasp closes with the moving force and squeezes up once blocked (see step)
+        grasp = goal.action == "grasp"
+        self.force_n = min(self.goal_force_n, self.moving_force_n) if grasp else self.goal_force_n
         self._legacy = None
 
     def set_servo(self, width_m: float, force_n: float) -> None:
@@ -80,6 +95,15 @@ class SimFrankaHand:
     def step(self, width_m: float, dt_s: float) -> float:
         """Advance the reference one tick for fingers at ``width_m``; returns the servo input."""
         g = self.goal
+        if g.action == "grasp" and self.force_n < self.goal_force_n:
+            # blocked: the reference has run ahead of the fingers by what saturates the
+            # force limit (closing freely it leads them by a fraction of that)
+            if width_m - self.ref_m >= _BLOCKED_LEAD * _LEAD_FACTOR * self.force_n / self.kp:
+                self.force_n = min(
+                    self.goal_force_n, self.force_n + GRASP_FORCE_RATE_N_PER_S * dt_s
+                )
+                # and keeps it saturated at the new limit (not waiting on the goal speed)
+                self.ref_m = max(0.0, width_m - _LEAD_FACTOR * self.force_n / self.kp)
         target = g.width_m if g.action == "move" else 0.0  # a grasp closes until blocked
         # reversing (e.g. a release after a squeeze) starts from where the fingers are
         ref = self.ref_m
@@ -93,5 +117,10 @@ class SimFrankaHand:
         return self.ref_m
 
     def is_grasped(self, width_m: float, speed_mps: float) -> bool:
-        """libfranka's ``is_grasped``: a grasp goal, fingers at rest within its tolerance."""
-        return abs(speed_mps) < _REST_SPEED_MPS and self.goal.grasped(width_m)
+        """libfranka's ``is_grasped``: a grasp goal squeezing with its force, fingers at
+        rest within its tolerance."""
+        return (
+            self.force_n >= self.goal_force_n
+            and abs(speed_mps) < _REST_SPEED_MPS
+            and self.goal.grasped(width_m)
+        )

@@ -10,6 +10,7 @@ from costream_plan.se3 import SE3
 from costream_runtime import gripper as hand
 from costream_runtime.backend import Command
 from costream_runtime.robot_model import RobotModel
+from costream_runtime.sim.franka_hand import GRASP_FORCE_RATE_N_PER_S
 from costream_runtime.sim.mujoco_backend import MujocoBackend
 
 from .panda_sim_utils import pd_tau
@@ -109,3 +110,30 @@ def test_grasp_on_nothing_is_not_grasped_and_force_is_capped(robot):
     s = b.read()
     assert s.gripper_width_m < 1e-3 and not s.gripper_is_grasped
     assert b.model.actuator_forcerange[b.info.robot.gripper_actuator_id][1] <= 70.0
+
+
+def test_a_grasps_squeeze_builds_up_once_the_fingers_are_blocked(robot):
+    """The force limit closes at the moving force and rises at the hand's rate after the
+    fingers stop on the part; the grasp is reported only once the squeeze is applied."""
+    scene, q = grasp_scene(robot)
+    b = MujocoBackend(scene, seed=1, default_gripper_force_n=20.0)
+    limit, grasped, speed = [], [], []
+    gid = b.info.robot.gripper_actuator_id
+    for k in range(1400):
+        s = b.read()
+        robot.update(s.q, s.dq)
+        g = hand.move(0.08, 0.1) if k < 50 else hand.grasp(0.008, 0.1, 60.0)
+        b.apply(Command(pd_tau(robot, s.q, s.dq, q), 0.08, 0.0, g))
+        limit.append(float(b.model.actuator_forcerange[gid][1]))
+        grasped.append(s.gripper_is_grasped)
+        speed.append(abs(b._width_rate()))
+    limit, speed = np.array(limit), np.array(speed)
+    closing = np.flatnonzero(speed[50:] > 0.05) + 50
+    assert limit[closing].max() <= 20.0 + GRASP_FORCE_RATE_N_PER_S * b.dt_s  # moving force
+    first_full = int(np.argmax(limit >= 60.0))
+    rise_s = (first_full - closing[-1]) * b.dt_s
+    expected_s = (60.0 - 20.0) / GRASP_FORCE_RATE_N_PER_S
+    assert expected_s <= rise_s <= expected_s + 0.05
+    first_grasped = grasped.index(True)
+    assert first_grasped >= first_full  # libfranka's grasp returns once the force is applied
+    assert b.read().gripper_force_n == pytest.approx(60.0, rel=0.02)

@@ -31,12 +31,15 @@
 <mujoco model="franka_panda">
   <compiler angle="radian" autolimits="true"/>
   <asset>
-    <!-- The fingertip pad (18 x 6 x 18 mm) as a convex mesh of its box: MuJoCo's dedicated
-         box-box collider gives a box part between two pads a contact set that flips
-         between one corner and four points from one step to the next, and under the
-         stiff contacts that spun a squeezed 10 mm square peg out of the grasp (traced:
-         1 -> 4 -> 1 contacts per pad at 1-16 N, then 900 m/s). The convex collider
-         (multi-point CCD) keeps the face contact. Same shape, same contact parameters. -->
+    <!-- The fingertip pad (18 x 6 x 18 mm) meets rigid parts as a convex mesh of its box:
+         MuJoCo's dedicated box-box collider gives a box part between two pads a contact
+         set that flips between one corner and four points from one step to the next, and
+         under the stiff contacts that spun a squeezed 10 mm square peg out of the grasp
+         (traced: 1 -> 4 -> 1 contacts per pad at 1-16 N, then 900 m/s). The convex
+         collider (multi-point CCD) keeps the face contact. A cloth meets the same pad as a
+         box (the mesh let a pinched towel bunch up between the pads): the collision bits
+         below and in the world builder keep each pad shape to its counterparts. Same
+         shape, same contact parameters. -->
     <mesh name="panda_pad_mesh" vertex="-0.009 -0.003 -0.009 -0.009 -0.003 0.009 -0.009 0.003 -0.009 -0.009 0.003 0.009 0.009 -0.003 -0.009 0.009 -0.003 0.009 0.009 0.003 -0.009 0.009 0.003 0.009"/>
   </asset>
 
@@ -45,9 +48,15 @@
       <joint armature="0.1" damping="0.1"/>
       <motor ctrllimited="true"/>
       <geom contype="2" conaffinity="1" condim="3" friction="0.5 0.005 0.0001" rgba="0.92 0.92 0.95 1"/>
+      <!-- collision bits: robot geoms 2/1; rigid-part pads 8/0 (world geoms carry
+           conaffinity bit 8); cloth pads 4/4 (a cloth's flex carries conaffinity bit 4) -->
       <default class="panda_pad">
         <geom friction="1.0 0.005 0.0001" condim="4" priority="1" solref="0.002 1"
-              solimp="0.99 0.999 0.0001 0.5 2" rgba="0.15 0.15 0.15 1"/>
+              solimp="0.99 0.999 0.0001 0.5 2" rgba="0.15 0.15 0.15 1"
+              contype="8" conaffinity="0"/>
+        <default class="panda_pad_cloth">
+          <geom contype="4" conaffinity="4" group="3"/>
+        </default>
       </default>
       <default class="panda_finger">
         <joint armature="0.05" damping="2" range="0 0.04" type="slide" axis="0 1 0"/>
@@ -125,6 +134,7 @@
                       <joint name="panda_finger_joint1" class="panda_finger"/>
                       <geom name="panda_leftfinger_col" type="box" pos="0 0.009 0.018" size="0.009 0.007 0.018"/>
                       <geom name="panda_leftfinger_pad" class="panda_pad" type="mesh" mesh="panda_pad_mesh" pos="0 0.003 0.045"/>
+                      <geom name="panda_leftfinger_pad_cloth" class="panda_pad_cloth" type="box" pos="0 0.003 0.045" size="0.009 0.003 0.009"/>
                       <!-- GelSight pad frame: centre of the left pad's contact surface, z toward the object. -->
                       <site name="gelsight_pad" pos="0 0 0.045" quat="0.7071067811865476 0.7071067811865476 0 0"
                             size="0.003" rgba="0 0 1 1"/>
@@ -134,6 +144,7 @@
                       <joint name="panda_finger_joint2" class="panda_finger"/>
                       <geom name="panda_rightfinger_col" type="box" pos="0 0.009 0.018" size="0.009 0.007 0.018"/>
                       <geom name="panda_rightfinger_pad" class="panda_pad" type="mesh" mesh="panda_pad_mesh" pos="0 0.003 0.045"/>
+                      <geom name="panda_rightfinger_pad_cloth" class="panda_pad_cloth" type="box" pos="0 0.003 0.045" size="0.009 0.003 0.009"/>
                     </body>
                   </body>
                 </body>

@@ -21,7 +21,7 @@ import numpy as np
 import pinocchio as pin
 
 from costream_runtime.robot_model import RobotModel
-from costream_runtime.sim.world_builder import PAD_GEOMS
+from costream_runtime.sim.world_builder import CLOTH_PAD_GEOMS, PAD_GEOMS
 
 
 def _u(rng: np.random.Generator, lo_hi: list[float]) -> float:
@@ -69,7 +69,7 @@ def apply_physics(backend: Any, model: RobotModel, phys: dict[str, Any]) -> None
     Franka's ``tau_ext_hat`` offsets amount to at the hand.
     """
     m, info = backend.model, backend.info
-    for name in PAD_GEOMS:
+    for name in (*PAD_GEOMS, *CLOTH_PAD_GEOMS):
         gid = m.geom(name).id
         m.geom_friction[gid, 0] *= phys["pad_friction_factor"]
     for oid, f in phys["object_friction_factor"].items():

@@ -28,7 +28,9 @@ about 0.4 m, aimed at ``camera_focus_W``) and one body per scene object:
 Contacts (DESIGN §5): every object geom and the floor get ``solref = (0.002, 1)`` and
 ``solimp = (0.99, 0.999, 0.0001, 0.5, 2)`` — the fingertip pads carry the same in the robot
 file — so a 0.5 mm diametral clearance is resolved (µm penetration). Object geoms have
-priority 0 and condim 3: pad contacts take the pads' friction (1.0) and condim 4.
+priority 0 and condim 3: pad contacts take the pads' friction (1.0) and condim 4. World
+geoms carry :data:`WORLD_CONAFFINITY` (the robot's geoms and the pads' convex meshes touch
+them), a cloth :data:`CLOTH_CONAFFINITY` (the robot's geoms and the pads' boxes touch it).
 
 World options (DESIGN §5): dt = 1 ms, Newton solver, elliptic cone, impratio 10,
 50 iterations, tolerance 1e-8, ``implicitfast``; multi-CCD (multi-contact) stays enabled.
@@ -71,6 +73,13 @@ CLOTH_SOLREF: tuple[float, float] = (0.02, 1.0)
 #: damping of a cloth's inextensible edges (their equality constraints), s
 CLOTH_EDGE_DAMPING: float = 0.002
 PAD_GEOMS: tuple[str, ...] = ("panda_leftfinger_pad", "panda_rightfinger_pad")
+#: the same pads as a cloth meets them (boxes; see the robot file)
+CLOTH_PAD_GEOMS: tuple[str, ...] = ("panda_leftfinger_pad_cloth", "panda_rightfinger_pad_cloth")
+#: collision bits (robot file: robot geoms contype 2 / conaffinity 1, rigid-part pads 8 / 0,
+#: cloth pads 4 / 4): world geoms are touched by the robot (1) and the rigid-part pads (8);
+#: a cloth by the world and the robot (1) and the cloth pads (4)
+WORLD_CONAFFINITY: int = 1 | 8
+CLOTH_CONAFFINITY: int = 1 | 4
 CAMERAS: tuple[str, ...] = ("overview", "side", "closeup")
 #: where the overview camera looks (the workspace in front of the robot, world frame, m)
 OVERVIEW_TARGET_W: tuple[float, float, float] = (0.3, 0.0, 0.32)
@@ -257,7 +266,7 @@ def _tight(geom: Any, friction: tuple[float, float, float] = OBJECT_FRICTION) ->
     geom.condim = 3
     geom.priority = 0
     geom.contype = 1
-    geom.conaffinity = 1
+    geom.conaffinity = WORLD_CONAFFINITY
 
 
 def _pose(d: Mapping[str, Any], where: str) -> SE3:
@@ -559,7 +568,7 @@ def _add_cloth(
       spacing="{lx / (nx - 1):.9g} {ly / (ny - 1):.9g} {pitch:.9g}" radius="{t / 2:.9g}"
       pos="{p[0]:.9g} {p[1]:.9g} {p[2]:.9g}" quat="{q[0]:.9g} {q[1]:.9g} {q[2]:.9g} {q[3]:.9g}"
       mass="{mass:.9g}" rgba="0.25 0.45 0.75 1">
-    <contact condim="3" selfcollide="none" friction="{fr}"
+    <contact condim="3" selfcollide="none" friction="{fr}" contype="1" conaffinity="{CLOTH_CONAFFINITY}"
         solref="{CLOTH_SOLREF[0]:g} {CLOTH_SOLREF[1]:g}"/>
     <edge equality="true" damping="{CLOTH_EDGE_DAMPING:g}"/>
   </flexcomp>

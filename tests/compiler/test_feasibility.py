@@ -283,7 +283,8 @@ def test_a_mesh_travels_inside_the_plan(drill_dir: Path, tmp_path: Path) -> None
     assert sorted(map(tuple, block["geometry"]["vertices"])) == sorted(cube)
     assert len(block["geometry"]["sha256"]) == 64
     model, _ = build_world(plan["scene"], base_dir=tmp_path / "nowhere")
-    assert model.nmesh == 1 and model.mesh_vertnum[0] == 8
+    (m,) = [i for i in range(model.nmesh) if model.mesh(i).name != "panda_pad_mesh"]
+    assert model.mesh_vertnum[m] == 8
     assert runner.invoke(app, ["verify", str(out)]).exit_code == 0
 
 

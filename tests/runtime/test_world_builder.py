@@ -371,3 +371,40 @@ def test_a_fixed_cloth_is_refused() -> None:
     towel["fixed"] = True
     with pytest.raises(SceneError, match="cannot be fixed"):
         build_world({"objects": [towel]}, include_robot=False)
+
+
+def test_each_pad_shape_meets_its_counterparts():
+    """The pads meet rigid parts as convex meshes and cloths as boxes (robot file): every
+    world geom is touched by the mesh pads, no cloth is, and the box pads touch only cloths."""
+    from costream_runtime.sim.world_builder import CLOTH_PAD_GEOMS, PAD_GEOMS
+
+    towel = {
+        "id": "towel",
+        "class": "cloth",
+        "pose": {"pos": [0.5, 0.2, 0.01], "quat_wxyz": [1, 0, 0, 0]},
+        "geometry": {"type": "cloth", "size": [0.1, 0.1], "thickness": 0.002},
+        "mass": 0.05,
+    }
+    scene = {"objects": [fixture(bore(0.0085)), peg(CYL_PEG, 0.2), towel]}
+    model, info = build_world(scene)
+
+    def touches(g: int, ctype: int, caff: int) -> bool:
+        return bool(model.geom_contype[g] & caff or ctype & model.geom_conaffinity[g])
+
+    mesh_pads = [model.geom(n).id for n in PAD_GEOMS]
+    box_pads = [model.geom(n).id for n in CLOTH_PAD_GEOMS]
+    assert all(model.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH for g in mesh_pads)
+    assert all(model.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX for g in box_pads)
+    world = [*info.object_geom_ids["fixture"], *info.object_geom_ids["peg"], info.floor_geom_id]
+    flex = info.cloths["towel"].flex_id
+    fc, fa = int(model.flex_contype[flex]), int(model.flex_conaffinity[flex])
+    for p in mesh_pads:
+        assert all(touches(p, model.geom_contype[w], model.geom_conaffinity[w]) for w in world)
+        assert not touches(p, fc, fa)
+    for p in box_pads:
+        assert touches(p, fc, fa)
+        assert not any(touches(p, model.geom_contype[w], model.geom_conaffinity[w]) for w in world)
+    # the rest of the robot still touches the world and the cloth (its links, the fingers)
+    link = model.geom("panda_leftfinger_col").id
+    assert touches(link, fc, fa)
+    assert all(touches(link, model.geom_contype[w], model.geom_conaffinity[w]) for w in world)

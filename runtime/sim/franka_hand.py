@@ -14,10 +14,10 @@ saturates the force limit, so that
   pushes it through the part; a release starts at once;
 - the squeeze of a grasp builds up once the fingers are blocked: the force limit starts at
   the moving force and rises to the goal's force at :data:`GRASP_FORCE_RATE_N_PER_S`, as the
-  hand's force controller ramps its current rather than stepping it. (Stepped, a 10 mm
-  square peg closed on at a 2 deg yaw offset took the full 60 N on one corner per pad and
-  spun out of the grasp in 10 of 20 randomised worlds; ramped, the pads turn it flat
-  against them at 20-30 N first.)
+  hand's force controller ramps its current rather than stepping it. (Traced on the square
+  peg's randomised world 0: stepped to 60 N, the peg, closed on off its faces, took the
+  squeeze on one corner per pad and spun out of the grasp; built up, the pads turned it
+  flat against them first, 4 contacts per pad at 15 N each.)
 - ``is_grasped`` is reported as libfranka does: the last goal was a grasp, its squeeze has
   built up, and the fingers rest within its width tolerance (libfranka's ``grasp`` returns
   once the force is applied).
@@ -36,7 +36,7 @@ from costream_runtime.gripper import (
 _LEAD_FACTOR = 2.0
 #: finger speed below which a grasp counts as at rest, m/s
 _REST_SPEED_MPS = 0.005
-#: how fast a grasp's squeeze rises once the fingers are blocked, N/s (0 -> 60 N in 0.3 s)
+#: how fast a grasp's squeeze rises once the fingers are blocked, N/s (20 -> 60 N in 0.2 s)
 GRASP_FORCE_RATE_N_PER_S = 200.0
 #: the fingers count as blocked once the reference leads them by this fraction of its limit
 _BLOCKED_LEAD = 0.9

@@ -25,13 +25,8 @@ def _scene_dict(plan: Plan) -> dict[str, Any]:
     return plan.scene.model_dump(mode="json")
 
 
-#: no feed-forward torque: a fixed one (0.9 N m, set on a grasp that overshot 2.2 mm into the
-#: part) exceeds the torsional break-away of the physical grasp (60 N, shallow pad contact)
-#: and spins the part far past the request; the ramp-following term breaks it away instead
-PERTURB_TORQUE_NM = 0.0
-#: the perturbation's ramp-following gains were set on the examples' drill bit (30 g, 8 mm x
-#: 70 mm, about a diameter: m (3 r^2 + h^2) / 12); they scale with the held part's inertia
-PERTURB_REF_INERTIA_KGM2 = 1.237e-5
+#: the in-hand turn's rate: the requested angle is reached along a ramp (10 deg in 0.5 s)
+PERTURB_RATE_DEG_S = 20.0
 #: a perturbation counts as reached within this of the requested in-hand angle (either way)
 PERTURB_TOLERANCE_DEG = 1.0
 
@@ -164,11 +159,9 @@ class _SimHooks(Hooks):
         self.active = False
         self.done = False
         self.R0: np.ndarray | None = None
-        self.axis_W: np.ndarray | None = None
         self.obj: str | None = None
-        self.applied_rad = 0.0
-        self.torque_nm = PERTURB_TORQUE_NM
-        self.gain = 1.0
+        self.applied_rad = 0.0  # the in-hand angle measured from the physics
+        self.turned_rad = 0.0  # the turn imposed so far
         self.viewer: Any | None = None
         self._next_sync_s = 0.0
         #: the run's video (runtime/video.py): frames at its frame times only
@@ -189,43 +182,30 @@ class _SimHooks(Hooks):
             return
         if not self.active and t_stage_s >= p.t_s and stage.held_object:
             self.obj = stage.held_object.id
-            T_W_obj = self.backend.true_object_pose(self.obj)
-            T_pad_obj = self.backend.true_T_pad_object(self.obj)
-            # rotate about the pad normal (the axis through both fingers): the object pivots
-            # between the pads, as when a bit is knocked sideways in the grasp
-            self.axis_W = (T_W_obj @ T_pad_obj.inverse()).rotation[:, 2]
-            self.R0 = T_pad_obj.rotation
+            self.R0 = self.backend.true_T_pad_object(self.obj).rotation
             self.active = True
-            self.gain = self._inertia_about(self.obj, self.axis_W) / PERTURB_REF_INERTIA_KGM2
         if self.active:
-            # the in-hand rotation: the object's orientation relative to the finger pad
+            # the in-hand rotation measured: the object's orientation relative to the pad
             T_pad_obj = self.backend.true_T_pad_object(self.obj)
-            ang = float(np.linalg.norm(so3_log(T_pad_obj.rotation @ self.R0.T)))
-            rate = (ang - self.applied_rad) / 0.001
-            self.applied_rad = ang
-            elapsed = t_stage_s - p.t_s
-            if ang >= p.angle_rad or elapsed > 2.0:
+            self.applied_rad = float(np.linalg.norm(so3_log(T_pad_obj.rotation @ self.R0.T)))
+            if self.turned_rad >= p.angle_rad:  # measured one tick after the last turn
                 self.active, self.done = False, True
                 return
-            # a disturbance, not a controller: a torque pulse about the pad normal that
-            # follows a 20 deg/s ramp of the in-hand angle (friction makes an open-loop
-            # torque either stick or spin the part out of the grasp)
-            target = min(p.angle_rad, math.radians(20.0) * elapsed)
-            k = self.gain  # the ramp-following terms scale with the part's inertia
-            torque = PERTURB_TORQUE_NM + k * (30.0 * (target - ang) - 1.0 * rate)
-            torque = min(max(torque, 0.0), 3.0 * max(1.0, k))
-            T_W_pad = self.backend.true_object_pose(self.obj) @ T_pad_obj.inverse()
-            w = np.zeros(6)
-            w[3:] = torque * T_W_pad.rotation[:, 2]
-            self.backend.apply_object_wrench(self.obj, w, duration_s=0.001)
-
-    def _inertia_about(self, obj: str, axis_W: np.ndarray) -> float:
-        """The held part's moment of inertia about ``axis_W`` through its centre of mass."""
-        m, d = self.backend.model, self.backend.data
-        b = self.backend.info.object_body_id[obj]
-        R = d.ximat[b].reshape(3, 3)  # principal axes of the body's inertia, world axes
-        a = R.T @ axis_W
-        return float(a @ (m.body_inertia[b] * a))
+            # a disturbance, not a controller: the part is turned in the grasp about the pad
+            # normal through the pad (the axis through both fingers) along a ramp. Its pose
+            # is moved, not pushed by a torque: a torque that beats the grasp's static
+            # friction turns a light part far faster than asked once it breaks away (the
+            # square peg spun out of the pads at 2 rad/s within 5 ms and the integration
+            # diverged), while a kinematic turn gives every part, light or heavy, the same
+            # requested rotation; the grip, the contacts and the sensors react to it.
+            target = min(p.angle_rad, math.radians(PERTURB_RATE_DEG_S) * (t_stage_s - p.t_s))
+            step = target - self.turned_rad
+            if step > 0.0:
+                T_W_pad = self.backend.true_object_pose(self.obj) @ T_pad_obj.inverse()
+                self.backend.turn_object_in_hand(
+                    self.obj, T_W_pad.rotation[:, 2], T_W_pad.translation, step
+                )
+                self.turned_rad = target
 
     def on_event(self, event: Event) -> None:
         if self.video is not None:

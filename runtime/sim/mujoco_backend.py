@@ -28,9 +28,9 @@ speed limit) moves the servo's reference at most at 0.1 m/s and limits the squee
 goal's force (at most 70 N; <= 0 selects ``default_gripper_force_n``).
 
 Methods whose names start with ``true_`` or that say *object* (``true_object_pose``,
-``true_T_pad_object``, ``object_in_contact_with_fingers``, ``apply_object_wrench``) are
-simulation-only ground truth and perturbations, for the success judge and tests; controllers
-must not use them.
+``true_T_pad_object``, ``object_in_contact_with_fingers``, ``apply_object_wrench``,
+``turn_object_in_hand``) are simulation-only ground truth and perturbations, for the success
+judge and tests; controllers must not use them.
 """
 
 from __future__ import annotations
@@ -365,6 +365,32 @@ class MujocoBackend:
         of mass) for ``duration_s`` from now, via ``xfrc_applied`` (a sim-only perturbation)."""
         w = np.asarray(wrench_W, dtype=float).reshape(6)
         self._wrenches[self._object(object_id)] = (w, float(self.data.time) + float(duration_s))
+
+    def turn_object_in_hand(
+        self, object_id: str, axis_W: np.ndarray, point_W: np.ndarray, angle_rad: float
+    ) -> None:
+        """Turn a free object by ``angle_rad`` about the world line through ``point_W`` along
+        ``axis_W`` (sim only; a perturbation): its pose is moved, its velocity left alone.
+        A turn about a pad's normal through the pad keeps the held faces in their planes, so
+        the squeeze and the penetration stay what the physics made them; only the part's
+        orientation in the grasp changes, as when something knocks it round between the pads."""
+        self._object(object_id)  # an unknown id raises, with the known ones listed
+        a = self.info.object_qposadr.get(object_id)
+        if a is None:
+            raise ValueError(f"object {object_id!r} is fixed to the world; it cannot be turned")
+        u = np.asarray(axis_W, dtype=float).reshape(3)
+        u = u / np.linalg.norm(u)
+        c = np.asarray(point_W, dtype=float).reshape(3)
+        h = 0.5 * float(angle_rad)
+        q_turn = np.array([math.cos(h), *(math.sin(h) * u)])
+        K = np.array([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]])
+        R = np.eye(3) + math.sin(angle_rad) * K + (1.0 - math.cos(angle_rad)) * (K @ K)
+        qpos = self.data.qpos
+        qpos[a : a + 3] = c + R @ (qpos[a : a + 3] - c)
+        q = np.empty(4)
+        mujoco.mju_mulQuat(q, q_turn, qpos[a + 3 : a + 7].copy())
+        qpos[a + 3 : a + 7] = q / np.linalg.norm(q)
+        mujoco.mj_kinematics(self.model, self.data)
 
     def unstable(self) -> bool:
         """MuJoCo found the simulation unstable (NaN / huge accelerations) and reset it, or

@@ -115,6 +115,32 @@ def test_held_object_starts_in_grasp_and_wrench_rotates_it(robot):
     assert not b.data.xfrc_applied.any()
 
 
+def test_turn_in_hand_rotates_the_held_part_about_the_pad_normal_and_it_stays_held(robot):
+    scene, q = grasp_scene(robot, held=True)
+    b = MujocoBackend(scene, torque_noise_std_Nm=0.0)
+    hold(b, robot, q, 300, 0.0, 70.0)
+    T_pad_obj0 = b.true_T_pad_object("drill_bit")
+    T_W_pad = b.true_object_pose("drill_bit") @ T_pad_obj0.inverse()
+    for _ in range(100):  # 10 deg in steps of 0.1 deg, a ramp like the perturbation's
+        b.turn_object_in_hand(
+            "drill_bit", T_W_pad.rotation[:, 2], T_W_pad.translation, np.deg2rad(0.1)
+        )
+        hold(b, robot, q, 1, 0.0, 70.0)
+    T_pad_obj = b.true_T_pad_object("drill_bit")
+    dR = T_pad_obj.rotation @ T_pad_obj0.rotation.T
+    angle = np.arccos(np.clip((np.trace(dR) - 1.0) / 2.0, -1.0, 1.0))
+    assert angle == pytest.approx(np.deg2rad(10.0), abs=np.deg2rad(0.5))
+    axis = np.array([dR[2, 1] - dR[1, 2], dR[0, 2] - dR[2, 0], dR[1, 0] - dR[0, 1]])
+    assert abs(axis[2]) / np.linalg.norm(axis) > 0.99  # about the pad normal
+    hold(b, robot, q, 300, 0.0, 70.0)  # let go of nothing: friction keeps the new angle
+    assert b.object_in_contact_with_fingers("drill_bit")
+    _, dr = T_pad_obj.distance(b.true_T_pad_object("drill_bit"))
+    assert dr < np.deg2rad(1.0)
+    assert not b.unstable()
+    with pytest.raises(KeyError, match="drill_bit"):
+        b.turn_object_in_hand("nothing", [0, 0, 1], [0, 0, 0], 0.1)
+
+
 def press_scene(robot: RobotModel) -> tuple[dict, np.ndarray, SE3]:
     T_W_tcp = SE3.from_translation([0.5, 0.0, 0.1 + 0.009 + 0.003]) @ T_TCP_DOWN
     q = ik(robot, T_W_tcp)

@@ -83,6 +83,9 @@ def apply_physics(backend: Any, model: RobotModel, phys: dict[str, Any]) -> None
         for b in bodies:  # a cloth's mass is its vertices'
             m.body_mass[b] *= f
             m.body_inertia[b] *= f
+        dof = info.object_dofadr.get(oid)
+        if cloth is None and dof is not None:  # the spin-inertia floor scales alike
+            m.dof_armature[dof + 3 : dof + 6] *= f
     dof = np.asarray(info.robot.arm_dofadr, dtype=int)
     m.dof_frictionloss[dof] = phys["joint_friction_nm"]
     s = backend.read()

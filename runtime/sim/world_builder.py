@@ -32,6 +32,11 @@ priority 0 and condim 3: pad contacts take the pads' friction (1.0) and condim 4
 geoms carry :data:`WORLD_CONAFFINITY` (the robot's geoms and the pads' convex meshes touch
 them), a cloth :data:`CLOTH_CONAFFINITY` (the robot's geoms and the pads' boxes touch it).
 
+Free parts: each rotational degree of freedom gets the armature that floors the part's
+inertia about its body axes at a quarter of its largest principal inertia, and the model's
+constants are recomputed (:func:`floor_spin_inertia`; a slender part's tiny spin inertia
+otherwise softens all its contacts).
+
 World options (DESIGN §5): dt = 1 ms, Newton solver, elliptic cone, impratio 10,
 50 iterations, tolerance 1e-8, ``implicitfast``; multi-CCD (multi-contact) stays enabled.
 """
@@ -238,6 +243,11 @@ class WorldInfo:
     buttons: dict[str, ButtonIds] = field(default_factory=dict)
     latches: dict[str, LatchIds] = field(default_factory=dict)
     cloths: dict[str, ClothIds] = field(default_factory=dict)
+
+
+#: a free part's inertia about each of its body axes is floored at this fraction of its largest
+#: principal inertia, with armature (:func:`floor_spin_inertia`)
+MIN_INERTIA_RATIO = 0.25
 
 
 def _look_at_quat(pos: np.ndarray, target: np.ndarray) -> np.ndarray:
@@ -819,4 +829,38 @@ def build_world(
     """
     spec = build_spec(scene, base_dir, include_robot, camera_focus_W)
     model = spec.compile()
-    return model, world_info(model, scene)
+    info = world_info(model, scene)
+    floor_spin_inertia(model, info)
+    return model, info
+
+
+def floor_spin_inertia(model: mujoco.MjModel, info: WorldInfo) -> None:
+    """Give each free part's rotational degrees of freedom the armature that lifts its
+    inertia about every body axis to :data:`MIN_INERTIA_RATIO` of its largest principal
+    inertia (a numerical floor; nothing on its translation), then recompute the model's
+    constants (``mj_setConst``) from the new mass matrix.
+
+    A slender part's spin about its own axis is tiny beside its tumbling inertia (the 10 mm
+    square peg: 8.3e-7 against 2.1e-5 kg m²). MuJoCo scales a contact's regularisation by
+    the body's inverse inertia measured at compile time (``body_invweight0``), so a tiny
+    axis makes every contact of that part soft: the released square peg, dropping 10 mm
+    down its 0.4 mm-clearance hole, sank 1.2 mm into the walls, spun up 0.7 -> 50 -> 6000
+    rad/s in 50 ms and the integration diverged (5 of 20 perturbed trials). Floored at a
+    quarter, those five ran stable; the same armature without the recomputed constants
+    did not help. The floor leaves the axes at or above it untouched (the peg's tilt and
+    the drill bit's turn about the pad normal keep their true inertia); a part whose
+    principal axes are not its body axes gets it on its body axes' diagonal entries.
+    """
+    for oid, dof in info.object_dofadr.items():
+        if dof is None:
+            continue
+        b = info.object_body_id[oid]
+        R = np.empty(9)
+        mujoco.mju_quat2Mat(R, model.body_iquat[b])
+        R = R.reshape(3, 3)
+        I = model.body_inertia[b]
+        diag = np.einsum("ij,j,ij->i", R, I, R)  # the inertia tensor's body-axis diagonal
+        model.dof_armature[dof + 3 : dof + 6] = np.maximum(
+            0.0, MIN_INERTIA_RATIO * float(I.max()) - diag
+        )
+    mujoco.mj_setConst(model, mujoco.MjData(model))

@@ -408,3 +408,30 @@ def test_each_pad_shape_meets_its_counterparts():
     link = model.geom("panda_leftfinger_col").id
     assert touches(link, fc, fa)
     assert all(touches(link, model.geom_contype[w], model.geom_conaffinity[w]) for w in world)
+
+
+def test_a_slender_free_part_gets_a_spin_inertia_floor_and_its_contacts_constants_follow():
+    peg = {
+        "id": "peg",
+        "class": "peg",
+        "pose": {"pos": [0.5, 0.0, 0.1], "quat_wxyz": [1, 0, 0, 0]},
+        "geometry": {"type": "box", "size": [0.01, 0.01, 0.07]},
+        "mass": 0.05,
+    }
+    cube = peg | {"id": "cube", "pose": {"pos": [0.3, 0.0, 0.1], "quat_wxyz": [1, 0, 0, 0]},
+                  "geometry": {"type": "box", "size": [0.03, 0.03, 0.03]}}  # fmt: skip
+    model, info = build_world({"objects": [peg, fixture(None), cube]}, include_robot=False)
+    I = model.body_inertia[info.object_body_id["peg"]]
+    tilt, spin = 0.05 * (0.01**2 + 0.07**2) / 12, 0.05 * 2 * 0.01**2 / 12
+    assert I == pytest.approx([tilt, tilt, spin], rel=1e-6)  # true inertia, unchanged
+    d = info.object_dofadr["peg"]
+    arm = model.dof_armature[d : d + 6]
+    assert arm[:5] == pytest.approx(0.0)  # nothing on the translation or the tilt
+    assert arm[5] == pytest.approx(0.25 * tilt - spin, rel=1e-6)
+    assert info.object_dofadr["fixture"] is None
+    d = info.object_dofadr["cube"]
+    assert not model.dof_armature[d : d + 6].any()  # a compact part keeps its inertia
+    # the contacts' weights are recomputed from the floored mass matrix (mj_setConst): the
+    # peg's rotational inverse weight is bounded by the floor, not set by 1 / spin (1.2e6)
+    rot_weight = model.body_invweight0[info.object_body_id["peg"], 1]
+    assert rot_weight < 1.0 / (0.25 * tilt) + 1.0 / tilt

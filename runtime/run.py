@@ -31,21 +31,30 @@ PERTURB_RATE_DEG_S = 20.0
 PERTURB_TOLERANCE_DEG = 1.0
 
 
+def turnable_stages(plan: Plan) -> list[str]:
+    """The stages a ``--perturb`` may name: those that hold a rigid part (a cloth has no
+    rigid pose to turn in the grasp)."""
+    cloths = {o.id for o in plan.scene.objects if (o.geometry or {}).get("type") == "cloth"}
+    return [st.name for st in plan.stages if st.held_object and st.held_object.id not in cloths]
+
+
 def check_perturbation(plan: Plan, opts: RunOptions) -> None:
     """Refuse a ``--perturb`` whose stage the plan does not have, or holds nothing in."""
     p = opts.perturbation
     if p is None:
         return
-    holding = [st.name for st in plan.stages if st.held_object]
+    held = {st.name: st.held_object.id for st in plan.stages if st.held_object}
+    holding = turnable_stages(plan)
     if p.stage not in holding:
-        what = (
-            "has no stage"
-            if p.stage not in [st.name for st in plan.stages]
-            else ("holds nothing in stage")
-        )
+        if p.stage not in [st.name for st in plan.stages]:
+            what = f"the plan has no stage {p.stage!r}"
+        elif p.stage in held:  # a cloth has no rigid pose to turn in the grasp
+            what = f"stage {p.stage!r} holds the cloth {held[p.stage]!r}, which cannot be turned"
+        else:
+            what = f"the plan holds nothing in stage {p.stage!r}"
         raise ValueError(
-            f"--perturb: the plan {what} {p.stage!r}; valid choices (stages that hold a "
-            f"part): {', '.join(holding) or 'none'}"
+            f"--perturb: {what}; valid choices (stages that hold a rigid part): "
+            f"{', '.join(holding) or 'none'}"
         )
 
 

@@ -48,7 +48,7 @@ def prepare_eval(
     """Validate everything a sweep needs; raises ValueError (exit 2) before any trial runs."""
     from costream_compiler.errors import CostreamError, InputError
     from costream_compiler.evaluation.trial import _nominal
-    from costream_runtime.run import Perturbation
+    from costream_runtime.run import Perturbation, turnable_stages
 
     if trials < 1:
         raise ValueError(f"--trials must be at least 1, got {trials}")
@@ -67,14 +67,14 @@ def prepare_eval(
         spec.profiles[t] = load_task_profile(Path(t), plan.platform.id)
     if perturb:
         p = Perturbation.parse(perturb)
-        # the stage must exist and hold a part (what `costream run` also refuses)
-        holding = {t: [st.name for st in _nominal(t).stages if st.held_object] for t in tasks}
+        # the stage must exist and hold a rigid part (what `costream run` also refuses)
+        holding = {t: turnable_stages(_nominal(t)) for t in tasks}
         having = [t for t in tasks if p.stage in holding[t]]
         if not having:
             names = sorted({n for ns in holding.values() for n in ns})
             raise ValueError(
-                f"--perturb: no task has a stage {p.stage!r} that holds a part; valid choices: "
-                f"{', '.join(names)}"
+                f"--perturb: no task has a stage {p.stage!r} that holds a rigid part; valid "
+                f"choices: {', '.join(names) or 'none'}"
             )
         spec.perturb = {t: perturb for t in having}
     return spec

@@ -229,7 +229,23 @@ def test_run_refuses_a_perturbation_of_an_unknown_or_empty_handed_stage(tmp_path
     )
     assert res.exit_code == 2 and not out.exists()
     assert says in res.output
-    assert "valid choices (stages that hold a part): grasp, lift, approach, insert" in res.output
+    assert "valid choices (stages that hold a rigid part): grasp, lift, approach, insert" in (
+        res.output
+    )
+
+
+def test_run_refuses_to_turn_a_held_cloth_naming_it(tmp_path):
+    plan = tmp_path / "plan.json"
+    task = str(EXAMPLES / "clothes_to_box" / "task.yaml")
+    assert runner.invoke(app, ["compile", task, "-o", str(plan)]).exit_code == 0
+    out = tmp_path / "run"
+    res = runner.invoke(
+        app,
+        ["run", str(plan), "--sim", "--perturb", "rotate:10deg@transfer+0.5s", "--out", str(out)],
+    )
+    assert res.exit_code == 2 and not out.exists()
+    assert "stage 'transfer' holds the cloth 'towel', which cannot be turned" in res.output
+    assert "valid choices (stages that hold a rigid part): none" in res.output
 
 
 # --- the progress display (stderr; no simulation: trials are faked) ------------------------

@@ -209,6 +209,17 @@ class _SimHooks(Hooks):
             # requested rotation; the grip, the contacts and the sensors react to it.
             target = min(p.angle_rad, math.radians(PERTURB_RATE_DEG_S) * (t_stage_s - p.t_s))
             step = target - self.turned_rad
+            if not self.backend.object_in_contact_with_fingers(self.obj):
+                # a part not between both pads (never grasped, or already lost) is not
+                # turned: about the pad's axis it would jump through the world instead
+                self.active, self.done = False, True
+                if self.opts.verbose:
+                    self.echo(
+                        f"  [{now_s:7.3f} s]   perturbation stopped at "
+                        f"{math.degrees(self.turned_rad):.1f} deg: {self.obj!r} is not "
+                        "between both pads"
+                    )
+                return
             if step > 0.0:
                 T_W_pad = self.backend.true_object_pose(self.obj) @ T_pad_obj.inverse()
                 self.backend.turn_object_in_hand(

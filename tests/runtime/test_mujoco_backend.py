@@ -141,6 +141,30 @@ def test_turn_in_hand_rotates_the_held_part_about_the_pad_normal_and_it_stays_he
         b.turn_object_in_hand("nothing", [0, 0, 1], [0, 0, 0], 0.1)
 
 
+def test_the_perturbation_turns_only_a_part_between_both_pads(robot):
+    from types import SimpleNamespace
+
+    from costream_runtime.run import RunOptions, _SimHooks
+
+    opts = RunOptions(perturb="rotate:10deg@insert+0.0s", verbose=False)
+    stage = SimpleNamespace(name="insert", index=0, held_object=SimpleNamespace(id="drill_bit"))
+    for held in (True, False):  # in the grasp / lying on the table under the open hand
+        scene, q = grasp_scene(robot, held=held)
+        b = MujocoBackend(scene, torque_noise_std_Nm=0.0)
+        hold(b, robot, q, 300, 0.0 if held else 0.08, 70.0)
+        hooks = _SimHooks(b, None, opts, echo=lambda _m: None)
+        T0 = b.true_object_pose("drill_bit")
+        for i in range(200):  # 0.2 s of the 20 deg/s ramp: 4 deg
+            hooks.on_tick(stage, i * 0.001, i * 0.001)
+            hold(b, robot, q, 1, 0.0 if held else 0.08, 70.0)
+        _, dr = T0.distance(b.true_object_pose("drill_bit"))
+        if held:
+            assert hooks.turned_rad == pytest.approx(np.deg2rad(3.98), abs=np.deg2rad(0.05))
+            assert dr > np.deg2rad(3.0)
+        else:
+            assert hooks.done and hooks.turned_rad == 0.0 and dr < np.deg2rad(0.1)
+
+
 def press_scene(robot: RobotModel) -> tuple[dict, np.ndarray, SE3]:
     T_W_tcp = SE3.from_translation([0.5, 0.0, 0.1 + 0.009 + 0.003]) @ T_TCP_DOWN
     q = ik(robot, T_W_tcp)

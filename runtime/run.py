@@ -27,6 +27,8 @@ def _scene_dict(plan: Plan) -> dict[str, Any]:
 
 #: the in-hand turn's rate: the requested angle is reached along a ramp (10 deg in 0.5 s)
 PERTURB_RATE_DEG_S = 20.0
+#: the turn waits while the part touches anything but the fingers, at most this long
+PERTURB_MAX_PAUSE_S = 2.0
 #: a perturbation counts as reached within this of the requested in-hand angle (either way)
 PERTURB_TOLERANCE_DEG = 1.0
 
@@ -171,6 +173,7 @@ class _SimHooks(Hooks):
         self.obj: str | None = None
         self.applied_rad = 0.0  # the in-hand angle measured from the physics
         self.turned_rad = 0.0  # the turn imposed so far
+        self.paused_s = 0.0  # time the turn waited while the part touched something else
         self.viewer: Any | None = None
         self._next_sync_s = 0.0
         #: the run's video (runtime/video.py): frames at its frame times only
@@ -207,25 +210,43 @@ class _SimHooks(Hooks):
             # square peg spun out of the pads at 2 rad/s within 5 ms and the integration
             # diverged), while a kinematic turn gives every part, light or heavy, the same
             # requested rotation; the grip, the contacts and the sensors react to it.
-            target = min(p.angle_rad, math.radians(PERTURB_RATE_DEG_S) * (t_stage_s - p.t_s))
-            step = target - self.turned_rad
             if not self.backend.object_in_contact_with_fingers(self.obj):
                 # a part not between both pads (never grasped, or already lost) is not
                 # turned: about the pad's axis it would jump through the world instead
                 self.active, self.done = False, True
-                if self.opts.verbose:
-                    self.echo(
-                        f"  [{now_s:7.3f} s]   perturbation stopped at "
-                        f"{math.degrees(self.turned_rad):.1f} deg: {self.obj!r} is not "
-                        "between both pads"
-                    )
+                self._note(
+                    now_s,
+                    f"perturbation stopped at {self._deg()} deg: {self.obj!r} is not "
+                    "between both pads",
+                )
                 return
+            touching = self.backend.object_touches_besides_fingers(self.obj)
+            if touching:
+                # nor is one that touches anything else: turning it would drive it into
+                # what it touches with no force limit; the ramp waits (at most 2 s)
+                if not self.paused_s:
+                    self._note(now_s, f"perturbation paused: {self.obj!r} touches {touching}")
+                self.paused_s += 0.001
+                if self.paused_s > PERTURB_MAX_PAUSE_S:
+                    self.active, self.done = False, True
+                    self._note(now_s, f"perturbation stopped at {self._deg()} deg: still touching")
+                return
+            ramp_s = t_stage_s - p.t_s - self.paused_s
+            target = min(p.angle_rad, math.radians(PERTURB_RATE_DEG_S) * ramp_s)
+            step = target - self.turned_rad
             if step > 0.0:
                 T_W_pad = self.backend.true_object_pose(self.obj) @ T_pad_obj.inverse()
                 self.backend.turn_object_in_hand(
                     self.obj, T_W_pad.rotation[:, 2], T_W_pad.translation, step
                 )
                 self.turned_rad = target
+
+    def _deg(self) -> str:
+        return f"{math.degrees(self.turned_rad):.1f}"
+
+    def _note(self, now_s: float, text: str) -> None:
+        if self.opts.verbose:
+            self.echo(f"  [{now_s:7.3f} s]   {text}")
 
     def on_event(self, event: Event) -> None:
         if self.video is not None:

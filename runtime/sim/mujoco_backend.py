@@ -352,6 +352,20 @@ class MujocoBackend:
                     touch[1] |= body == right
         return bool(touch[0]), bool(touch[1])
 
+    def object_touches_besides_fingers(self, object_id: str) -> list[str]:
+        """Names of the bodies a rigid object touches other than the two fingers (sim only)."""
+        m, d = self.model, self.data
+        fingers = set(self.info.robot.finger_body_ids)
+        obj_geoms = set(self.info.object_geom_ids[self._object_name(object_id)])
+        out: set[str] = set()
+        for c in d.contact[: d.ncon]:
+            for i in (0, 1):
+                if c.geom[i] in obj_geoms and c.geom[1 - i] >= 0:
+                    body = int(m.geom_bodyid[c.geom[1 - i]])
+                    if body not in fingers:
+                        out.add(mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, body) or str(body))
+        return sorted(out)
+
     def _object_name(self, object_id: str) -> str:
         self._object(object_id)
         return object_id

@@ -42,11 +42,13 @@ def bit(pose: SE3) -> dict:
     }
 
 
-def grasp_scene(robot: RobotModel, held: bool = False) -> tuple[dict, np.ndarray]:
-    T_W_tcp = SE3.from_translation(BIT_POS) @ T_BIT_TCP
+def grasp_scene(
+    robot: RobotModel, held: bool = False, pos: np.ndarray = BIT_POS
+) -> tuple[dict, np.ndarray]:
+    T_W_tcp = SE3.from_translation(pos) @ T_BIT_TCP
     q = ik(robot, T_W_tcp)
     scene = {
-        "objects": [bit(SE3.from_translation(BIT_POS))],
+        "objects": [bit(SE3.from_translation(pos))],
         "robot": {
             "q": q.tolist(),
             "gripper_width": 0.008 if held else 0.08,
@@ -116,7 +118,7 @@ def test_held_object_starts_in_grasp_and_wrench_rotates_it(robot):
 
 
 def test_turn_in_hand_rotates_the_held_part_about_the_pad_normal_and_it_stays_held(robot):
-    scene, q = grasp_scene(robot, held=True)
+    scene, q = grasp_scene(robot, held=True, pos=BIT_POS + np.array([0.0, 0.0, 0.05]))
     b = MujocoBackend(scene, torque_noise_std_Nm=0.0)
     hold(b, robot, q, 300, 0.0, 70.0)
     T_pad_obj0 = b.true_T_pad_object("drill_bit")
@@ -141,28 +143,33 @@ def test_turn_in_hand_rotates_the_held_part_about_the_pad_normal_and_it_stays_he
         b.turn_object_in_hand("nothing", [0, 0, 1], [0, 0, 0], 0.1)
 
 
-def test_the_perturbation_turns_only_a_part_between_both_pads(robot):
+def test_the_perturbation_turns_only_a_held_part_touching_nothing_else(robot):
     from types import SimpleNamespace
 
     from costream_runtime.run import RunOptions, _SimHooks
 
     opts = RunOptions(perturb="rotate:10deg@insert+0.0s", verbose=False)
     stage = SimpleNamespace(name="insert", index=0, held_object=SimpleNamespace(id="drill_bit"))
-    for held in (True, False):  # in the grasp / lying on the table under the open hand
-        scene, q = grasp_scene(robot, held=held)
+    in_air = BIT_POS + np.array([0.0, 0.0, 0.05])
+    # held in the air / held standing on the table / lying on the table under the open hand
+    for held, pos, turns in ((True, in_air, True), (True, BIT_POS, False), (False, BIT_POS, False)):
+        scene, q = grasp_scene(robot, held=held, pos=pos)
         b = MujocoBackend(scene, torque_noise_std_Nm=0.0)
-        hold(b, robot, q, 300, 0.0 if held else 0.08, 70.0)
+        width = 0.0 if held else 0.08
+        hold(b, robot, q, 300, width, 70.0)
         hooks = _SimHooks(b, None, opts, echo=lambda _m: None)
         T0 = b.true_object_pose("drill_bit")
         for i in range(200):  # 0.2 s of the 20 deg/s ramp: 4 deg
             hooks.on_tick(stage, i * 0.001, i * 0.001)
-            hold(b, robot, q, 1, 0.0 if held else 0.08, 70.0)
+            hold(b, robot, q, 1, width, 70.0)
         _, dr = T0.distance(b.true_object_pose("drill_bit"))
-        if held:
+        if turns:
             assert hooks.turned_rad == pytest.approx(np.deg2rad(3.98), abs=np.deg2rad(0.05))
-            assert dr > np.deg2rad(3.0)
+            assert dr > np.deg2rad(3.0) and not hooks.paused_s
         else:
-            assert hooks.done and hooks.turned_rad == 0.0 and dr < np.deg2rad(0.1)
+            assert hooks.turned_rad == 0.0 and dr < np.deg2rad(0.1)
+            assert hooks.done if not held else hooks.paused_s == pytest.approx(0.2)
+    assert b.object_touches_besides_fingers("drill_bit") == ["world"]
 
 
 def press_scene(robot: RobotModel) -> tuple[dict, np.ndarray, SE3]:

@@ -14,6 +14,10 @@ is printed beside the inline one. Targets: median <= 50 us, p99.9 <= 300 us; rea
 factor >= 10x (inline), >= 15x (asynchronous).
 
     python benchmarks/bench_control_tick.py [--runs 6] [--baseline-runs 2] [--async-runs 2]
+        [--ceiling-runs 2]
+
+``--ceiling-runs`` adds runs with no tactile estimator: the loop alone, the most any
+asynchronous estimator could reach on this machine.
 """
 
 from __future__ import annotations
@@ -50,7 +54,9 @@ def _runs(plan, kind: str, runs: int, first_seed: int, estimator: str = "inline"
         bit = next(o for o in scene["objects"] if o["id"] == "drill_bit")
         shape = tactile_shape(backend, bit)
         reactive = TactileResidual(SimTactileSource(backend, "drill_bit", shape, seed))
-        if estimator == "async":  # as `costream run` does: its own thread, 60 ms latency
+        if estimator == "none":  # the loop's ceiling: no tactile frames at all
+            reactive = None
+        elif estimator == "async":  # as `costream run` does: its own thread, 60 ms latency
             from costream_runtime.async_estimator import AsyncTactileResidual
 
             reactive = AsyncTactileResidual(reactive)
@@ -92,6 +98,11 @@ def main() -> None:
         "--async-runs", type=int, default=2,
         help="compiled-tick runs with the asynchronous tactile estimator (the others: inline)",
     )  # fmt: skip
+    ap.add_argument(
+        "--ceiling-runs", type=int, default=0,
+        help="compiled-tick runs with no tactile estimator at all: the real-time factor the "
+        "loop alone reaches, the most an asynchronous estimator could give",
+    )  # fmt: skip
     args = ap.parse_args()
     from costream_compiler.compiler import compile_task
     from costream_runtime.tick import compiled_available
@@ -102,6 +113,7 @@ def main() -> None:
     fast = _runs(plan, "compiled", args.runs, 0)
     base = _runs(plan, "python", args.baseline_runs, 0) if args.baseline_runs else None
     asyn = _runs(plan, "compiled", args.async_runs, 0, "async") if args.async_runs else None
+    ceil = _runs(plan, "compiled", args.ceiling_runs, 0, "none") if args.ceiling_runs else None
     for name, r in (("compiled", fast), ("python", base)):
         if r is None:
             continue
@@ -127,6 +139,13 @@ def main() -> None:
             f"median {asyn['rtf']:.2f}x vs {fast['rtf']:.2f}x inline (target >= 15x)"
         )
         extra += f" async_realtime_factor={asyn['rtf']:.2f}"
+    if ceil is not None:
+        print(
+            f"no tactile estimator (the loop alone, same seeds): real-time factor median "
+            f"{ceil['rtf']:.2f}x; the tactile frames cost the inline run "
+            f"{1.0 - fast['rtf'] / ceil['rtf']:.0%} of its speed"
+        )
+        extra += f" no_tactile_realtime_factor={ceil['rtf']:.2f}"
     print(
         f"RESULT tick_us_median={fast['median']:.1f} tick_us_p999={fast['p999']:.1f} "
         f"ticks={fast['n']} tactile_tick_ms_median={fast['tactile_ms']:.2f} "

@@ -226,7 +226,7 @@ class _SimHooks(Hooks):
                 # what it touches with no force limit; the ramp waits (at most 2 s)
                 if not self.paused_s:
                     self._note(now_s, f"perturbation paused: {self.obj!r} touches {touching}")
-                self.paused_s += 0.001
+                self.paused_s += self.backend.dt_s
                 if self.paused_s > PERTURB_MAX_PAUSE_S:
                     self.active, self.done = False, True
                     self._note(now_s, f"perturbation stopped at {self._deg()} deg: still touching")

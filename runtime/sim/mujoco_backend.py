@@ -397,8 +397,9 @@ class MujocoBackend:
         c = np.asarray(point_W, dtype=float).reshape(3)
         h = 0.5 * float(angle_rad)
         q_turn = np.array([math.cos(h), *(math.sin(h) * u)])
-        K = np.array([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]])
-        R = np.eye(3) + math.sin(angle_rad) * K + (1.0 - math.cos(angle_rad)) * (K @ K)
+        R = np.empty(9)
+        mujoco.mju_quat2Mat(R, q_turn)
+        R = R.reshape(3, 3)
         qpos = self.data.qpos
         qpos[a : a + 3] = c + R @ (qpos[a : a + 3] - c)
         q = np.empty(4)

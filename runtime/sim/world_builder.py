@@ -851,6 +851,7 @@ def floor_spin_inertia(model: mujoco.MjModel, info: WorldInfo) -> None:
     the drill bit's turn about the pad normal keep their true inertia); a part whose
     principal axes are not its body axes gets it on its body axes' diagonal entries.
     """
+    floored = False
     for oid, dof in info.object_dofadr.items():
         if dof is None:
             continue
@@ -860,7 +861,8 @@ def floor_spin_inertia(model: mujoco.MjModel, info: WorldInfo) -> None:
         R = R.reshape(3, 3)
         I = model.body_inertia[b]
         diag = np.einsum("ij,j,ij->i", R, I, R)  # the inertia tensor's body-axis diagonal
-        model.dof_armature[dof + 3 : dof + 6] = np.maximum(
-            0.0, MIN_INERTIA_RATIO * float(I.max()) - diag
-        )
-    mujoco.mj_setConst(model, mujoco.MjData(model))
+        arm = np.maximum(0.0, MIN_INERTIA_RATIO * float(I.max()) - diag)
+        model.dof_armature[dof + 3 : dof + 6] = arm
+        floored |= bool(arm.any())
+    if floored:  # (no compact part changes the constants)
+        mujoco.mj_setConst(model, mujoco.MjData(model))

@@ -423,7 +423,7 @@ def test_a_slender_free_part_gets_a_spin_inertia_floor_and_its_contacts_constant
     model, info = build_world({"objects": [peg, fixture(None), cube]}, include_robot=False)
     I = model.body_inertia[info.object_body_id["peg"]]
     tilt, spin = 0.05 * (0.01**2 + 0.07**2) / 12, 0.05 * 2 * 0.01**2 / 12
-    assert I == pytest.approx([tilt, tilt, spin], rel=1e-6)  # true inertia, unchanged
+    assert pytest.approx([tilt, tilt, spin], rel=1e-6) == I  # true inertia, unchanged
     d = info.object_dofadr["peg"]
     arm = model.dof_armature[d : d + 6]
     assert arm[:5] == pytest.approx(0.0)  # nothing on the translation or the tilt

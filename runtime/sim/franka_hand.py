@@ -95,15 +95,16 @@ class SimFrankaHand:
     def step(self, width_m: float, dt_s: float) -> float:
         """Advance the reference one tick for fingers at ``width_m``; returns the servo input."""
         g = self.goal
-        if g.action == "grasp" and self.force_n < self.goal_force_n:
-            # blocked: the reference has run ahead of the fingers by what saturates the
-            # force limit (closing freely it leads them by a fraction of that)
-            if width_m - self.ref_m >= _BLOCKED_LEAD * _LEAD_FACTOR * self.force_n / self.kp:
-                self.force_n = min(
-                    self.goal_force_n, self.force_n + GRASP_FORCE_RATE_N_PER_S * dt_s
-                )
-                # and keeps it saturated at the new limit (not waiting on the goal speed)
-                self.ref_m = max(0.0, width_m - _LEAD_FACTOR * self.force_n / self.kp)
+        # blocked: the reference has run ahead of the fingers by what saturates the force
+        # limit (closing freely it leads them by a fraction of that)
+        if (
+            g.action == "grasp"
+            and self.force_n < self.goal_force_n
+            and width_m - self.ref_m >= _BLOCKED_LEAD * _LEAD_FACTOR * self.force_n / self.kp
+        ):
+            self.force_n = min(self.goal_force_n, self.force_n + GRASP_FORCE_RATE_N_PER_S * dt_s)
+            # and keeps it saturated at the new limit (not waiting on the goal speed)
+            self.ref_m = max(0.0, width_m - _LEAD_FACTOR * self.force_n / self.kp)
         target = g.width_m if g.action == "move" else 0.0  # a grasp closes until blocked
         # reversing (e.g. a release after a squeeze) starts from where the fingers are
         ref = self.ref_m

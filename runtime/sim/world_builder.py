@@ -578,8 +578,8 @@ def _add_cloth(
       spacing="{lx / (nx - 1):.9g} {ly / (ny - 1):.9g} {pitch:.9g}" radius="{t / 2:.9g}"
       pos="{p[0]:.9g} {p[1]:.9g} {p[2]:.9g}" quat="{q[0]:.9g} {q[1]:.9g} {q[2]:.9g} {q[3]:.9g}"
       mass="{mass:.9g}" rgba="0.25 0.45 0.75 1">
-    <contact condim="3" selfcollide="none" friction="{fr}" contype="1" conaffinity="{CLOTH_CONAFFINITY}"
-        solref="{CLOTH_SOLREF[0]:g} {CLOTH_SOLREF[1]:g}"/>
+    <contact condim="3" selfcollide="none" friction="{fr}" contype="1"
+        conaffinity="{CLOTH_CONAFFINITY}" solref="{CLOTH_SOLREF[0]:g} {CLOTH_SOLREF[1]:g}"/>
     <edge equality="true" damping="{CLOTH_EDGE_DAMPING:g}"/>
   </flexcomp>
 </worldbody></mujoco>"""

@@ -38,7 +38,6 @@ geometry between two object poses (the ground truth of
 from __future__ import annotations
 
 import math
-
 from dataclasses import dataclass, field
 from functools import cache
 from typing import Protocol

@@ -9,12 +9,14 @@ step. Ticks on which a 25 Hz tactile frame arrives also render the simulated Gel
 The compiled tick (``runtime/_tick.c``) runs ``--runs`` times (>= 10^5 ticks by default);
 the Python reference tick runs ``--baseline-runs`` times in the same process, as the
 baseline. ``--async-runs`` more compiled runs use the asynchronous tactile estimator
-(render + NormalFlow on a worker thread, as ``costream run`` does); its real-time factor
-is printed beside the inline one. Targets: median <= 50 us, p99.9 <= 300 us; real-time
-factor >= 10x (inline), >= 15x (asynchronous).
+(render + NormalFlow in a worker process, as ``costream run`` does), ``--thread-runs`` the
+same on a worker thread; their real-time factors are printed beside the inline one. The
+variants run interleaved, seed by seed (a shared machine's load falls on all of them).
+Targets: median <= 50 us, p99.9 <= 300 us; real-time factor >= 10x (inline), >= 15x
+(asynchronous).
 
     python benchmarks/bench_control_tick.py [--runs 6] [--baseline-runs 2] [--async-runs 2]
-        [--ceiling-runs 2]
+        [--thread-runs 0] [--ceiling-runs 0]
 
 ``--ceiling-runs`` adds runs with no tactile estimator: the loop alone, the most any
 asynchronous estimator could reach on this machine.
@@ -40,44 +42,52 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 
-def _runs(plan, kind: str, runs: int, first_seed: int, estimator: str = "inline"):
+def _one_run(plan, kind: str, seed: int, estimator: str = "inline") -> dict:
+    """One drill run: its control-tick times (ns), tactile-tick flags, real-time factor."""
+    from costream_runtime.async_estimator import AsyncTactileResidual
     from costream_runtime.executor import Executor
     from costream_runtime.reactive import SimTactileSource, TactileResidual, tactile_shape
     from costream_runtime.recorder import Recorder
     from costream_runtime.robot_model import RobotModel
     from costream_runtime.sim.mujoco_backend import MujocoBackend
 
-    ticks, tactile, rtfs = [], [], []
-    for seed in range(first_seed, first_seed + runs):
-        scene = plan.scene.model_dump(mode="json")
-        backend = MujocoBackend(scene, seed=seed)
-        bit = next(o for o in scene["objects"] if o["id"] == "drill_bit")
-        shape = tactile_shape(backend, bit)
-        reactive = TactileResidual(SimTactileSource(backend, "drill_bit", shape, seed))
-        if estimator == "none":  # the loop's ceiling: no tactile frames at all
-            reactive = None
-        elif estimator == "async":  # as `costream run` does: its own thread, 60 ms latency
-            from costream_runtime.async_estimator import AsyncTactileResidual
-
-            reactive = AsyncTactileResidual(reactive)
-        ex = Executor(plan, backend, RobotModel.load(), Recorder(), reactive=reactive, tick=kind)
-        ex.tick_ns = []
-        t0 = time.perf_counter()
-        res = ex.run()
-        wall = time.perf_counter() - t0
-        if estimator == "async":
-            reactive.close()
-        sim_s = backend.read().t_s
-        rtfs.append(sim_s / wall)
-        ticks.extend(ex.tick_ns)
-        tactile.extend(ex.tick_tactile)
-        print(
-            f"{kind} run {seed}: completed={res.completed} {len(ex.tick_ns)} ticks, {sim_s:.2f} s "
-            f"simulated in {wall:.2f} s (real-time factor {sim_s / wall:.2f}x)",
-            flush=True,
+    scene = plan.scene.model_dump(mode="json")
+    backend = MujocoBackend(scene, seed=seed)
+    bit = next(o for o in scene["objects"] if o["id"] == "drill_bit")
+    shape = tactile_shape(backend, bit)
+    reactive = TactileResidual(SimTactileSource(backend, "drill_bit", shape, seed))
+    if estimator == "none":  # the loop's ceiling: no tactile frames at all
+        reactive = None
+    elif estimator in ("process", "thread"):  # `costream run` uses the process, 60 ms latency
+        reactive = AsyncTactileResidual(reactive, worker=estimator)
+    ex = Executor(plan, backend, RobotModel.load(), Recorder(), reactive=reactive, tick=kind)
+    ex.tick_ns = []
+    t0 = time.perf_counter()
+    res = ex.run()
+    wall = time.perf_counter() - t0
+    frames = ""
+    if isinstance(reactive, AsyncTactileResidual):
+        reactive.close()
+        c = np.asarray(reactive.compute_s) * 1e3
+        frames = (
+            f"; worker frames median {np.median(c):.2f} ms, {reactive.late} of {c.size} "
+            f"waited for ({reactive.wait_s * 1e3:.0f} ms)"
         )
-    us = np.asarray(ticks) / 1000.0
-    tac = np.asarray(tactile, dtype=bool)
+    sim_s = backend.read().t_s
+    print(
+        f"{kind} tick, {estimator} estimator, seed {seed}: completed={res.completed} "
+        f"{len(ex.tick_ns)} ticks, {sim_s:.2f} s simulated in {wall:.2f} s "
+        f"(real-time factor {sim_s / wall:.2f}x){frames}",
+        flush=True,
+    )
+    return {"ticks": ex.tick_ns, "tactile": ex.tick_tactile, "rtf": sim_s / wall}
+
+
+def _summary(runs: list[dict]) -> dict | None:
+    if not runs:
+        return None
+    us = np.concatenate([np.asarray(r["ticks"], dtype=float) for r in runs]) / 1000.0
+    tac = np.concatenate([np.asarray(r["tactile"], dtype=bool) for r in runs])
     ctl = us[~tac]
     return {
         "n": len(ctl),
@@ -86,7 +96,7 @@ def _runs(plan, kind: str, runs: int, first_seed: int, estimator: str = "inline"
         "p999": float(np.percentile(ctl, 99.9)),
         "tactile_ms": float(np.median(us[tac])) / 1000 if tac.any() else float("nan"),
         "n_tactile": int(tac.sum()),
-        "rtf": statistics.median(rtfs),
+        "rtf": statistics.median(r["rtf"] for r in runs),
     }
 
 
@@ -97,6 +107,10 @@ def main() -> None:
     ap.add_argument(
         "--async-runs", type=int, default=2,
         help="compiled-tick runs with the asynchronous tactile estimator (the others: inline)",
+    )  # fmt: skip
+    ap.add_argument(
+        "--thread-runs", type=int, default=0,
+        help="compiled-tick runs with the asynchronous estimator on a thread, not a process",
     )  # fmt: skip
     ap.add_argument(
         "--ceiling-runs", type=int, default=0,
@@ -110,10 +124,24 @@ def main() -> None:
     if not compiled_available():
         sys.exit("the compiled tick is not built: reinstall (pip install -e .) with a C compiler")
     plan = compile_task(REPO / "examples" / "drill_insertion" / "task.yaml")
-    fast = _runs(plan, "compiled", args.runs, 0)
-    base = _runs(plan, "python", args.baseline_runs, 0) if args.baseline_runs else None
-    asyn = _runs(plan, "compiled", args.async_runs, 0, "async") if args.async_runs else None
-    ceil = _runs(plan, "compiled", args.ceiling_runs, 0, "none") if args.ceiling_runs else None
+    # Interleaved seed by seed, so that a shared machine's load falls on every variant.
+    counts = {
+        ("compiled", "inline"): args.runs,
+        ("compiled", "process"): args.async_runs,
+        ("compiled", "thread"): args.thread_runs,
+        ("compiled", "none"): args.ceiling_runs,
+        ("python", "inline"): args.baseline_runs,
+    }
+    runs: dict[tuple[str, str], list[dict]] = {k: [] for k in counts}
+    for seed in range(max(counts.values())):
+        for (kind, estimator), n in counts.items():
+            if seed < n:
+                runs[kind, estimator].append(_one_run(plan, kind, seed, estimator))
+    fast = _summary(runs["compiled", "inline"])
+    base = _summary(runs["python", "inline"])
+    asyn = _summary(runs["compiled", "process"])
+    thrd = _summary(runs["compiled", "thread"])
+    ceil = _summary(runs["compiled", "none"])
     for name, r in (("compiled", fast), ("python", base)):
         if r is None:
             continue
@@ -139,6 +167,12 @@ def main() -> None:
             f"median {asyn['rtf']:.2f}x vs {fast['rtf']:.2f}x inline (target >= 15x)"
         )
         extra += f" async_realtime_factor={asyn['rtf']:.2f}"
+    if thrd is not None:
+        print(
+            f"the same estimator on a worker thread instead of a process: real-time factor "
+            f"median {thrd['rtf']:.2f}x"
+        )
+        extra += f" thread_realtime_factor={thrd['rtf']:.2f}"
     if ceil is not None:
         print(
             f"no tactile estimator (the loop alone, same seeds): real-time factor median "

@@ -10,7 +10,8 @@ solved from the gel model). Over the sequence the bit turns 12 deg about the pad
 sideways, and rocks 10 um on the pad. Each frame is rendered as
 :class:`costream_runtime.reactive.SimTactileSource` renders it (normal noise 0.01, seeded
 generator): that is the RESULT line. Also printed: the same frames without noise, and the
-noise draws alone (numpy's Gaussian sampler, the same stream whatever the renderer does).
+noise draws alone: the renderer's table sampler and, side by side, numpy's
+``standard_normal`` (the sampler it replaced).
 One warm-up pass, then every frame of ``--passes`` passes is timed.
 
 Run: ``.venv/bin/python benchmarks/bench_tactile_render.py [--frames 250] [--passes 2]``
@@ -30,7 +31,12 @@ import time
 import numpy as np
 
 from costream_plan.se3 import SE3
-from costream_runtime.tactile.gelsight_sim import GELSIGHT_MINI, CylinderShape, render
+from costream_runtime.tactile.gelsight_sim import (
+    GELSIGHT_MINI,
+    CylinderShape,
+    render,
+    standard_normal_f32,
+)
 from costream_runtime.tactile.surface import texture_from_surface
 
 BIT = {  # examples/drill_insertion/scene.yaml
@@ -71,14 +77,19 @@ def time_renders(shape, poses, passes: int, noise_std: float) -> np.ndarray:
     return np.array(times) * 1e3
 
 
-def time_noise_draws(n_frames: int) -> np.ndarray:
-    """Per-frame time (ms) of the frame's noise draws alone (normals, then depth)."""
+def time_noise_draws(n_frames: int, sampler: str) -> np.ndarray:
+    """Per-frame time (ms) of a frame's 307 200 Gaussian draws alone (normals and depth):
+    ``"table"`` is the renderer's sampler (:func:`standard_normal_f32`), ``"numpy"`` numpy's
+    ``standard_normal`` (float32, ziggurat), side by side."""
     rng = np.random.default_rng(7919)
+    n = GELSIGHT_MINI.height_px * GELSIGHT_MINI.width_px * 4
     times = []
     for _ in range(n_frames):
         t0 = time.perf_counter()
-        rng.standard_normal((*GELSIGHT_MINI.shape, 3), dtype=np.float32)
-        rng.standard_normal(GELSIGHT_MINI.shape, dtype=np.float32)
+        if sampler == "table":
+            standard_normal_f32(rng, n)
+        else:
+            rng.standard_normal(n, dtype=np.float32)
         times.append(time.perf_counter() - t0)
     return np.array(times) * 1e3
 
@@ -99,11 +110,13 @@ def main() -> None:
     )
     t_clean = time_renders(bit, poses, args.passes, 0.0)
     t_ms = time_renders(bit, poses, args.passes, 0.01)
-    t_rng = time_noise_draws(args.frames * args.passes)
+    t_table = time_noise_draws(args.frames * args.passes, "table")
+    t_numpy = time_noise_draws(args.frames * args.passes, "numpy")
     for name, t in (
         ("without noise", t_clean),
         ("noise 0.01 (SimTactileSource)", t_ms),
-        ("(its Gaussian draws alone)", t_rng),
+        ("(its Gaussian draws alone)", t_table),
+        ("(numpy's standard_normal, same)", t_numpy),
     ):
         print(
             f"{name:>30}: median {np.median(t):.3f} ms, "
@@ -111,7 +124,9 @@ def main() -> None:
         )
     print(
         f"RESULT render_ms_median={np.median(t_ms):.3f} "
-        f"render_ms_p90={np.percentile(t_ms, 90):.3f} frames={t_ms.size}"
+        f"render_ms_p90={np.percentile(t_ms, 90):.3f} frames={t_ms.size} "
+        f"noise_ms_median={np.median(t_table):.3f} "
+        f"numpy_noise_ms_median={np.median(t_numpy):.3f}"
     )
 
 

@@ -174,6 +174,10 @@ class SE3:
     def __setattr__(self, name: str, value: object) -> None:
         raise AttributeError("SE3 is immutable")
 
+    def __reduce__(self) -> tuple:
+        """Pickle as its rotation and translation (e.g. to a worker process)."""
+        return (SE3, (self._R, self._t))
+
     @classmethod
     def _fast(cls, R: np.ndarray, t: np.ndarray) -> SE3:
         """Wrap freshly computed arrays without copying (internal; hot control path)."""

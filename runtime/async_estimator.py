@@ -1,38 +1,133 @@
-"""The tactile estimator beside the 1 kHz loop: its own thread, a stated latency.
+"""The tactile estimator beside the 1 kHz loop: its own process (or thread), a stated latency.
 
 Frames are captured on the control tick at 25 Hz (the world state a frame shows is read
 at that instant: the held object's pose in the pad and the grip force); rendering and
-NormalFlow run on a worker thread. An estimate made from the frame captured at ``t``
-becomes visible to the tick at ``t + latency_s`` and carries the stamp ``t``, so the
-composer's staleness rule (``staleness_s.residual``: ``now - stamp`` too large → the
-stage's residual fallback) measures the age of what the sensor saw, latency included.
+NormalFlow run on a worker. An estimate made from the frame captured at ``t`` becomes
+visible to the tick at ``t + latency_s`` and carries the stamp ``t``, so the composer's
+staleness rule (``staleness_s.residual``: ``now - stamp`` too large → the stage's
+residual fallback) measures the age of what the sensor saw, latency included.
 
 Why a modelled latency and not the wall clock: in simulation the world runs faster or
-slower than real time, so "whenever the thread finishes" would make the run depend on
+slower than real time, so "whenever the worker finishes" would make the run depend on
 the machine's load. Tying visibility to simulated time keeps a seed's log identical on
 every machine; the tick waits for the worker only when it has not finished by then
 (counted in ``late``, its wall time in ``wait_s``). On hardware the same structure runs
 with the wall clock. The default latency, 60 ms, is one 25 Hz frame interval (exposure
-and USB transfer of a GelSight Mini frame) plus ~20 ms of rendering/tracking measured
-here on one core (``benchmarks/bench_tactile_render.py``, ``bench_normalflow.py``).
+and USB transfer of a GelSight Mini frame) plus ~20 ms of rendering/tracking.
+
+The worker is a **process** by default. A thread shares the interpreter lock with the
+loop: the physics step releases it every tick and the frame's ~150 numpy operations each
+release and re-take it, so the two threads hand the lock back and forth thousands of
+times per frame and a 5 ms frame takes ~15 ms (measured: the threaded estimator ran the
+drill slower than the inline one, ``benchmarks/bench_control_tick.py``). The process owns
+the processing state (the renderer's noise generator, the tracker, its warm start)
+between two synchronisation points, :meth:`AsyncTactileResidual.set_reference` and
+:meth:`~AsyncTactileResidual.take_grasp_offset`, where it hands that state back; so a
+seed gives the same estimates with either worker, and the same as the thread would.
+
+A worker process that dies is a broken stream: no further estimate arrives, the
+residual goes stale and the stage's fallback takes over (``broken`` says why); an
+exception inside the processing of a frame is re-raised on the loop, as with a thread.
 """
 
 from __future__ import annotations
 
+import contextlib
+import multiprocessing
 import time
+import traceback
 from collections import deque
 from concurrent.futures import Future, ThreadPoolExecutor
+from typing import Any
 
 from costream_plan.se3 import SE3
 from costream_runtime.reactive import SlipEstimate, TactileResidual
 
-__all__ = ["DEFAULT_LATENCY_S", "AsyncTactileResidual"]
+__all__ = ["DEFAULT_LATENCY_S", "WORKERS", "AsyncTactileResidual"]
 
 DEFAULT_LATENCY_S = 0.060
+WORKERS = ("process", "thread")
+_JOIN_TIMEOUT_S = 5.0
+
+
+def _serve(conn: Any) -> None:
+    """The worker process: processes frames with its copy of the estimator.
+
+    Messages in: ``("load", residual)``, ``("frame", state, t_s)``, ``("dump",)``,
+    ``("stop",)``. Out: ``("est", estimate, compute_s)`` per frame, ``("state",
+    residual)`` per dump, ``("error", text)`` when processing raised.
+    """
+    residual: TactileResidual | None = None
+    while True:
+        try:
+            msg = conn.recv()
+        except (EOFError, OSError):  # the loop is gone
+            return
+        kind = msg[0]
+        if kind == "stop":
+            return
+        try:
+            if kind == "load":
+                residual = msg[1]
+            elif kind == "frame":
+                assert residual is not None, "a frame before the reference was loaded"
+                t0 = time.perf_counter()
+                est = residual.process(msg[1], msg[2])
+                conn.send(("est", est, time.perf_counter() - t0))
+            elif kind == "dump":
+                conn.send(("state", residual))
+        except BaseException:  # reported to the loop, which re-raises it
+            conn.send(("error", traceback.format_exc()))
+
+
+class _ProcessWorker:
+    """A persistent worker process fed through a pipe, started on first use."""
+
+    def __init__(self) -> None:
+        self._conn: Any = None
+        self._proc: Any = None
+
+    def start(self) -> None:
+        if self._proc is not None:
+            return
+        # fork: the child starts in milliseconds with the modules already imported (it
+        # only runs numpy on its own objects, never the simulator or a renderer);
+        # elsewhere spawn.
+        methods = multiprocessing.get_all_start_methods()
+        ctx = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
+        self._conn, child = ctx.Pipe(duplex=True)
+        self._proc = ctx.Process(target=_serve, args=(child,), name="tactile", daemon=True)
+        self._proc.start()
+        child.close()
+
+    def send(self, msg: tuple) -> None:
+        self._conn.send(msg)
+
+    def recv(self) -> tuple:
+        return self._conn.recv()
+
+    def ready(self) -> bool:
+        return self._conn.poll()
+
+    def exit_reason(self) -> str:
+        code = None if self._proc is None else self._proc.exitcode
+        return f"the tactile worker process ended (exit code {code})"
+
+    def stop(self) -> None:
+        if self._proc is None:
+            return
+        with contextlib.suppress(OSError, ValueError):  # already gone
+            self._conn.send(("stop",))
+        self._proc.join(_JOIN_TIMEOUT_S)
+        if self._proc.is_alive():
+            self._proc.terminate()
+            self._proc.join(_JOIN_TIMEOUT_S)
+        self._conn.close()
+        self._proc = None
 
 
 class AsyncTactileResidual:
-    """:class:`TactileResidual` on a worker thread, with results visible after a latency.
+    """:class:`TactileResidual` on a worker, with results visible after a latency.
 
     It has the executor's interface of the inline estimator: :meth:`due` is called every
     tick (it captures the frames that are due and says whether an estimate has become
@@ -42,20 +137,31 @@ class AsyncTactileResidual:
     Args:
         inner: the estimator whose :meth:`TactileResidual.process` runs on the worker.
         latency_s: capture-to-visibility delay, in simulated seconds (>= 0).
+        worker: ``"process"`` (default; see the module docstring) or ``"thread"``.
     """
 
-    def __init__(self, inner: TactileResidual, latency_s: float = DEFAULT_LATENCY_S) -> None:
+    def __init__(
+        self, inner: TactileResidual, latency_s: float = DEFAULT_LATENCY_S, worker: str = "process"
+    ) -> None:
         if not latency_s >= 0.0:
             raise ValueError(f"latency_s must be >= 0, got {latency_s!r}")
+        if worker not in WORKERS:
+            raise ValueError(f"worker must be one of {', '.join(WORKERS)}, got {worker!r}")
         self.inner = inner
         self.latency_s = float(latency_s)
+        self.worker = worker
         self.period_s = inner.period_s
         self.next_t_s = 0.0
         self.late = 0  # estimates the tick had to wait for (worker slower than latency)
         self.wait_s = 0.0  # wall time spent waiting for them
         self.compute_s: list[float] = []  # wall time of each frame on the worker
-        self._pending: deque[tuple[float, Future[SlipEstimate]]] = deque()
-        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="tactile")
+        #: why the stream stopped ("" while it runs): the worker process ended
+        self.broken = ""
+        #: (visible at, thread future or None for the process) of the frames in flight
+        self._pending: deque[tuple[float, Future[SlipEstimate] | None]] = deque()
+        self._pool: ThreadPoolExecutor | None = None
+        self._proc: _ProcessWorker | None = None
+        self._loaded = False  # the process holds the current processing state
 
     # The executor reads these as it does on the inline estimator.
     @property
@@ -89,31 +195,64 @@ class AsyncTactileResidual:
 
     def due(self, t_s: float) -> bool:
         """Capture the frames due by ``t_s``; True when an estimate is visible at ``t_s``."""
-        if self.inner.T_tcp_s is None:
+        if self.inner.T_tcp_s is None or self.broken:
             return False
         while t_s + 1e-9 >= self.next_t_s:
             state = self.inner.source.capture()
-            job = self._pool.submit(self._process, state, t_s)
-            self._pending.append((t_s + self.latency_s, job))
+            self._submit(state, t_s)
             self.next_t_s += self.period_s
         return bool(self._pending) and t_s + 1e-9 >= self._pending[0][0]
 
     def update(self, t_s: float) -> SlipEstimate:
-        """The oldest visible estimate (waits for the worker if it is not done yet)."""
+        """The oldest visible estimate (waits for the worker if it is not done yet).
+
+        If the worker process has ended, the last estimate is returned again (its stamp
+        ages, so the staleness rule hands the stage to its fallback) and ``broken`` says
+        why; no further frame is captured.
+        """
         _, job = self._pending.popleft()
-        if not job.done():
-            self.late += 1
-            w0 = time.perf_counter()
-            job.result()
-            self.wait_s += time.perf_counter() - w0
-        est = job.result()
+        if job is not None:
+            if not job.done():
+                self._count_wait(job.result)
+            est = job.result()
+        else:
+            reply = self._reply(wait=True)
+            if reply is None:  # the stream broke: no new estimate
+                return self.inner.last
+            est = reply
         self.inner.last = est
         return est
 
     def close(self) -> None:
-        """Finish the frames in flight and stop the worker thread."""
+        """Finish the frames in flight and stop the worker."""
         self._drain()
-        self._pool.shutdown(wait=True)
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None
+        if self._proc is not None:
+            self._proc.stop()
+            self._proc = None
+
+    # ---- the workers ---------------------------------------------------------------
+    def _submit(self, state: tuple[SE3, float], t_s: float) -> None:
+        visible = t_s + self.latency_s
+        if self.worker == "thread":
+            if self._pool is None:
+                self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="tactile")
+            self._pending.append((visible, self._pool.submit(self._process, state, t_s)))
+            return
+        if self._proc is None:
+            self._proc = _ProcessWorker()
+            self._proc.start()
+        try:
+            if not self._loaded:  # hand the processing state over (once per reference)
+                self._proc.send(("load", self.inner))
+                self._loaded = True
+            self._proc.send(("frame", state, t_s))
+        except (OSError, ValueError):
+            self._break()
+            return
+        self._pending.append((visible, None))
 
     def _process(self, state: tuple[SE3, float], t_s: float) -> SlipEstimate:
         t0 = time.perf_counter()
@@ -121,6 +260,55 @@ class AsyncTactileResidual:
         self.compute_s.append(time.perf_counter() - t0)
         return est
 
+    def _count_wait(self, wait) -> Any:
+        self.late += 1
+        w0 = time.perf_counter()
+        out = wait()
+        self.wait_s += time.perf_counter() - w0
+        return out
+
+    def _reply(self, wait: bool) -> SlipEstimate | None:
+        """The process's next frame result (None once the stream has broken)."""
+        assert self._proc is not None
+        try:
+            if wait and not self._proc.ready():
+                reply = self._count_wait(self._proc.recv)
+            else:
+                reply = self._proc.recv()
+        except (EOFError, OSError):
+            self._break()
+            return None
+        if reply[0] == "error":
+            raise RuntimeError(f"the tactile worker failed on a frame:\n{reply[1]}")
+        _, est, compute_s = reply
+        self.compute_s.append(compute_s)
+        return est
+
+    def _break(self) -> None:
+        self.broken = self._proc.exit_reason() if self._proc is not None else "no worker"
+        self._pending.clear()
+
     def _drain(self) -> None:
+        """Finish the frames in flight (their results, errors included, are dropped) and,
+        from a process, take its processing state back."""
         while self._pending:
-            self._pending.popleft()[1].result()
+            _, job = self._pending.popleft()
+            if job is not None:
+                job.exception()  # waits; a dropped frame's error is dropped with it
+                continue
+            try:
+                if self._reply(wait=False) is None:
+                    break
+            except RuntimeError:  # a dropped frame's error (the next ones still come)
+                pass
+        if self._proc is not None and self._loaded and not self.broken:
+            self._loaded = False
+            try:
+                self._proc.send(("dump",))
+                reply = self._proc.recv()
+            except (EOFError, OSError):
+                self._break()
+                return
+            if reply[0] == "error":
+                raise RuntimeError(f"the tactile worker failed:\n{reply[1]}")
+            self.inner.adopt_processing_state(reply[1])

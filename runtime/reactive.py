@@ -93,6 +93,10 @@ class SimTactileSource:
         self.rng = np.random.default_rng(seed + 7919)
         self.noise_std = noise_std
 
+    def __getstate__(self) -> dict[str, Any]:
+        """A worker's copy renders but cannot capture: the simulator stays behind."""
+        return self.__dict__ | {"backend": None}
+
     def capture(self) -> tuple[SE3, float]:
         """The world state a frame is drawn from: ``(T_pad_obj, grip_force_n)``."""
         return self.backend.true_T_pad_object(self.object_id), self.backend.true_grip_force_n()
@@ -251,6 +255,14 @@ class TactileResidual:
                 self._D_grasp,
             )
         return self.T_tcp_s @ self._D_grasp @ self.T_tcp_s.inverse()
+
+    def adopt_processing_state(self, worker_copy: TactileResidual) -> None:
+        """Take back what :meth:`process` advanced on a worker's copy of this estimator:
+        the renderer's noise generator, the tracker, its warm start and last motion."""
+        self.source.rng = worker_copy.source.rng
+        self.tracker = worker_copy.tracker
+        self._init = worker_copy._init
+        self._last_D = worker_copy._last_D
 
     def _motion(self, T_ref_cur: SE3) -> SE3:
         """The object's motion ``D`` from a contact motion (pad-normal part dropped)."""

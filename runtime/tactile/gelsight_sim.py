@@ -21,7 +21,7 @@ Image model (all analytic, vectorised):
    ``n = (d depth/dx, d depth/dy, 1) / ||.||`` (central differences, metres). In contact
    this is the negated outward normal of the object, so it rotates with the object.
 5. ``mask = depth > mask_threshold_m``; optional Gaussian noise on the normals
-   (renormalised) and on the depth.
+   (renormalised) and on the depth, drawn by :func:`standard_normal_f32`.
 
 Steps 1-4 are computed on the contact region only (the footprint of the solid below
 ``z = indentation_m``, see :func:`_contact_depth`), which gives the full-image result: the
@@ -44,6 +44,7 @@ from typing import Protocol
 
 import numpy as np
 from scipy.ndimage import correlate1d
+from scipy.special import ndtri
 
 from costream_plan.se3 import SE3
 
@@ -60,6 +61,7 @@ __all__ = [
     "contact_motion",
     "object_motion_from_contact",
     "render",
+    "standard_normal_f32",
 ]
 
 _BIG = 1e9  # "no hit" height (m)
@@ -664,9 +666,12 @@ def render(
     if noise_std > 0.0:
         rng = np.random.default_rng() if rng is None else rng
         sd = noise_std * 1e-4 if depth_noise_std_m is None else depth_noise_std_m
-        noise = rng.standard_normal(normal.shape, dtype=np.float32)
+        draws = standard_normal_f32(rng, normal.size + depth.size)
+        noise = draws[: normal.size].reshape(normal.shape)
         noise *= noise_std
-        depth += sd * rng.standard_normal(depth.shape, dtype=np.float32)
+        depth_noise = draws[normal.size :].reshape(depth.shape)
+        depth_noise *= sd
+        depth += depth_noise
         for r in range(0, normal.shape[0], _ROWS_PER_BLOCK):  # block by block, in cache
             block = normal[r : r + _ROWS_PER_BLOCK]
             block += noise[r : r + _ROWS_PER_BLOCK]
@@ -760,6 +765,35 @@ def _blur_kernel(sigma_px: float, radius: int) -> np.ndarray:
     phi /= phi.sum()
     phi.flags.writeable = False
     return phi
+
+
+_QUANTILE_BITS = 16  # the Gaussian sampler's table: 2**16 quantiles
+
+
+@cache
+def _normal_quantiles() -> np.ndarray:
+    """The ``2**16`` quantiles ``Φ⁻¹((i + 1/2) / 2**16)`` of the standard normal, float32."""
+    n = 1 << _QUANTILE_BITS
+    q = ndtri((np.arange(n) + 0.5) / n).astype(np.float32)
+    q.flags.writeable = False
+    return q
+
+
+def standard_normal_f32(rng: np.random.Generator, n: int) -> np.ndarray:
+    """``n`` standard-normal draws (float32, a new writable array) from ``rng``.
+
+    Inverse-CDF sampling from a table: each draw is the quantile of a uniform 16-bit
+    index (four per 64-bit word of ``rng``'s bit generator), i.e. the normal distribution
+    discretised to 65536 equiprobable values, whose tails end at ±4.17 σ (variance
+    0.99998). For sensor noise this is indistinguishable from numpy's sampler and ~7x
+    cheaper: a frame needs 307 200 draws (3 normal components and the depth of 76 800
+    pixels), 0.5 ms instead of 3-4 ms. Deterministic for a seeded ``rng``.
+    """
+    if n <= 0:
+        return np.zeros(max(n, 0), dtype=np.float32)
+    words = rng.bit_generator.random_raw(-(-n // 4))
+    idx = np.asarray(words, dtype=np.uint64).view(np.uint16)[:n]
+    return _normal_quantiles().take(idx)
 
 
 def _unit_normals(gx: np.ndarray, gy: np.ndarray, out: np.ndarray) -> None:

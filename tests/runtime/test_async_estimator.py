@@ -44,11 +44,12 @@ class SlidingFace:
         return SE3.identity()
 
 
-def _run(latency_s: float, until_s: float = 0.3):
+def _run(latency_s: float, until_s: float = 0.3, worker: str = "process", on_tick=None):
     """Tick at 1 kHz; returns the consumed estimates ``(t_visible, est)`` and the
-    composer's fallbacks on every tick after the first estimate."""
+    composer's fallbacks on every tick after the first estimate. ``on_tick(est, now)``
+    runs first on every tick."""
     world = SlidingFace()
-    est = AsyncTactileResidual(TactileResidual(world), latency_s=latency_s)
+    est = AsyncTactileResidual(TactileResidual(world), latency_s=latency_s, worker=worker)
     comp = Composer(make_stage(anchor=SE3.identity(), samples=[SE3.identity()] * 2))
     anchor = Stamped(SE3.identity(), 0.0)
     assert est.set_reference(0.0)
@@ -57,6 +58,8 @@ def _run(latency_s: float, until_s: float = 0.3):
         for k in range(round(until_s * 1000) + 1):
             now = k * 1e-3
             world.t_s = now  # the world moves on whatever the estimator is doing
+            if on_tick is not None:
+                on_tick(est, now)
             if est.due(now):
                 e = est.update(now)
                 seen.append((now, e))
@@ -97,3 +100,85 @@ def test_the_tick_applies_a_fresh_residual_and_drops_a_stale_one():
 def test_latency_must_be_non_negative():
     with pytest.raises(ValueError, match="latency_s"):
         AsyncTactileResidual(TactileResidual(SlidingFace()), latency_s=-0.01)
+
+
+def test_the_process_and_the_thread_worker_give_the_same_estimates_across_references():
+    """The process owns the noise generator and the warm start between references and
+    hands them back: a second reference continues the same random stream either way."""
+    runs = {}
+    for worker in ("process", "thread"):
+        world = SlidingFace()
+        est = AsyncTactileResidual(TactileResidual(world), worker=worker)
+        out = []
+        try:
+            for ref_t in (0.0, 0.2):  # two grasps, the second after frames in flight
+                world.t_s = ref_t
+                assert est.set_reference(ref_t)
+                for k in range(round(ref_t * 1000), round(ref_t * 1000) + 200):
+                    world.t_s = now = k * 1e-3
+                    if est.due(now):
+                        e = est.update(now)
+                        out.append((now, e.t_s, e.D.matrix(), e.ok))
+        finally:
+            est.close()
+        runs[worker] = out
+    assert len(runs["process"]) == len(runs["thread"]) >= 6
+    for (tp, sp, Dp, okp), (tt, st, Dt, okt) in zip(runs["process"], runs["thread"], strict=True):
+        assert (tp, sp, okp) == (tt, st, okt)
+        np.testing.assert_array_equal(Dp, Dt)  # bit for bit: the same noise, the same fit
+
+
+def test_a_dead_worker_process_is_a_broken_stream_and_the_stage_falls_back():
+    def kill_at_100ms(est, now):
+        if abs(now - 0.1) < 1e-9:
+            est._proc._proc.kill()
+            est._proc._proc.join()
+
+    seen, fallbacks = _run(latency_s=0.06, until_s=0.5, on_tick=kill_at_100ms)
+    # Estimates captured before the kill may still arrive; none captured after it.
+    assert all(e.t_s <= 0.1 + 1e-9 for _, e in seen)
+    # The last residual ages past the 0.2 s staleness: the fallback (zero) takes over.
+    assert fallbacks[-1] == ("residual_stale->zero",)
+
+
+def test_a_dead_worker_names_itself_and_captures_no_more_frames():
+    world = SlidingFace()
+    est = AsyncTactileResidual(TactileResidual(world))
+    try:
+        assert est.set_reference(0.0)
+        assert not est.due(0.04) and est.broken == ""  # captured, not yet visible
+        est._proc._proc.kill()
+        est._proc._proc.join()
+        last = est.last
+        # The next capture (0.08 s) finds the pipe closed: the stream is broken, the
+        # frame in flight is dropped, nothing becomes visible any more.
+        assert not est.due(0.1)
+        assert "tactile worker process ended" in est.broken and "exit code -9" in est.broken
+        assert not est.due(0.2) and not est.due(1.0)
+        assert est.last is last
+    finally:
+        est.close()
+
+
+class _Exploding(SlidingFace):
+    def draw(self, state, t_s):
+        if t_s > 0.0:
+            raise ZeroDivisionError("a bug in the renderer")
+        return super().draw(state, t_s)
+
+
+def test_an_error_on_the_worker_is_raised_on_the_loop():
+    est = AsyncTactileResidual(TactileResidual(_Exploding()))
+    try:
+        assert est.set_reference(0.0)
+        est.due(0.04)
+        assert est.due(0.1)
+        with pytest.raises(RuntimeError, match="ZeroDivisionError: a bug in the renderer"):
+            est.update(0.1)
+    finally:
+        est.close()
+
+
+def test_the_worker_must_be_a_process_or_a_thread():
+    with pytest.raises(ValueError, match="process, thread"):
+        AsyncTactileResidual(TactileResidual(SlidingFace()), worker="gpu")

@@ -15,6 +15,7 @@ from costream_runtime.tactile.gelsight_sim import (
     contact_motion,
     object_motion_from_contact,
     render,
+    standard_normal_f32,
 )
 from costream_runtime.tactile.normalflow import NormalFlowTracker
 
@@ -303,3 +304,32 @@ def test_bad_inputs_raise_value_error(tracker, ref_frame):
         NormalFlowTracker().set_reference(empty.normal, empty.depth, empty.mask)
     # 0/1 integer masks are accepted.
     assert not tracker.estimate(n, d, m.astype(np.uint8)).lost_track
+
+
+def test_the_noise_sampler_is_a_standard_normal_and_reproducible():
+    z = standard_normal_f32(np.random.default_rng(3), 1_000_003).astype(float)
+    assert z.shape == (1_000_003,) and z.flags.writeable
+    assert abs(z.mean()) < 5e-3 and z.var() == pytest.approx(1.0, abs=5e-3)
+    assert np.mean(z**3) == pytest.approx(0.0, abs=0.02)  # symmetric
+    assert np.mean(z**4) == pytest.approx(3.0, abs=0.05)  # Gaussian kurtosis
+    assert np.mean(np.abs(z) > 2.0) == pytest.approx(0.0455, abs=1.5e-3)  # its tails
+    assert len(np.unique(z[:70_000])) > 40_000  # 65536 levels, not a handful
+    again = standard_normal_f32(np.random.default_rng(3), 1_000_003).astype(float)
+    np.testing.assert_array_equal(z, again)
+    assert standard_normal_f32(np.random.default_rng(3), 0).size == 0
+
+
+def test_normal_noise_off_the_contact_has_the_stated_spread():
+    f = render(
+        CylinderShape(0.004, 0.03),
+        SE3.from_translation([0, 0, 0.1]),
+        indentation_m=8e-4,
+        noise_std=0.02,
+        rng=np.random.default_rng(1),
+    )
+    assert not f.mask.any()  # nothing touches: the flat gel plus noise
+    n = f.normal.reshape(-1, 3)
+    np.testing.assert_allclose(np.linalg.norm(n, axis=1), 1.0, atol=1e-12)
+    assert n[:, 0].std() == pytest.approx(0.02, rel=0.02)
+    assert n[:, 1].std() == pytest.approx(0.02, rel=0.02)
+    assert abs(np.corrcoef(n[:-1, 0], n[1:, 0])[0, 1]) < 0.02  # independent pixels

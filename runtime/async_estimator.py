@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import contextlib
 import multiprocessing
+import sys
 import time
 import traceback
 from collections import deque
@@ -80,8 +81,19 @@ def _serve(conn: Any) -> None:
             conn.send(("error", traceback.format_exc()))
 
 
+def _start_method() -> str:
+    """fork where it is safe: the child starts in ~10 ms with the modules imported (it
+    only runs numpy on its own objects, never the simulator or a renderer). Python 3.12
+    deprecates forking a process with threads (numpy's BLAS has one), so there the
+    forkserver (or spawn) starts it: the first frame waits for its imports (~1 s)."""
+    methods = multiprocessing.get_all_start_methods()
+    if sys.version_info < (3, 12) and "fork" in methods:
+        return "fork"
+    return "forkserver" if "forkserver" in methods else "spawn"
+
+
 class _ProcessWorker:
-    """A persistent worker process fed through a pipe, started on first use."""
+    """A persistent worker process fed through a pipe."""
 
     def __init__(self) -> None:
         self._conn: Any = None
@@ -90,11 +102,9 @@ class _ProcessWorker:
     def start(self) -> None:
         if self._proc is not None:
             return
-        # fork: the child starts in milliseconds with the modules already imported (it
-        # only runs numpy on its own objects, never the simulator or a renderer);
-        # elsewhere spawn.
-        methods = multiprocessing.get_all_start_methods()
-        ctx = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
+        ctx = multiprocessing.get_context(_start_method())
+        if ctx.get_start_method() == "forkserver":
+            ctx.set_forkserver_preload([__name__])
         self._conn, child = ctx.Pipe(duplex=True)
         self._proc = ctx.Process(target=_serve, args=(child,), name="tactile", daemon=True)
         self._proc.start()
@@ -159,8 +169,15 @@ class AsyncTactileResidual:
         self.broken = ""
         #: (visible at, thread future or None for the process) of the frames in flight
         self._pending: deque[tuple[float, Future[SlipEstimate] | None]] = deque()
+        # The worker starts with the estimator (as a sensor's would), not at the first
+        # grasp: forking a process mid-run costs ~10 ms of the loop.
         self._pool: ThreadPoolExecutor | None = None
         self._proc: _ProcessWorker | None = None
+        if worker == "thread":
+            self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="tactile")
+        else:
+            self._proc = _ProcessWorker()
+            self._proc.start()
         self._loaded = False  # the process holds the current processing state
 
     # The executor reads these as it does on the inline estimator.
@@ -236,14 +253,11 @@ class AsyncTactileResidual:
     # ---- the workers ---------------------------------------------------------------
     def _submit(self, state: tuple[SE3, float], t_s: float) -> None:
         visible = t_s + self.latency_s
-        if self.worker == "thread":
-            if self._pool is None:
-                self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="tactile")
+        if self._pool is not None:
             self._pending.append((visible, self._pool.submit(self._process, state, t_s)))
             return
         if self._proc is None:
-            self._proc = _ProcessWorker()
-            self._proc.start()
+            raise RuntimeError("the tactile estimator was closed")
         try:
             if not self._loaded:  # hand the processing state over (once per reference)
                 self._proc.send(("load", self.inner))

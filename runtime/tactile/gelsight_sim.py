@@ -68,6 +68,7 @@ _BIG = 1e9  # "no hit" height (m)
 _EPS = 1e-12
 _BLUR_TRUNCATE = 4.0  # gel blur kernel radius, in sigmas (scipy's default truncation)
 _FOOTPRINT_TILTS = 96  # tilt angles sampled by the contact-footprint bound
+_NORMAL_DTYPE = np.float32  # the normal map (the real pipeline outputs float32 too)
 _ROWS_PER_BLOCK = 64  # full-image passes run on blocks of rows (~0.5 MB of normals)
 
 
@@ -521,7 +522,8 @@ class TactileFrame:
     """One GelSight frame, as the real pipeline delivers it.
 
     Attributes:
-        normal: ``(H, W, 3)`` unit normals of the deformed gel (``z`` out of the gel).
+        normal: ``(H, W, 3)`` unit normals of the deformed gel (``z`` out of the gel),
+            float32 (as the real pipeline's; half the memory traffic of float64).
         depth: ``(H, W)`` gel indentation in metres (>= 0 in contact).
         mask: ``(H, W)`` bool contact mask.
         t_s: capture time in seconds, if known.
@@ -648,7 +650,7 @@ def render(
     if not np.all(np.isfinite(T_sensor_obj.matrix())):
         raise ValueError("T_sensor_obj has non-finite entries")
     depth = np.zeros(spec.shape)
-    normal = np.zeros((*spec.shape, 3))
+    normal = np.zeros((*spec.shape, 3), dtype=_NORMAL_DTYPE)
     normal[..., 2] = 1.0
     contact = _contact_depth(shape, T_sensor_obj, indentation_m, blur_sigma_px, spec, grip_force_n)
     used_m = 0.0

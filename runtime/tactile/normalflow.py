@@ -410,7 +410,7 @@ class NormalFlowTracker:
         interior = _erode(mask, self.erode_px)
         if not interior.any():
             return TrackResult(init_T, False, True, 0, 0, float("nan"))
-        nrm = np.ascontiguousarray(normal, dtype=float).reshape(-1, 3)
+        nrm = np.ascontiguousarray(normal).reshape(-1, 3)  # float32 or float64, as given
         msk = interior.ravel()
         q, n_ref = self._q, self._n
         n_q = q.shape[0]

@@ -329,7 +329,7 @@ def test_normal_noise_off_the_contact_has_the_stated_spread():
     )
     assert not f.mask.any()  # nothing touches: the flat gel plus noise
     n = f.normal.reshape(-1, 3)
-    np.testing.assert_allclose(np.linalg.norm(n, axis=1), 1.0, atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(n, axis=1), 1.0, atol=1e-6)  # float32
     assert n[:, 0].std() == pytest.approx(0.02, rel=0.02)
     assert n[:, 1].std() == pytest.approx(0.02, rel=0.02)
     assert abs(np.corrcoef(n[:-1, 0], n[1:, 0])[0, 1]) < 0.02  # independent pixels

@@ -128,8 +128,9 @@ class TactileResidual:
 
     :meth:`update` captures and processes a frame on the caller's thread;
     :class:`costream_runtime.async_estimator.AsyncTactileResidual` runs :meth:`process`
-    on its own thread instead. ``unavailable`` says why no residual can run ("" while one
-    can): no contact at the reference, or a contact without trackable relief.
+    on a worker (a process, or a thread) instead. ``unavailable`` says why no residual
+    can run ("" while one can): no contact at the reference, or a contact without
+    trackable relief.
     """
 
     def __init__(self, source: SimTactileSource) -> None:

@@ -395,7 +395,7 @@ def run_plan_sim(
                 echo(f"warning: no tactile residual for '{obj['id']}': {e}")
             continue
         inner = TactileResidual(SimTactileSource(backend, obj["id"], shape, opts.seed))
-        reactives[obj["id"]] = AsyncTactileResidual(inner)  # own thread, 60 ms latency
+        reactives[obj["id"]] = AsyncTactileResidual(inner)  # own process, 60 ms latency
     rec = Recorder()
     hooks = _SimHooks(backend, plan, opts, echo)
     hooks.record = WorldRecord(plan, backend, opts.judge or JudgeTolerances())
@@ -440,6 +440,8 @@ def run_plan_sim(
     for oid, r in reactives.items():
         if r.unavailable:
             echo(f"note: tactile residual off for '{oid}': {r.unavailable}")
+        if r.broken:  # the stages fell back to their residual fallback from then on
+            echo(f"warning: tactile estimates for '{oid}' stopped mid-run: {r.broken}")
     world = judge(plan, backend, hooks.record, completed=result.completed)
     sim_s = float(backend.read().t_s)
     summary = {
@@ -472,6 +474,7 @@ def run_plan_sim(
     }
     if reactives:
         summary["tactile_unavailable"] = {i: r.unavailable for i, r in reactives.items()}
+        summary["tactile_broken"] = {i: r.broken for i, r in reactives.items() if r.broken}
         timing["tactile_latency_s"] = next(iter(reactives.values())).latency_s
         timing["tactile_frames"] = sum(len(r.compute_s) for r in reactives.values())
         # frames the tick waited for the worker

@@ -77,3 +77,39 @@ def test_reground_on_reobservation_recovers_a_displaced_fixture(plan):
 def test_displace_option_is_checked():
     with pytest.raises(ValueError, match="OBJECT:dx,dy,dz"):
         RunOptions(displace="fixture:0.004")
+
+
+@pytest.mark.slow
+def test_a_tactile_worker_killed_mid_run_is_reported_and_the_run_carries_on(plan, monkeypatch):
+    """The worker process is killed 1 s after the grasp's reference: no estimate arrives
+    after that, the stages run on their residual fallback, and the run says so."""
+    from costream_runtime import async_estimator
+
+    due = async_estimator.AsyncTactileResidual.due
+    state = {"ref_t": None, "killed_at": None, "stamps": []}
+
+    def due_then_kill(self, t_s):
+        if self.T_tcp_s is not None and state["ref_t"] is None:
+            state["ref_t"] = t_s
+        if state["killed_at"] is None and state["ref_t"] is not None and t_s > state["ref_t"] + 1:
+            self._proc._proc.kill()
+            self._proc._proc.join()
+            state["killed_at"] = t_s
+        return due(self, t_s)
+
+    update = async_estimator.AsyncTactileResidual.update
+
+    def recording_update(self, t_s):
+        est = update(self, t_s)
+        state["stamps"].append(est.t_s)
+        return est
+
+    monkeypatch.setattr(async_estimator.AsyncTactileResidual, "due", due_then_kill)
+    monkeypatch.setattr(async_estimator.AsyncTactileResidual, "update", recording_update)
+    said = []
+    s = run_plan_sim(plan, RunOptions(seed=0, verbose=False), echo=said.append)
+    assert state["killed_at"] is not None
+    assert "exit code -9" in s["tactile_broken"]["drill_bit"]
+    assert any("tactile estimates for 'drill_bit' stopped mid-run" in m for m in said)
+    assert state["stamps"] and max(state["stamps"]) <= state["killed_at"]
+    assert s["stages_done"] >= 1 and not s["sim_unstable"]

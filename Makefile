@@ -14,7 +14,7 @@ FSIM_STAMP := $(FSIM)/.installed
 
 .PHONY: install demo test test-robot lint bench clean browser franka-sim
 
-$(STAMP): pyproject.toml setup.py runtime/_tick.c
+$(STAMP): pyproject.toml setup.py runtime/_tick.c runtime/tactile/_nfsample.c
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -e ".[dev,franka,gelsight]"

@@ -180,6 +180,12 @@ def main() -> None:
             f"{1.0 - fast['rtf'] / ceil['rtf']:.0%} of its speed"
         )
         extra += f" no_tactile_realtime_factor={ceil['rtf']:.2f}"
+        if asyn is not None:  # how close the worker comes to the loop's own speed
+            print(
+                f"the asynchronous estimator runs at {asyn['rtf'] / ceil['rtf']:.0%} of the "
+                f"loop's own speed (inline: {fast['rtf'] / ceil['rtf']:.0%})"
+            )
+            extra += f" async_vs_no_tactile={asyn['rtf'] / ceil['rtf']:.3f}"
     print(
         f"RESULT tick_us_median={fast['median']:.1f} tick_us_p999={fast['p999']:.1f} "
         f"ticks={fast['n']} tactile_tick_ms_median={fast['tactile_ms']:.2f} "

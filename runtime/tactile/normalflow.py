@@ -165,6 +165,68 @@ def _normal_noise_var(
     return max(var, 1e-6)
 
 
+def _sample_python(
+    q: np.ndarray,
+    R: np.ndarray,
+    t: np.ndarray,
+    normal: np.ndarray,
+    mask: np.ndarray,
+    depth: np.ndarray | None,
+    H: int,
+    W: int,
+    inv_s: float,
+    p_out: np.ndarray,
+    normal_out: np.ndarray,
+    depth_out: np.ndarray,
+    shared_out: np.ndarray,
+) -> int:
+    """Warp the samples ``q`` (mm) by ``(R, t)`` and interpolate the frame there.
+
+    Writes the warped points, the bilinearly interpolated normals and depth (in double),
+    and the shared flags (inside the image, and the interpolated contact mask > 0.5);
+    returns the number of shared samples. The compiled ``_nfsample.sample`` computes the
+    same (``tests/runtime/test_tactile.py`` checks one against the other).
+    """
+    p = np.matmul(q, R.T, out=p_out)
+    p += t
+    c = p[:, 0] * inv_s + (W - 1) / 2.0
+    r = p[:, 1] * inv_s + (H - 1) / 2.0
+    inside = (c >= 0.0) & (c <= W - 1) & (r >= 0.0) & (r <= H - 1)
+    c = np.clip(c, 0.0, W - 1.000001)
+    r = np.clip(r, 0.0, H - 1.000001)
+    c0 = c.astype(np.intp)
+    r0 = r.astype(np.intp)
+    fc = c - c0
+    fr = r - r0
+    i00 = r0 * W + c0
+    idx = np.stack([i00, i00 + 1, i00 + W, i00 + W + 1])
+    wts = np.stack([(1.0 - fc) * (1.0 - fr), fc * (1.0 - fr), (1.0 - fc) * fr, fc * fr])
+    np.logical_and(inside, (mask.ravel()[idx] * wts).sum(axis=0) > 0.5, out=shared_out)
+    corners = np.take(normal.reshape(-1, 3), idx, axis=0) * wts[..., None]  # in double
+    corners.sum(axis=0, out=normal_out)
+    if depth is not None:
+        (depth.ravel()[idx] * wts).sum(axis=0, out=depth_out)
+    return int(np.count_nonzero(shared_out))
+
+
+try:  # the compiled sampler (built at install; optional, the same numbers)
+    from costream_runtime.tactile._nfsample import sample as _sample_compiled
+except ImportError:  # pragma: no cover - no C compiler at install
+    _sample_compiled = None
+
+
+def _sample(q, R, t, normal, mask, depth, H, W, inv_s, p_out, normal_out, depth_out, shared_out):
+    """:func:`_sample_python`, compiled when available."""
+    if _sample_compiled is None:
+        return _sample_python(
+            q, R, t, normal, mask, depth, H, W, inv_s, p_out, normal_out, depth_out, shared_out
+        )
+    return _sample_compiled(
+        q, np.ascontiguousarray(R), t, normal, mask, depth, H, W, inv_s,
+        p_out, normal_out, depth_out, shared_out,
+    )  # fmt: skip
+
+
 def _erode(mask: np.ndarray, k: int) -> np.ndarray:
     """Pixels of ``mask`` whose 4-neighbours at distances 1..k are in the mask too."""
     out = mask.copy()
@@ -410,50 +472,34 @@ class NormalFlowTracker:
         interior = _erode(mask, self.erode_px)
         if not interior.any():
             return TrackResult(init_T, False, True, 0, 0, float("nan"))
-        nrm = np.ascontiguousarray(normal).reshape(-1, 3)  # float32 or float64, as given
-        msk = interior.ravel()
+        if normal.dtype not in (np.float32, np.float64):
+            normal = normal.astype(float)
+        normal = np.ascontiguousarray(normal)
+        depth = np.ascontiguousarray(depth, dtype=float)
         q, n_ref = self._q, self._n
         n_q = q.shape[0]
         J_rows = self._J.reshape(-1, 5)
         JtJ = self._JtJ.reshape(-1, 25)
         inv_s = 1.0 / self.mm_per_pixel
-        cx, cy = (W - 1) / 2.0, (H - 1) / 2.0
+        p, v = np.empty((n_q, 3)), np.empty((n_q, 3))
+        d, shared = np.empty(n_q), np.empty(n_q, dtype=bool)
 
-        def sample(R: np.ndarray, t: np.ndarray):
-            """Warped points, bilinear corner indices/weights and the shared flags."""
-            p = q @ R.T + t
-            c = p[:, 0] * inv_s + cx
-            r = p[:, 1] * inv_s + cy
-            inside = (c >= 0.0) & (c <= W - 1) & (r >= 0.0) & (r <= H - 1)
-            c = np.clip(c, 0.0, W - 1.000001)
-            r = np.clip(r, 0.0, H - 1.000001)
-            c0 = c.astype(np.intp)
-            r0 = r.astype(np.intp)
-            fc = c - c0
-            fr = r - r0
-            i00 = r0 * W + c0
-            idx = np.concatenate([i00, i00 + 1, i00 + W, i00 + W + 1])
-            wc = np.concatenate([1.0 - fc, fc, 1.0 - fc, fc])
-            wr = np.concatenate([1.0 - fr, 1.0 - fr, fr, fr])
-            wts = wc * wr
-            shared = inside & ((msk[idx] * wts).reshape(4, n_q).sum(axis=0) > 0.5)
-            return p, idx, wts, shared
-
-        def gather(arr: np.ndarray, idx: np.ndarray, wts: np.ndarray) -> np.ndarray:
-            v = np.take(arr, idx, axis=0)
-            v *= wts.reshape((-1,) + (1,) * (v.ndim - 1))
-            return v.reshape((4, n_q, *v.shape[1:])).sum(axis=0)
+        def sample(R: np.ndarray, t: np.ndarray, depth_map: np.ndarray | None = None) -> int:
+            """Warp the samples, interpolate the current frame there (into p, v, d,
+            shared); returns the number of shared samples."""
+            return _sample(q, R, t, normal, interior, depth_map, H, W, inv_s, p, v, d, shared)
 
         converged = False
         it = 0
         best = (np.inf, R, t)
         for it in range(1, self.max_iters + 1):
-            _, idx, wts, shared = sample(R, t)
-            m = int(shared.sum())
+            m = sample(R, t)
             if m < self._lost_below:
                 return TrackResult(init_T, False, True, it, m, float("nan"))
             wgt = shared.astype(float)
-            res = (gather(nrm, idx, wts) @ R - n_ref) * wgt[:, None]
+            res = v @ R
+            res -= n_ref
+            res *= wgt[:, None]
             A = (wgt @ JtJ).reshape(5, 5)
             g = J_rows.T @ res.ravel()
             cost_k = float(np.einsum("nc,nc->", res, res)) / m
@@ -482,13 +528,12 @@ class NormalFlowTracker:
             R, t = best[1], best[2].copy()
         # Re-orthonormalise, then recover t_z from the depth discrepancy.
         R = so3_exp(SE3.from_rotation(R).log()[3:])
-        p, idx, wts, shared = sample(R, t)
-        m = int(shared.sum())
+        m = sample(R, t, depth)
         if m < self._lost_below:
             return TrackResult(init_T, False, True, it, m, float("nan"))
-        d_obs_mm = gather(depth.ravel(), idx, wts)[shared] * 1e3
+        d_obs_mm = d[shared] * 1e3
         t[2] = float(np.mean(-d_obs_mm - p[shared, 2]))
-        res = gather(nrm, idx, wts)[shared] @ R - n_ref[shared]
+        res = v[shared] @ R - n_ref[shared]
         cost = float(np.mean(np.einsum("nc,nc->n", res, res)))
         T = SE3(R, t * 1e-3)
         scr, noise_ratio, reason = self._quality(shared, cost)

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from costream_plan.se3 import SE3
+from costream_runtime.tactile import normalflow as nf
 from costream_runtime.tactile.gelsight_sim import (
     GELSIGHT_MINI,
     BoxShape,
@@ -333,3 +334,66 @@ def test_normal_noise_off_the_contact_has_the_stated_spread():
     assert n[:, 0].std() == pytest.approx(0.02, rel=0.02)
     assert n[:, 1].std() == pytest.approx(0.02, rel=0.02)
     assert abs(np.corrcoef(n[:-1, 0], n[1:, 0])[0, 1]) < 0.02  # independent pixels
+
+
+@pytest.mark.skipif(nf._sample_compiled is None, reason="the compiled sampler is not built")
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_the_compiled_sampler_computes_what_the_python_reference_does(dtype):
+    """Random warps of 3000 samples over a noisy frame, some leaving the image."""
+    rng = np.random.default_rng(5)
+    H, W = GELSIGHT_MINI.shape
+    normal = rng.normal(size=(H, W, 3)).astype(dtype)
+    depth = rng.uniform(0.0, 1e-3, (H, W))
+    mask = rng.uniform(size=(H, W)) < 0.7
+    q = np.column_stack(
+        [rng.uniform(-12, 12, 3000), rng.uniform(-9, 9, 3000), rng.normal(size=3000)]
+    )
+    inv_s = 1.0 / GELSIGHT_MINI.mm_per_pixel
+    for k in range(20):
+        R = SE3.from_rpy_deg([0, 0, 0], rng.normal(0, 5, 3)).rotation
+        t = rng.normal(0.0, 1.0 + k / 4, 3)  # up to ~6 mm: part of the samples leave
+        outs = []
+        for fn in (nf._sample_python, nf._sample_compiled):
+            p, v, d, sh = (
+                np.empty((3000, 3)),
+                np.empty((3000, 3)),
+                np.empty(3000),
+                np.empty(3000, bool),
+            )
+            m = fn(q, R, t, normal, mask, depth, H, W, inv_s, p, v, d, sh)
+            outs.append((m, p, v, d, sh))
+        (m0, *a), (m1, *b) = outs
+        assert m0 == m1 and 0 < m0 < 3000
+        for x, y in zip(a, b, strict=True):
+            np.testing.assert_allclose(x, y, rtol=0, atol=1e-12)
+
+
+def test_the_compiled_sampler_refuses_wrong_buffers():
+    if nf._sample_compiled is None:
+        pytest.skip("the compiled sampler is not built")
+    H, W = 4, 5
+    q = np.zeros((2, 3))
+    args = [
+        q,
+        np.eye(3),
+        np.zeros(3),
+        np.zeros((H, W, 3)),
+        np.ones((H, W), bool),
+        None,
+        H,
+        W,
+        1.0,
+        np.empty((2, 3)),
+        np.empty((2, 3)),
+        np.empty(2),
+        np.empty(2, bool),
+    ]
+    assert nf._sample_compiled(*args) == 2
+    bad = list(args)
+    bad[3] = np.zeros((H, W, 3), dtype=np.int32)
+    with pytest.raises(TypeError, match="normal: unsupported item format"):
+        nf._sample_compiled(*bad)
+    bad = list(args)
+    bad[9] = np.empty((1, 3))
+    with pytest.raises(ValueError, match="p_out: 3 items, expected 6"):
+        nf._sample_compiled(*bad)

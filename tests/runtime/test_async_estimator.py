@@ -182,3 +182,22 @@ def test_an_error_on_the_worker_is_raised_on_the_loop():
 def test_the_worker_must_be_a_process_or_a_thread():
     with pytest.raises(ValueError, match="process, thread"):
         AsyncTactileResidual(TactileResidual(SlidingFace()), worker="gpu")
+
+
+@pytest.mark.parametrize("method", ["forkserver", "spawn"])
+def test_a_worker_started_without_fork_gives_the_same_estimates(monkeypatch, method):
+    """Python >= 3.12 does not fork the worker (see ``_start_method``): the state handed
+    to a freshly started interpreter gives the estimates a forked worker gives."""
+    import multiprocessing
+
+    from costream_runtime import async_estimator
+
+    if method not in multiprocessing.get_all_start_methods():
+        pytest.skip(f"no {method} start method here")
+    forked, _ = _run(latency_s=0.06, until_s=0.2)
+    monkeypatch.setattr(async_estimator, "_start_method", lambda: method)
+    other, _ = _run(latency_s=0.06, until_s=0.2)
+    assert len(other) == len(forked) >= 3
+    for (tf, ef), (to, eo) in zip(forked, other, strict=True):
+        assert (tf, ef.t_s, ef.ok) == (to, eo.t_s, eo.ok)
+        np.testing.assert_array_equal(ef.D.matrix(), eo.D.matrix())

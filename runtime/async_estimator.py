@@ -25,15 +25,17 @@ between two synchronisation points, :meth:`AsyncTactileResidual.set_reference` a
 :meth:`~AsyncTactileResidual.take_grasp_offset`, where it hands that state back; so a
 seed gives the same estimates with either worker, and the same as the thread would.
 
-A worker process that dies is a broken stream: no further estimate arrives, the
-residual goes stale and the stage's fallback takes over (``broken`` says why); an
-exception inside the processing of a frame is re-raised on the loop, as with a thread.
+A worker process that dies, or does not answer for ``STALL_TIMEOUT_S`` of wall time, is a
+broken stream: no further estimate arrives, the residual goes stale and the stage's
+fallback takes over (``broken`` says why); an exception inside the processing of a frame
+is re-raised on the loop, as with a thread.
 """
 
 from __future__ import annotations
 
 import contextlib
 import multiprocessing
+import signal
 import sys
 import time
 import traceback
@@ -49,6 +51,9 @@ __all__ = ["DEFAULT_LATENCY_S", "WORKERS", "AsyncTactileResidual"]
 DEFAULT_LATENCY_S = 0.060
 WORKERS = ("process", "thread")
 _JOIN_TIMEOUT_S = 5.0
+#: wall time the loop waits for one frame before it declares the worker hung (a frame
+#: takes milliseconds; only a broken worker gets near this)
+STALL_TIMEOUT_S = 10.0
 
 
 def _serve(conn: Any) -> None:
@@ -58,6 +63,7 @@ def _serve(conn: Any) -> None:
     ``("stop",)``. Out: ``("est", estimate, compute_s)`` per frame, ``("state",
     residual)`` per dump, ``("error", text)`` when processing raised.
     """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the loop's: it stops us
     residual: TactileResidual | None = None
     while True:
         try:
@@ -116,8 +122,13 @@ class _ProcessWorker:
     def recv(self) -> tuple:
         return self._conn.recv()
 
-    def ready(self) -> bool:
-        return self._conn.poll()
+    def ready(self, timeout_s: float = 0.0) -> bool:
+        return self._conn.poll(timeout_s)
+
+    def kill(self) -> None:
+        if self._proc is not None and self._proc.is_alive():
+            self._proc.kill()
+            self._proc.join(_JOIN_TIMEOUT_S)
 
     def exit_reason(self) -> str:
         code = None if self._proc is None else self._proc.exitcode
@@ -233,7 +244,7 @@ class AsyncTactileResidual:
                 self._count_wait(job.result)
             est = job.result()
         else:
-            reply = self._reply(wait=True)
+            reply = self._reply(count_wait=True)
             if reply is None:  # the stream broke: no new estimate
                 return self.inner.last
             est = reply
@@ -281,16 +292,11 @@ class AsyncTactileResidual:
         self.wait_s += time.perf_counter() - w0
         return out
 
-    def _reply(self, wait: bool) -> SlipEstimate | None:
-        """The process's next frame result (None once the stream has broken)."""
-        assert self._proc is not None
-        try:
-            if wait and not self._proc.ready():
-                reply = self._count_wait(self._proc.recv)
-            else:
-                reply = self._proc.recv()
-        except (EOFError, OSError):
-            self._break()
+    def _reply(self, count_wait: bool) -> SlipEstimate | None:
+        """The process's next frame result (None once the stream has broken); a wait for
+        it is counted in ``late`` / ``wait_s`` when ``count_wait``."""
+        reply = self._receive(count_wait)
+        if reply is None:
             return None
         if reply[0] == "error":
             raise RuntimeError(f"the tactile worker failed on a frame:\n{reply[1]}")
@@ -298,8 +304,26 @@ class AsyncTactileResidual:
         self.compute_s.append(compute_s)
         return est
 
-    def _break(self) -> None:
-        self.broken = self._proc.exit_reason() if self._proc is not None else "no worker"
+    def _receive(self, count_wait: bool = False) -> tuple | None:
+        """The process's next message, or None (the stream broken) if it has ended or
+        does not answer within ``STALL_TIMEOUT_S``."""
+        assert self._proc is not None
+        try:
+            if not self._proc.ready():
+                wait = lambda: self._proc.ready(STALL_TIMEOUT_S)  # noqa: E731
+                if not (self._count_wait(wait) if count_wait else wait()):
+                    self._proc.kill()  # hung: a stale stream, handled as a dead one
+                    self._break(f"the tactile worker did not answer in {STALL_TIMEOUT_S:g} s")
+                    return None
+            return self._proc.recv()
+        except (EOFError, OSError):
+            self._break()
+            return None
+
+    def _break(self, why: str = "") -> None:
+        if not why:
+            why = self._proc.exit_reason() if self._proc is not None else "no worker"
+        self.broken = why
         self._pending.clear()
 
     def _drain(self) -> None:
@@ -311,7 +335,7 @@ class AsyncTactileResidual:
                 job.exception()  # waits; a dropped frame's error is dropped with it
                 continue
             try:
-                if self._reply(wait=False) is None:
+                if self._reply(count_wait=False) is None:
                     break
             except RuntimeError:  # a dropped frame's error (the next ones still come)
                 pass
@@ -319,9 +343,11 @@ class AsyncTactileResidual:
             self._loaded = False
             try:
                 self._proc.send(("dump",))
-                reply = self._proc.recv()
-            except (EOFError, OSError):
+            except (OSError, ValueError):
                 self._break()
+                return
+            reply = self._receive()
+            if reply is None:
                 return
             if reply[0] == "error":
                 raise RuntimeError(f"the tactile worker failed:\n{reply[1]}")

@@ -201,3 +201,46 @@ def test_a_worker_started_without_fork_gives_the_same_estimates(monkeypatch, met
     for (tf, ef), (to, eo) in zip(forked, other, strict=True):
         assert (tf, ef.t_s, ef.ok) == (to, eo.t_s, eo.ok)
         np.testing.assert_array_equal(ef.D.matrix(), eo.D.matrix())
+
+
+class _Hanging(SlidingFace):
+    def draw(self, state, t_s):
+        if t_s > 0.0:
+            import time
+
+            time.sleep(3.0)
+        return super().draw(state, t_s)
+
+
+def test_a_hung_worker_is_a_broken_stream(monkeypatch):
+    from costream_runtime import async_estimator
+
+    monkeypatch.setattr(async_estimator, "STALL_TIMEOUT_S", 0.3)
+    est = AsyncTactileResidual(TactileResidual(_Hanging()))
+    try:
+        assert est.set_reference(0.0)
+        last = est.last
+        est.due(0.04)
+        assert est.due(0.1)
+        assert est.update(0.1) is last  # nothing new: the residual will go stale
+        assert est.broken == "the tactile worker did not answer in 0.3 s"
+        assert not est._proc._proc.is_alive()  # killed, not left running
+        assert not est.due(0.2)
+    finally:
+        est.close()
+
+
+def test_ctrl_c_is_the_loops_not_the_workers():
+    import os
+    import signal
+
+    est = AsyncTactileResidual(TactileResidual(SlidingFace()))
+    try:
+        assert est.set_reference(0.0)
+        est.due(0.04)
+        assert est.due(0.1) and est.update(0.1).ok  # the worker is up and serving
+        os.kill(est._proc._proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C reaches it
+        assert est.due(0.16) and est.update(0.16).ok  # the frame captured at 0.1 s
+        assert est.broken == "" and est._proc._proc.is_alive()
+    finally:
+        est.close()

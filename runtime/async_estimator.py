@@ -18,8 +18,9 @@ and USB transfer of a GelSight Mini frame) plus ~20 ms of rendering/tracking.
 The worker is a **process** by default. A thread shares the interpreter lock with the
 loop: the physics step releases it every tick and the frame's ~150 numpy operations each
 release and re-take it, so the two threads hand the lock back and forth thousands of
-times per frame and a 5 ms frame takes ~15 ms (measured: the threaded estimator ran the
-drill slower than the inline one, ``benchmarks/bench_control_tick.py``). The process owns
+times per frame (measured on the drill, ``benchmarks/bench_control_tick.py``: frames of
+9-12 ms on a thread against 3.5-6 ms in a process, and the threaded run hardly faster
+than the inline one). The process owns
 the processing state (the renderer's noise generator, the tracker, its warm start)
 between two synchronisation points, :meth:`AsyncTactileResidual.set_reference` and
 :meth:`~AsyncTactileResidual.take_grasp_offset`, where it hands that state back; so a
@@ -34,6 +35,7 @@ is re-raised on the loop, as with a thread.
 from __future__ import annotations
 
 import contextlib
+import functools
 import multiprocessing
 import signal
 import sys
@@ -170,13 +172,12 @@ class AsyncTactileResidual:
             raise ValueError(f"worker must be one of {', '.join(WORKERS)}, got {worker!r}")
         self.inner = inner
         self.latency_s = float(latency_s)
-        self.worker = worker
         self.period_s = inner.period_s
         self.next_t_s = 0.0
         self.late = 0  # estimates the tick had to wait for (worker slower than latency)
         self.wait_s = 0.0  # wall time spent waiting for them
         self.compute_s: list[float] = []  # wall time of each frame on the worker
-        #: why the stream stopped ("" while it runs): the worker process ended
+        #: why the stream stopped ("" while it runs): the worker process ended or hung
         self.broken = ""
         #: (visible at, thread future or None for the process) of the frames in flight
         self._pending: deque[tuple[float, Future[SlipEstimate] | None]] = deque()
@@ -310,7 +311,7 @@ class AsyncTactileResidual:
         assert self._proc is not None
         try:
             if not self._proc.ready():
-                wait = lambda: self._proc.ready(STALL_TIMEOUT_S)  # noqa: E731
+                wait = functools.partial(self._proc.ready, STALL_TIMEOUT_S)
                 if not (self._count_wait(wait) if count_wait else wait()):
                     self._proc.kill()  # hung: a stale stream, handled as a dead one
                     self._break(f"the tactile worker did not answer in {STALL_TIMEOUT_S:g} s")

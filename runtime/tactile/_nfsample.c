@@ -11,7 +11,8 @@
  *   w_k     bilinear weights of the four pixels (r0 | r0 + 1, c0 | c0 + 1)
  *   shared  = inside and sum_k w_k mask_k > 0.5
  *   n_i     = sum_k w_k N_k      (the normal map, float32 or float64, interpolated)
- *   d_i     = sum_k w_k D_k      (the depth map, when one is given)
+ *   d_i     = sum_k w_k D_k      (the depth map, when one is given; else depth_out is
+ *                                 left as it was)
  *
  * Everything is accumulated in double. The arrays are passed through the buffer protocol
  * (C-contiguous; no numpy headers): q (n, 3) float64, R (9,) float64 row-major, t (3,),
@@ -129,7 +130,7 @@ static PyObject *sample(PyObject *self, PyObject *args) {
                 if (Dd) dd += w[j] * Dd[a];
             }
             no[3 * i] = nx, no[3 * i + 1] = ny, no[3 * i + 2] = nz;
-            dout[i] = dd;
+            if (Dd) dout[i] = dd; /* as the reference: depth_out untouched without a depth */
             sh[i] = (unsigned char)(inside && m > 0.5);
             shared += sh[i];
         }

@@ -182,10 +182,11 @@ def _sample_python(
 ) -> int:
     """Warp the samples ``q`` (mm) by ``(R, t)`` and interpolate the frame there.
 
-    Writes the warped points, the bilinearly interpolated normals and depth (in double),
-    and the shared flags (inside the image, and the interpolated contact mask > 0.5);
-    returns the number of shared samples. The compiled ``_nfsample.sample`` computes the
-    same (``tests/runtime/test_tactile.py`` checks one against the other).
+    Writes the warped points, the bilinearly interpolated normals and depth (in double;
+    ``depth_out`` only when a ``depth`` map is given), and the shared flags (inside the
+    image, and the interpolated contact mask > 0.5); returns the number of shared samples.
+    The compiled ``_nfsample.sample`` computes the same (``tests/runtime/test_tactile.py``
+    checks one against the other).
     """
     p = np.matmul(q, R.T, out=p_out)
     p += t

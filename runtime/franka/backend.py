@@ -74,6 +74,38 @@ def errors_of(errors: Any) -> list[str]:
     ]
 
 
+def tau_ext_of(st: Any) -> np.ndarray:
+    """The runtime's external joint torque from a libfranka ``RobotState``: the one place
+    libfranka's sign convention is mapped to the runtime's.
+
+    libfranka (``include/franka/robot_state.h``): ``tau_ext_hat_filtered`` is "the error
+    between tau_J and the expected torques given by the robot model", i.e. ``tau_J - (M ddq
+    + C dq + g)``, and the wrench it maps to, ``O_F_ext_hat_K``: "Forces applied by the robot
+    to the environment are positive, while forces applied by the environment on the robot
+    are negative." The runtime's ``tau_ext`` (:mod:`costream_runtime.backend`) is ``J^T F``
+    with ``F`` the wrench the environment applies to the robot (``M ddq + C dq + g = tau_J +
+    tau_ext``): the negative of libfranka's. Unnegated, the admittance and the force loop
+    would push into a contact instead of yielding to it.
+    """
+    return -np.asarray(st.tau_ext_hat_filtered, dtype=float)
+
+
+def robot_state_of(st: Any, t_s: float, hand: Any = None) -> RobotState:
+    """The executor's :class:`RobotState` from a libfranka ``RobotState`` (and the hand's
+    last reported width / grasp flag / busy flag)."""
+    return RobotState(
+        t_s,
+        np.asarray(st.q, dtype=float),
+        np.asarray(st.dq, dtype=float),
+        np.asarray(st.tau_J, dtype=float),
+        tau_ext_of(st),
+        hand.width_m if hand else 0.0,
+        0.0,
+        hand.is_grasped if hand else False,
+        hand.busy if hand else False,
+    )
+
+
 class FrankaModel(RobotModel):
     """The executor's robot model on hardware: kinematics from the Pinocchio model (the
     same one as in simulation), Coriolis from libfranka's model of the connected arm, no
@@ -254,18 +286,7 @@ class FrankaBackend:
         self._t = t - self._t0
         if self.ctrl is not None and self.commands % self._sr_every == 0:
             self.success_rates.append(float(st.control_command_success_rate))
-        hand = self.hand
-        self._state = RobotState(
-            self._t,
-            np.asarray(st.q, dtype=float),
-            np.asarray(st.dq, dtype=float),
-            np.asarray(st.tau_J, dtype=float),
-            np.asarray(st.tau_ext_hat_filtered, dtype=float),
-            hand.width_m if hand else 0.0,
-            0.0,
-            hand.is_grasped if hand else False,
-            hand.busy if hand else False,
-        )
+        self._state = robot_state_of(st, self._t, self.hand)
         return self._state
 
     def _read_idle(self) -> Any:

@@ -595,6 +595,7 @@ def report(
 
 
 from costream_compiler import cli_spec_tools  # noqa: E402,F401  (registers lint, prompt)
+from costream_compiler.draft import cli as _draft_cli  # noqa: E402,F401  (registers draft)
 
 use_clean_help(app)  # after every command is registered (cli_style.py)
 

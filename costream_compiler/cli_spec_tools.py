@@ -141,7 +141,11 @@ def prompt(
             write_text_atomic(output, text, what="prompt file")
     except (CostreamError, SafeIOError) as e:
         _fail(e)
+    from costream_compiler.prompt import estimate_tokens
+
+    size = f"{len(text)} characters, about {estimate_tokens(text)} tokens (characters / 4)"
     if output is None:
         typer.echo(text, nl=False)
+        typer.echo(f"prompt: {size}", err=True)
     else:
-        typer.echo(f"wrote {output} ({len(text)} characters)")
+        typer.echo(f"wrote {output} ({size})")

@@ -1,16 +1,23 @@
-"""``costream prompt``: the LLM-facing prompt that asks for a task file.
+"""The LLM prompt that asks for a task file: ``costream prompt`` prints it, ``costream
+draft`` sends it (one prompt, one template).
 
 Renders ``templates/llm_prompt.md.j2`` (sandboxed jinja2, ``StrictUndefined``) with:
 
-* the JSON Schema of the task file (:func:`costream_compiler.json_schemas.schema_text`);
-* the profile library with what each profile means and its resolved numbers
-  (:func:`costream_compiler.explain.resolved_profiles`) — the model picks IDs, never
-  numbers;
-* the stage templates with their documented parameters;
-* one worked example (the drill insertion task and its scene);
-* the user's Scene Summary and instruction;
-* the repair loop: ``costream compile --format json`` / ``costream lint --format json``
-  output to paste back, with its fields.
+* a digest of the task file's JSON Schema, one line per type
+  (:func:`costream_compiler.schema_digest.schema_digest`; the full schema is
+  ``costream schema task``), the Scene Summary's types left out: a task names its scene
+  file;
+* the profile IDs with one line each (the model picks IDs, never numbers) and the guard
+  profiles each controller profile may run under;
+* the stage templates with their parameters, one line each;
+* one worked example (the drill insertion task, comments stripped);
+* the user's Scene Summary (comments stripped) and instruction;
+* the repair rounds: the located diagnostics that come back, with their fields.
+
+The prompt is about 5.5k tokens for the drill insertion scene (:func:`estimate_tokens`:
+characters / 4, the usual rule of thumb for English and code with GPT-style BPE
+tokenizers; no tokenizer vocabulary is downloaded); ``costream prompt`` prints the
+estimate on stderr.
 
 The scene file is read with the same safe loader and validated against the Scene schema
 first, so a prompt is never built around a scene the compiler would reject.
@@ -28,18 +35,23 @@ PROMPT_TEMPLATE = "llm_prompt.md.j2"
 #: the worked example (examples/drill_insertion, installed as package data)
 EXAMPLE_DIR = data_dir("examples") / "drill_insertion"
 
-#: The structured error format of ``costream compile --format json`` (cli.py ``_fail``).
-REPAIR_FIELDS = (
-    "code",
-    "message",
-    "file",
-    "line",
-    "column",
-    "path",
-    "expected",
-    "choices",
-    "suggestion",
-)
+#: Schema types and fields the prompt leaves out: the Scene Summary (a task names its
+#: scene file), the evaluation block (``costream eval``'s) and lint suppressions.
+DIGEST_SKIP = ("Scene", "evaluation", "lint")
+#: characters per token of :func:`estimate_tokens`
+CHARS_PER_TOKEN = 4
+
+
+def estimate_tokens(text: str) -> int:
+    """Tokens of ``text``, estimated as characters / 4 (rounded up): the usual figure for
+    English prose and code under GPT-style BPE tokenizers, exact to within about 25 %."""
+    return -(-len(text) // CHARS_PER_TOKEN)
+
+
+def _first_sentence(text: str) -> str:
+    from costream_compiler.schema_digest import _first_sentence as first
+
+    return first(str(text))
 
 
 def _strip_comments(text: str) -> str:
@@ -51,10 +63,13 @@ def prompt_context(
     instruction: str, scene_path: Path, platform: str = "franka_panda"
 ) -> dict[str, Any]:
     """Everything the prompt template is rendered with."""
+    import json
+
     from costream_compiler.explain import resolved_profiles
     from costream_compiler.json_schemas import schema_text
     from costream_compiler.lint.rules import GUARDS_FOR, RULES
     from costream_compiler.schema.scene import Scene
+    from costream_compiler.schema_digest import schema_digest
     from costream_compiler.validation import validate_model
     from costream_compiler.yaml_loader import load_yaml_text, read_text_checked
 
@@ -64,15 +79,13 @@ def prompt_context(
     return {
         "instruction": instruction,
         "platform": platform,
-        "task_schema": schema_text("task"),
+        "schema_digest": schema_digest(json.loads(schema_text("task")), DIGEST_SKIP),
         "profiles": resolved_profiles(platform),
         "guards_for": GUARDS_FOR,
         "templates": templates,
         "example_task": _strip_comments((EXAMPLE_DIR / "task.yaml").read_text(encoding="utf-8")),
-        "example_scene": _strip_comments((EXAMPLE_DIR / "scene.yaml").read_text(encoding="utf-8")),
         "scene_name": Path(scene_path).name,
-        "scene_text": scene_text,
-        "repair_fields": REPAIR_FIELDS,
+        "scene_text": _strip_comments(scene_text),
         "lint_rules": [r for r in RULES.values() if r.id not in ("CS000",)],
     }
 
@@ -90,5 +103,6 @@ def render_prompt(instruction: str, scene_path: Path, platform: str = "franka_pa
         trim_blocks=True,
         lstrip_blocks=True,
     )
+    env.filters["first_sentence"] = _first_sentence
     ctx = prompt_context(instruction, scene_path, platform)
     return env.get_template(PROMPT_TEMPLATE).render(**ctx)

@@ -29,8 +29,15 @@ PLACEHOLDERS = {
 
 def _cell(text: Any) -> str:
     """One table cell: a single line, pipes escaped."""
-    s = " ".join(str(text).split())
-    return s.replace("|", "\\|")
+    return _prose(" ".join(str(text).split()).replace("|", "\\|"))
+
+
+def _prose(text: str) -> str:
+    """``<object>.<grasp>`` outside code would be read as HTML tags: escaped."""
+    parts = re.split(r"(`[^`]*`)", text)
+    return "".join(
+        q if q.startswith("`") else q.replace("<", "&lt;").replace(">", "&gt;") for q in parts
+    )
 
 
 def _slug(name: str) -> str:
@@ -92,10 +99,16 @@ class _SchemaDoc:
     @staticmethod
     def bounds(p: dict[str, Any]) -> str:
         parts = []
-        for key, sym in (("minimum", "≥"), ("exclusiveMinimum", ">"),
-                         ("maximum", "≤"), ("exclusiveMaximum", "<")):
+        for key, sym in (
+            ("minimum", "≥"),
+            ("exclusiveMinimum", ">"),
+            ("maximum", "≤"),
+            ("exclusiveMaximum", "<"),
+        ):
             if key in p:
-                parts.append(f"{sym} {p[key]:g}" if isinstance(p[key], float) else f"{sym} {p[key]}")
+                parts.append(
+                    f"{sym} {p[key]:g}" if isinstance(p[key], float) else f"{sym} {p[key]}"
+                )
         for key, word in (("minLength", "length ≥"), ("maxLength", "length ≤")):
             if key in p:
                 parts.append(f"{word} {p[key]}")
@@ -133,21 +146,31 @@ class _SchemaDoc:
     def _signature(d: dict[str, Any]) -> tuple:
         props = d.get("properties") or {}
         return tuple(
-            (n, json.dumps({k: v for k, v in p.items() if k not in ("const", "default")},
-                           sort_keys=True))
+            (
+                n,
+                json.dumps(
+                    {k: v for k, v in p.items() if k not in ("const", "default")}, sort_keys=True
+                ),
+            )
             for n, p in props.items()
         )
 
     def section(self, name: str, d: dict[str, Any], level: str, seen: dict) -> list[str]:
         out = [f"{level} `{name}`" if level else "", ""]
         if d.get("description"):
-            out += [d["description"].strip(), ""]
+            out += [_prose(d["description"].strip()), ""]
         sig = self._signature(d)
         if d.get("properties") and sig in seen:
-            consts = [f"`{n}: {json.dumps(p['const'])}`" for n, p in d["properties"].items()
-                      if "const" in p]
-            out += [f"The same fields as {self.link(seen[sig])}"
-                    + (f", with {', '.join(consts)}." if consts else "."), ""]
+            consts = [
+                f"`{n}: {json.dumps(p['const'])}`"
+                for n, p in d["properties"].items()
+                if "const" in p
+            ]
+            out += [
+                f"The same fields as {self.link(seen[sig])}"
+                + (f", with {', '.join(consts)}." if consts else "."),
+                "",
+            ]
             return out
         if d.get("properties"):
             seen[sig] = name
@@ -156,7 +179,7 @@ class _SchemaDoc:
         elif not d.get("properties") and ("anyOf" in d or "oneOf" in d or "type" in d):
             out += [f"A {self.type_of(d)}.", ""]
         out += self.table(d)
-        return out + [""]
+        return [*out, ""]
 
     def render(self, title: str, intro: str, skip: set[str]) -> str:
         seen: dict = {}
@@ -226,8 +249,14 @@ def templates_page() -> str:
         lines.append(f"| [`{info.name}`](#{_slug(info.name)}) | {_cell(first)} |")
     lines.append("")
     for info in infos:
-        lines += [f"## {info.name}", "", info.description, "",
-                  f"Source: `{info.source_name}`.", ""]
+        lines += [
+            f"## {info.name}",
+            "",
+            _prose(info.description),
+            "",
+            f"Source: `{info.source_name}`.",
+            "",
+        ]
         lines += ["| parameter | type | default | meaning |", "|---|---|---|---|"]
         for p in info.params.values():
             default = "**required**" if p.required else f"`{json.dumps(p.default)}`"
@@ -271,8 +300,10 @@ def cli_page() -> str:
     names = group.list_commands(ctx)
     for n in names:
         cmd = group.get_command(ctx, n)
-        lines.append(f"| [`costream {n}`](#costream-{_slug(n)}) | "
-                     f"{_cell(cmd.get_short_help_str(limit=200))} |")
+        lines.append(
+            f"| [`costream {n}`](#costream-{_slug(n)}) | "
+            f"{_cell(cmd.get_short_help_str(limit=200))} |"
+        )
     lines.append("")
     for n in names:
         cmd = group.get_command(ctx, n)
@@ -281,7 +312,7 @@ def cli_page() -> str:
         lines += [f"## costream {n}", "", "```", f"costream {n} {usage}".rstrip(), "```", ""]
         if cmd.help:
             text = cmd.help.split("\f")[0]
-            lines += [re.sub(r"\n(?=\S)", "\n", text.strip()), ""]
+            lines += [_prose(text.strip()), ""]
         params = [p for p in cmd.get_params(sub) if p.name != "help"]
         if params:
             lines += ["| name | kind | description |", "|---|---|---|"]
@@ -309,13 +340,14 @@ def lint_rules_page() -> str:
         "|---|---|---|---|",
     ]
     for r in RULES.values():
-        lines.append(f"| [{r.id}](#{_slug(r.id)}) | `{r.name}` | {r.severity} | "
-                     f"{_cell(r.summary)} |")
+        lines.append(
+            f"| [{r.id}](#{_slug(r.id)}) | `{r.name}` | {r.severity} | {_cell(r.summary)} |"
+        )
     lines.append("")
     for r in RULES.values():
         lines += [f"## {r.id}", "", f"**{r.name}** ({r.severity}): {r.summary}", ""]
         if r.explanation:
-            lines += [r.explanation.strip(), ""]
+            lines += [_prose(r.explanation.strip()), ""]
     return "\n".join(lines).rstrip() + "\n"
 
 
@@ -333,8 +365,9 @@ def generated_pages() -> dict[str, str]:
 
 def placeholder(uri: str) -> str:
     title, where = PLACEHOLDERS[uri]
-    return (f"# {title}\n\nThis page is not written yet in this checkout; until it is, "
-            f"see `{where}`.\n")
+    return (
+        f"# {title}\n\nThis page is not written yet in this checkout; until it is, see `{where}`.\n"
+    )
 
 
 def on_files(files: Any, config: Any) -> Any:

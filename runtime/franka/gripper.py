@@ -22,6 +22,7 @@ import threading
 import time
 from typing import Any
 
+from costream_runtime.franka.child import child_preexec
 from costream_runtime.gripper import GripperGoal
 
 #: how often the child asks the hand for its width while no goal runs
@@ -82,7 +83,9 @@ def _child(host: str) -> int:  # pragma: no cover - runs in the child process
         t0 = time.perf_counter()
         err = None
         try:
-            if goal.action == "grasp":
+            if goal.action == "homing":  # libfranka's Gripper::homing (calibrates the width)
+                ok = bool(g.homing())
+            elif goal.action == "grasp":
                 ok = bool(
                     g.grasp(
                         goal.width_m,
@@ -118,6 +121,7 @@ class FrankaHand:
             stdout=subprocess.PIPE,
             text=True,
             bufsize=1,
+            preexec_fn=child_preexec,  # normal scheduler, Ctrl-C the parent's, ends with it
         )
         self.error: str | None = None
         #: what was executed: (goal, result, seconds) per goal, for the report and tests
@@ -175,6 +179,18 @@ class FrankaHand:
             self._proc.stdin.flush()
         except (BrokenPipeError, OSError, ValueError):
             self.error = self.error or "the gripper process has gone"
+
+    @property
+    def pid(self) -> int:
+        return int(self._proc.pid)
+
+    def home(self, timeout_s: float = 30.0) -> bool:
+        """``Gripper::homing`` (the fingers close and open fully to calibrate the width),
+        blocking until it ends; True when it succeeded."""
+        n = len(self.calls)
+        self.post(GripperGoal("homing", 0.0, 0.0, 0.0, 0.0, 0.0))  # type: ignore[arg-type]
+        self.wait_idle(timeout_s)
+        return len(self.calls) > n and self.calls[-1][1]
 
     def wait_idle(self, timeout_s: float = 10.0) -> None:
         t_end = time.monotonic() + timeout_s

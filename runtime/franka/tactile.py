@@ -57,6 +57,7 @@ from typing import Any
 import numpy as np
 
 from costream_plan.se3 import SE3
+from costream_runtime.franka.child import child_preexec
 from costream_runtime.franka.gripper import stop_child
 from costream_runtime.reactive import TACTILE_RATE_HZ, SlipEstimate
 
@@ -322,7 +323,7 @@ class HardwareTactileResidual:
             stdout=subprocess.PIPE,
             text=True,
             bufsize=1,
-            preexec_fn=_normal_scheduling,  # from its first instruction, not after imports
+            preexec_fn=child_preexec,  # normal scheduler, Ctrl-C the parent's, ends with it
         )
         self._ready = threading.Event()
         self._closing = False

@@ -12,12 +12,12 @@ STAMP := $(VENV)/.installed
 FSIM := .cache/franka-sim
 FSIM_STAMP := $(FSIM)/.installed
 
-.PHONY: install demo test test-robot lint bench clean browser franka-sim
+.PHONY: install demo test test-robot lint bench clean browser franka-sim docs
 
 $(STAMP): pyproject.toml setup.py runtime/_tick.c runtime/tactile/_nfsample.c
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e ".[dev,franka,gelsight]"
+	$(BIN)/pip install --quiet -e ".[dev,franka,gelsight,docs]"
 	$(BIN)/python -m compileall -q costream_compiler runtime > /dev/null  # fast start-up even with PYTHONDONTWRITEBYTECODE
 	touch $(STAMP)
 
@@ -56,8 +56,12 @@ lint: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/costream lint examples/ --format text
 
+# the documentation site in site/ (docs/gen_ref.py generates the reference pages; warnings fail)
+docs: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --quiet
+
 bench: $(STAMP)
 	for b in benchmarks/bench_*.py; do $(BIN)/python $$b || exit 1; done
 
 clean:
-	rm -rf $(VENV) runs .pytest_cache .cache
+	rm -rf $(VENV) runs .pytest_cache .cache site

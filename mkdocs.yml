@@ -34,7 +34,7 @@ markdown_extensions:
   - pymdownx.highlight
   - pymdownx.superfences
   - pymdownx.snippets:
-      base_path: [docs]
+      base_path: [docs, .]
       check_paths: true
   - pymdownx.details
 plugins:

@@ -129,3 +129,18 @@ def test_site_builds_strict(tmp_path: Path) -> None:
         assert (tmp_path / "site" / page / "index.html").is_file()
     tutorial = (tmp_path / "site" / "tutorial" / "index.html").read_text()
     assert "peg_insertion" in tutorial and "block.bore" in tutorial
+
+
+def test_readme_shows_the_tutorial_files_and_stays_short() -> None:
+    """The README's annotated task and scene are the tutorial's files (which the test above
+    runs), so the README's example cannot drift from one that works; and it stays short."""
+    import yaml
+
+    readme = (REPO / "README.md").read_text()
+    assert len(readme.splitlines()) <= 200
+    blocks = [yaml.safe_load(b) for b in re.findall(r"```yaml\n(.*?)```", readme, re.DOTALL)]
+    scene = yaml.safe_load((TUTORIAL / "scene.yaml").read_text())
+    task = yaml.safe_load((TUTORIAL / "task.yaml").read_text())
+    assert blocks == [scene, task]
+    for cmd in ("make demo", "make test"):
+        assert f"\n{cmd}    #" in readme

@@ -127,6 +127,16 @@ def check_task_text(text: str, scene_path: Path, plan_out: Path) -> CheckResult:
     return result
 
 
+def _lint(lint_file: Any, path: Path) -> list[Any]:
+    """The lint rules' findings; the compiler's own checks run after, once (a ``lint_file``
+    that can run them too is asked not to)."""
+    import inspect
+
+    if "compile" in inspect.signature(lint_file).parameters:
+        return list(lint_file(path, compile=False)[0])
+    return list(lint_file(path)[0])
+
+
 def _check_file(tmp: Path, plan_out: Path) -> CheckResult:
     from costream_compiler.compiler import compile_loaded
     from costream_compiler.lint.runner import lint_file
@@ -137,7 +147,7 @@ def _check_file(tmp: Path, plan_out: Path) -> CheckResult:
         lt = load_task(tmp)
     except InputError as e:
         return CheckResult(False, "load", [diagnostic_json(d) for d in e.diagnostics])
-    findings, _ = lint_file(tmp)
+    findings = _lint(lint_file, tmp)
     lint = [_lint_json(f) for f in findings]
     if any(d["severity"] == "error" for d in lint):
         return CheckResult(False, "lint", lint)

@@ -156,7 +156,6 @@ def draft(
             "limits": asdict(limits),
         }
     )
-    folder.log({"role": "user", "round": 1, "content": prompt})
     result = DraftResult(False, "rounds", run_dir)
     t0 = time.monotonic()
     for n in range(1, limits.max_rounds + 1):
@@ -167,6 +166,7 @@ def draft(
             result.stop_reason = "tokens"
             break
         t_round = time.monotonic()
+        folder.log({"role": "user", "round": n, "content": messages[-1]["content"]})
         try:
             c = model.complete(messages)
         except ModelError as e:
@@ -216,7 +216,6 @@ def draft(
             {"role": "assistant", "content": c.text},
             {"role": "user", "content": feedback},
         ]
-        folder.log({"role": "user", "round": n + 1, "content": feedback})
     else:
         result.stop_reason = "rounds"
     folder.log(

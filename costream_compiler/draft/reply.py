@@ -98,12 +98,12 @@ def parse_reply(reply: str, scene_name: str, file: str = "task.yaml") -> TaskRep
     from_json = False
     try:
         loaded = load_yaml_text(text, file)
-    except InputError:
+    except InputError as yaml_error:
         # JSON that YAML refuses (tabs as indentation): re-indent it, then the same loader
         try:
             data = json.loads(text)
         except (ValueError, RecursionError):
-            raise
+            raise yaml_error from None
         text, from_json = json.dumps(data, indent=2, ensure_ascii=False) + "\n", True
         loaded = load_yaml_text(text, file)
     data = loaded.data

@@ -59,6 +59,21 @@ def _strip_comments(text: str) -> str:
     return "\n".join(ln for ln in text.splitlines() if not ln.lstrip().startswith("#")) + "\n"
 
 
+def _object_summary(scene_text: str, file: str) -> str:
+    """"`a` (grasps `g`; affordances `f`), `b`": what a task can name in a scene."""
+    from costream_compiler.yaml_loader import load_yaml_text
+
+    parts = []
+    for o in load_yaml_text(scene_text, file).data.get("objects", []):
+        names = []
+        for what in ("grasps", "affordances"):
+            ids = ", ".join(f"`{x['id']}`" for x in o.get(what) or [])
+            if ids:
+                names.append(f"{what} {ids}")
+        parts.append(f"`{o['id']}`" + (f" ({'; '.join(names)})" if names else ""))
+    return ", ".join(parts)
+
+
 def prompt_context(
     instruction: str, scene_path: Path, platform: str = "franka_panda"
 ) -> dict[str, Any]:
@@ -76,6 +91,7 @@ def prompt_context(
     scene_text = read_text_checked(Path(scene_path), str(scene_path), "scene file")
     validate_model(Scene, load_yaml_text(scene_text, str(scene_path)))
     templates = [template_info(n) for n in available_templates()]
+    example_scene = (EXAMPLE_DIR / "scene.yaml").read_text(encoding="utf-8")
     return {
         "instruction": instruction,
         "platform": platform,
@@ -83,6 +99,7 @@ def prompt_context(
         "profiles": resolved_profiles(platform),
         "guards_for": GUARDS_FOR,
         "templates": templates,
+        "example_objects": _object_summary(example_scene, str(EXAMPLE_DIR / "scene.yaml")),
         "example_task": _strip_comments((EXAMPLE_DIR / "task.yaml").read_text(encoding="utf-8")),
         "scene_name": Path(scene_path).name,
         "scene_text": _strip_comments(scene_text),

@@ -105,9 +105,13 @@ class Pose(StrictModel):
     ``rpy_deg`` is fixed-axis roll-pitch-yaw in degrees, ``R = Rz(yaw) Ry(pitch) Rx(roll)``.
     """
 
-    pos: Vec3
-    quat_wxyz: Annotated[Vec4, AfterValidator(_check_quat)] | None = None
-    rpy_deg: AnglesDeg3 | None = None
+    pos: Vec3 = Field(description="position [x, y, z], m")
+    quat_wxyz: Annotated[Vec4, AfterValidator(_check_quat)] | None = Field(
+        None, description="orientation as a unit quaternion [w, x, y, z] (w first)"
+    )
+    rpy_deg: AnglesDeg3 | None = Field(
+        None, description="orientation as fixed-axis roll, pitch, yaw, degrees"
+    )
 
     @model_validator(mode="after")
     def _one_rotation(self) -> "Pose":

@@ -36,22 +36,24 @@ from costream_compiler.schema.common import (
 
 
 class BoxGeometry(StrictModel):
-    type: Literal["box"]
+    """A box centred on the object's frame."""
+
+    type: Literal["box"] = Field(description="a box")
     size: PositiveVec3 = Field(description="full extents [x, y, z] in m, centred on the frame")
 
 
 class CylinderGeometry(StrictModel):
-    type: Literal["cylinder"]
-    radius: Size
+    type: Literal["cylinder"] = Field(description="a cylinder along the object frame's z")
+    radius: Size = Field(description="radius (half the diameter), m")
     height: Size = Field(description="length along the local z axis, centred")
 
 
 class MeshGeometry(StrictModel):
-    type: Literal["mesh"]
+    type: Literal["mesh"] = Field(description="a convex mesh read from a file")
     path: Annotated[str, Field(min_length=1, max_length=256)] = Field(
         description="convex mesh file (OBJ/STL) relative to the task file's folder"
     )
-    scale: MeshScale = 1.0
+    scale: MeshScale = Field(1.0, description="factor from the file's units to metres")
 
 
 #: most vertices a cloth's mesh may have (each is a 3-DOF body in the simulated world)
@@ -65,7 +67,7 @@ class ClothGeometry(StrictModel):
     mass, the edges do not stretch, the sheet bends and folds freely); its pose is the
     frame that best fits its vertices onto the flat sheet."""
 
-    type: Literal["cloth"]
+    type: Literal["cloth"] = Field(description="a deformable sheet")
     size: Annotated[list[Size], Field(min_length=2, max_length=2)] = Field(
         description="the sheet's extents [x, y] laid flat, m"
     )
@@ -116,7 +118,9 @@ class SurfaceRelief(StrictModel):
     around ``period_mm``, fixed by ``seed``). ``amplitude_mm`` is the groove depth.
     """
 
-    relief: SurfaceReliefKind = "smooth"
+    relief: SurfaceReliefKind = Field(
+        "smooth", description="the kind of relief: smooth, flutes, knurl or grain"
+    )
     amplitude_mm: Annotated[float, Field(gt=0.0, le=5.0, allow_inf_nan=False)] | None = Field(
         None, description="groove depth, mm (at most 5 mm: deeper is a shape, not a relief)"
     )
@@ -165,9 +169,16 @@ class SurfaceRelief(StrictModel):
 class GeometrySource(StrictModel):
     """Where an object's geometry and pose come from, and how far to trust them."""
 
-    kind: GeometrySourceKind
-    pose_sigma_m: PoseSigmaM = 0.0
-    pose_sigma_deg: PoseSigmaDeg = 0.0
+    kind: GeometrySourceKind = Field(
+        description="calibrated_fixture: measured once and bolted down; template: a known "
+        "model placed by perception; estimated: perceived at run time"
+    )
+    pose_sigma_m: PoseSigmaM = Field(
+        0.0, description="standard deviation of the perceived position per axis, m"
+    )
+    pose_sigma_deg: PoseSigmaDeg = Field(
+        0.0, description="standard deviation of the perceived orientation, degrees"
+    )
 
 
 AffordanceType = Literal[
@@ -258,14 +269,25 @@ class Affordance(StrictModel):
     leave inside: the share of its vertices within the cavity's walls, below its mouth.
     """
 
-    id: Identifier
-    type: AffordanceType
-    pose: Pose = IDENTITY_POSE
-    diameter: Size | None = None
-    depth: Size | None = None
-    chamfer: NonNegSize | None = None
-    width: Size | None = None
-    length: Size | None = None
+    id: Identifier = Field(description="name, unique among the object's grasps and affordances")
+    type: AffordanceType = Field(
+        description="what it is: a cavity (bore, slot, socket), a button, a surface, or a "
+        "feature of a part (edge, tip, shaft, handle)"
+    )
+    pose: Pose = Field(
+        IDENTITY_POSE,
+        description="its task frame in the object's frame: z the progress axis (into a "
+        "cavity from its mouth, into a surface, along a button's press; out of a tip)",
+    )
+    diameter: Size | None = Field(None, description="bore, button: diameter, m")
+    depth: Size | None = Field(
+        None, description="bore, slot, socket: depth along the frame's z from the mouth, m"
+    )
+    chamfer: NonNegSize | None = Field(
+        None, description="bore, slot: width of a 45° lead-in round the mouth, m"
+    )
+    width: Size | None = Field(None, description="slot, socket: extent along the frame's x, m")
+    length: Size | None = Field(None, description="slot, socket: extent along the frame's y, m")
     travel: Size | None = Field(
         None, description="button: how far the cap moves in before its stop, m"
     )
@@ -394,8 +416,11 @@ class Grasp(StrictModel):
     """A grasp: the TCP pose in the object frame when the object is held this way, and
     optionally how hard the hand may squeeze it there (a cup, a thin board)."""
 
-    id: Identifier
-    pose: Pose
+    id: Identifier = Field(description="name, unique among the object's grasps and affordances")
+    pose: Pose = Field(
+        description="the TCP's pose in the object's frame when held this way (TCP z out of "
+        "the hand; the fingers close along the TCP's y)"
+    )
     force_n: Annotated[float, Field(gt=0.0, le=70.0, allow_inf_nan=False)] | None = Field(
         None,
         description=(
@@ -410,21 +435,28 @@ _RIGID_AFFORDANCES = ("bore", "slot", "socket", "button", "shaft", "handle")
 
 
 class SceneObject(StrictModel):
-    id: Identifier
-    class_: Identifier = Field(alias="class")
-    fixed: bool = False
-    pose: Pose
-    geometry: Geometry
-    mass: Mass
-    geometry_source: GeometrySource
+    """An object on the table (or held): its pose, shape, mass, how well it is known, and
+    its grasps and affordances."""
+
+    id: Identifier = Field(
+        description="name; tasks refer to it and to its parts as <object>.<part>"
+    )
+    class_: Identifier = Field(alias="class", description="what kind of thing it is (a label)")
+    fixed: bool = Field(False, description="bolted down: the simulated world does not move it")
+    pose: Pose = Field(description="its frame in the world frame (table top z = 0)")
+    geometry: Geometry = Field(description="its shape, by type: box, cylinder, mesh or cloth")
+    mass: Mass = Field(description="mass, kg")
+    geometry_source: GeometrySource = Field(
+        description="where its pose comes from and how far to trust it"
+    )
     surface: SurfaceRelief | None = Field(
         None, description="surface relief felt by a tactile sensor; absent = smooth"
     )
     grasps: Annotated[list[Grasp], Field(max_length=MAX_PARTS_PER_OBJECT)] = Field(
-        default_factory=list
+        default_factory=list, description="the ways the hand may hold it"
     )
     affordances: Annotated[list[Affordance], Field(max_length=MAX_PARTS_PER_OBJECT)] = Field(
-        default_factory=list
+        default_factory=list, description="the parts of it a task acts on, each with a frame"
     )
 
     model_config = StrictModel.model_config | {"populate_by_name": True}
@@ -465,31 +497,51 @@ class SceneObject(StrictModel):
 class SceneFrame(StrictModel):
     """A named frame, relative to ``parent`` (``world``, another frame, or an object part)."""
 
-    id: Identifier
-    parent: FrameRef = "world"
-    pose: Pose
+    id: Identifier = Field(description="name of the frame")
+    parent: FrameRef = Field(
+        "world", description="the frame it is relative to: world, a frame, an object or a part"
+    )
+    pose: Pose = Field(description="its pose in the parent frame")
 
 
 PredicateRelation = Literal["on", "in", "inside", "above", "held", "clear", "aligned", "near"]
 
 
 class Predicate(StrictModel):
-    relation: PredicateRelation
-    args: Annotated[list[Identifier], Field(min_length=1, max_length=3)]
+    """A symbolic fact about the scene, ``relation(args...)``: ``in: [part, holder]`` seats
+    a part in a better-known holder (the compiler locates it by the seat; the randomised
+    trials draw it within the seat's play)."""
+
+    relation: PredicateRelation = Field(description="the relation")
+    args: Annotated[list[Identifier], Field(min_length=1, max_length=3)] = Field(
+        description="the object ids it relates, in order (in: [part, container])"
+    )
 
 
 class RobotState(StrictModel):
-    q: Annotated[list[JointRad], Field(min_length=7, max_length=7)]
-    gripper_width: Annotated[float, Field(ge=0.0, le=0.08, allow_inf_nan=False)] = 0.08
-    held_object: Identifier | None = None
+    """The robot at the start of the task."""
+
+    q: Annotated[list[JointRad], Field(min_length=7, max_length=7)] = Field(
+        description="the arm's seven joint positions, rad"
+    )
+    gripper_width: Annotated[float, Field(ge=0.0, le=0.08, allow_inf_nan=False)] = Field(
+        0.08, description="the hand's opening, m"
+    )
+    held_object: Identifier | None = Field(
+        None, description="the object in the hand at the start (its first grasp), if any"
+    )
 
 
 class Scene(StrictModel):
     """The Scene Summary X̂."""
 
-    frames: Annotated[list[SceneFrame], Field(max_length=MAX_FRAMES)] = Field(default_factory=list)
-    objects: Annotated[list[SceneObject], Field(min_length=1, max_length=MAX_OBJECTS)]
-    predicates: Annotated[list[Predicate], Field(max_length=MAX_PREDICATES)] = Field(
-        default_factory=list
+    frames: Annotated[list[SceneFrame], Field(max_length=MAX_FRAMES)] = Field(
+        default_factory=list, description="named frames beyond the objects' own"
     )
-    robot: RobotState
+    objects: Annotated[list[SceneObject], Field(min_length=1, max_length=MAX_OBJECTS)] = Field(
+        description="the objects in the cell"
+    )
+    predicates: Annotated[list[Predicate], Field(max_length=MAX_PREDICATES)] = Field(
+        default_factory=list, description="symbolic facts (in, on, clear, ...)"
+    )
+    robot: RobotState = Field(description="the robot's state at the start")

@@ -48,60 +48,81 @@ Weight = Annotated[float, Field(ge=0.0, le=1e6, allow_inf_nan=False)]
 class FrameAlignTerm(StrictModel):
     """The anchor equals the target frame (position and orientation)."""
 
-    type: Literal["frame_align"]
-    target: FrameRef
-    weight: Weight = 1.0
+    type: Literal["frame_align"] = Field(description="the term's kind")
+    target: FrameRef = Field(description="the frame the term relates the task frame to")
+    weight: Weight = Field(1.0, description="the term's weight in the grounding cost")
 
 
 class PointAlignTerm(StrictModel):
     """A keypoint fixed in the task frame lands on a keypoint fixed on the target (m²)."""
 
-    type: Literal["point_align"]
-    point_I: Vec3 = Field(default_factory=lambda: [0.0, 0.0, 0.0])
-    target: FrameRef
-    point_target: Vec3 = Field(default_factory=lambda: [0.0, 0.0, 0.0])
-    weight: Weight = 1.0
+    type: Literal["point_align"] = Field(description="the term's kind")
+    point_I: Vec3 = Field(
+        default_factory=lambda: [0.0, 0.0, 0.0],
+        description="a point fixed in the task frame, m",
+    )
+    target: FrameRef = Field(description="the frame the term relates the task frame to")
+    point_target: Vec3 = Field(
+        default_factory=lambda: [0.0, 0.0, 0.0],
+        description="a point fixed in the target frame, m",
+    )
+    weight: Weight = Field(1.0, description="the term's weight in the grounding cost")
 
 
 class AxisAlignTerm(StrictModel):
     """An axis of the task frame aligns with an axis of the target (dimensionless)."""
 
-    type: Literal["axis_align"]
-    axis_I: Literal["x", "y", "z"] = "z"
-    target: FrameRef
-    target_axis: Literal["x", "y", "z"] = "z"
-    sign_aware: bool = True
-    weight: Weight = 1.0
+    type: Literal["axis_align"] = Field(description="the term's kind")
+    axis_I: Literal["x", "y", "z"] = Field("z", description="the task frame's axis")
+    target: FrameRef = Field(description="the frame the term relates the task frame to")
+    target_axis: Literal["x", "y", "z"] = Field("z", description="the target's axis")
+    sign_aware: bool = Field(
+        True, description="the axes must point the same way (false: parallel either way)"
+    )
+    weight: Weight = Field(1.0, description="the term's weight in the grounding cost")
 
 
 class OrientationAlignTerm(StrictModel):
     """The task frame's orientation equals the target's; ``free_axis`` leaves one rotation free."""
 
-    type: Literal["orientation_align"]
-    target: FrameRef
-    free_axis: Literal["x", "y", "z"] | None = None
-    weight: Weight = 1.0
+    type: Literal["orientation_align"] = Field(description="the term's kind")
+    target: FrameRef = Field(description="the frame the term relates the task frame to")
+    free_axis: Literal["x", "y", "z"] | None = Field(
+        None, description="a rotation about this axis is left free (a round bit's turn)"
+    )
+    weight: Weight = Field(1.0, description="the term's weight in the grounding cost")
 
 
 class StandoffTerm(StrictModel):
     """A task-frame keypoint held ``distance_m`` from a target point along a target axis."""
 
-    type: Literal["standoff"]
-    point_I: Vec3 = Field(default_factory=lambda: [0.0, 0.0, 0.0])
-    target: FrameRef
-    point_target: Vec3 = Field(default_factory=lambda: [0.0, 0.0, 0.0])
-    axis: Literal["x", "y", "z", "-x", "-y", "-z"] = "-z"
-    distance_m: SignedMotionLength
-    weight: Weight = 1.0
+    type: Literal["standoff"] = Field(description="the term's kind")
+    point_I: Vec3 = Field(
+        default_factory=lambda: [0.0, 0.0, 0.0],
+        description="a point fixed in the task frame, m",
+    )
+    target: FrameRef = Field(description="the frame the term relates the task frame to")
+    point_target: Vec3 = Field(
+        default_factory=lambda: [0.0, 0.0, 0.0],
+        description="a point fixed in the target frame, m",
+    )
+    axis: Literal["x", "y", "z", "-x", "-y", "-z"] = Field(
+        "-z", description="the target's axis along which the distance is held"
+    )
+    distance_m: SignedMotionLength = Field(description="the distance along that axis, m")
+    weight: Weight = Field(1.0, description="the term's weight in the grounding cost")
 
 
 class PointOnPlaneTerm(StrictModel):
     """A task-frame keypoint lies on the target's x-y plane (its z is the plane normal)."""
 
-    type: Literal["point_on_plane"]
-    point_I: Vec3 = Field(default_factory=lambda: [0.0, 0.0, 0.0])
-    target: FrameRef
-    weight: Weight = 1.0
+    type: Literal["point_on_plane"] = Field(description="the term's kind")
+    point_I: Vec3 = Field(
+        default_factory=lambda: [0.0, 0.0, 0.0],
+        description="a point fixed in the task frame, m",
+    )
+    target: FrameRef = Field(description="the frame the term relates the task frame to")
+    weight: Weight = Field(1.0, description="the term's weight in the grounding cost")
 
 
 ObjectiveTerm = Annotated[
@@ -137,11 +158,14 @@ class Objective(StrictModel):
     Without ``residuals`` the anchor is the stage's task frame itself (exact, no solve).
     """
 
-    relation: Relation
+    relation: Relation = Field(description="what the stage achieves (reach, insert_into, ...)")
     residuals: Annotated[list[ObjectiveTerm], Field(max_length=MAX_RESIDUALS)] = Field(
-        default_factory=list
+        default_factory=list,
+        description="grounding terms solved for the anchor T_W_I; none: the task frame itself",
     )
-    tolerance: Literal["tight", "medium", "loose"] = "tight"
+    tolerance: Literal["tight", "medium", "loose"] = Field(
+        "tight", description="the grounding solver's tolerance level"
+    )
 
 
 # ---------------------------------------------------------------------------------------
@@ -161,9 +185,17 @@ class StageFrames(StrictModel):
     motion drives onto the task frame: ``tcp`` or a part of the held object.
     """
 
-    task_frame: FrameRef | None = None
-    tool: FrameRef = "tcp"
-    grounding: GroundingSource = "calibrated_fixture"
+    task_frame: FrameRef | None = Field(
+        None, description="the task frame I (<object>.<part>); absent: the stage's target"
+    )
+    tool: FrameRef = Field(
+        "tcp", description="the frame moved onto I: tcp, or a part of the held object"
+    )
+    grounding: GroundingSource = Field(
+        "calibrated_fixture",
+        description="where I's pose comes from: the scene's source kinds, keypoints, or "
+        "current_pose (the TCP when the stage starts)",
+    )
 
 
 # ---------------------------------------------------------------------------------------
@@ -178,19 +210,47 @@ DwellLevel = Literal["short", "medium", "long"]
 class ExecutionParams(StrictModel):
     """Geometric parameters of a template (metres). Timing comes from the calibration."""
 
-    standoff_m: MotionLength | None = None
-    overshoot_m: MotionLength | None = None
-    depth_m: MotionLength | None = None
-    height_m: MotionLength | None = None
-    clearance_m: MotionLength | None = None
-    retreat_m: MotionLength | None = None
-    press_depth_m: MotionLength | None = None
-    region_m: Annotated[list[PositiveMotionLength], Field(min_length=2, max_length=2)] | None = None
-    lane_spacing_m: PositiveMotionLength | None = None
-    search: SearchPattern = "none"
-    pattern: Literal["zigzag", "spiral"] = "zigzag"
-    dwell: DwellLevel | None = None
-    track_file: Annotated[str, Field(min_length=1, max_length=256)] | None = None
+    standoff_m: MotionLength | None = Field(
+        None, description="end this far back from the task frame along its -z, m"
+    )
+    overshoot_m: MotionLength | None = Field(
+        None, description="guarded_descent: go on this far past the goal along +z, m"
+    )
+    depth_m: MotionLength | None = Field(
+        None,
+        description="insertion: how far past the mouth along +z; place, press: where "
+        "the contact is expected, m",
+    )
+    height_m: MotionLength | None = Field(None, description="lift: how far up, m")
+    clearance_m: MotionLength | None = Field(
+        None, description="transfer: the clearance above the higher of start and goal, m"
+    )
+    retreat_m: MotionLength | None = Field(
+        None, description="release_retreat: how far to back off along -z, m"
+    )
+    press_depth_m: MotionLength | None = Field(
+        None,
+        description="press_and_hold: how far past the contact to press, m (0: to the "
+        "force target; absent: the calibration's overshoot)",
+    )
+    region_m: Annotated[list[PositiveMotionLength], Field(min_length=2, max_length=2)] | None = (
+        Field(None, description="coverage: the rectangle [x, y] to cover, m")
+    )
+    lane_spacing_m: PositiveMotionLength | None = Field(
+        None, description="coverage: the distance between lanes, m"
+    )
+    search: SearchPattern = Field(
+        "none", description="insertion: a search superimposed on the motion"
+    )
+    pattern: Literal["zigzag", "spiral"] = Field(
+        "zigzag", description="coverage: the lanes' pattern"
+    )
+    dwell: DwellLevel | None = Field(
+        None, description="press_and_hold: how long to hold (a calibration level)"
+    )
+    track_file: Annotated[str, Field(min_length=1, max_length=256)] | None = Field(
+        None, description="keypoint_track: a track file relative to the task file's folder"
+    )
 
     @model_validator(mode="after")
     def _coverage_path(self) -> "ExecutionParams":
@@ -209,10 +269,14 @@ class ExecutionParams(StrictModel):
 class Execution(StrictModel):
     """E^k: which built-in motion template runs, under which controller profile, how fast."""
 
-    template: TemplateName
-    controller_profile: ControllerProfileId
-    speed: SpeedLevel = "medium"
-    params: ExecutionParams = Field(default_factory=ExecutionParams)
+    template: TemplateName = Field(description="the built-in motion template")
+    controller_profile: ControllerProfileId = Field(
+        description="the controller profile (costream profiles): gains from the calibration"
+    )
+    speed: SpeedLevel = Field("medium", description="a speed level of the calibration")
+    params: ExecutionParams = Field(
+        default_factory=ExecutionParams, description="the template's geometric parameters"
+    )
 
 
 # ---------------------------------------------------------------------------------------
@@ -243,17 +307,22 @@ RecoveryAction = Literal["back_off_retry", "search_retry", "reground", "safe_sto
 class Guards(StrictModel):
     """G^k: the guard profile (numbers) and which predicates end the stage."""
 
-    profile: GuardProfileId
-    success: Annotated[list[SuccessPredicate], Field(min_length=1)] = Field(
-        default_factory=lambda: ["motion_done"]
+    profile: GuardProfileId = Field(
+        description="the guard profile (costream profiles): force limits and timeouts"
     )
-    failure: list[FailureGuard] = Field(default_factory=lambda: ["timeout"])
+    success: Annotated[list[SuccessPredicate], Field(min_length=1)] = Field(
+        default_factory=lambda: ["motion_done"],
+        description="the stage succeeds when all of these hold",
+    )
+    failure: list[FailureGuard] = Field(
+        default_factory=lambda: ["timeout"], description="the guards that fail the stage"
+    )
 
 
 class RecoveryRule(StrictModel):
     """R^k: what to do when a failure guard fires. Retry counts come from the calibration."""
 
-    on: FailureGuard
+    on: FailureGuard = Field(description="the failure guard this rule answers")
     action: RecoveryAction = Field(
         description=(
             "back_off_retry: back off and retry in place; search_retry: back off and retry "
@@ -278,26 +347,45 @@ class Ownership(StrictModel):
     behavior's tactile residual (admitted only here); ``force``: the force loop.
     """
 
-    motion: list[AxisRef] = Field(default_factory=lambda: ["all"])
-    residual: list[AxisRef] = Field(default_factory=list)
-    force: list[AxisRef] = Field(default_factory=list)
+    motion: list[AxisRef] = Field(
+        default_factory=lambda: ["all"], description="axes the nominal motion drives"
+    )
+    residual: list[AxisRef] = Field(
+        default_factory=list, description="axes the tactile residual may correct"
+    )
+    force: list[AxisRef] = Field(
+        default_factory=list,
+        description="axes the force loop owns; a controller's force target needs its axis here",
+    )
 
 
 class Fallback(StrictModel):
     """H^k: what the composer does when a component is missing or stale."""
 
-    anchor: Literal["hold_last", "safe_stop"] = "hold_last"
-    motion: Literal["hold_pose", "safe_stop"] = "hold_pose"
-    residual: Literal["zero", "hold_last"] = "zero"
+    anchor: Literal["hold_last", "safe_stop"] = Field(
+        "hold_last", description="when the anchor is missing or stale"
+    )
+    motion: Literal["hold_pose", "safe_stop"] = Field(
+        "hold_pose", description="when the nominal motion is missing"
+    )
+    residual: Literal["zero", "hold_last"] = Field(
+        "zero", description="when the tactile residual is missing or stale"
+    )
 
 
 class Composition(StrictModel):
     """C^k = (composition frame, axis ownership, residual bounds, fallback)."""
 
-    frame: CompositionFrame = "task"
-    ownership: Ownership = Field(default_factory=Ownership)
-    residual_bounds: Literal["none", "tight", "medium", "loose"] = "none"
-    fallback: Fallback = Field(default_factory=Fallback)
+    frame: CompositionFrame = Field("task", description="the frame whose axes the ownership names")
+    ownership: Ownership = Field(
+        default_factory=Ownership, description="which behavior drives which axis"
+    )
+    residual_bounds: Literal["none", "tight", "medium", "loose"] = Field(
+        "none", description="the tactile residual's bounds (a calibration level)"
+    )
+    fallback: Fallback = Field(
+        default_factory=Fallback, description="what to do when a component is missing"
+    )
 
 
 GripperAction = Literal["keep", "open", "close"]
@@ -311,17 +399,24 @@ GripperAction = Literal["keep", "open", "close"]
 class StageBase(StrictModel):
     """Fields every stage has. Subclasses fix ``kind`` and which fields are required."""
 
-    name: Identifier
-    description: str = ""
-    objective: Objective
-    frames: StageFrames = Field(default_factory=StageFrames)
-    execution: Execution
-    guards: Guards
-    recovery: Annotated[list[RecoveryRule], Field(max_length=MAX_RECOVERY_RULES)] = Field(
-        default_factory=list
+    name: Identifier = Field(description="the stage's name, unique in the task")
+    description: str = Field("", description="free text for the reader")
+    objective: Objective = Field(description="Φ: the relation to achieve and its grounding")
+    frames: StageFrames = Field(
+        default_factory=StageFrames, description="F: the task frame, the tool, the grounding"
     )
-    composition: Composition = Field(default_factory=Composition)
-    gripper: GripperAction = "keep"
+    execution: Execution = Field(description="E: the motion template, controller and speed")
+    guards: Guards = Field(description="G: the guard profile and the success/failure predicates")
+    recovery: Annotated[list[RecoveryRule], Field(max_length=MAX_RECOVERY_RULES)] = Field(
+        default_factory=list, description="R: what to do when a failure guard fires"
+    )
+    composition: Composition = Field(
+        default_factory=Composition,
+        description="C: axis ownership, residual bounds and fallback of the composer",
+    )
+    gripper: GripperAction = Field(
+        "keep", description="what the hand does in this stage: keep, open or close"
+    )
 
     @model_validator(mode="after")
     def _kind_rules(self) -> "StageBase":
@@ -379,8 +474,15 @@ CONTACT_KINDS = ("grasp", "approach", "insert", "press", "place", "wipe")
 
 def _make_stage_model(kind: str) -> type[StageBase]:
     rules = STAGE_KINDS[kind]
-    fields: dict[str, Any] = {"kind": (Literal[kind], ...)}  # type: ignore[valid-type]
-    fields["target"] = (FrameRef, ...) if rules["target"] else (FrameRef | None, None)
+    fields: dict[str, Any] = {
+        "kind": (Literal[kind], Field(description="the stage kind"))  # type: ignore[valid-type]
+    }
+    doc = "the frame the stage acts on (<object>.<part>)"
+    fields["target"] = (
+        (FrameRef, Field(description=doc))
+        if rules["target"]
+        else (FrameRef | None, Field(None, description=doc + "; this kind needs none"))
+    )
     camel = "".join(p.capitalize() for p in kind.split("_")) + "Stage"
     return create_model(camel, __base__=StageBase, __doc__=f"A '{kind}' stage.", **fields)
 

@@ -20,8 +20,10 @@ class TemplateCall(StrictModel):
     the objects changing). Each call's stage names then get a ``prefix`` (default: the
     call's ``object`` parameter), so that ``cpu_grasp`` and ``ram_grasp`` stay apart."""
 
-    name: Identifier
-    params: dict[str, Any] = Field(default_factory=dict)
+    name: Identifier = Field(description="the template's name (templates/<name>.yaml.j2)")
+    params: dict[str, Any] = Field(
+        default_factory=dict, description="its parameters, by name (the template reference)"
+    )
     prefix: Identifier | None = Field(
         None, description="prepended to the expansion's stage names as '<prefix>_<name>'"
     )
@@ -30,23 +32,38 @@ class TemplateCall(StrictModel):
 class LintConfig(StrictModel):
     """Per-file lint suppressions (rule IDs, e.g. ``CS106``)."""
 
-    ignore: list[Annotated[str, Field(pattern=r"^CS\d{3}$")]] = Field(default_factory=list)
+    ignore: list[Annotated[str, Field(pattern=r"^CS\d{3}$")]] = Field(
+        default_factory=list, description="lint rules not to report for this file"
+    )
 
 
 class TaskFile(StrictModel):
     """One task: what to do, on which platform, in which scene, as which stages."""
 
-    instruction: Annotated[str, Field(min_length=1, max_length=2000)]
-    platform: PlatformId
-    scene: Scene | Annotated[str, Field(min_length=1, max_length=256)]
-    stages: Annotated[list[Stage], Field(max_length=MAX_STAGES)] | None = None
+    instruction: Annotated[str, Field(min_length=1, max_length=2000)] = Field(
+        description="what to do, in words (the plan and the reports carry it)"
+    )
+    platform: PlatformId = Field(
+        description="the robot whose calibration resolves the profiles "
+        "(profiles/platforms/<platform>.yaml)"
+    )
+    scene: Scene | Annotated[str, Field(min_length=1, max_length=256)] = Field(
+        description="the Scene Summary, inline or a file path relative to the task file"
+    )
+    stages: Annotated[list[Stage], Field(max_length=MAX_STAGES)] | None = Field(
+        None, description="the stages, in order (give stages or template, not both)"
+    )
     template: (
         TemplateCall | Annotated[list[TemplateCall], Field(min_length=1, max_length=12)] | None
-    ) = None
-    lint: LintConfig = Field(default_factory=LintConfig)
+    ) = Field(None, description="one stage template call, or a list run one after the other")
+    lint: LintConfig = Field(default_factory=LintConfig, description="lint settings for this file")
     #: overrides of the platform's evaluation profile for ``costream eval`` (same shape as
     #: ``profiles/evaluation/<platform>.yaml``; checked by ``costream eval``, not compiled)
-    evaluation: dict[str, Any] | None = None
+    evaluation: dict[str, Any] | None = Field(
+        None,
+        description="overrides of the platform's evaluation profile for costream eval (the "
+        "shape of profiles/evaluation/<platform>.yaml)",
+    )
 
     @model_validator(mode="after")
     def _stages_or_template(self) -> "TaskFile":

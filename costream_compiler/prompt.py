@@ -14,10 +14,11 @@ Renders ``templates/llm_prompt.md.j2`` (sandboxed jinja2, ``StrictUndefined``) w
 * the user's Scene Summary (comments stripped) and instruction;
 * the repair rounds: the located diagnostics that come back, with their fields.
 
-The prompt is about 5.5k tokens for the drill insertion scene (:func:`estimate_tokens`:
-characters / 4, the usual rule of thumb for English and code with GPT-style BPE
-tokenizers; no tokenizer vocabulary is downloaded); ``costream prompt`` prints the
-estimate on stderr.
+The prompt was about 7.1k tokens (28.6 KB) for the drill insertion scene when this was
+written (:func:`estimate_tokens`: characters / 4, the usual rule of thumb for English and
+code under GPT-style BPE tokenizers; no tokenizer vocabulary is downloaded; the full task
+schema alone is about 20k); ``costream prompt`` and ``costream draft`` print the estimate
+on stderr.
 
 The scene file is read with the same safe loader and validated against the Scene schema
 first, so a prompt is never built around a scene the compiler would reject.
@@ -60,7 +61,7 @@ def _strip_comments(text: str) -> str:
 
 
 def _object_summary(scene_text: str, file: str) -> str:
-    """"`a` (grasps `g`; affordances `f`), `b`": what a task can name in a scene."""
+    """ "`a` (grasps `g`; affordances `f`), `b`": what a task can name in a scene."""
     from costream_compiler.yaml_loader import load_yaml_text
 
     parts = []

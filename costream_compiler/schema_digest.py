@@ -18,19 +18,20 @@ import re
 from collections.abc import Iterable
 from typing import Any
 
-#: a field description is cut to its first sentence, at most this long
+#: a type's description is cut to its first sentence, at most this long; a field's shorter
 DESCRIPTION_CHARS = 160
+FIELD_DESCRIPTION_CHARS = 100
 
 
 def _ref_name(ref: str) -> str:
     return ref.rsplit("/", 1)[-1]
 
 
-def _first_sentence(text: str) -> str:
+def _first_sentence(text: str, limit: int = DESCRIPTION_CHARS) -> str:
     text = " ".join(text.split())
     m = re.search(r"(?<=[a-z0-9)\]])\.(\s|$)", text)
     s = text[: m.start() + 1] if m else text
-    return s if len(s) <= DESCRIPTION_CHARS else s[: DESCRIPTION_CHARS - 1] + "…"
+    return s if len(s) <= limit else s[: limit - 1] + "…"
 
 
 def _common_suffix(names: list[str]) -> str:
@@ -117,8 +118,8 @@ class _Digest:
             default = p.get("default")
             if default not in (None, "", [], {}):
                 text += f" = {default}"
-            if p.get("description"):
-                text += f" ({_first_sentence(p['description'])})"
+            if p.get("description") and "$ref" not in p:  # a type's own line describes it
+                text += f" ({_first_sentence(p['description'], FIELD_DESCRIPTION_CHARS)})"
             parts.append(text)
         return "; ".join(parts)
 

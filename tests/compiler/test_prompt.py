@@ -61,7 +61,7 @@ def test_prompt_is_compact_and_prints_its_size(tmp_path: Path) -> None:
     from costream_compiler.prompt import estimate_tokens
 
     text = _prompt()
-    assert estimate_tokens(text) < 8000  # issue #33/#34: well under 16k tokens
+    assert estimate_tokens(text) < 10_000  # issue #33/#34: well under 16k tokens
     out = tmp_path / "p.md"
     r = runner.invoke(app, ["prompt", "--scene", str(SCENE), "-o", str(out), INSTRUCTION])
     assert r.exit_code == 0

@@ -482,7 +482,10 @@ def run(
 
 @app.command(name="eval")
 def eval_tasks(
-    paths: Annotated[list[Path], typer.Argument(help="task files or folders of examples")],
+    paths: Annotated[
+        Optional[list[Path]],  # noqa: UP045
+        typer.Argument(help="task files or folders of examples (or --family)"),
+    ] = None,
     trials: Annotated[
         int, typer.Option(min=1, help="randomised trials per task and condition")
     ] = 15,
@@ -530,12 +533,45 @@ def eval_tasks(
             help="also OUT/report.html, each trial linked to its run folder (OUT/runs/...)",
         ),
     ] = False,
+    family: Annotated[
+        Optional[Path],  # noqa: UP045
+        typer.Option(
+            help="a family description (families/*.yaml): draw --tasks variants with --seed "
+            "into OUT/tasks, run them, and tabulate by class (OUT/family_table.md)",
+        ),
+    ] = None,
+    tasks: Annotated[
+        Optional[int],  # noqa: UP045
+        typer.Option(min=1, help="--family: variants to draw (default 24)", show_default=False),
+    ] = None,
+    seed: Annotated[
+        Optional[int],  # noqa: UP045
+        typer.Option(
+            min=0,
+            help="--family: the generator seed (default 0). Published tables use seeds from "
+            "10000 up, never used while debugging; debug on 0-999",
+            show_default=False,
+        ),
+    ] = None,
 ) -> None:
     """Randomised trials, tabulated with 95 % intervals (the paper's Table 1).
 
     Per trial: draw a true world, perceive it, compile from that, run on the truth, judge it.
+    With --family: a drawn set of a task family, also tabulated by class (docs/families.md).
     """
     from costream_compiler.evaluation.cli_support import prepare_eval, run_eval
+
+    if family is not None:
+        from costream_compiler.families.cli import eval_family
+
+        opts = dict(trials=trials, conditions=conditions, perturb=perturb, ablate=ablate,
+                    jobs=jobs, out=out, resume=resume, json=as_json, quiet=quiet, ray=ray,
+                    html=as_html)  # fmt: skip
+        return eval_family(family, paths, tasks, seed, opts)
+    if tasks is not None or seed is not None or not paths:
+        what = "--tasks and --seed draw a --family" if paths else "give task paths or --family"
+        typer.echo(f"error: {what}", err=True)
+        raise typer.Exit(2)
 
     try:
         target = None
@@ -596,6 +632,7 @@ def report(
 
 from costream_compiler import cli_spec_tools  # noqa: E402,F401  (registers lint, prompt)
 from costream_compiler.draft import cli as _draft_cli  # noqa: E402,F401  (registers draft)
+from costream_compiler.families import cli as _families_cli  # noqa: E402,F401  (family)
 
 use_clean_help(app)  # after every command is registered (cli_style.py)
 

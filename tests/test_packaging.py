@@ -62,7 +62,7 @@ def test_data_folders_are_mapped_as_in_the_lookup_helper():
         assert SETUPTOOLS["package-dir"][f"costream_compiler.data.{name}"] == folder
 
 
-@pytest.mark.parametrize("folder", ["profiles", "templates"])
+@pytest.mark.parametrize("folder", ["profiles", "templates", "families"])
 def test_package_data_covers_every_data_file(folder):
     shipped = _package_data_files()
     on_disk = {

@@ -1,7 +1,7 @@
 """Where the package finds its data files: one lookup for every module.
 
 The data lives in top-level folders of the repository (``profiles/``, ``templates/``,
-``examples/``). pyproject.toml maps each into the package as a data-only package
+``examples/``, ``families/``). pyproject.toml maps each into the package as a data-only package
 ``costream_compiler.data.<name>`` (``[tool.setuptools] package-dir`` and
 ``package-data``), so a wheel installs the files beside this module, e.g.
 ``site-packages/costream_compiler/data/profiles/platforms/franka_panda.yaml``, and
@@ -23,6 +23,7 @@ FOLDERS: dict[str, str] = {
     "profiles": "profiles",
     "templates": "templates",
     "examples": "examples",
+    "families": "families",
 }
 
 

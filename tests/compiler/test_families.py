@@ -1,0 +1,172 @@
+"""Task families (issue #29): the shipped descriptions load, impossible ranges are refused
+with a located message and nothing written, the generator is deterministic, and every
+generated folder lints and compiles like a hand-written one (or is reported refused with the
+compiler's reason)."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from costream_compiler.cli import app
+from tests.conftest import REPO
+
+runner = CliRunner()
+FAMILIES = REPO / "families"
+INSERTION = (FAMILIES / "insertion.yaml").read_text()
+
+
+def _family(tmp_path: Path, text: str, name: str = "bad.yaml") -> Path:
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def _line_of(text: str, needle: str) -> int:
+    return next(n for n, line in enumerate(text.splitlines(), 1) if needle in line)
+
+
+@pytest.mark.parametrize("name", ["insertion", "placement", "pressing"])
+def test_shipped_families_load(name):
+    from costream_compiler.families.schema import load_family
+
+    assert load_family(FAMILIES / f"{name}.yaml").family == name
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "field", "words"),
+    [
+        # a clearance below zero: the part is wider than its cavity
+        ("clearance_m: [0.00005, 0.0005]", "clearance_m: [-0.0001, 0.0005]",
+         "cavity.clearance_m", "below zero"),
+        # heavier than the Panda's 3 kg payload
+        ("mass_kg: [0.02, 0.08]", "mass_kg: [0.02, 3.5]", "part.mass_kg", "3 kg payload"),
+        # min > max
+        ("length_m: [0.06, 0.08]", "length_m: [0.08, 0.06]", "part.length_m",
+         "minimum is above the maximum"),
+        # wider than the gripper's 80 mm opening
+        ("width_m: [0.006, 0.012]", "width_m: [0.006, 0.09]", "part.width_m", "80 mm opening"),
+        # out of the arm's reach
+        ("x_m: [0.42, 0.6]", "x_m: [0.42, 0.95]", "fixture.x_m", "reach"),
+        # an unknown choice, with the valid ones listed
+        ("vertical: 2,", "vertikal: 2,", "cavity.axis", "vertical"),
+    ],
+)  # fmt: skip
+def test_impossible_ranges_are_refused_located_before_any_work(tmp_path, old, new, field, words):
+    assert old in INSERTION
+    text = INSERTION.replace(old, new)
+    fam = _family(tmp_path, text)
+    out = tmp_path / "set"
+    res = runner.invoke(app, ["family", "generate", str(fam), "--tasks", "2", "-o", str(out)])
+    assert res.exit_code == 2, res.output
+    line = _line_of(text, new.split(":")[0].strip() if field != "cavity.axis" else "axis:")
+    m = re.search(rf"{re.escape(str(fam))}:(\d+):(\d+): {re.escape(field)}", res.output)
+    assert m, res.output
+    assert int(m.group(1)) == line, res.output
+    assert words in res.output
+    assert not out.exists()
+
+
+def test_an_unknown_family_kind_lists_the_valid_ones(tmp_path):
+    fam = _family(tmp_path, INSERTION.replace("family: insertion", "family: insertoin"))
+    res = runner.invoke(app, ["family", "generate", str(fam), "-o", str(tmp_path / "o")])
+    assert res.exit_code == 2
+    assert "family: unknown family 'insertoin'" in res.output
+    assert "did you mean 'insertion'" in res.output
+
+
+def test_generation_is_deterministic_per_seed_and_prefix_stable(tmp_path):
+    from costream_compiler.families.generate import draw_variants
+
+    _, a = draw_variants(FAMILIES / "insertion.yaml", 7, 5)
+    _, b = draw_variants(FAMILIES / "insertion.yaml", 7, 8)
+    _, c = draw_variants(FAMILIES / "insertion.yaml", 8, 5)
+    assert [v.files for v in a] == [v.files for v in b[:5]]
+    assert [v.files for v in a] != [v.files for v in c]
+    for seed_dir in ("one", "two"):
+        res = runner.invoke(
+            app, ["family", "generate", "insertion", "--seed", "7", "--tasks", "3",
+                  "-o", str(tmp_path / seed_dir)],
+        )  # fmt: skip
+        assert res.exit_code == 0, res.output
+    files = sorted(p.relative_to(tmp_path / "one") for p in (tmp_path / "one").rglob("*.yaml"))
+    assert len(files) == 6
+    for f in files:
+        assert (tmp_path / "one" / f).read_bytes() == (tmp_path / "two" / f).read_bytes()
+
+
+def _spanning_set(tmp_path: Path) -> tuple[Path, dict]:
+    """A 12-variant set drawn so that every class value of the insertion family occurs."""
+    from costream_compiler.families.generate import generate_set
+
+    out = tmp_path / "set"
+    manifest = json.loads(generate_set(FAMILIES / "insertion.yaml", 3, 12, out).read_text())
+    return out, manifest
+
+
+def test_a_small_set_spans_the_classes_and_every_folder_lints_and_compiles(tmp_path):
+    from costream_compiler.errors import CostreamError
+    from costream_compiler.evaluation.trial import _nominal
+    from costream_compiler.loader import load_task
+
+    out, manifest = _spanning_set(tmp_path)
+    labels = [v["labels"] for v in manifest["variants"]]
+    seen = {k: {lab[k] for lab in labels} for k in manifest["classes"]}
+    assert seen["shape"] == {"cylinder", "square_box", "rect_box", "plug"}
+    assert seen["axis"] == {"vertical", "tilted", "horizontal"}
+    assert seen["pickup"] == {"holder", "table"}
+    assert seen["geometry_source"] == {"calibrated_fixture", "template", "estimated"}
+    assert "sharp" in seen["chamfer"] and len(seen["chamfer"]) >= 2
+    assert len(seen["clearance"]) >= 2
+    res = runner.invoke(app, ["lint", str(out)])
+    assert res.exit_code == 0, res.output
+    for v in manifest["variants"]:
+        task = out / v["path"]
+        text = task.read_text() + (task.parent / "scene.yaml").read_text()
+        assert "template:\n  name: peg_insertion" in text
+        assert v["task"] not in text  # no task-name hints in the files
+        load_task(task)
+        try:
+            plan = _nominal(str(task))
+        except CostreamError as e:  # refused: the compiler says why, located
+            assert str(e).strip()
+            continue
+        assert [s.name for s in plan.stages][-3:] == ["insert", "release", "retreat"]
+
+
+def test_eval_family_end_to_end_one_task_one_trial(tmp_path):
+    out = tmp_path / "ev"
+    res = runner.invoke(
+        app, ["eval", "--family", "insertion", "--tasks", "1", "--trials", "1", "--seed", "0",
+              "--out", str(out)],
+    )  # fmt: skip
+    assert res.exit_code == 0, res.output
+    table = json.loads((out / "family_table.json").read_text())
+    assert table["seed_use"] == "debug"
+    rows = {(r["class"], r["value"]): r for r in table["rows"]}
+    assert rows[("all", "all")]["full"]["trials"] == 1
+    assert {c for c, _ in rows} == {"all", "shape", "chamfer", "clearance", "axis",
+                                    "geometry_source", "pickup"}  # fmt: skip
+    assert (out / "tasks" / "family.json").is_file()
+    assert "| class | value | variants | refused | full |" in (out / "family_table.md").read_text()
+
+
+def test_a_refused_variant_is_counted_as_refused_not_dropped(tmp_path):
+    from costream_compiler.families.evaluate import class_table, compile_variants
+
+    out, manifest = _spanning_set(tmp_path)
+    # break one variant the way a drawn task can fail to compile: the cavity left out
+    v0 = manifest["variants"][0]
+    scene = out / v0["task"] / "scene.yaml"
+    scene.write_text(scene.read_text().replace("id: cavity", "id: hole"))
+    fs = compile_variants(out, {**manifest, "variants": manifest["variants"][:2]})
+    assert list(fs.refused) == [v0["task"]]
+    assert "cavity" in fs.refused[v0["task"]]
+    table = class_table(fs, [], ["full"], trials=3)
+    everything = table["rows"][0]
+    assert everything["refused"] == 1
+    assert everything["full"]["trials"] == 3 and everything["full"]["failures"] == {"refused": 3}

@@ -6,7 +6,7 @@
 #         - id: costream-lint
 - id: costream-lint
   name: costream lint
-  description: Schema and semantic checks of CoStream task specs (rules CS000-CS110).
+  description: Schema, semantic and compile checks of CoStream task specs (rules CS000-CS118; costream lint --list-rules).
   entry: costream lint
   language: python
   files: (^|/)(task|[^/]+\.task)\.ya?ml$

@@ -32,9 +32,9 @@ def _split_ids(values: list[str] | None) -> list[str]:
 
 
 def _did_you_mean(given: list[str], choices: list[str]) -> str:
-    from costream_compiler.errors import suggest
+    from costream_compiler.lint.rules import suggest_rule
 
-    hints = [f"'{s}'" for g in given if (s := suggest(g, choices))]
+    hints = [f"'{s}'" for g in given if (s := suggest_rule(g, choices))]
     return f"; did you mean {' or '.join(hints)}?" if hints else ""
 
 
@@ -43,7 +43,8 @@ def lint(
     paths: Annotated[
         list[Path] | None,
         typer.Argument(
-            help="task files or folders (folders: every task.yaml / *.task.yaml inside)"
+            help="task files or folders (folders: every YAML file that is a task; the "
+            "others are listed as skipped)"
         ),
     ] = None,
     fmt: Annotated[
@@ -67,8 +68,18 @@ def lint(
     statistics: Annotated[
         bool, typer.Option("--statistics", help="count the findings per rule instead")
     ] = False,
+    no_compile: Annotated[
+        bool,
+        typer.Option(
+            "--no-compile",
+            help="skip compiling (faster; a clean result then no longer means it compiles)",
+        ),
+    ] = False,
 ) -> None:
-    """Check task specs: schema plus semantic rules (exit 0 clean, 1 findings, 2 unreadable)."""
+    """Check task specs: schema, semantic rules and what compile refuses.
+
+    Exit 0 clean, 1 findings, 2 unreadable. A file that lints clean compiles.
+    """
     from costream_compiler.lint.rules import RULES
 
     fmt = LintFormat(fmt)
@@ -104,7 +115,9 @@ def lint(
     from costream_compiler.lint.output import render, render_statistics
     from costream_compiler.lint.runner import lint_paths
 
-    res = lint_paths(paths, ignore=_split_ids(ignore), select=_split_ids(select))
+    res = lint_paths(
+        paths, ignore=_split_ids(ignore), select=_split_ids(select), compile=not no_compile
+    )
     out = (render_statistics if statistics else render)(res, fmt.value)  # type: ignore[operator]
     if out:
         typer.echo(out)

@@ -122,10 +122,13 @@ class Diagnostic:
     choices: Sequence[str] = field(default_factory=tuple)
     code: str = "invalid-input"
     given: str | None = None
+    #: a suggestion worked out with more than the spelling (an affordance of the kind a
+    #: name means); None: the closest of ``choices`` to ``given``
+    suggested: str | None = None
 
     @property
     def suggestion(self) -> str | None:
-        return suggest(self.given, self.choices)
+        return self.suggested or suggest(self.given, self.choices)
 
     def render_full(self) -> str:
         """:meth:`render` plus the source line, the caret and the suggestion."""

@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from costream_compiler.errors import Diagnostic, SourceLocation
+from costream_compiler.ref_suggest import suggest_part
 from costream_compiler.schema.scene import Scene, SceneObject
 from costream_plan.se3 import SE3
 
@@ -55,6 +56,7 @@ class FrameResolver:
                     choices=parts,
                     code="unknown-ref",
                     given=part,
+                    suggested=suggest_part(part, [*obj.grasps, *obj.affordances]),
                 )
             return None
         if ref in self.objects or ref in self.frames or ref == "world":

@@ -9,17 +9,17 @@ parts or frames, frame cycles, held object).
 from __future__ import annotations
 
 import hashlib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from pydantic import RootModel
 
-from costream_compiler.errors import Diagnostic, InputError
+from costream_compiler.errors import Diagnostic, InputError, SourceLocation
 from costream_compiler.frames import FrameResolver
 from costream_compiler.profiles import file_sha256
 from costream_compiler.schema.scene import Scene
 from costream_compiler.schema.stage import Stage
-from costream_compiler.schema.task import ResolvedTask, TaskFile
+from costream_compiler.schema.task import ResolvedTask, TaskFile, TemplateCall
 from costream_compiler.validation import validate_model
 from costream_compiler.yaml_loader import (
     LoadedYaml,
@@ -48,8 +48,21 @@ class LoadedTask:
     #: where each run of stages came from when a list of templates was expanded:
     #: (first stage index, its expansion); empty: all from ``stages_yaml``
     stage_segments: list[tuple[int, LoadedYaml]] = field(default_factory=list)
+    #: the template calls the stages were expanded from (empty: stages written out)
+    template_sites: list[TemplateSite] = field(default_factory=list)
 
     def stage_location(self, index: int, *path: str | int):  # type: ignore[no-untyped-def]
+        """Where stage ``index``'s field ``path`` is written. A templated stage's field is
+        placed in the task file: under the template parameter that wrote it (its value,
+        ``template.params.target``), else at the template call; the path names the stage
+        field and the template line (``... (stages[4].target in templates/x.yaml.j2:70)``)."""
+        for site in reversed(self.template_sites):
+            if index >= site.start:
+                return site.locate_in_task(self.task_yaml, index, path)
+        return self.expanded_location(index, *path)
+
+    def expanded_location(self, index: int, *path: str | int):  # type: ignore[no-untyped-def]
+        """Where stage ``index``'s field is written, in the template for templated stages."""
         for start, yaml in reversed(self.stage_segments):
             if index >= start:
                 return yaml.location((index - start, *path))
@@ -57,6 +70,36 @@ class LoadedTask:
 
     def scene_location(self, *path: str | int):  # type: ignore[no-untyped-def]
         return self.scene_yaml.location((*self.scene_prefix, *path))
+
+
+@dataclass
+class TemplateSite:
+    """One template call of a task file and the stages it expanded to."""
+
+    start: int  #: index of its first stage in the task
+    where: tuple[str | int, ...]  #: YAML path of the call (``("template",)``, ...)
+    call: TemplateCall
+    expansion: LoadedYaml
+
+    def locate_in_task(
+        self, task_yaml: LoadedYaml, index: int, path: tuple[str | int, ...]
+    ) -> SourceLocation:
+        from costream_compiler.errors import format_yaml_path
+        from costream_compiler.templates import params_on_line, template_info
+
+        loc = self.expansion.location((index - self.start, *path))
+        stage = format_yaml_path(("stages", index, *path))
+        tline = f"{template_info(self.call.name).source_name}:{loc.line}"
+        given = [
+            n
+            for n in (params_on_line(self.call.name, loc.line) if loc.line else [])
+            if n in self.call.params
+        ]
+        if given:
+            at = task_yaml.location((*self.where, "params", given[0]))
+            label = format_yaml_path((*self.where, "params", given[0]))
+            return replace(at, yaml_path=f"{label} ({stage} in {tline})")
+        return replace(task_yaml.location(self.where), yaml_path=f"{stage} in {tline}")
 
 
 def _sha(text: str) -> str:
@@ -68,7 +111,12 @@ def load_task(path: Path) -> LoadedTask:
     path = Path(path)
     display = str(path)
     text = read_text_checked(path, display, "task file")
-    task_yaml = load_yaml_text(text, display)
+    return load_task_yaml(path, text, load_yaml_text(text, display))
+
+
+def load_task_yaml(path: Path, text: str, task_yaml: LoadedYaml) -> LoadedTask:
+    """:func:`load_task` on a task file already parsed (``text`` is its source)."""
+    path = Path(path)
     if not isinstance(task_yaml.data, dict):
         raise InputError(
             Diagnostic("a task file must be a YAML mapping", task_yaml.location(()), code="schema")
@@ -78,8 +126,15 @@ def load_task(path: Path) -> LoadedTask:
 
     # --- scene: inline or a file in the task's folder ---------------------------------
     if isinstance(tf.scene, str):
+        from costream_plan.safe_io import SafeIOError, resolve_path, special_file_kind
+
         task_dir = path.resolve().parent
-        scene_path = (task_dir / tf.scene).resolve()
+        try:  # a symlink loop or a bad name: the input's fault, located (issue #35)
+            scene_path = resolve_path(task_dir / tf.scene, what="scene path")
+        except SafeIOError as e:
+            raise InputError(
+                Diagnostic(e.message, task_yaml.location(("scene",)), code=e.code)
+            ) from None
         if not scene_path.is_relative_to(task_dir):
             raise InputError(
                 Diagnostic(
@@ -98,6 +153,15 @@ def load_task(path: Path) -> LoadedTask:
                     code="missing-file",
                 )
             )
+        kind = special_file_kind(scene_path)
+        if kind is not None:  # a FIFO or a folder: said at the task's `scene:` line (#35)
+            raise InputError(
+                Diagnostic(
+                    f"scene file '{tf.scene}' is {kind}, expected a regular file",
+                    task_yaml.location(("scene",)),
+                    code="not-regular",
+                )
+            )
         scene_yaml = load_yaml_file(scene_path, scene_display, "scene file")
         scene = validate_model(Scene, scene_yaml)
         sources[str(scene_path.relative_to(task_dir))] = file_sha256(scene_path)
@@ -113,9 +177,17 @@ def load_task(path: Path) -> LoadedTask:
         many = isinstance(tf.template, list)
         calls = tf.template if isinstance(tf.template, list) else [tf.template]
         stages = []
+        sites: list[TemplateSite] = []
         for j, call in enumerate(calls):
             where = ("template", j) if many else ("template",)
-            expanded, template_sources = expand_template(call, scene, task_yaml.location(where))
+
+            def locate_param(name: str, at_key: bool, _w=where):  # type: ignore[no-untyped-def]
+                sub = ("params", name) if name else ("params",)  # "": the params mapping
+                return task_yaml.location((*_w, *sub), at_key=at_key)
+
+            expanded, template_sources = expand_template(
+                call, scene, task_yaml.location(where), locate_param
+            )
             sources.update(template_sources)
             part = validate_model(_StageList, expanded, ()).root
             prefix = call.prefix or (str(call.params.get("object")) if many else None)
@@ -131,11 +203,13 @@ def load_task(path: Path) -> LoadedTask:
             if prefix:
                 part = [st.model_copy(update={"name": f"{prefix}_{st.name}"}) for st in part]
             segments.append((len(stages), expanded))
+            sites.append(TemplateSite(len(stages), where, call, expanded))
             stages += part
         stages_yaml, stages_prefix = segments[0][1], ()
     else:
         stages_yaml, stages_prefix = task_yaml, ("stages",)
         stages = tf.stages or []
+        sites = []
     task = ResolvedTask(
         instruction=tf.instruction, platform=tf.platform, scene=scene, stages=stages, lint=tf.lint
     )
@@ -149,6 +223,7 @@ def load_task(path: Path) -> LoadedTask:
         stages_prefix,
         sources,
         segments if len(segments) > 1 else [],
+        sites,
     )
     diags = cross_check(loaded)
     if diags:

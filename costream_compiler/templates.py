@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import hashlib
 import re
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -36,6 +37,7 @@ from typing import Any, Literal, get_args
 
 from costream_compiler.data import data_dir
 from costream_compiler.errors import Diagnostic, InputError, SourceLocation
+from costream_compiler.ref_suggest import suggest_param, suggest_ref
 from costream_compiler.schema.common import ControllerProfileId, GuardProfileId, SpeedLevel
 from costream_compiler.schema.scene import Scene
 from costream_compiler.schema.stage import RecoveryAction
@@ -141,6 +143,32 @@ def _is_length(v: Any) -> bool:
 
 def _check_param(p: TemplateParam, value: Any, scene: Scene) -> str | None:
     """Why ``value`` is not a valid ``p``, or None."""
+    bad = _param_problem(p, value, scene)
+    return bad[0] if bad else None
+
+
+def _param_problem(
+    p: TemplateParam, value: Any, scene: Scene
+) -> tuple[str, list[str], str | None] | None:
+    """(why, valid choices, the part as given) when ``value`` is not a valid ``p``."""
+    why = _check_param_value(p, value, scene)
+    if why is None:
+        return None
+    if p.type in ("grasp", "affordance", "frame") and isinstance(value, str):
+        obj_id, _, part = value.partition(".")
+        obj = next((o for o in scene.objects if o.id == obj_id), None)
+        if obj is not None and part:
+            kinds = {"grasp": obj.grasps, "affordance": obj.affordances}.get(
+                p.type, [*obj.grasps, *obj.affordances]
+            )
+            return why, [f"{obj_id}.{k.id}" for k in kinds], value
+        return why, sorted(o.id for o in scene.objects), obj_id
+    if p.type in _CHOICES and isinstance(value, str):
+        return why, list(_CHOICES[p.type]), value
+    return why, [], None
+
+
+def _check_param_value(p: TemplateParam, value: Any, scene: Scene) -> str | None:
     objects = {o.id: o for o in scene.objects}
     if p.type == "length_m":
         return (
@@ -192,8 +220,20 @@ def _check_param(p: TemplateParam, value: Any, scene: Scene) -> str | None:
     return None
 
 
-def resolve_params(call: TemplateCall, scene: Scene, where: SourceLocation) -> dict[str, Any]:
-    """Check ``call`` against its template's header; the params with defaults filled in."""
+ParamLocator = Callable[[str, bool], SourceLocation]
+
+
+def resolve_params(
+    call: TemplateCall, scene: Scene, where: SourceLocation, locate: ParamLocator | None = None
+) -> dict[str, Any]:
+    """Check ``call`` against its template's header; the params with defaults filled in.
+
+    ``locate(name, at_key)`` places an error under the parameter's key (an unknown name)
+    or its value (a bad value); without it every error is placed at ``where``."""
+
+    def at(name: str | None, at_key: bool = False) -> SourceLocation:
+        return where if locate is None or name is None else locate(name, at_key)
+
     names = available_templates()
     if call.name not in names:
         raise InputError(
@@ -212,10 +252,11 @@ def resolve_params(call: TemplateCall, scene: Scene, where: SourceLocation) -> d
         diags.append(
             Diagnostic(
                 f"template '{call.name}' has no parameter '{u}'",
-                where,
+                at(u, True),
                 choices=sorted(info.params),
                 code="template-param",
                 given=u,
+                suggested=suggest_param(u, info.params),
             )
         )
     missing = [n for n, p in info.params.items() if p.required and n not in call.params]
@@ -223,8 +264,12 @@ def resolve_params(call: TemplateCall, scene: Scene, where: SourceLocation) -> d
         diags.append(
             Diagnostic(
                 f"template '{call.name}' needs parameter(s) {', '.join(missing)}",
-                where,
-                expected=", ".join(f"{n} ({info.params[n].type})" for n in missing),
+                at("" if call.params else None, True),
+                expected=", ".join(
+                    f"{n} ({info.params[n].type}"
+                    + (f": {info.params[n].doc})" if info.params[n].doc else ")")
+                    for n in missing
+                ),
                 choices=sorted(info.params),
                 code="template-param",
             )
@@ -232,10 +277,19 @@ def resolve_params(call: TemplateCall, scene: Scene, where: SourceLocation) -> d
     values = {n: p.default for n, p in info.params.items() if not p.required}
     for n, v in call.params.items():
         if n in info.params:
-            why = _check_param(info.params[n], v, scene)
-            if why:
+            bad = _param_problem(info.params[n], v, scene)
+            if bad:
+                why, choices, given = bad
                 diags.append(
-                    Diagnostic(f"template parameter '{n}': {why}", where, code="template-param")
+                    Diagnostic(
+                        f"template parameter '{n}': {why}",
+                        at(n),
+                        code="template-param",
+                        given=given,
+                        suggested=suggest_ref(v, choices, scene, info.params[n].doc)
+                        if choices
+                        else None,
+                    )
                 )
             values[n] = v
     if diags:
@@ -315,8 +369,24 @@ def _remap(diag: Diagnostic, line_map: list[int]) -> Diagnostic:
     return diag
 
 
+def params_on_line(name: str, line: int) -> list[str]:
+    """The parameters of template ``name`` that its source line ``line`` uses (in a
+    ``{{ ... }}`` or ``{% ... %}``), in the order written: which of the user's values put
+    there what an error on that line is about."""
+    info = template_info(name)
+    lines = info.path.read_text(encoding="utf-8").split("\n")
+    if not 1 <= line <= len(lines):
+        return []
+    out: list[str] = []
+    for expr in re.findall(r"\{\{(.*?)\}\}|\{%(.*?)%\}", lines[line - 1]):
+        for word in re.findall(r"[A-Za-z_][A-Za-z0-9_]*", " ".join(expr)):
+            if word in info.params and word not in out:
+                out.append(word)
+    return out
+
+
 def expand_template(
-    call: TemplateCall, scene: Scene, where: SourceLocation
+    call: TemplateCall, scene: Scene, where: SourceLocation, locate: ParamLocator | None = None
 ) -> tuple[LoadedYaml, dict[str, str]]:
     """Expand ``call`` into a list of stage mappings with template-line positions.
 
@@ -324,7 +394,7 @@ def expand_template(
     and the task line that invoked it) and ``{"templates/<name>.yaml.j2": sha256}``.
     Raises :class:`InputError` located at ``where`` for unknown templates or bad params.
     """
-    values = resolve_params(call, scene, where)
+    values = resolve_params(call, scene, where, locate)
     info = template_info(call.name)
     lines = render_template(call.name, values, scene)
     line_map = [n for _, n in lines]

@@ -61,14 +61,48 @@ def _headline(f: Finding) -> str:
     return f"{_where(f)}: {f.rule} [{f.severity}]{path} {f.message}"
 
 
-def _summary(res: LintResult) -> str:
+def _notes(res: LintResult, brief: bool = False) -> list[str]:
+    """Lines after the findings: files checked in part, unreadable ones the filter hides,
+    YAML files of the folders that were not checked (``brief``: the unreadable only)."""
+    out = [
+        f"note: {f}: checked in part: stages with schema errors were left out of the "
+        "stage-to-stage rules and the compile; fix them and lint again"
+        for f in res.partial
+        if not brief
+    ]
+    shown = {f.file for f in res.findings if f.rule == "CS000"}
+    out += [
+        f"note: {f}: unreadable (CS000, not selected); exit code 2"
+        for f in res.unreadable
+        if f not in shown
+    ]
+    out += [f"skipped {f}: {why}" for f, why in res.skipped if not brief]
+    return out
+
+
+def _summary(res: LintResult, notes: bool = True) -> str:
     n, m = len(res.findings), len(res.files)
+    lead = _notes(res, brief=not notes)
+    skipped = f"; {len(res.skipped)} YAML file{'s' * (len(res.skipped) != 1)} skipped" * bool(
+        res.skipped
+    )
     if n:
-        return (
-            f"Found {n} finding{'s' * (n != 1)} in {m} file{'s' * (m != 1)}; "
-            "`costream lint --explain RULE` explains a rule."
+        return "\n".join(
+            [
+                *lead,
+                f"Found {n} finding{'s' * (n != 1)} in {m} file{'s' * (m != 1)}{skipped}; "
+                "`costream lint --explain RULE` explains a rule.",
+            ]
         )
-    return f"All checks passed ({m} file{'s' * (m != 1)})."
+    if res.unreadable:
+        return "\n".join(
+            [
+                *lead,
+                f"No finding selected, but {len(res.unreadable)} "
+                f"of {m} file{'s' * (m != 1)} unreadable{skipped}.",
+            ]
+        )
+    return "\n".join([*lead, f"All checks passed ({m} file{'s' * (m != 1)}{skipped})."])
 
 
 def format_text(res: LintResult) -> str:
@@ -80,7 +114,7 @@ def format_text(res: LintResult) -> str:
 
 
 def format_concise(res: LintResult) -> str:
-    return "\n".join([*(_headline(f) for f in res.findings), _summary(res)])
+    return "\n".join([*(_headline(f) for f in res.findings), _summary(res, notes=False)])
 
 
 def format_json(res: LintResult) -> str:
@@ -88,6 +122,9 @@ def format_json(res: LintResult) -> str:
         {
             "ok": not res.findings and not res.unreadable,
             "files": res.files,
+            "partial": res.partial,
+            "unreadable": res.unreadable,
+            "skipped": [{"file": f, "reason": why} for f, why in res.skipped],
             "findings": [f.as_json() for f in res.findings],
         },
         indent=2,

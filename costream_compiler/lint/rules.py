@@ -7,6 +7,9 @@ and yields :class:`Finding` objects. IDs never change meaning; new rules get new
 own: the runner turns load failures into them. ``CS101`` also receives the loader's
 unknown-reference and frame-cycle errors.
 
+``CS115``/``CS116`` come from compiling the task (:mod:`costream_compiler.lint.compiled`);
+``CS117``/``CS118`` are in :mod:`costream_compiler.lint.force_rules`.
+
 Controller/guard compatibility (``CS102``), one row per controller profile:
 
 ==================== ============================================================
@@ -34,7 +37,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Literal
 
 from costream_compiler.errors import SourceLocation
@@ -272,8 +275,87 @@ RULES: dict[str, Rule] = {
             "not a mesh. Stage-level checks (reachability by IK, pegs against bores, stage "
             "durations) need the compiled plan and are made by `costream compile` only.",
         ),
+        Rule(
+            "CS115",
+            "stage-infeasible",
+            "error",
+            "the compiler refuses a stage (a peg wider than its bore, a motion too long)",
+            "`costream lint` compiles the task as `costream compile` does and reports what the "
+            "compiler refuses in the stages: a held peg wider than the bore or slot it is "
+            "inserted into, a stage whose motion is longer or slower than any stage may be, "
+            "a target the stage cannot be grounded on, or any other located refusal of the "
+            "stage compiler. A templated stage's finding is placed at the template parameter "
+            "that wrote the field (or at the template call) and names the template line.",
+        ),
+        Rule(
+            "CS116",
+            "unreachable-pose",
+            "error",
+            "a stage needs a TCP pose the arm cannot reach within its joint limits",
+            "The compiler follows each compiled stage's motion with the platform's inverse "
+            "kinematics (from the robot's start configuration, stage after stage) and refuses "
+            "a TCP pose no configuration within the joint limits reaches. Often the target "
+            "is farther than it looks, or the tool frame's z does not point along the "
+            "progress direction (into the bore, onto the button), so the arm would have to "
+            "turn the part over.",
+        ),
+        Rule(
+            "CS117",
+            "unowned-force-axis",
+            "error",
+            "the controller's force target is on an axis no behavior owns as force",
+            "A controller profile with a force target (force_press, high_force_press, "
+            "surface_wiping: z) pushes along that axis only where the stage's "
+            "`composition.ownership.force` admits the force loop (`force: [progress]`). "
+            "Without it the target is never pushed: `force_reached` never fires and the "
+            "stage times out. Add the axis to `ownership.force`, or pick a controller "
+            "profile without a force target.",
+        ),
+        Rule(
+            "CS118",
+            "limit-below-applied-force",
+            "warning",
+            "a stage's force limit is below the force the stage before it applies",
+            "A stage that starts where the previous one pressed (its force target owned as "
+            "force) begins with its wrench estimate tared at that force; leaving the "
+            "contact changes the estimate by about the force applied, more when the press "
+            "overshot its target. A force limit under 1.25 x the applied force trips on "
+            "that change (a retreat under delicate_placement's 10 N after a 10 N press). "
+            "Give the following stage a guard profile whose limit clears the applied force.",
+        ),
     ]
 }
+
+#: Rules whose checks follow the task from stage to stage (the gripper, the part in the
+#: hand, the compile): not run on a task salvaged from schema errors by dropping stages.
+WHOLE_TASK_RULES = {"CS101", "CS107", "CS108", "CS112", "CS115", "CS116", "CS118"}
+
+_LOOKALIKE = str.maketrans({"O": "0", "I": "1", "L": "1"})
+
+
+def suggest_rule(given: str, ids: list[str] | None = None) -> str | None:
+    """The rule ID a mistyped ``given`` was meant as, only when it is close: the same
+    but for case or a letter typed for a look-alike digit (``CS1O4`` -> ``CS104``), else
+    the one rule a single edit away (``CS1044`` -> ``CS104``). ``CS999`` is like no rule: None."""
+    pool = list(RULES) if ids is None else ids
+    g = given.strip().upper()
+    if g[:2] == "CS":
+        g = "CS" + g[2:].translate(_LOOKALIKE)
+    if g in pool and g != given:
+        return g
+    near = [r for r in pool if _one_edit(r, g)]
+    return near[0] if len(near) == 1 else None
+
+
+def _one_edit(a: str, b: str) -> bool:
+    """``a`` and ``b`` differ by one substitution, insertion or deletion."""
+    if len(a) == len(b):
+        return sum(x != y for x, y in zip(a, b, strict=True)) == 1
+    if abs(len(a) - len(b)) != 1:
+        return False
+    short, long_ = sorted((a, b), key=len)
+    return any(long_[:i] + long_[i + 1 :] == short for i in range(len(long_)))
+
 
 _GUARDS_FOR: dict[str, tuple[str, ...]] = {
     "free_space": ("delicate_placement", "rigid_insertion", "high_force_locking"),
@@ -292,18 +374,16 @@ class LintContext:
     """What the checks see: the loaded task and where to report."""
 
     lt: LoadedTask
+    #: compile the task too (``CS114``-``CS116`` from the compiler); off: the rules only
+    compile: bool = True
+    #: the task is what parsed of a file with schema errors (stages with errors dropped):
+    #: rules that follow the task from stage to stage (:data:`WHOLE_TASK_RULES`) are off
+    partial: bool = False
 
     def stage_where(self, k: int, *path: str | int) -> tuple[SourceLocation, int | None]:
-        """Location of a stage field, mapped to the task file for templated stages."""
-        lt = self.lt
-        loc = lt.stage_location(k, *path)
-        start = lt.stage_location(k).line
-        if lt.stages_yaml is lt.task_yaml:
-            return loc, start
-        call = lt.task_yaml.location(("template",))
-        tname = loc.file.split(" (expanded from ")[0]
-        path = f"stages{loc.yaml_path} in {tname}:{loc.line}"
-        return replace(call, yaml_path=path), call.line
+        """Location of a stage field and the first line of its stage; a templated stage's
+        field is placed at the template parameter that wrote it, else at the call."""
+        return self.lt.stage_location(k, *path), self.lt.stage_location(k).line
 
     def finding(
         self,
@@ -685,3 +765,7 @@ def check_scene_feasibility(ctx: LintContext) -> Iterator[Finding]:
     for d in scene_diagnostics(lt.task.scene, lt.scene_location, cal, task_dir):
         msg = d.message + ("; valid choices: " + ", ".join(d.choices) if d.choices else "")
         yield ctx.finding("CS114", msg, None, loc=d.location)
+
+
+# the checks of other modules register themselves with @_check on import
+from costream_compiler.lint import force_rules, compiled  # noqa: E402,F401,I001

@@ -54,8 +54,8 @@ def _stage(task: dict[str, Any], name: str) -> dict[str, Any]:
     return next(s for s in task["stages"] if s["name"] == name)
 
 
-def _rules(path: Path) -> list[str]:
-    return sorted({f.rule for f in lint_paths([path]).findings})
+def _rules(path: Path, compile: bool = True) -> list[str]:
+    return sorted({f.rule for f in lint_paths([path], compile=compile).findings})
 
 
 # --- one (failing mutation, passing mutation) pair per rule ---------------------------
@@ -87,7 +87,7 @@ def _press_under_delicate(t: dict, fail: bool) -> None:
     st = _stage(t, "insert")
     st["execution"]["controller_profile"] = "force_press"
     st["guards"]["profile"] = "delicate_placement" if fail else "high_force_locking"
-    st["composition"]["ownership"] = {"motion": ["all"]}
+    st["composition"]["ownership"] = {"motion": ["all"], "force": ["progress"]}
     st["composition"]["residual_bounds"] = "none"
 
 
@@ -209,6 +209,35 @@ def _fine_relief(t: dict, fail: bool, scene: dict) -> None:
     bit["surface"]["period_mm"] = 0.2 if fail else 45
 
 
+def _wide_peg(t: dict, fail: bool, scene: dict) -> None:
+    # a 12 mm bit for the 8.5 mm bore: the compiler's peg check (CS115); 8 mm fits
+    bit = next(o for o in scene["objects"] if o["id"] == "drill_bit")
+    bit["geometry"]["radius"] = 0.006 if fail else 0.004
+
+
+def _tip_up(t: dict, fail: bool, scene: dict) -> None:
+    # the tip frame's z pointing up, against the insertion: the arm would have to turn the
+    # bit over to put it into the bore (the compiler's reach check, CS116)
+    bit = next(o for o in scene["objects"] if o["id"] == "drill_bit")
+    tip = next(a for a in bit["affordances"] if a["id"] == "tip")
+    tip["pose"]["quat_wxyz"] = [1, 0, 0, 0] if fail else [0, 1, 0, 0]
+
+
+def _force_unowned(t: dict, fail: bool) -> None:
+    _press_under_delicate(t, False)
+    own = _stage(t, "insert")["composition"]["ownership"]
+    own["force"] = [] if fail else ["progress"]
+
+
+def _limit_below_press(t: dict, fail: bool) -> None:
+    # the release starts tared at the press's 10 N: delicate_placement trips at 10 N
+    _press_under_delicate(t, False)
+    rel = _stage(t, "release")
+    rel["guards"]["failure"] = ["excess_force", "timeout"]
+    rel["guards"]["profile"] = "delicate_placement" if fail else "rigid_insertion"
+
+
+COMPILE_RULES = {"CS115", "CS116"}
 CASES: list[tuple[str, str, Callable[..., None], bool]] = [
     ("CS101", "unknown", _unknown_frame, False),
     ("CS101", "tool-not-held", _tool_not_held, False),
@@ -229,6 +258,10 @@ CASES: list[tuple[str, str, Callable[..., None], bool]] = [
     ("CS112", "untrackable-surface", _untrackable, True),
     ("CS113", "fine-relief", _fine_relief, True),
     ("CS114", "overlap", _objects_overlap, True),
+    ("CS115", "wide-peg", _wide_peg, True),
+    ("CS116", "tip-up", _tip_up, True),
+    ("CS117", "force-unowned", _force_unowned, False),
+    ("CS118", "limit-below-press", _limit_below_press, False),
 ]
 
 
@@ -255,7 +288,9 @@ def test_rule_fails_and_passes(
         else:
             mutate(task, fail)
         path = _write(tmp_path / ("fail" if fail else "pass"), task, scene)
-        found = _rules(path)
+        # the compile (CS115/CS116) refuses some other rules' fixtures too (a bore the
+        # 40 mm bar cannot enter): those rules are checked without it
+        found = _rules(path, compile=rule in COMPILE_RULES)
         if fail:
             assert found == [rule], (label, found)
         else:
@@ -383,7 +418,103 @@ def test_folder_discovery(tmp_path: Path) -> None:
     res = lint_paths([tmp_path])
     assert sorted(Path(f).name for f in res.files) == ["other.task.yaml", "task.yaml"]
     assert {Path(f.file).name for f in res.findings} == {"other.task.yaml"}
+    assert [Path(f).name for f, _ in res.skipped] == ["notes.yaml"]  # the scenes: used
     assert good.exists()
+
+
+def test_folder_checks_every_yaml_task_whatever_its_name(tmp_path: Path) -> None:
+    # a task named peg.yaml with a 12 mm bit for the 8.5 mm bore: checked, not skipped
+    task, scene = _drill(), _load(DRILL / "scene.yaml")
+    _wide_peg(task, True, scene)
+    _write(tmp_path, task, scene).rename(tmp_path / "peg.yaml")
+    (tmp_path / "notes.yml").write_text("- a list, not a task\n")
+    (tmp_path / "spare_scene.yaml").write_text(yaml.safe_dump(scene))
+    r = runner.invoke(app, ["lint", str(tmp_path)])
+    assert r.exit_code == 1, r.output
+    assert "peg.yaml:" in r.output and "CS115" in r.output
+    assert "skipped " + str(tmp_path / "notes.yml") in r.output
+    assert "skipped " + str(tmp_path / "spare_scene.yaml") + ": a scene file" in r.output
+    assert "scene.yaml: " not in r.output.replace("spare_scene.yaml: ", "")  # used: not skipped
+    assert "2 YAML files skipped" in r.output
+
+
+def test_schema_error_does_not_hide_other_stages(tmp_path: Path) -> None:
+    task = _drill()
+    _stage(task, "insert")["execution"]["controller_profile"] = "compliant_insertoin"
+    _no_recovery(task, True)  # the approach, an earlier stage that parsed
+    _unwatched(task, True)  # the lift
+    path = _write(tmp_path, task)
+    res = lint_paths([path])
+    got = sorted((f.rule, f.path.split(".")[0]) for f in res.findings)
+    assert got == [("CS100", "stages[4]"), ("CS105", "stages[3]"), ("CS109", "stages[2]")], got
+    assert res.partial == [str(path)]
+    bad = next(f for f in res.findings if f.rule == "CS100")
+    assert bad.suggestion == "compliant_insertion"
+    # a stage after the dropped one keeps its own index and line
+    _stage(task, "insert")["execution"]["controller_profile"] = "compliant_insertion"
+    _stage(task, "pre_grasp")["guards"]["profile"] = "rigid"
+    res = lint_paths([_write(tmp_path / "2", task)])
+    got = sorted((f.rule, f.path.split(".")[0]) for f in res.findings)
+    assert got == [("CS100", "stages[0]"), ("CS105", "stages[3]"), ("CS109", "stages[2]")], got
+    text = (tmp_path / "2" / "task.yaml").read_text().splitlines()
+    cs105 = next(f for f in res.findings if f.rule == "CS105")
+    assert "recovery" in text[cs105.line - 1] or "approach" in text[cs105.line - 1]
+
+
+def test_select_reports_only_the_selected_rule(tmp_path: Path) -> None:
+    task, scene = _drill(), _load(DRILL / "scene.yaml")
+    _unused(task, True, scene)
+    _no_recovery(task, True)
+    _write(tmp_path / "a", task, scene)
+    (tmp_path / "b").mkdir()
+    (tmp_path / "b" / "task.yaml").write_bytes(b"\x00\x01 binary")
+    r = runner.invoke(app, ["lint", str(tmp_path), "--select", "CS108", "--format", "concise"])
+    assert r.exit_code == 2, r.output  # an unreadable file still says so in the exit code
+    rules = set(re.findall(r": (CS\d{3}) \[", r.output))
+    assert rules == {"CS108"}, r.output
+    assert "unreadable (CS000, not selected)" in r.output
+
+
+@pytest.mark.parametrize(
+    ("given", "hint"), [("CS999", None), ("CS1O4", "CS104"), ("cs104", None), ("CS10A", None)]
+)
+def test_rule_id_did_you_mean_only_close(given: str, hint: str | None) -> None:
+    r = runner.invoke(app, ["lint", "--explain", given])
+    if given == "cs104":  # IDs are not case-sensitive
+        assert r.exit_code == 0
+        return
+    assert r.exit_code == 2
+    if hint is None:
+        assert "did you mean" not in r.output, r.output
+    else:
+        assert f"did you mean '{hint}'?" in r.output, r.output
+
+
+def test_precommit_hook_lists_the_rule_range() -> None:
+    hooks = yaml.safe_load((ROOT / ".pre-commit-hooks.yaml").read_text())
+    desc = hooks[0]["description"]
+    ids = sorted(RULES)
+    assert f"{ids[0]}-{ids[-1]}" in desc, desc
+
+
+def test_lint_clean_means_compiles(tmp_path: Path) -> None:
+    """Lint, then compile, the broken variants: lint refuses what compile refuses; the
+    passing variants compile (the shipped examples: test_shipped_examples_lint_clean)."""
+    from costream_compiler.compiler import compile_task
+    from costream_compiler.errors import InputError
+
+    for label, mutate in (("wide", _wide_peg), ("tip-up", _tip_up)):
+        for fail in (True, False):
+            task, scene = _drill(), _load(DRILL / "scene.yaml")
+            mutate(task, fail, scene)
+            path = _write(tmp_path / f"{label}-{fail}", task, scene)
+            clean = lint_paths([path]).exit_code == 0
+            try:
+                compile_task(path)
+                compiles = True
+            except InputError:
+                compiles = False
+            assert clean == compiles == (not fail), (label, fail, clean, compiles)
 
 
 def test_explain_cli() -> None:
@@ -393,7 +524,7 @@ def test_explain_cli() -> None:
     assert r.exit_code == 2
 
 
-def test_templated_finding_points_at_template_call(tmp_path: Path) -> None:
+def test_templated_finding_points_at_the_param_that_wrote_it(tmp_path: Path) -> None:
     src = ROOT / "examples" / "templated_peg_insertion"
     task = _load(src / "task.yaml")
     task["template"]["params"]["insert_guard"] = "surface_wiping"
@@ -401,8 +532,26 @@ def test_templated_finding_points_at_template_call(tmp_path: Path) -> None:
     res = lint_paths([path])
     assert {f.rule for f in res.findings} == {"CS102"}
     f = res.findings[0]
-    call_line = path.read_text().splitlines().index("template:") + 1
-    assert f.file == str(path) and f.line == call_line
+    lines = path.read_text().splitlines()
+    assert f.file == str(path) and lines[f.line - 1].strip() == "insert_guard: surface_wiping"
     assert re.fullmatch(
-        r"stages\[3\]\.guards\.profile in templates/peg_insertion\.yaml\.j2:\d+", f.path
+        r"template\.params\.insert_guard \(stages\[3\]\.guards\.profile in "
+        r"templates/peg_insertion\.yaml\.j2:\d+\)",
+        f.path,
     ), f.path
+
+
+def test_templated_compile_error_names_the_users_file_and_param(tmp_path: Path) -> None:
+    src = ROOT / "examples" / "templated_peg_insertion"
+    scene = _load(src / "scene.yaml")
+    _tip_up({}, True, scene)  # the tip frame pointing up: unreachable insertion
+    path = _write(tmp_path, _load(src / "task.yaml"), scene)
+    res = lint_paths([path])
+    assert res.findings and {f.rule for f in res.findings} == {"CS116"}
+    f = res.findings[0]
+    assert f.file == str(path)
+    assert f.path.startswith("template.params.target (stages[3].target in templates/")
+    assert path.read_text().splitlines()[f.line - 1].strip() == "target: fixture.bore"
+    r = runner.invoke(app, ["compile", str(path), "-o", str(tmp_path / "p.json")])
+    assert r.exit_code == 2
+    assert f"{path}:{f.line}:" in r.output and "template.params.target" in r.output

@@ -36,7 +36,9 @@ def test_an_error_in_the_second_call_is_located_at_that_call(tmp_path: Path) -> 
     edit(d / "task.yaml", "target: motherboard.dimm_slot", "target: motherboard.dimm_slots")
     out = compile_expect_error(d / "task.yaml", "dimm_slots")
     line = int(out.split("task.yaml:")[1].split(":")[0])
-    assert "press_latch" in (d / "task.yaml").read_text().splitlines()[line - 1]
+    # under the bad value, in the second call's params
+    assert "dimm_slots" in (d / "task.yaml").read_text().splitlines()[line - 1]
+    assert "template[1].params.target" in out
 
 
 def test_two_calls_with_one_prefix_collide_by_name(tmp_path: Path) -> None:

@@ -127,8 +127,16 @@ def test_missing_and_unknown_params(tmp_path: Path) -> None:
     msgs = " | ".join(d.render() for d in e.diagnostics)
     assert "has no parameter 'gain'" in msgs
     assert "needs parameter(s) grasp, tool, target, depth_m" in msgs
-    assert all(d.location.line == 4 for d in e.diagnostics)
+    lines = (tmp_path / "task.yaml").read_text().splitlines()
+    unknown, missing = e.diagnostics
+    # the caret under the unknown key, not under `template:`; the missing ones at `params:`
+    assert lines[unknown.location.line - 1].strip() == "gain: 3.0"
+    assert unknown.location.column == lines[unknown.location.line - 1].index("gain") + 1
+    assert unknown.location.yaml_path == "template.params.gain"
+    assert lines[missing.location.line - 1].strip() == "params:"
     assert "insert_controller" in e.diagnostics[0].choices
+    # what the missing parameters mean, not only their names
+    assert "target (affordance: the bore or slot to insert into" in missing.render()
 
 
 def test_param_values_checked_against_scene(tmp_path: Path) -> None:
@@ -146,6 +154,11 @@ def test_param_values_checked_against_scene(tmp_path: Path) -> None:
     )
     msgs = " | ".join(d.message for d in e.diagnostics)
     assert "has no grasp 'tip'; valid: drill_bit.shank" in msgs
+    lines = (tmp_path / "task.yaml").read_text().splitlines()
+    grasp = next(d for d in e.diagnostics if "grasp 'tip'" in d.message)
+    line = lines[grasp.location.line - 1]
+    assert line.strip() == "grasp: drill_bit.tip"  # the caret under the bad value
+    assert grasp.location.column == line.index("drill_bit.tip") + 1
     assert "expected a length in metres" in msgs
     assert "invalid guard_profile 'rigid'" in msgs
 
@@ -241,3 +254,67 @@ def test_press_depth_zero_presses_to_the_target_not_the_overshoot(tmp_path: Path
         depths.append(max(p[2] for p in press["motion"]["pos"]))  # deepest point along z
     assert depths[0] == pytest.approx(0.0, abs=1e-9)
     assert depths[1] == pytest.approx(0.003, abs=1e-9)
+
+
+def test_hole_suggests_the_bore_not_the_handle(tmp_path: Path) -> None:
+    """A hole is a bore: the suggestion is the affordance of that type, although
+    ``handle`` is spelt nearer (difflib 0.6 against 0.5)."""
+    scene = yaml.safe_load((ROOT / "examples/drill_insertion/scene.yaml").read_text())
+    fixture = next(o for o in scene["objects"] if o["id"] == "fixture")
+    fixture["affordances"].append(
+        {
+            "id": "handle",
+            "type": "handle",
+            "pose": {"pos": [0, 0.02, 0.02], "quat_wxyz": [1, 0, 0, 0]},
+        }
+    )
+    (tmp_path / "s.yaml").write_text(yaml.safe_dump(scene))
+    params = {
+        "object": "drill_bit",
+        "grasp": "drill_bit.shank",
+        "tool": "drill_bit.tip",
+        "target": "fixture.hole",
+        "depth_m": 0.02,
+    }
+    d = _err_in(tmp_path, params)
+    assert d.suggestion == "fixture.bore", d.render_full()
+    # a parameter called after what it names: `hole:` for `target:` (documented "the bore")
+    params["hole"] = params.pop("target")
+    params["hole"] = "fixture.bore"
+    e = _errs_in(tmp_path, params)
+    unknown = next(x for x in e.diagnostics if "no parameter 'hole'" in x.message)
+    assert unknown.suggestion == "target"
+    # a hand-written stage's target: the frame resolver suggests the same
+    from costream_compiler.yaml_loader import load_yaml_text
+
+    src = ROOT / "examples/drill_insertion/task.yaml"
+    task = load_yaml_text(src.read_text(), str(src)).data  # YAML 1.2: `on` stays a key
+    task["scene"] = "s.yaml"
+    next(s for s in task["stages"] if s["name"] == "insert")["target"] = "fixture.hole"
+    (tmp_path / "hand.yaml").write_text(yaml.safe_dump(task, sort_keys=False))
+    with pytest.raises(InputError) as ei:
+        load_task(tmp_path / "hand.yaml")
+    assert ei.value.diagnostics[0].suggestion == "bore"
+
+
+def _errs_in(tmp_path: Path, params: dict) -> InputError:
+    path = tmp_path / "task.yaml"
+    path.write_text(
+        yaml.safe_dump(
+            {
+                "instruction": "do it",
+                "platform": "franka_panda",
+                "scene": "s.yaml",
+                "template": {"name": "peg_insertion", "params": params},
+            },
+            sort_keys=False,
+        )
+    )
+    with pytest.raises(InputError) as ei:
+        load_task(path)
+    return ei.value
+
+
+def _err_in(tmp_path: Path, params: dict):  # type: ignore[no-untyped-def]
+    [d] = _errs_in(tmp_path, params).diagnostics
+    return d

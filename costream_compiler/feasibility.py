@@ -344,7 +344,7 @@ def _check_cavity_fit(obj: Any, a: Any, loc: Locate, i: int, j: int) -> list[Dia
 
 
 def _check_meshes(scene: Any, loc: Locate, task_dir: Path) -> list[Diagnostic]:
-    from costream_plan.safe_io import SafeIOError, read_bytes_file
+    from costream_plan.safe_io import SafeIOError, read_bytes_file, resolve_path
 
     out = []
     for i, obj in enumerate(scene.objects):
@@ -352,7 +352,11 @@ def _check_meshes(scene: Any, loc: Locate, task_dir: Path) -> list[Diagnostic]:
             continue
         at = loc("objects", i, "geometry", "path")
         rel = obj.geometry.path
-        path = (task_dir / rel).resolve() if "\x00" not in rel else None
+        try:
+            path = resolve_path(task_dir / rel, what="mesh path") if "\x00" not in rel else None
+        except SafeIOError as e:
+            out.append(_diag(f"mesh path '{rel}': {e.message}", at, code="bad-path"))
+            continue
         if path is None or Path(rel).is_absolute() or not path.is_relative_to(task_dir):
             out.append(
                 _diag(

@@ -23,6 +23,7 @@ import contextlib
 import os
 import stat
 import tempfile
+from collections.abc import Iterable
 from pathlib import Path
 
 #: Exit code of the command line for invalid input (the same as ``errors.EXIT_INVALID_INPUT``).
@@ -64,11 +65,19 @@ class SafeIOError(Exception):
         super().__init__(f"{where}: {message}")
 
 
+#: A path longer than this is shown by its head and tail in messages.
+MAX_SHOWN_PATH = 160
+
+
 def _display(path: str | os.PathLike[str]) -> str:
-    """The path as text, with NUL and other control characters made visible."""
+    """The path as text, with NUL and other control characters made visible, a long one
+    shortened to its head and tail (a message is one readable line)."""
     s = os.fspath(path)
     s = s.decode("utf-8", "backslashreplace") if isinstance(s, bytes) else s
-    return s.encode("unicode_escape").decode("ascii") if not s.isprintable() else s
+    s = s.encode("unicode_escape").decode("ascii") if not s.isprintable() else s
+    if len(s) > MAX_SHOWN_PATH:
+        s = f"{s[: MAX_SHOWN_PATH - 50]}…({len(s)} characters)…{s[-40:]}"
+    return s
 
 
 def _check_path_text(path: str | os.PathLike[str], what: str) -> str:
@@ -275,13 +284,22 @@ def check_output_path(path: str | os.PathLike[str], *, what: str = "output file"
 def write_text_atomic(
     path: str | os.PathLike[str], text: str, *, what: str = "output file"
 ) -> None:
-    """Write ``text`` (UTF-8) to ``path`` atomically: all of it or nothing.
+    """Write ``text`` (UTF-8) to ``path`` atomically (:func:`write_bytes_atomic`)."""
+    write_bytes_atomic(path, text.encode("utf-8"), what=what)
+
+
+def write_bytes_atomic(
+    path: str | os.PathLike[str], data: bytes, *, what: str = "output file", mode: int | None = None
+) -> None:
+    """Write ``data`` to ``path`` atomically: all of it or nothing.
 
     Only an existing regular file or a new name in an existing, writable folder is
     written; a directory, a device node, a FIFO, a socket, a symlink, a read-only file or
     folder, or a missing folder is refused. The text goes to a temp file in the same
     folder, is flushed to disk and renamed over ``path``; on any failure the temp file is
-    removed and an existing file is left untouched. An existing file keeps its mode.
+    removed and an existing file is left untouched. An existing file keeps its mode; a new
+    one gets ``mode`` (default: 0666 less the umask). The rename replaces a name, never
+    writes through a link.
 
     Raises:
         SafeIOError: The path is refused or the write failed (disk full, read-only mount).
@@ -294,6 +312,7 @@ def write_text_atomic(
         umask = os.umask(0)
         os.umask(umask)
         old_mode = 0o666 & ~umask  # mkstemp makes 0600; give a new file normal permissions
+        old_mode = old_mode if mode is None else mode
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=parent)
     except OSError as e:
@@ -301,8 +320,8 @@ def write_text_atomic(
             path, f"cannot write the {what}: {_os_reason(e)}", code="unwritable"
         ) from None
     try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as f:
-            f.write(text)
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
             f.flush()
             os.fsync(f.fileno())
         os.chmod(tmp, old_mode)
@@ -319,10 +338,13 @@ def write_text_atomic(
         raise
 
 
-def check_output_folder(path: str | os.PathLike[str], *, what: str = "output folder") -> Path:
+def check_output_folder(
+    path: str | os.PathLike[str], *, what: str = "output folder", allow_link: bool = True
+) -> Path:
     """Refuse a folder that cannot be created or written, before any work.
 
-    An existing path must be a directory (a symlink to one is followed) that is writable;
+    An existing path must be a directory (a symlink to one is followed, unless
+    ``allow_link`` is false: then a link is refused) that is writable;
     a missing one must have a writable directory as its nearest existing ancestor (the
     folder is created later, when there is something to write). Nothing is created here.
 
@@ -331,6 +353,13 @@ def check_output_folder(path: str | os.PathLike[str], *, what: str = "output fol
     """
     s = _check_path_text(path, what)
     p = Path(s)
+    lst = _lstat(p, what)
+    if not allow_link and lst is not None and stat.S_ISLNK(lst.st_mode):
+        raise SafeIOError(
+            path,
+            f"is a symbolic link; the {what} must be a real folder (give the link's target)",
+            code="not-folder",
+        )
     probe = p
     while True:
         try:
@@ -352,3 +381,134 @@ def check_output_folder(path: str | os.PathLike[str], *, what: str = "output fol
     if not st.st_mode & 0o222 or not os.access(probe, os.W_OK | os.X_OK):
         raise SafeIOError(path, f"folder '{_display(probe)}' is not writable", code="unwritable")
     return p
+
+
+def _lstat(path: str | os.PathLike[str], what: str) -> os.stat_result | None:
+    try:
+        return os.lstat(path)
+    except (FileNotFoundError, NotADirectoryError):
+        return None
+    except OSError as e:  # a symlink loop, a name too long, no permission
+        raise SafeIOError(
+            path, f"cannot use as the {what}: {_os_reason(e)}", code="bad-path"
+        ) from None
+
+
+def ensure_output_folder(path: str | os.PathLike[str], *, what: str = "output folder") -> Path:
+    """Create (or reuse) an output folder that every writer of a command writes into.
+
+    The folder itself must not be a symbolic link (a link would send the command's files
+    elsewhere), must be a writable directory (mode bits, as :func:`check_output_path`), and
+    missing folders are created one by one (never through a link). Files go in with
+    :func:`write_in_folder`. Call :func:`check_output_folder` first, before the work, so a
+    bad path fails at once and nothing is created when the command fails.
+
+    Raises:
+        SafeIOError: The path or a part of it is a link, a file or a device, or read-only.
+    """
+    s = _check_path_text(path, what)
+    p = Path(s)
+    check_output_folder(p, what=what, allow_link=False)
+    missing: list[Path] = []
+    probe = p
+    while _lstat(probe, what) is None:
+        missing.append(probe)
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    for d in reversed(missing):
+        try:
+            os.mkdir(d)
+        except FileExistsError:
+            pass
+        except OSError as e:
+            raise SafeIOError(
+                path,
+                f"cannot create the {what} '{_display(d)}': {_os_reason(e)}",
+                code="unwritable",
+            ) from None
+    st = _lstat(p, what)
+    if st is None or stat.S_ISLNK(st.st_mode):
+        raise SafeIOError(
+            path,
+            f"is a symbolic link; the {what} must be a real folder (give the link's target)",
+            code="not-folder",
+        )
+    if not stat.S_ISDIR(st.st_mode):
+        raise SafeIOError(
+            path, f"is {file_kind(st.st_mode)}; the {what} must be a folder", code="not-folder"
+        )
+    if not st.st_mode & 0o222 or not os.access(p, os.W_OK | os.X_OK):
+        raise SafeIOError(path, f"folder '{_display(p)}' is not writable", code="unwritable")
+    return p
+
+
+def write_in_folder(
+    folder: str | os.PathLike[str], name: str, data: str | bytes, *, what: str = "output file"
+) -> Path:
+    """Write ``folder/name`` atomically (:func:`write_bytes_atomic`): a plain file name in an
+    output folder; an entry there that is a symlink, a folder or a device is refused, never
+    written through. Returns the path."""
+    if not name or "/" in name or "\\" in name or name in (".", ".."):
+        raise SafeIOError(name, f"not a plain file name for the {what}", code="bad-path")
+    path = Path(folder) / name
+    raw = data.encode("utf-8") if isinstance(data, str) else data
+    write_bytes_atomic(path, raw, what=what)
+    return path
+
+
+def open_append(path: str | os.PathLike[str], *, what: str = "output file"):  # type: ignore[no-untyped-def]
+    """Open ``path`` for appending text (a log written as it grows: ``trials.jsonl``), never
+    through a symlink (``O_NOFOLLOW``) and only as a regular file. The caller closes it."""
+    s = _check_path_text(path, what)
+    check_output_path(s, what=what)
+    flags = os.O_WRONLY | os.O_APPEND | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0)
+    flags |= getattr(os, "O_CLOEXEC", 0) | os.O_NONBLOCK
+    try:
+        fd = os.open(s, flags, 0o666)
+    except OSError as e:
+        raise SafeIOError(
+            path, f"cannot write the {what}: {_os_reason(e)}", code="unwritable"
+        ) from None
+    st = os.fstat(fd)
+    if not stat.S_ISREG(st.st_mode):
+        os.close(fd)
+        raise SafeIOError(
+            path, f"is {file_kind(st.st_mode)}, not a file for the {what}", code="not-regular"
+        )
+    os.set_blocking(fd, True)
+    return os.fdopen(fd, "a", encoding="utf-8")
+
+
+def check_output_entries(
+    folder: str | os.PathLike[str], names: Iterable[str], *, what: str = "output folder"
+) -> Path:
+    """Before any work: ``folder`` can be an output folder (not a link, a file or a device,
+    not read-only: :func:`check_output_folder`) and none of ``names`` inside it is a link,
+    a folder or a device (:func:`check_output_path`). Creates nothing."""
+    p = check_output_folder(folder, what=what, allow_link=False)
+    for name in names:
+        entry = p / name
+        if _lstat(entry, what) is not None:
+            check_output_path(entry, what=f"{what}'s {name}")
+    return p
+
+
+def resolve_path(path: str | os.PathLike[str], *, what: str = "file") -> Path:
+    """``Path(path).resolve()``, with a symlink loop or an unusable name as a
+    :class:`SafeIOError` (code ``bad-path``) instead of ``RuntimeError`` / ``OSError``."""
+    try:
+        return Path(path).resolve()
+    except (RuntimeError, OSError) as e:
+        reason = _os_reason(e) if isinstance(e, OSError) else "a symbolic link loop"
+        raise SafeIOError(path, f"cannot resolve the {what}: {reason}", code="bad-path") from None
+
+
+def special_file_kind(path: str | os.PathLike[str]) -> str | None:
+    """What a path that is not a regular file is (``a named pipe (FIFO)``, ``a directory``),
+    or None for a regular file or a path that cannot be looked at (the reader says why)."""
+    try:
+        st = os.stat(path)
+    except (OSError, ValueError):
+        return None
+    return None if stat.S_ISREG(st.st_mode) else file_kind(st.st_mode)

@@ -60,10 +60,19 @@ def generate_keypair(key_path: Path) -> tuple[Path, Path]:
     pub = key.public_key().public_bytes(
         serialization.Encoding.PEM, serialization.PublicFormat.SubjectPublicKeyInfo
     )
-    fd = os.open(key_path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
-    with os.fdopen(fd, "wb") as f:
-        f.write(priv)
-    pub_path.write_bytes(pub)
+    from costream_plan.safe_io import SafeIOError, check_output_path, write_bytes_atomic
+
+    try:  # the safe writer: no link followed, no read-only or missing folder, atomic files
+        for p, what in ((key_path, "private key"), (pub_path, "public key")):
+            check_output_path(p, what=what)
+        write_bytes_atomic(key_path, priv, what="private key", mode=0o600)
+        try:
+            write_bytes_atomic(pub_path, pub, what="public key")
+        except SafeIOError:
+            key_path.unlink(missing_ok=True)  # nothing written when the command fails
+            raise
+    except SafeIOError as e:
+        raise PlanError("io", str(e)) from None
     return key_path, pub_path
 
 

@@ -94,7 +94,16 @@ class Recorder:
         return out
 
     def write(self, out_dir: Path, events: list[dict[str, Any]], summary: dict[str, Any]) -> None:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        np.savez_compressed(out_dir / "log.npz", **self.arrays())
-        (out_dir / "events.json").write_text(json.dumps(events, indent=1) + "\n")
-        (out_dir / "summary.json").write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
+        """Write the run folder through the safe writer (costream_plan.safe_io): each file
+        atomic, no link inside the folder followed, the folder itself not a link."""
+        import io
+
+        from costream_plan.safe_io import ensure_output_folder, write_in_folder
+
+        ensure_output_folder(out_dir, what="run folder")
+        buf = io.BytesIO()
+        np.savez_compressed(buf, **self.arrays())
+        write_in_folder(out_dir, "log.npz", buf.getvalue(), what="run log")
+        write_in_folder(out_dir, "events.json", json.dumps(events, indent=1) + "\n")
+        summary_text = json.dumps(summary, indent=2, sort_keys=True) + "\n"
+        write_in_folder(out_dir, "summary.json", summary_text, what="run summary")

@@ -9,6 +9,8 @@ or with a traceback from inside it.
 from __future__ import annotations
 
 import math
+import os
+from pathlib import Path
 from typing import Any
 
 from costream_plan.model import Plan
@@ -16,6 +18,8 @@ from costream_plan.model import Plan
 #: Largest ``--displace`` accepted, m: a what-if of a perception error or a bumped
 #: fixture, not a teleport (a larger move puts parts inside the table or out of reach).
 MAX_DISPLACE_M = 0.1
+#: The files a run writes into its folder (costream_runtime.recorder).
+RUN_FILES = ("log.npz", "events.json", "summary.json")
 
 
 def check_run_arguments(plan: Plan, opts: Any) -> None:
@@ -28,7 +32,7 @@ def check_run_arguments(plan: Plan, opts: Any) -> None:
     Raises:
         ValueError: With a message naming the option, what is wrong and the valid choices.
     """
-    from costream_plan.safe_io import SafeIOError, check_output_folder
+    from costream_plan.safe_io import SafeIOError, check_output_folder, check_output_path
 
     if opts.displacement is not None:
         obj_id, d = opts.displacement
@@ -47,11 +51,38 @@ def check_run_arguments(plan: Plan, opts: Any) -> None:
             )
     if opts.out_dir is not None:
         try:
-            check_output_folder(opts.out_dir, what="run folder (--out)")
+            check_output_folder(opts.out_dir, what="run folder (--out)", allow_link=False)
+            for name in RUN_FILES:  # a link or folder in their place fails now, not after
+                if os.path.lexists(Path(opts.out_dir) / name):
+                    check_output_path(Path(opts.out_dir) / name, what=f"run folder's {name}")
         except SafeIOError as e:
             raise ValueError(f"--out: {e}") from None
+    check_world(plan, opts)
     video = opts.video_options() if hasattr(opts, "video_options") else None
     if video is not None:
         from costream_runtime.video import check_video_options
 
         check_video_options(video)  # a VideoError is a ValueError
+
+
+def check_world(plan: Plan, opts: Any) -> None:
+    """Build the simulated world's objects (no robot: milliseconds) before the run starts,
+    so a scene the world builder cannot make is the input's fault (exit 2), named, and not
+    an error from inside the run. The trust check refuses such plans already
+    (costream_runtime.scene_checks); this is the world builder's own word on it, with
+    ``--displace`` applied.
+
+    Raises:
+        ValueError: The world cannot be built (the message names the object).
+    """
+    from costream_runtime.run import world_scene
+    from costream_runtime.sim.world_builder import SceneError, build_spec
+
+    try:
+        build_spec(world_scene(plan, opts), include_robot=False).compile()
+    except SceneError as e:
+        raise ValueError(f"the plan's scene cannot be built: {e}") from None
+    except (ValueError, TypeError, KeyError) as e:
+        raise ValueError(f"the plan's scene cannot be built: {type(e).__name__}: {e}") from None
+    except Exception as e:  # mujoco's compile error (mujoco.FatalError / ValueError)
+        raise ValueError(f"the plan's scene cannot be built: {e}") from None

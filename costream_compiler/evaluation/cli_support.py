@@ -18,6 +18,7 @@ from costream_compiler.evaluation.runner import (
     table_markdown,
     tabulate,
 )
+from costream_plan.safe_io import write_in_folder
 
 if TYPE_CHECKING:
     from costream_compiler.evaluation.ray_backend import RaySession, RayTarget
@@ -149,9 +150,9 @@ def _run_eval(
     table = tabulate(records, spec.conditions)
     table["profiles"] = profiles
     table["trials_per_cell"] = spec.trials
-    (out / "table.json").write_text(json.dumps(table, indent=2, sort_keys=True) + "\n")
+    write_in_folder(out, "table.json", json.dumps(table, indent=2, sort_keys=True) + "\n")
     md = table_markdown(table, profiles)
-    (out / "table.md").write_text(md)
+    write_in_folder(out, "table.md", md)
     if not quiet:
         echo("")
         echo(md.rstrip())

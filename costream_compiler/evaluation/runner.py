@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from costream_compiler.evaluation.trial import CONDITIONS, run_trial, task_name, wilson_interval
+from costream_plan.safe_io import ensure_output_folder, open_append
 
 if TYPE_CHECKING:
     from costream_compiler.evaluation.ray_backend import RaySession
@@ -118,7 +119,7 @@ def run_trials(
     """Run the sweep's missing trials, appending each to ``out_dir/trials.jsonl``: on
     ``ray`` (a connected :class:`~.ray_backend.RaySession`) when given, else ``jobs`` local
     processes (one: in this process)."""
-    out_dir.mkdir(parents=True, exist_ok=True)
+    ensure_output_folder(out_dir, what="evaluation folder (--out)")  # never through a link
     path = out_dir / "trials.jsonl"
     done = read_done(path) if resume else {}
     if not resume and path.exists():
@@ -127,7 +128,7 @@ def run_trials(
     if spec.run_folders:
         todo = [dataclasses.replace(t, run_dir=str(out_dir / run_folder_name(t.key))) for t in todo]
     results = dict(done)
-    with path.open("a") as f:
+    with open_append(path, what="trials log") as f:
 
         def keep(rec: dict[str, Any]) -> None:
             if spec.run_folders:

@@ -70,6 +70,8 @@ class Hardware(StrictModel):
     cartesian_angular_acceleration_limit_radps2: PositiveFloat
     gripper_max_width_m: PositiveFloat
     gripper_continuous_force_n: PositiveFloat
+    #: the heaviest part the arm may carry (with the hand), kg (feasibility_platform.py)
+    payload_kg: PositiveFloat | None = None
     dh_a_m: Vec7
     dh_d_m: Vec7
     dh_alpha_rad: Vec7
@@ -96,6 +98,9 @@ class Calibration(StrictModel):
     platform: str
     version: int
     safety_margin: Annotated[float, Field(gt=0, le=1)]
+    #: `verify` and `run` refuse a plan for this platform without a valid signature
+    #: (costream_compiler/plan_policy.py)
+    require_signature: bool = False
     hardware: Hardware
     stiffness: dict[Literal["translation_npm", "rotation_nmprad"], dict[Level, PositiveFloat]]
     damping_ratio: PositiveFloat

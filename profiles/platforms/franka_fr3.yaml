@@ -9,6 +9,9 @@
 platform: franka_fr3
 version: 1
 safety_margin: 0.8   # fraction of a hardware limit any compiled number may use
+# true: `costream verify` and `costream run` refuse a plan for this platform unless
+# --require-signature KEY.pub is given and PLAN.sig is its valid signature (docs/trust.md)
+require_signature: false
 
 hardware:
   # Franka documentation, "Robot and interface specifications", section "Limits for Franka
@@ -28,6 +31,9 @@ hardware:
   # Franka Hand datasheet: 0-80 mm stroke, 70 N continuous grasp force.
   gripper_max_width_m: 0.08
   gripper_continuous_force_n: 70
+  # Franka data sheet ("Payload 3 kg", Panda and FR3): the heaviest part the arm carries;
+  # the compiler refuses a task that lifts more (costream_compiler/feasibility_platform.py)
+  payload_kg: 3.0
   # Kinematics: Franka's published modified-DH (Craig) table; TCP of the Franka Hand.
   dh_a_m: [0.0, 0.0, 0.0, 0.0825, -0.0825, 0.0, 0.088]
   dh_d_m: [0.333, 0.0, 0.316, 0.0, 0.384, 0.0, 0.0]

@@ -211,9 +211,10 @@ def schema_pages() -> dict[str, str]:
         "Task file reference",
         "Generated from `specs/task.schema.json` (`costream schema task`), the JSON Schema "
         "of `costream_compiler/schema/task.py` and `stage.py`. The scene's types are on the "
-        "[scene file reference](scene.md). A stage's `kind` selects its table; every stage "
-        "kind has the same fields. A task file never carries gains, thresholds or speeds: "
-        "the profile names it gives resolve to the platform calibration's numbers "
+        "[scene file reference](scene.md). A stage's `kind` selects its table; the kinds "
+        "differ in their motion templates and in whether they name a `target`. A task "
+        "file never carries gains, thresholds or speeds: the profile names it gives "
+        "resolve to the platform calibration's numbers "
         "(`costream profiles`).",
         skip=scene_defs,
     )

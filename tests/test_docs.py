@@ -144,3 +144,18 @@ def test_readme_shows_the_tutorial_files_and_stays_short() -> None:
     assert blocks == [scene, task]
     for cmd in ("make demo", "make test"):
         assert f"\n{cmd}    #" in readme
+
+
+def test_every_spec_field_has_a_description() -> None:
+    """The task and scene references are only as good as the models' descriptions."""
+    from costream_compiler.json_schemas import schema_dict
+
+    for name in ("task", "scene", "stage"):
+        s = schema_dict(name)
+        missing = [
+            f"{d}.{f}"
+            for d, defn in [("<root>", s), *s.get("$defs", {}).items()]
+            for f, p in (defn.get("properties") or {}).items()
+            if not p.get("description")
+        ]
+        assert not missing, f"{name}: fields without a description: {missing}"

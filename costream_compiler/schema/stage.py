@@ -484,7 +484,12 @@ def _make_stage_model(kind: str) -> type[StageBase]:
         else (FrameRef | None, Field(None, description=doc + "; this kind needs none"))
     )
     camel = "".join(p.capitalize() for p in kind.split("_")) + "Stage"
-    return create_model(camel, __base__=StageBase, __doc__=f"A '{kind}' stage.", **fields)
+    model_doc = (
+        f"A stage of kind '{kind}': motion template {' or '.join(rules['templates'])}"
+        + (f"; its gripper may {rules['gripper']}" if rules.get("gripper") else "")
+        + ("; it names a target." if rules["target"] else "; no target.")
+    )
+    return create_model(camel, __base__=StageBase, __doc__=model_doc, **fields)
 
 
 STAGE_MODELS: dict[str, type[StageBase]] = {k: _make_stage_model(k) for k in STAGE_KINDS}

@@ -49,6 +49,11 @@ class SchemaName(StrEnum):
 #: Where ``costream compile`` writes without ``-o``: ``runs/NAME.plan.json`` in the current
 #: folder (as ``make demo`` does; ``runs/`` is git-ignored), never beside the task's sources.
 DEFAULT_PLAN_DIR = Path("runs")
+#: Bounds on ``eval``'s counts, checked before any work (a sweep of 10**21 trials never ends).
+MAX_TRIALS = 10_000
+MAX_JOBS = 1024
+#: What ``eval`` writes into its --out folder.
+EVAL_FILES = ("trials.jsonl", "table.md", "table.json", "report.html")
 
 
 def default_plan_path(task: Path) -> Path:
@@ -164,6 +169,10 @@ def compile(
     try:
         # a bad -o fails before the work, not after (runs/ is made only once it compiled)
         check_output_path(out.parent if make_dir else out, what="plan file")
+        if sign is not None and not make_dir:  # PLAN.sig too: a failed compile writes nothing
+            from costream_plan.signing import signature_path
+
+            check_output_path(signature_path(out), what="signature file")
         notes: list[str] = []  # what the compiler changed in the scene as written
         plan = compile_loaded(load_task(task), notes)
         sig_text = None
@@ -216,16 +225,25 @@ _REQUIRE_SIGNATURE = typer.Option(
 def verify(
     plan: Annotated[Path, typer.Argument(help="plan JSON file")],
     require_signature: Annotated[Optional[Path], _REQUIRE_SIGNATURE] = None,  # noqa: UP045
+    task: Annotated[
+        Optional[Path],  # noqa: UP045
+        typer.Option("--task", help="recompile this task file and require the same plan hash"),
+    ] = None,
 ) -> None:
-    """Check a plan as `run` does: hash, structure, envelope, calibration, signature."""
+    """Check a plan as `run` does: hash, structure, envelope, content, calibration, signature."""
     from costream_compiler.errors import CostreamError
     from costream_compiler.plan import load_verified_plan
+    from costream_compiler.plan_policy import check_reproduced, enforce_signature_policy
 
     try:
         p = load_verified_plan(plan, public_key=require_signature)
+        enforce_signature_policy(p, require_signature, str(plan))
+        if task is not None:
+            check_reproduced(p, task, str(plan))
     except CostreamError as e:
         _fail(e)
     signed = ", signature ok" if require_signature is not None else ""
+    signed += f", reproduced from {task}" if task is not None else ""
     typer.echo(
         f"{plan}: ok (schema {p.schema_version}, platform {p.platform.id}, "
         f"{len(p.stages)} stages inside the runtime envelope, sha256 {p.plan_sha256[:12]}"
@@ -277,20 +295,19 @@ def schema(
         for n in names:
             typer.echo(schema_text(n), nl=False)
         return
-    from costream_plan.safe_io import SafeIOError, check_output_path, write_text_atomic
+    from costream_plan.safe_io import (
+        SafeIOError,
+        check_output_entries,
+        ensure_output_folder,
+        write_in_folder,
+    )
 
-    try:
-        if not out_dir.is_dir():
-            try:
-                out_dir.mkdir(parents=True, exist_ok=True)
-            except OSError as e:
-                raise SafeIOError(out_dir, f"cannot create the folder: {e.strerror}") from None
-        files = [out_dir / f"{n}.schema.json" for n in names]
-        for f in files:
-            check_output_path(f, what="schema file")
+    try:  # the safe writer: no link followed, no read-only folder, atomic files
+        files = [f"{n}.schema.json" for n in names]
+        check_output_entries(out_dir, files, what="schema folder (--out-dir)")
+        ensure_output_folder(out_dir, what="schema folder (--out-dir)")
         for n, f in zip(names, files, strict=True):
-            write_text_atomic(f, schema_text(n), what="schema file")
-            typer.echo(f"wrote {f}")
+            typer.echo(f"wrote {write_in_folder(out_dir, f, schema_text(n), what='schema file')}")
     except SafeIOError as e:
         _fail(e)
 
@@ -429,6 +446,9 @@ def run(
         raise typer.Exit(2)
     try:
         p = load_verified_plan(plan, public_key=require_signature)
+        from costream_compiler.plan_policy import enforce_signature_policy
+
+        enforce_signature_policy(p, require_signature, str(plan))
     except CostreamError as e:
         _fail(e)
     if robot is not None:
@@ -487,7 +507,7 @@ def eval_tasks(
         typer.Argument(help="task files or folders of examples (or --family)"),
     ] = None,
     trials: Annotated[
-        int, typer.Option(min=1, help="randomised trials per task and condition")
+        int, typer.Option(min=1, max=MAX_TRIALS, help="randomised trials per task and condition")
     ] = 15,
     conditions: Annotated[
         str, typer.Option(help="comma-separated: full, ablate-reactive, open-loop")
@@ -501,6 +521,7 @@ def eval_tasks(
         Optional[int],  # noqa: UP045
         typer.Option(
             min=1,
+            max=MAX_JOBS,
             help="trials run at once: local worker processes (seeded alike), default 1; with "
             "--ray auto the local Ray instance's CPUs (default all), with --ray HOST:PORT a "
             "cap on trials in flight",
@@ -572,7 +593,6 @@ def eval_tasks(
         what = "--tasks and --seed draw a --family" if paths else "give task paths or --family"
         typer.echo(f"error: {what}", err=True)
         raise typer.Exit(2)
-
     try:
         target = None
         if ray is not None:
@@ -581,6 +601,12 @@ def eval_tasks(
             target = check_ray_option(ray)
         spec = prepare_eval(paths, trials, conditions, perturb, ablate)
         spec.run_folders = as_html
+        from costream_plan.safe_io import SafeIOError, check_output_entries
+
+        try:  # before the work: a file, a device or a link as --out, or links inside it
+            check_output_entries(out, EVAL_FILES, what="evaluation folder (--out)")
+        except SafeIOError as e:
+            raise ValueError(f"--out: {e}") from None
     except ValueError as e:
         typer.echo(f"error: {e}", err=True)
         raise typer.Exit(2) from None

@@ -18,6 +18,8 @@ from costream_compiler.cli import app
 
 #: where run folders go without --run-dir (``runs/`` is git-ignored, as for compile)
 DEFAULT_RUNS = Path("runs")
+#: one request's time limit (--timeout bounds the draft; it is checked before each request)
+REQUEST_TIMEOUT_S = 300.0
 
 
 def _run_dir(given: Path | None) -> Path:
@@ -148,7 +150,7 @@ def draft(
     )
     schema = json.loads(schema_text("task")) if structured else None
     try:
-        chat = ChatModel(model, base_url, schema=schema, timeout_s=min(timeout, 300.0))
+        chat = ChatModel(model, base_url, schema=schema, timeout_s=REQUEST_TIMEOUT_S)
     except ModelError as e:
         err(str(e))
         raise typer.Exit(2) from None

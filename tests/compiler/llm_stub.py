@@ -4,7 +4,8 @@
 127.0.0.1 (a free port) from a thread; each request gets the next reply (the last one
 again when they run out) and is kept in ``s.requests`` (the parsed JSON bodies) so a test
 can check what was sent back. ``reject_response_format=True``: a request that asks for
-structured output gets HTTP 400, as from a server that does not support it.
+structured output gets HTTP 400, as from a server that does not support it; ``delay_s``:
+each answer comes that much later.
 
 Also runnable, for a session by hand or the docs: ``python tests/compiler/llm_stub.py
 REPLY_FILE...`` serves those files' contents in turn until interrupted.
@@ -15,13 +16,17 @@ from __future__ import annotations
 import json
 import sys
 import threading
+import time
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import Any
 
 
 class StubServer:
-    def __init__(self, replies: list[str], *, reject_response_format: bool = False) -> None:
+    def __init__(
+        self, replies: list[str], *, reject_response_format: bool = False, delay_s: float = 0.0
+    ) -> None:
         self.replies = list(replies)
+        self.delay_s = delay_s
         self.reject_response_format = reject_response_format
         self.requests: list[dict[str, Any]] = []
         self.rejected = 0
@@ -60,6 +65,7 @@ class StubServer:
                     )
                     return
                 stub.requests.append(body)
+                time.sleep(stub.delay_s)
                 i = min(len(stub.requests), len(stub.replies)) - 1
                 text = stub.replies[i]
                 self._send(

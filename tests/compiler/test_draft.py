@@ -200,6 +200,21 @@ def test_token_budget_stops_the_rounds(scene: Path, tmp_path: Path) -> None:
     assert _summary(run)["stop_reason"] == "tokens" and "tokens limit" in r.output
 
 
+def test_time_budget_stops_the_rounds(scene: Path, tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    with StubServer([WRONG_PROFILE], delay_s=1.1) as stub:  # past --timeout after one answer
+        r = _draft(stub, scene, run, "--timeout", "1")
+    assert r.exit_code == 1 and len(stub.requests) == 1
+    assert _summary(run)["stop_reason"] == "time" and "time limit" in r.output
+
+
+def test_help() -> None:
+    r = CliRunner().invoke(app, ["draft", "--help"])
+    assert r.exit_code == 0
+    for opt in ("--scene", "--model", "--base-url", "--max-rounds", "--output", "--run-dir"):
+        assert opt in r.output
+
+
 @pytest.mark.parametrize(
     ("reply", "rule"),
     [

@@ -148,7 +148,10 @@ def draft(
         "(characters / 4)",
         err=True,
     )
-    schema = json.loads(schema_text("task")) if structured else None
+    schema = None
+    if structured:  # the task file's schema, its scene the given file's name only
+        schema = json.loads(schema_text("task"))
+        schema["properties"]["scene"] = {"type": "string", "enum": [scene.name]}
     try:
         chat = ChatModel(model, base_url, schema=schema, timeout_s=REQUEST_TIMEOUT_S)
     except ModelError as e:

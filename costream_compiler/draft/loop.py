@@ -85,6 +85,21 @@ class DraftResult:
         }
 
 
+#: the first diagnostic when a reply that fails was cut off at the reply token limit
+TRUNCATED = {
+    "rule": "reply-truncated",
+    "severity": "error",
+    "file": None,
+    "line": None,
+    "column": None,
+    "path": None,
+    "message": "the reply was cut off at the reply token limit; answer with a shorter task "
+    "file (a template call where one fits)",
+    "choices": [],
+    "suggestion": None,
+}
+
+
 def _tokens(n: int | None, text: str) -> int:
     from costream_compiler.prompt import estimate_tokens
 
@@ -191,6 +206,8 @@ def draft(
         )
         plan_out = run_dir / f"{stem}.plan.json"
         checked, task_text = check_reply(c.text, scene, plan_out)
+        if c.finish_reason == "length" and not checked.ok:
+            checked.diagnostics.insert(0, TRUNCATED)
         task_file = folder.write(f"{stem}.task.yaml", task_text) if task_text else None
         folder.write(f"{stem}.diagnostics.json", json.dumps(checked.feedback(), indent=2) + "\n")
         rec = RoundRecord(

@@ -5,7 +5,7 @@
 again when they run out) and is kept in ``s.requests`` (the parsed JSON bodies) so a test
 can check what was sent back. ``reject_response_format=True``: a request that asks for
 structured output gets HTTP 400, as from a server that does not support it; ``delay_s``:
-each answer comes that much later.
+each answer comes that much later; ``finish_reason``: every answer's (``length``: cut off).
 
 Also runnable, for a session by hand or the docs: ``python tests/compiler/llm_stub.py
 REPLY_FILE...`` serves those files' contents in turn until interrupted.
@@ -23,9 +23,15 @@ from typing import Any
 
 class StubServer:
     def __init__(
-        self, replies: list[str], *, reject_response_format: bool = False, delay_s: float = 0.0
+        self,
+        replies: list[str],
+        *,
+        reject_response_format: bool = False,
+        delay_s: float = 0.0,
+        finish_reason: str = "stop",
     ) -> None:
         self.replies = list(replies)
+        self.finish_reason = finish_reason
         self.delay_s = delay_s
         self.reject_response_format = reject_response_format
         self.requests: list[dict[str, Any]] = []
@@ -78,7 +84,7 @@ class StubServer:
                         "choices": [
                             {
                                 "index": 0,
-                                "finish_reason": "stop",
+                                "finish_reason": stub.finish_reason,
                                 "message": {"role": "assistant", "content": text},
                             }
                         ],

@@ -90,7 +90,11 @@ def test_correct_reply_compiles_in_one_round(scene: Path, tmp_path: Path) -> Non
     )
     # one prompt: what `costream prompt` prints is what the model was sent
     assert stub.requests[0]["messages"][0]["content"] == render_prompt(INSTRUCTION, scene)
-    assert stub.requests[0]["response_format"]["type"] == "json_schema"
+    response_format = stub.requests[0]["response_format"]
+    assert response_format["type"] == "json_schema"
+    schema = response_format["json_schema"]["schema"]
+    assert schema["properties"]["scene"] == {"type": "string", "enum": ["scene.yaml"]}
+    assert schema["$id"].endswith("task.schema.json")
     assert stub.authorization == [f"Bearer {KEY}"]  # the key from the environment, sent
     _no_key_in(run)
     assert sorted(p.name for p in scene.parent.iterdir()) == ["scene.yaml", "task.yaml"]
@@ -206,6 +210,15 @@ def test_time_budget_stops_the_rounds(scene: Path, tmp_path: Path) -> None:
         r = _draft(stub, scene, run, "--timeout", "1")
     assert r.exit_code == 1 and len(stub.requests) == 1
     assert _summary(run)["stop_reason"] == "time" and "time limit" in r.output
+
+
+def test_a_cut_off_reply_is_named_as_such(scene: Path, tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    with StubServer([CORRECT[:60]], finish_reason="length") as stub:
+        r = _draft(stub, scene, run, "--max-rounds", "1")
+    assert r.exit_code == 1 and len(stub.requests) == 1
+    diags = json.loads((run / "round-01.diagnostics.json").read_text())["diagnostics"]
+    assert diags[0]["rule"] == "reply-truncated" and len(diags) == 2
 
 
 def test_help() -> None:

@@ -108,6 +108,19 @@ def compile_loaded(lt: LoadedTask, notes: list[str] | None = None) -> Plan:
     # off its joint limits
     scene, stages = turn_grasps(lt.task.scene, compile_with, cal, notes)
     lt = _with_scene(lt, scene)
+    # every stage's path followable in joint space at its timing (a free turn chosen, a
+    # stage slowed, or the task refused; joint_path.py)
+    from costream_compiler.joint_path import make_followable
+
+    stages = make_followable(
+        stages,
+        lambda adjust: _compile_stages(lt, cal, adjust),
+        cal,
+        np.asarray(lt.task.scene.robot.q, float),
+        notes,
+        lt.stage_location,
+        [s["name"] for s in stages],
+    )
     task = lt.task
     sources = dict(sorted(lt.sources.items()))
     for name, path in profile_source_files(task.platform).items():
@@ -129,7 +142,9 @@ def compile_loaded(lt: LoadedTask, notes: list[str] | None = None) -> Plan:
     return seal(plan)
 
 
-def _compile_stages(lt: LoadedTask, cal: Any) -> list[dict[str, Any]]:
+def _compile_stages(
+    lt: LoadedTask, cal: Any, adjust: dict[int, Any] | None = None
+) -> list[dict[str, Any]]:
     """The stage packets of ``lt`` (its scene checked already); raises InputError."""
     from costream_compiler.kinematics import calibrated_tcp_pose
 
@@ -173,6 +188,7 @@ def _compile_stages(lt: LoadedTask, cal: Any) -> list[dict[str, Any]]:
             guard_lib[st.guards.profile],
             locate,
             task_dir,
+            (adjust or {}).get(k),
         )
         stages.append(packet)
     diags = stage_diagnostics(task.stages, stages, res, cal, robot.q, lt.stage_location)

@@ -66,6 +66,32 @@ class StageContext:
     prev_anchor: SE3 | None
 
 
+@dataclass(frozen=True)
+class StageAdjust:
+    """What the joint-space check (:mod:`costream_compiler.joint_path`) asks of a stage.
+
+    ``yaw_rad``: the anchor turned about its own z, for a stage whose objective leaves that
+    turn free (``orientation_align`` with ``free_axis: z``; a multiple of the cavity's turn
+    symmetry); ``slowdown``: the stage's motion timed that many times slower (speed limits
+    divided by it, accelerations by its square)."""
+
+    yaw_rad: float = 0.0
+    slowdown: float = 1.0
+
+
+def _rz(theta: float) -> np.ndarray:
+    c, s_ = np.cos(theta), np.sin(theta)
+    return np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def free_yaw(stage: StageBase) -> bool:
+    """Does the stage's objective leave the anchor's turn about z free?"""
+    return any(
+        t.type == "orientation_align" and getattr(t, "free_axis", None) == "z"
+        for t in (stage.objective.residuals or ())
+    )
+
+
 def _target(ref: str, res: FrameResolver) -> dict[str, Any]:
     """A frame reference as ``{object, T_obj_target}`` (object None: a world-fixed frame)."""
     obj_id = ref.partition(".")[0]
@@ -239,16 +265,17 @@ def _ground(
     return r.T_W_I, report
 
 
-def _limits(stage: StageBase, cal: Calibration):  # type: ignore[no-untyped-def]
+def _limits(stage: StageBase, cal: Calibration, slowdown: float = 1.0):  # type: ignore[no-untyped-def]
     from costream_compiler.motion.timing import MotionLimits
 
     s = cal.speed[stage.execution.speed]
-    return MotionLimits(
+    lim = MotionLimits(
         v_max_mps=s.v_mps,
         a_max_mps2=s.a_mps2,
         w_max_radps=s.w_radps,
         alpha_max_radps2=s.alpha_radps2,
     )
+    return lim if slowdown == 1.0 else lim.scaled(1.0 / slowdown)
 
 
 def _motion(
@@ -260,6 +287,7 @@ def _motion(
     locate,
     task_dir,
     contact_speed_mps: float | None = None,
+    slowdown: float = 1.0,
 ):  # type: ignore[no-untyped-def]
     """The tool's nominal motion in I and its nominal goal (where the next stage starts).
     ``contact_speed_mps``: the fastest a guarded descent may meet its contact (the
@@ -267,7 +295,7 @@ def _motion(
     from costream_compiler.motion import templates as mt
 
     p = stage.execution.params
-    lim = _limits(stage, cal)
+    lim = _limits(stage, cal, slowdown)
     name = stage.execution.template
     dwell = cal.dwell_s[p.dwell or "short"]
     if name == "min_jerk_to":
@@ -419,6 +447,7 @@ def compile_stage(
     guard: GuardProfile,
     locate,
     task_dir,
+    adjust: StageAdjust | None = None,
 ) -> tuple[dict[str, Any], StageContext]:  # type: ignore[no-untyped-def]
     # ---- tool frame ------------------------------------------------------------------
     tool = stage.frames.tool
@@ -441,11 +470,17 @@ def compile_stage(
 
     # ---- anchor (semantic) and motion (predictive) -------------------------------------
     T_W_I, grounding = _ground(stage, res, ctx, T_W_tool, locate)
+    adjust = adjust or StageAdjust()
+    if adjust.yaw_rad and free_yaw(stage):
+        # the objective leaves the turn about the task frame's z free: the joint-space
+        # check chose another turn than the one nearest the tool's (see joint_path.py)
+        T_W_I = T_W_I @ SE3.from_rotation(_rz(adjust.yaw_rad))
     T_I_tool_start = T_W_I.inverse() @ T_W_tool
     try:
         v_contact = (cal.contact_speed_mps or {}).get(guard.force_limit)
         motion_tool, goal_tool = _motion(
-            stage, T_I_tool_start, T_W_I, cal, res, locate, task_dir, v_contact
+            stage, T_I_tool_start, T_W_I, cal, res, locate, task_dir, v_contact,
+            adjust.slowdown,
         )
     except ValueError as e:  # a template refused its geometry (e.g. descent off its axis)
         raise InputError(

@@ -307,3 +307,19 @@ def test_reply_refusals_are_diagnostics() -> None:
         with pytest.raises(InputError) as e:
             parse_reply(reply, "scene.yaml")
         assert words in str(e.value), (reply, str(e.value))
+
+
+def test_default_run_folder_is_under_the_ignored_runs(
+    scene: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Transcripts (the prompt holds the scene, the replies the model's words) go to runs/,
+    which git ignores: none ends up in the repository by default."""
+    monkeypatch.chdir(tmp_path)
+    with StubServer([CORRECT]) as stub:
+        args = ["draft", INSTRUCTION, "--scene", str(scene), "--model", "m"]
+        r = CliRunner().invoke(app, [*args, "--base-url", stub.base_url])
+    assert r.exit_code == 0, r.output
+    (run,) = (tmp_path / "runs").iterdir()
+    assert run.name.startswith("draft-") and (run / "transcript.jsonl").is_file()
+    ignored = (ROOT / ".gitignore").read_text().split()
+    assert "runs/" in ignored

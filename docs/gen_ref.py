@@ -13,6 +13,7 @@ Run it alone to print one page: ``python docs/gen_ref.py reference/task.md``.
 
 from __future__ import annotations
 
+import html
 import json
 import re
 import sys
@@ -277,7 +278,8 @@ def _param_row(p: Any, ctx: Any) -> str:
         return ""
     name, help_text = record
     kind = "argument" if p.param_type_name == "argument" else "option"
-    return f"| `{_cell(name)}` | {kind} | {_cell(help_text)} |"
+    code = html.escape(" ".join(name.split())).replace("|", "&#124;")  # no cell split
+    return f"| <code>{code}</code> | {kind} | {_cell(help_text)} |"
 
 
 def cli_page() -> str:

@@ -102,7 +102,7 @@ def test_generated_pages_cover_their_sources() -> None:
         assert f"## {rule}" in pages["reference/lint-rules.md"]
     for cmd in ("compile", "run", "lint", "eval", "report", "verify"):
         assert f"## costream {cmd}" in pages["reference/cli.md"]
-    assert "`--sim`" in pages["reference/cli.md"]
+    assert "<code>--sim</code>" in pages["reference/cli.md"]
     # every relative link in a generated page points at a page or an anchor that exists
     for text in pages.values():
         for target in re.findall(r"\]\(([^)#]+)(?:#[^)]*)?\)", text):

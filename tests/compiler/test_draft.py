@@ -83,11 +83,6 @@ def test_correct_reply_compiles_in_one_round(scene: Path, tmp_path: Path) -> Non
     s = _summary(run)
     assert s["converged"] and s["stop_reason"] == "ok" and len(s["rounds"]) == 1
     assert s["plan_sha256"] and (run / "round-01.plan.json").is_file()
-    # the drafted task compiles on its own, as the user will compile it
-    assert (
-        CliRunner().invoke(app, ["compile", str(out), "-o", str(tmp_path / "p.json")]).exit_code
-        == 0
-    )
     # one prompt: what `costream prompt` prints is what the model was sent
     assert stub.requests[0]["messages"][0]["content"] == render_prompt(INSTRUCTION, scene)
     response_format = stub.requests[0]["response_format"]

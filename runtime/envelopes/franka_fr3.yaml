@@ -53,6 +53,13 @@ franka:
   # Robot::setJointImpedance for the joint motion to the plan's start (libfranka's
   # examples: 3000, 3000, 3000, 2500, 2500, 2000, 2000 Nm/rad)
   joint_impedance_nmprad: [3000.0, 3000.0, 3000.0, 2500.0, 2500.0, 2000.0, 2000.0]
+  # libfranka's command low-pass filter (Robot::control's cutoff_frequency; its default
+  # kDefaultCutoffFrequency), which readOnce/writeOnce do not apply: the runtime filters
+  # both inner loops' commands with it before the rate limit; 1000 or more turns it off
+  cutoff_frequency_hz: 100.0
+  # Gripper::homing once before the first stage (not when the plan starts holding a part):
+  # after the hand was changed, or when Desk reports its width wrong
+  gripper_homing: false
   # the arm must be this close to the plan's start configuration before a stage starts
   # (the runtime moves it there first at 0.4 rad/s), rad
   start_tolerance_rad: 0.002

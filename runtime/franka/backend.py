@@ -36,6 +36,8 @@ import numpy as np
 
 from costream_runtime.backend import Command, RobotState
 from costream_runtime.franka.limits import DELTA_T, CartesianRateLimiter, TorqueRateLimiter
+from costream_runtime.franka.lowpass import DEFAULT_CUTOFF_FREQUENCY
+from costream_runtime.franka.timing import LoopTimer
 from costream_runtime.robot_model import RobotModel
 
 INNER_LOOPS = ("position", "torque")
@@ -47,12 +49,18 @@ MOVE_TO_START_SPEED_RADPS = 0.6
 MOVE_TO_START_ACC_RADPS2 = 1.5
 #: the robot counts as at the plan's start when every joint is this close
 START_TOLERANCE_RAD = 2e-3
-#: errors that stand for a contact force beyond the robot's own thresholds: they go through
-#: the stage's excess_force rule (its recovery, if any); every other error stops safely
 #: the robot's record of the last command differs from ours by more than the float32
 #: rounding of the wire format: a command was lost (m or rotation-matrix entries; N m)
 LOST_POSE_TOLERANCE = 1e-6
 LOST_TORQUE_TOLERANCE_NM = 1e-3
+#: the torque loop's stop: joint damping (N m s/rad) until the joints are this slow, then
+#: the torques ramp to zero within the rate limit (the robot holds the arm once it ends)
+STOP_DAMPING_NMSPRAD = (20.0, 20.0, 20.0, 20.0, 5.0, 5.0, 5.0)
+STOP_AT_REST_RADPS = 0.01
+#: a stage's Cartesian impedance differs from the one set by more than this: switch
+IMPEDANCE_SWITCH_REL = 0.01
+#: errors that stand for a contact force beyond the robot's own thresholds: they go through
+#: the stage's excess_force rule (its recovery, if any); every other error stops safely
 FORCE_REFLEXES = frozenset({"cartesian_reflex", "joint_reflex", "force_control_safety_violation"})
 
 
@@ -120,13 +128,31 @@ class FrankaModel(RobotModel):
         return self.backend.coriolis(), self._zeros
 
 
+def impedance_in_ee(stiffness: Any, R_EE_F: np.ndarray) -> list[float]:
+    """A stage's Cartesian stiffness (diagonal, in its composition frame F) as the six
+    values ``setCartesianImpedance`` takes (the robot's EE frame), clipped into libfranka's
+    range. The rotated matrix's diagonal: exact where the frames' axes agree up to order and
+    sign, or where a group (translation, rotation) is the same on every axis."""
+    k = np.asarray(stiffness, dtype=float)
+    out = []
+    for sl in (slice(0, 3), slice(3, 6)):
+        K = R_EE_F @ np.diag(k[sl]) @ R_EE_F.T
+        out.extend(np.diag(K).tolist())
+    (t_lo, t_hi), (r_lo, r_hi) = CARTESIAN_IMPEDANCE_RANGE
+    return [
+        *np.clip(out[:3], t_lo, t_hi).round(2).tolist(),
+        *np.clip(out[3:], r_lo, r_hi).round(2).tolist(),
+    ]
+
+
 class FrankaBackend:
     """One Franka arm (and its hand) on pylibfranka.
 
     Args:
         host: the robot's (or simulator's) address.
         inner_loop: ``"position"`` or ``"torque"``.
-        settings: the envelope's ``franka:`` block (collision thresholds, impedances).
+        settings: the envelope's ``franka:`` block (collision thresholds, impedances,
+            ``cutoff_frequency_hz``).
         realtime: ``"enforce"`` (libfranka's default: needs a real-time kernel) or ``"ignore"``.
         gripper: connect the Franka Hand.
     """
@@ -150,45 +176,58 @@ class FrankaBackend:
         self.plf = plf
         self.inner_loop = inner_loop
         self.settings = settings
-        rt = {"enforce": plf.RealtimeConfig.kEnforce, "ignore": plf.RealtimeConfig.kIgnore}
-        self.robot = plf.Robot(host, rt[realtime])
-        self.lf_model = self.robot.load_model()
         self.hand = None
-        if gripper:
+        if gripper:  # before the Robot: libfranka may set this thread to SCHED_FIFO 99
             from costream_runtime.franka.gripper import FrankaHand
 
             self.hand = FrankaHand(host)
+        rt = {"enforce": plf.RealtimeConfig.kEnforce, "ignore": plf.RealtimeConfig.kIgnore}
+        try:
+            self.robot = plf.Robot(host, rt[realtime])
+            self.lf_model = self.robot.load_model()
+        except BaseException:
+            if self.hand is not None:
+                self.hand.close()
+            raise
         self.ctrl: Any | None = None
         self.fault: str | None = None
         self.faults: list[str] = []
+        self.recoveries = 0  # automaticErrorRecovery calls
         self.stopped = False  # the motion ended (fault without recovery, or finished)
         self._lf_state: Any = self.robot.read_once()
+        self._awaiting = False  # a state read in motion is not answered yet
         self._t0: float | None = None
         self._t_pose_sent = 0.0  # robot time of the state the last pose answered
         self._t = 0.0
         self._state: RobotState | None = None
         self._T_tcp_EE = np.eye(4)
+        self.cutoff_frequency = float(settings.get("cutoff_frequency_hz", DEFAULT_CUTOFF_FREQUENCY))
         self._pose_limiter: CartesianRateLimiter | None = None
-        self._tau_limiter = TorqueRateLimiter(settings.get("joint_torque_nm", [87.0] * 7))
+        self._tau_limiter = TorqueRateLimiter(
+            settings.get("joint_torque_nm", [87.0] * 7), cutoff_frequency=self.cutoff_frequency
+        )
         self._zero7 = np.zeros(7)
-        # loop timing: wall-clock period between consecutive states, and the robot's own
-        # command success rate (control_command_success_rate)
-        self._periods = np.zeros(600_000)
-        self._n_periods = 0
-        self._t_last_ns = 0
-        self._work = np.zeros(600_000)
-        self._n_work = 0
-        self._t_state_ns = 0
+        self.timer = LoopTimer()
         self.success_rates: list[float] = []
         self._sr_every = 100
         self.commands = 0
         #: ticks that found commands lost since the previous state (and followed the robot)
         self.lost_cycles = 0
+        self.cartesian_impedance: list[float] | None = None
+        #: per stage start: the Cartesian impedance it ran at, and what a switch cost
+        self.stage_impedance: list[dict[str, Any]] = []
+        #: the last command sent (pose 4x4 or torques)
+        self.last_sent: np.ndarray | None = None
+        #: set to a list to record every command: (robot time of the state it answers, the
+        #: robot's record of the previous command (O_T_EE_c / tau_J_d), the command sent,
+        #: the motion's number)
+        self.trace: list[tuple[float, np.ndarray, np.ndarray, int]] | None = None
+        self.motions = 0
 
     # ---- set-up (before the 1 kHz loop) ---------------------------------------------------
-    def configure(self, stiffness: np.ndarray) -> None:
+    def configure(self, stiffness: Any) -> None:
         """Collision behaviour and impedances from the envelope; the Cartesian impedance
-        (position loop) from the plan's stiffness, clipped into libfranka's range."""
+        (position loop) of the first stage, clipped into libfranka's range."""
         s = self.settings
         c = s["collision"]
         self.robot.set_collision_behavior(
@@ -198,9 +237,7 @@ class FrankaBackend:
             list(c["upper_force"]),
         )
         self.robot.set_joint_impedance(list(s["joint_impedance_nmprad"]))
-        (t_lo, t_hi), (r_lo, r_hi) = CARTESIAN_IMPEDANCE_RANGE
-        k = np.asarray(stiffness, dtype=float)
-        K = [*np.clip(k[:3], t_lo, t_hi).tolist(), *np.clip(k[3:], r_lo, r_hi).tolist()]
+        K = impedance_in_ee(stiffness, np.eye(3))
         self.cartesian_impedance = K
         self.robot.set_cartesian_impedance(K)
 
@@ -209,6 +246,14 @@ class FrankaBackend:
         in Desk): poses are streamed as ``O_T_EE = T_W_tcp · T_tcp_EE``."""
         F_T_EE = _mat_colmajor(self._lf_state.F_T_EE)
         self._T_tcp_EE = np.linalg.inv(T_flange_tcp) @ F_T_EE
+
+    @property
+    def R_W_EE(self) -> np.ndarray:
+        return _mat_colmajor(self._lf_state.O_T_EE)[:3, :3]
+
+    @property
+    def R_tcp_EE(self) -> np.ndarray:
+        return self._T_tcp_EE[:3, :3]
 
     def q_now(self) -> np.ndarray:
         return np.asarray(self.robot.read_once().q, dtype=float)
@@ -231,19 +276,44 @@ class FrankaBackend:
         echo(f"moving to the plan's start configuration ({dmax:.3f} rad, {T:.1f} s)")
         ctrl = self.robot.start_joint_position_control(plf.ControllerMode.JointImpedance)
         t = 0.0
-        while True:
-            _st, dur = ctrl.readOnce()
-            t += dur.to_sec()
-            s = min(t / T, 1.0)
-            b = s * s * s * (10.0 - 15.0 * s + 6.0 * s * s)
-            cmd = plf.JointPositions((q0 + b * d).tolist())
-            if s >= 1.0:
-                cmd.motion_finished = True
+        try:
+            while True:
+                _st, dur = ctrl.readOnce()
+                t += dur.to_sec()
+                s = min(t / T, 1.0)
+                b = s * s * s * (10.0 - 15.0 * s + 6.0 * s * s)
+                cmd = plf.JointPositions((q0 + b * d).tolist())
+                if s >= 1.0:
+                    cmd.motion_finished = True
+                    ctrl.writeOnce(cmd)
+                    break
                 ctrl.writeOnce(cmd)
-                break
-            ctrl.writeOnce(cmd)
+        except BaseException:  # Ctrl-C / a signal mid-move: slow down along the quintic
+            self._stop_joint_motion(ctrl, q0, d, T, t)
+            raise
         self._lf_state = self.robot.read_once()
         return T
+
+    def _stop_joint_motion(self, ctrl: Any, q0: np.ndarray, d: np.ndarray, T: float, t: float):
+        """End the move to the start early: the path's parameter decelerates to rest (its
+        speed falls linearly over 0.5 s, or less when slow), then ``motion_finished``."""
+        plf = self.plf
+        with contextlib.suppress(Exception):
+            s = min(t / T, 1.0)
+            ds = 30.0 * s * s * (1.0 - s) ** 2 / T  # db/dt of the quintic
+            t_stop = 0.5
+            for k in range(1, int(t_stop / DELTA_T) + 2):
+                ctrl.readOnce()
+                r = max(1.0 - k * DELTA_T / t_stop, 0.0)
+                s = min(s + ds * r * DELTA_T, 1.0)
+                cmd = plf.JointPositions(
+                    (q0 + s * s * s * (10.0 - 15.0 * s + 6.0 * s * s) * d).tolist()
+                )
+                if r == 0.0:
+                    cmd.motion_finished = True
+                ctrl.writeOnce(cmd)
+                if r == 0.0:
+                    break
 
     # ---- the 1 kHz loop ------------------------------------------------------------------
     def _start(self) -> None:
@@ -254,8 +324,10 @@ class FrankaBackend:
             )
         else:
             self.ctrl = self.robot.start_torque_control()
+        self.motions += 1
         self._pose_limiter = None
         self._tau_limiter.last = np.zeros(7)
+        self._awaiting = False
 
     def coriolis(self) -> np.ndarray:
         if self.inner_loop != "torque":
@@ -268,22 +340,18 @@ class FrankaBackend:
         if self.ctrl is not None:
             try:
                 st, _ = self.ctrl.readOnce()
+                self._awaiting = True
             except Exception as e:  # ControlException, NetworkException
                 self._on_error(e)
                 st = self._read_idle()
         else:
             st = self._read_idle()
-        now = time.perf_counter_ns()
-        if self._t_last_ns and self.ctrl is not None and self._n_periods < len(self._periods):
-            self._periods[self._n_periods] = (now - self._t_last_ns) * 1e-9
-            self._n_periods += 1
-        self._t_last_ns = now if self.ctrl is not None else 0
-        self._t_state_ns = now
         self._lf_state = st
         t = st.time.to_sec()
         if self._t0 is None:
             self._t0 = t
         self._t = t - self._t0
+        self.timer.state_in(time.perf_counter_ns(), self._t, self.ctrl is not None)
         if self.ctrl is not None and self.commands % self._sr_every == 0:
             self.success_rates.append(float(st.control_command_success_rate))
         self._state = robot_state_of(st, self._t, self.hand)
@@ -299,10 +367,8 @@ class FrankaBackend:
             return self._lf_state
 
     def apply(self, cmd: Command) -> None:
-        if self.ctrl is not None and self._t_state_ns and self._n_work < len(self._work):
-            # the runtime's work this cycle: state in (readOnce returned) -> command out
-            self._work[self._n_work] = (time.perf_counter_ns() - self._t_state_ns) * 1e-9
-            self._n_work += 1
+        if self.ctrl is not None:
+            self.timer.command_out(time.perf_counter_ns())
         if self.hand is not None:
             self.hand.post(cmd.gripper)
         if self.ctrl is None:
@@ -327,56 +393,133 @@ class FrankaBackend:
             self._on_error(e)
 
     def _send_pose(self, T_EE: np.ndarray, finished: bool = False) -> None:
-        """Rate-limit ``T_EE`` (libfranka's ``limitRate`` with the catch-up tracker) from
-        the last command and send it."""
+        """``T_EE`` as ``Robot::control`` would send it: low-pass filtered and rate-limited
+        (``limitRate`` with the catch-up tracker) from the last command, then sent."""
         st = self._lf_state
         lim = self._pose_limiter
         T_c = _mat_colmajor(st.O_T_EE_c)
-        # the robot's clock skipped a cycle (our answer came late: it extrapolated the last
-        # command), or its record of the last command is not ours
-        skipped = self._t - self._t_pose_sent > 1.5 * DELTA_T
         if lim is None:
-            lim = self._pose_limiter = CartesianRateLimiter(T_c, self.settings.get("stream_limits"))
-        elif skipped or float(np.abs(T_c - lim.T).max()) > LOST_POSE_TOLERANCE:
-            # the robot holds another last command than ours: commands were lost and it
-            # extrapolated; continue from its record (as libfranka's control loop always
-            # does). Not every tick: the record is float32 on the wire (FCI protocol 10)
-            # and its rounding would enter the command's third difference. The pose
-            # test alone missed a lost cycle of a nearly still arm (its extrapolation
-            # moved < 1 um), whose acceleration the robot then differenced to a jerk
-            # (franka-sim: cartesian_motion_generator_acceleration_discontinuity).
+            lim = self._pose_limiter = CartesianRateLimiter(
+                T_c, self.settings.get("stream_limits"), self.cutoff_frequency
+            )
+        else:
+            self._follow_if_lost(lim, T_c)
+        self._t_pose_sent = self._t
+        self._write_pose(T_c, lim(T_EE), finished)
+
+    def _follow_if_lost(self, lim: CartesianRateLimiter, T_c: np.ndarray) -> None:
+        """The robot holds another last command than ours (the robot's clock skipped a
+        cycle: our answer came late and it extrapolated the last command; or its record is
+        not ours): continue from its record, as libfranka's control loop always does. Not
+        every tick: the record is float32 on the wire (FCI protocol 10) and its rounding
+        would enter the command's third difference. The pose test alone missed a lost cycle
+        of a nearly still arm (its extrapolation moved < 1 um), whose acceleration the robot
+        then differenced to a jerk (franka-sim:
+        cartesian_motion_generator_acceleration_discontinuity)."""
+        skipped = self._t - self._t_pose_sent > 1.5 * DELTA_T
+        if skipped or float(np.abs(T_c - lim.T).max()) > LOST_POSE_TOLERANCE:
+            st = self._lf_state
             self.lost_cycles += 1
             lim.follow(
                 T_c,
                 np.asarray(st.O_dP_EE_c, dtype=float),
                 np.asarray(st.O_ddP_EE_c, dtype=float),
             )
-        self._t_pose_sent = self._t
-        cmd = self.plf.CartesianPose(_colmajor(lim(T_EE)))
+
+    def _write_pose(self, T_c: np.ndarray, T: np.ndarray, finished: bool = False) -> None:
+        cmd = self.plf.CartesianPose(_colmajor(T))
         if finished:
             cmd.motion_finished = True
+        if self.trace is not None:
+            self.trace.append((self._t, T_c, T, self.motions))
         self.ctrl.writeOnce(cmd)
+        self._awaiting = False
+        self.last_sent = T
 
     def _send_torque(self, tau: np.ndarray, finished: bool = False) -> None:
-        """Torques within the robot's torque-rate limit of the last torque it holds."""
+        """Torques low-pass filtered and within the robot's torque-rate limit of the last
+        torque it holds (``Robot::control``'s ``spinControl``)."""
         lim = self._tau_limiter
         held = np.asarray(self._lf_state.tau_J_d, dtype=float)
         last = None
         if self.commands and float(np.abs(held - lim.last).max()) > LOST_TORQUE_TOLERANCE_NM:
             self.lost_cycles += 1  # a command was lost: the robot holds an older one
             last = held
-        cmd = self.plf.Torques(lim(tau, last).tolist())
+        out = lim(tau, last)
+        if self.trace is not None:
+            self.trace.append((self._t, held, out.copy(), self.motions))
+        cmd = self.plf.Torques(out.tolist())
         if finished:
             cmd.motion_finished = True
         self.ctrl.writeOnce(cmd)
+        self._awaiting = False
+        self.last_sent = out
 
     def _read_in_motion(self) -> None:
-        self._lf_state, _ = self.ctrl.readOnce()
+        """The next state inside an ending motion (the previous one answered)."""
+        if not self._awaiting:
+            self._lf_state, _ = self.ctrl.readOnce()
+            self._t = self._lf_state.time.to_sec() - (self._t0 or 0.0)
+        self._awaiting = True
+
+    # ---- per-stage impedance --------------------------------------------------------------
+    def stage_started(self, name: str, stiffness: Any, R_W_F: np.ndarray | None) -> None:
+        """A stage begins (called between its first state and its first command): in the
+        position loop give the robot the stage's Cartesian impedance. The impedance cannot
+        change while a motion runs (libfranka), so when it differs the running motion brakes
+        to rest and ends, the impedance is set, and a new motion starts from the robot's
+        commanded pose; the switch's cost is logged in :attr:`stage_impedance`."""
+        if self.inner_loop != "position":
+            self.stage_impedance.append({"stage": name, "cartesian_impedance": None})
+            return
+        R_EE_F = self.R_W_EE.T @ (np.eye(3) if R_W_F is None else R_W_F)
+        K = impedance_in_ee(stiffness, R_EE_F)
+        entry: dict[str, Any] = {"stage": name, "cartesian_impedance": K, "switched": False}
+        cur = self.cartesian_impedance
+        tol = IMPEDANCE_SWITCH_REL
+        if cur is not None and all(
+            abs(a - b) <= tol * max(abs(b), 1e-9) for a, b in zip(K, cur, strict=True)
+        ):
+            self.stage_impedance.append(entry)
+            return
+        t0 = time.perf_counter()
+        t_robot0 = self._t
+        running = self.ctrl is not None
+        if running:
+            self._finish()
+        t1 = time.perf_counter()
+        try:
+            self.robot.set_cartesian_impedance(K)
+            self.cartesian_impedance = K
+        except Exception as e:
+            self._note_fault(f"set_cartesian_impedance failed: {type(e).__name__}: {e}")
+            entry["cartesian_impedance"] = cur
+        t2 = time.perf_counter()
+        if running and self.fault is None:
+            self.stopped = False
+            self._start()
+            try:
+                self._lf_state, _ = self.ctrl.readOnce()  # answered by the stage's 1st command
+                self._awaiting = True
+                self._t = self._lf_state.time.to_sec() - (self._t0 or 0.0)
+            except Exception as e:
+                self._on_error(e)
+        self.timer.pause()
+        t3 = time.perf_counter()
+        entry.update(
+            switched=True,
+            brake_ms=round((t1 - t0) * 1e3, 2),
+            set_impedance_ms=round((t2 - t1) * 1e3, 2),
+            restart_ms=round((t3 - t2) * 1e3, 2),
+            robot_time_ms=round((self._t - t_robot0) * 1e3, 2),
+        )
+        self.stage_impedance.append(entry)
 
     # ---- faults --------------------------------------------------------------------------
     def _on_error(self, e: Exception) -> None:
         self.ctrl = None
         self.stopped = True
+        self._awaiting = False
         names: list[str] = []
         try:
             st = self.robot.read_once()
@@ -400,46 +543,64 @@ class FrankaBackend:
         if recover:
             try:
                 self.robot.automatic_error_recovery()
+                self.recoveries += 1
                 self.stopped = False
             except Exception as e:
                 self._note_fault(f"recovery failed: {type(e).__name__}: {e}")
 
     # ---- ending --------------------------------------------------------------------------
     def _finish(self) -> None:
-        """End the running motion cleanly: brake the streamed pose to rest (within the
-        rate limits) or ramp the torques to zero, then ``motion_finished``."""
+        """End the running motion cleanly. Position loop: brake along the current commanded
+        velocity within the stream limits (the speed falls smoothly to zero, no reversal),
+        then ``motion_finished`` at rest. Torque loop: joint damping until the arm is slow,
+        then the torques ramp to zero within the rate limit."""
         ctrl = self.ctrl
         if ctrl is None:
             return
-        self.ctrl = None
         self.stopped = True
         try:
-            self.ctrl = ctrl
             if self.inner_loop == "position":
-                # brake to rest on the last commanded pose (within the stream limits),
-                # then end the motion there
-                self._read_in_motion()
-                if self._pose_limiter is None:
-                    self._send_pose(_mat_colmajor(self._lf_state.O_T_EE_c))
-                    self._read_in_motion()
-                lim = self._pose_limiter
-                hold = lim.T.copy()
-                for _ in range(5000):
-                    self._send_pose(hold)
-                    self._read_in_motion()
-                    if float(np.abs(lim.v).max()) < 1e-6 and float(np.abs(lim.a).max()) < 1e-4:
-                        break
-                self._send_pose(hold, finished=True)
+                self._brake_pose()
             else:
-                lim = self._tau_limiter
-                self._read_in_motion()
-                while float(np.abs(lim.last).max()) > 1e-9:
-                    self._send_torque(self._zero7)
-                    self._read_in_motion()
-                self._send_torque(self._zero7, finished=True)
+                self._brake_torque()
         except Exception as e:
             self._note_fault(f"while stopping: {type(e).__name__}: {e}")
         self.ctrl = None
+        self._awaiting = False
+
+    def _brake_pose(self) -> None:
+        self._read_in_motion()
+        if self._pose_limiter is None:  # no command yet in this motion: hold where it is
+            self._send_pose(_mat_colmajor(self._lf_state.O_T_EE_c))
+            self._read_in_motion()
+        lim = self._pose_limiter
+        lim.start_brake()
+        for _ in range(20000):
+            T_c = _mat_colmajor(self._lf_state.O_T_EE_c)
+            self._follow_if_lost(lim, T_c)
+            T = lim.brake_step()
+            self._t_pose_sent = self._t
+            self._write_pose(T_c, T, finished=lim.at_rest)
+            if lim.at_rest:
+                return
+            self._read_in_motion()
+
+    def _brake_torque(self) -> None:
+        lim = self._tau_limiter
+        D = np.asarray(STOP_DAMPING_NMSPRAD)
+        self._read_in_motion()
+        for _ in range(3000):
+            dq = np.asarray(self._lf_state.dq, dtype=float)
+            if float(np.abs(dq).max()) < STOP_AT_REST_RADPS:
+                break
+            self._send_torque(-D * dq)
+            self._read_in_motion()
+        for _ in range(3000):
+            if float(np.abs(lim.last).max()) <= 1e-6:
+                break
+            self._send_torque(self._zero7)
+            self._read_in_motion()
+        self._send_torque(self._zero7, finished=True)
 
     def stop(self) -> None:
         """Stop the motion (end of the run, Ctrl-C): clean finish, else ``Robot::stop``."""
@@ -455,30 +616,14 @@ class FrankaBackend:
     # ---- figures -------------------------------------------------------------------------
     def loop_stats(self) -> dict[str, Any]:
         """The measured loop period (median, p99, p99.9, max; ms), the runtime's own work per
-        cycle (state in -> command out: the tick, guards, the limiter; median, p99, p99.9)
-        and the robot's command success rate (of its 100-command windows: mean, lowest,
-        last)."""
-        p = self._periods[: self._n_periods] * 1e3
+        cycle (state in -> command out: the tick, guards, the limiter; median, p99, p99.9),
+        overruns by the wall clock, and the robot's command success rate (of its
+        100-command windows: mean, lowest, last)."""
         out: dict[str, Any] = {
-            "ticks": int(self._n_periods),
+            **self.timer.stats(),
             "commands": self.commands,
             "lost_cycle_ticks": self.lost_cycles,
         }
-        if len(p):
-            out.update(
-                period_median_ms=round(float(np.median(p)), 4),
-                period_p99_ms=round(float(np.percentile(p, 99)), 4),
-                period_p999_ms=round(float(np.percentile(p, 99.9)), 4),
-                period_max_ms=round(float(p.max()), 4),
-                late_ticks=int((p > 1.5).sum()),
-            )
-        w = self._work[: self._n_work] * 1e3
-        if len(w):
-            out.update(
-                work_median_ms=round(float(np.median(w)), 4),
-                work_p99_ms=round(float(np.percentile(w, 99)), 4),
-                work_p999_ms=round(float(np.percentile(w, 99.9)), 4),
-            )
         if self.success_rates:
             sr = self.success_rates[1:] or self.success_rates
             out["command_success_rate_mean"] = round(float(np.mean(sr)), 4)

@@ -20,6 +20,8 @@ import math
 
 import numpy as np
 
+from costream_runtime.franka.lowpass import MAX_CUTOFF_FREQUENCY, gain, lowpass_filter
+
 DELTA_T = 1e-3
 LIMIT_EPS = 1e-3
 NORM_EPS = float(np.finfo(float).eps)
@@ -99,7 +101,12 @@ class CartesianRateLimiter:
             ``angular_jerk_radps3``); never above libfranka's.
     """
 
-    def __init__(self, T0: np.ndarray, limits: dict[str, float] | None = None) -> None:
+    def __init__(
+        self,
+        T0: np.ndarray,
+        limits: dict[str, float] | None = None,
+        cutoff_frequency: float = MAX_CUTOFF_FREQUENCY,
+    ) -> None:
         f = FACTOR_CARTESIAN_ROTATION_POSE_INTERFACE
         robot_t = (
             MAX_TRANSLATIONAL_VELOCITY,
@@ -127,6 +134,12 @@ class CartesianRateLimiter:
         self.lim_r = tuple(
             min(float(lim.get(k, r)), r) for k, r in zip(keys_r, robot_r, strict=True)
         )
+        self.cutoff_frequency = float(cutoff_frequency)
+        self.filter_gain = (
+            gain(DELTA_T, self.cutoff_frequency)
+            if self.cutoff_frequency < MAX_CUTOFF_FREQUENCY
+            else 1.0
+        )
         self.reset(T0)
 
     def reset(self, T0: np.ndarray) -> None:
@@ -135,6 +148,7 @@ class CartesianRateLimiter:
         self.a = np.zeros(6)
         self.target: np.ndarray | None = None  # the previous tick's requested pose
         self.limited = 0  # commands the limiter changed (counted)
+        self.filtered: np.ndarray | None = None  # the last request after the low-pass filter
 
     def _desired_twist(self, T_cmd: np.ndarray) -> np.ndarray:
         """The twist to ask ``limitRate`` for: the requested pose's own velocity, plus a
@@ -172,7 +186,49 @@ class CartesianRateLimiter:
         """The limited pose for this tick (also kept as the next tick's last command)."""
         if not np.all(np.isfinite(T_cmd)):
             raise ValueError("commanded pose is not finite")
-        dx = self._desired_twist(T_cmd)
+        if self.filter_gain < 1.0:
+            T_cmd = self._lowpass(T_cmd)
+        return self._integrate(self._desired_twist(T_cmd))
+
+    def _lowpass(self, T_cmd: np.ndarray) -> np.ndarray:
+        """``cartesianLowpassFilter(T_cmd, T_last)`` with ``T_last`` the last command."""
+        g = self.filter_gain
+        T = np.eye(4)
+        T[:3, 3] = self.T[:3, 3] + g * (T_cmd[:3, 3] - self.T[:3, 3])
+        T[:3, :3] = _rodrigues(g * _rotation_log(T_cmd[:3, :3] @ self.T[:3, :3].T)) @ self.T[:3, :3]
+        self.filtered = T
+        return T
+
+    # ---- braking (a stop: Ctrl-C, a signal, the end of a motion) ---------------------------
+    def start_brake(self, margin: float = 0.8) -> float:
+        """Begin a stop along the current commanded velocity: the twist falls as ``v0 (1 +
+        cos(pi t / T)) / 2`` (never reversing), ``T`` long enough for ``margin`` of the
+        acceleration and jerk limits. Returns ``T`` (s)."""
+        self._v0 = self.v.copy()
+        T = 2 * DELTA_T
+        for sl, (_, a_max, j_max) in ((slice(0, 3), self.lim_t), (slice(3, 6), self.lim_r)):
+            vn = math.sqrt(float(self._v0[sl] @ self._v0[sl]))
+            T = max(
+                T,
+                math.pi * vn / (2.0 * margin * a_max),
+                math.pi * math.sqrt(vn / (2.0 * margin * j_max)),
+            )
+        self._brake_T, self._brake_t = T, 0.0
+        self.target = None
+        return T
+
+    def brake_step(self) -> np.ndarray:
+        """The next pose of the stop begun by :meth:`start_brake` (rate-limited)."""
+        self._brake_t += DELTA_T
+        s = min(self._brake_t / self._brake_T, 1.0)
+        dx = self._v0 * (0.5 * (1.0 + math.cos(math.pi * s)))
+        return self._integrate(dx)
+
+    @property
+    def at_rest(self) -> bool:
+        return float(np.abs(self.v).max()) < 1e-7 and float(np.abs(self.a).max()) < 1e-4
+
+    def _integrate(self, dx: np.ndarray) -> np.ndarray:
         lim = np.empty(6)
         lim[:3] = _limit3(*self.lim_t, dx[:3], self.v[:3], self.a[:3])
         lim[3:] = _limit3(*self.lim_r, dx[3:], self.v[3:], self.a[3:])
@@ -191,8 +247,14 @@ class TorqueRateLimiter:
     """The torque-rate limit the robot checks (``controller_torque_discontinuity``), one
     epsilon inside it, on the torques actually sent (and non-finite torques refused)."""
 
-    def __init__(self, tau_max: np.ndarray, rate_nmps: float = MAX_TORQUE_RATE) -> None:
+    def __init__(
+        self,
+        tau_max: np.ndarray,
+        rate_nmps: float = MAX_TORQUE_RATE,
+        cutoff_frequency: float = MAX_CUTOFF_FREQUENCY,
+    ) -> None:
         self.tau_max = np.asarray(tau_max, dtype=float)
+        self.cutoff_frequency = float(cutoff_frequency)
         self.step = min(rate_nmps, MAX_TORQUE_RATE) * DELTA_T
         self.last = np.zeros(7)
 
@@ -203,6 +265,8 @@ class TorqueRateLimiter:
             self.last = last
         if not np.all(np.isfinite(tau)):
             raise ValueError("commanded torque is not finite")
+        if self.cutoff_frequency < MAX_CUTOFF_FREQUENCY:  # spinControl: filter, then limit
+            tau = lowpass_filter(DELTA_T, tau, self.last, self.cutoff_frequency)
         t = np.clip(tau, self.last - self.step, self.last + self.step)
         t = np.clip(t, -self.tau_max, self.tau_max)
         self.last = t

@@ -52,6 +52,8 @@ class RobotOptions:
     #: a GelSight source (device index, /dev/videoN or a video file) and its calibration
     tactile: str | None = None
     tactile_calibration: Path | None = None
+    #: entries that replace the envelope's ``franka:`` block's (tests, the benchmark)
+    settings_override: dict[str, Any] | None = None
 
 
 def robot_settings(plan: Plan) -> dict[str, Any]:
@@ -109,6 +111,8 @@ def check_robot_options(plan: Plan, opts: RobotOptions) -> dict[str, Any]:
         raise RobotRunError("--robot needs pylibfranka: pip install 'costream[franka]'") from None
     check_tactile_options(opts)
     opts.inner_loop = loop
+    if opts.settings_override:
+        settings |= opts.settings_override
     return settings
 
 
@@ -149,25 +153,21 @@ def tactile_stages(plan: Plan) -> list[str]:
     ]
 
 
-def _stiffest(plan: Plan) -> np.ndarray:
-    """The Cartesian stiffness the robot's internal impedance holds for the whole run
-    (``setCartesianImpedance`` cannot change during a motion): the stiffest stage's."""
-    k = np.array([st.controller.stiffness for st in plan.stages], dtype=float)
-    # the plan's gains are in each stage's composition frame; the robot's in its EE frame:
-    # the same figure on every axis of a group (translation, rotation) is frame-free
-    return np.array([k[:, :3].max()] * 3 + [k[:, 3:].max()] * 3)
-
-
 class _RobotHooks:
-    """Progress output (the same lines as in simulation) and the loop's on-tick counter."""
+    """Progress output (the same lines as in simulation), the loop's on-tick counter, and
+    each stage's Cartesian impedance given to the robot as the stage starts."""
 
-    def __init__(self, echo: Callable[[str], None], verbose: bool) -> None:
+    def __init__(self, echo: Callable[[str], None], verbose: bool, plan: Plan, backend: Any):
         self.echo, self.verbose = echo, verbose
+        self.backend = backend
+        self.stages = {st.name: st for st in plan.stages}
 
     def on_tick(self, stage: Any, t_stage_s: float, now_s: float) -> None:
         return None
 
     def on_event(self, event: Any) -> None:
+        if event.kind == "stage_start":
+            self._impedance(self.stages[event.stage])
         if not self.verbose:
             return
         if event.kind == "stage_start":
@@ -178,6 +178,26 @@ class _RobotHooks:
             extra = f" — {event.detail}" if event.detail else ""
             self.echo(
                 f"  [{event.t_s:7.3f} s]   {event.kind}: {event.guard} = {event.value:.4g}{extra}"
+            )
+
+    def _impedance(self, stage: Any) -> None:
+        b = self.backend
+        frame = stage.composition.frame
+        if frame == "task":
+            R_W_F = stage.anchor.to_se3().rotation
+        elif frame == "tool":  # the TCP's axes now
+            R_W_F = b.R_W_EE @ b.R_tcp_EE.T
+        else:
+            R_W_F = np.eye(3)
+        b.stage_started(stage.name, stage.controller.stiffness, R_W_F)
+        sw = b.stage_impedance[-1]
+        if self.verbose and sw.get("switched"):
+            K = sw["cartesian_impedance"]
+            self.echo(
+                f"  impedance for {stage.name}: {K[0]:g}/{K[1]:g}/{K[2]:g} N/m, "
+                f"{K[3]:g}/{K[4]:g}/{K[5]:g} N m/rad (motion restarted: brake "
+                f"{sw['brake_ms']:.0f} ms, set {sw['set_impedance_ms']:.0f} ms, restart "
+                f"{sw['restart_ms']:.0f} ms)"
             )
 
 
@@ -200,6 +220,7 @@ def run_plan_robot(
     ``perception`` serves ``reground`` (without one it backs off and retries in place)."""
     from costream_runtime.executor import Executor
     from costream_runtime.franka.backend import FrankaBackend, FrankaModel
+    from costream_runtime.franka.stopping import interrupted_stage, stop_on_signals
     from costream_runtime.recorder import Recorder
     from costream_runtime.robot_model import RobotModel
 
@@ -239,67 +260,80 @@ def run_plan_robot(
                 f"tactile: {opts.tactile} at {tactile.fps:g} fps, tracked in process "
                 f"{tactile.pid} (background learned)"
             )
-    try:
-        backend = FrankaBackend(
-            opts.host, opts.inner_loop, settings, realtime=opts.realtime, gripper=opts.gripper
-        )
-    except BaseException:
-        if tactile is not None:
-            tactile.close()
-        raise
-    hold["backend"] = backend
-    interrupted = False
-    result = None
-    ex = None
-    wall = 0.0
-    try:
-        if backend_hook is not None:
-            backend_hook(backend)
-        base = RobotModel.load()
-        model = FrankaModel(base, backend)
-        base.update(np.asarray(plan.scene.robot.q, dtype=float), np.zeros(7))
-        T_flange_tcp = (base.T_W_flange().inverse() @ base.T_W_tcp).matrix()
-        backend.set_tcp(T_flange_tcp)
-        backend.configure(_stiffest(plan))
-        backend.move_to(np.asarray(plan.scene.robot.q, dtype=float), echo=echo)
-        dq = float(np.abs(backend.q_now() - np.asarray(plan.scene.robot.q)).max())
-        if dq > float(settings.get("start_tolerance_rad", 2e-3)):
-            raise RuntimeError(f"the arm did not reach the plan's start ({dq:.4f} rad away)")
-        rec = Recorder()
-        hooks = _RobotHooks(echo, opts.verbose)
-        ex = Executor(
-            plan,
-            backend,
-            model,
-            rec,
-            reactive=tactile,
-            hooks=hooks,
-            perception=perception,
-            tick=opts.tick,
-        )
-        hold["executor"] = ex
-        if opts.verbose:
-            echo(
-                f"running {len(plan.stages)} stages on the robot at {opts.host} "
-                f"({opts.inner_loop} inner loop)"
-            )
-        wall0 = time.perf_counter()
-        # the executor freezes what exists; on the robot no collection may run in the loop
-        # at all (a late answer is a lost cycle): the run's garbage waits until it ends
-        gc.disable()
+    with stop_on_signals() as signals:
         try:
-            result = ex.run()
-        except KeyboardInterrupt:
-            interrupted = True
-            echo("interrupted: stopping the motion")
-        wall = time.perf_counter() - wall0
-    finally:
-        gc.enable()
-        gc.unfreeze()
-        backend.close()
-        if tactile is not None:
-            tactile.close()
+            backend = FrankaBackend(
+                opts.host, opts.inner_loop, settings, realtime=opts.realtime, gripper=opts.gripper
+            )
+        except BaseException:
+            if tactile is not None:
+                tactile.close()
+            raise
+        hold["backend"] = backend
+        result = None
+        ex = None
+        wall = 0.0
+        homed = None
+        try:
+            if backend_hook is not None:
+                backend_hook(backend)
+            base = RobotModel.load()
+            model = FrankaModel(base, backend)
+            base.update(np.asarray(plan.scene.robot.q, dtype=float), np.zeros(7))
+            T_flange_tcp = (base.T_W_flange().inverse() @ base.T_W_tcp).matrix()
+            backend.set_tcp(T_flange_tcp)
+            backend.configure(plan.stages[0].controller.stiffness)
+            if backend.hand is not None and _wants_homing(plan, settings):
+                homed = backend.hand.home()
+                echo(f"gripper homing: {'done' if homed else 'FAILED'}")
+            backend.move_to(np.asarray(plan.scene.robot.q, dtype=float), echo=echo)
+            dq = float(np.abs(backend.q_now() - np.asarray(plan.scene.robot.q)).max())
+            if dq > float(settings.get("start_tolerance_rad", 2e-3)):
+                raise RuntimeError(f"the arm did not reach the plan's start ({dq:.4f} rad away)")
+            rec = Recorder()
+            hooks = _RobotHooks(echo, opts.verbose, plan, backend)
+            ex = Executor(
+                plan,
+                backend,
+                model,
+                rec,
+                reactive=tactile,
+                hooks=hooks,
+                perception=perception,
+                tick=opts.tick,
+            )
+            hold["executor"] = ex
+            if opts.verbose:
+                echo(
+                    f"running {len(plan.stages)} stages on the robot at {opts.host} "
+                    f"({opts.inner_loop} inner loop)"
+                )
+            wall0 = time.perf_counter()
+            # the executor freezes what exists; on the robot no collection may run in the
+            # loop at all (a late answer is a lost cycle): the run's garbage waits until
+            # it ends
+            gc.disable()
+            try:
+                result = ex.run()
+            finally:
+                wall = time.perf_counter() - wall0
+        except KeyboardInterrupt as e:  # Ctrl-C, SIGTERM, SIGHUP (stopping.py)
+            cause = signals.cause or getattr(e, "cause", None) or "SIGINT"
+            signals.cause = cause
+            echo(f"interrupted ({cause}): stopping the motion")
+        finally:
+            gc.enable()
+            gc.unfreeze()
+            backend.close()  # brakes the motion to rest, ends the hand's process
+            if tactile is not None:
+                tactile.close()
+    interrupted = signals.cause is not None
     stats = backend.loop_stats()
+    if ex is not None and result is None and interrupted:
+        result = ex.result
+        cut = interrupted_stage(ex, backend._t, signals.cause)
+        if cut is not None:
+            result.stages.append(cut)
     stages = [] if result is None else result.stages
     completed = bool(result and result.completed)
     summary: dict[str, Any] = {
@@ -307,17 +341,22 @@ def run_plan_robot(
         "robot": opts.host,
         "inner_loop": opts.inner_loop,
         "interrupted": interrupted,
+        "stop_cause": signals.cause,
         "stages_done": sum(1 for s in stages if s.outcome == "done"),
         "stages_total": len(plan.stages),
         "stages": [s.summary() for s in stages],
         "completed": completed,
         "task_success": completed and not interrupted,
         "robot_errors": list(backend.faults),
+        "error_recoveries": backend.recoveries,
+        "gripper_homing": homed,
         "gripper_calls": [
             {"action": g.action, "width_m": round(g.width_m, 4), "ok": ok, "s": round(t, 3)}
             for g, ok, t in (backend.hand.calls if backend.hand else [])
         ],
-        "cartesian_impedance": getattr(backend, "cartesian_impedance", None),
+        "cartesian_impedance": backend.cartesian_impedance,
+        "stage_impedance": backend.stage_impedance,
+        "cutoff_frequency_hz": backend.cutoff_frequency,
         "tactile": None
         if tactile is None
         else {"source": opts.tactile, "unavailable": tactile.unavailable or None},
@@ -325,9 +364,10 @@ def run_plan_robot(
     timing = {"wall_s": round(wall, 3), "control_tick": ex.tick_used if ex else None, **stats}
     if tactile is not None:
         timing |= tactile.stats()
-    if opts.out_dir is not None and ex is not None and result is not None:
-        ex.rec.write(
-            Path(opts.out_dir), [e.as_dict() for e in result.events], summary | {"timing": timing}
+    if opts.out_dir is not None:  # whatever ran, also after an interrupt
+        events = [e.as_dict() for e in result.events] if result is not None else []
+        (ex.rec if ex is not None else Recorder()).write(
+            Path(opts.out_dir), events, summary | {"timing": timing}
         )
     ok = "SUCCESS" if summary["task_success"] else ("INTERRUPTED" if interrupted else "FAILED")
     echo(
@@ -339,8 +379,13 @@ def run_plan_robot(
             f"  loop period: median {stats['period_median_ms']:.3f} ms, p99 "
             f"{stats['period_p99_ms']:.3f} ms, p99.9 {stats['period_p999_ms']:.3f} ms, "
             f"max {stats['period_max_ms']:.3f} ms over {stats['ticks']} ticks; command "
-            f"success rate >= {stats.get('command_success_rate_min', float('nan')):.3f}"
+            f"success rate >= {stats.get('command_success_rate_min', float('nan')):.3f}; "
+            f"{stats['overruns']} overruns (longest {stats['missed_cycles_max_run']} "
+            "missed cycles)"
         )
+    warn = backend.timer.warning()
+    if warn:
+        echo(warn)
     if tactile is not None:
         t = tactile.stats()
         age = (
@@ -360,3 +405,9 @@ def run_plan_robot(
     if opts.out_dir is not None:
         echo(f"run folder: {opts.out_dir}")
     return summary | {"timing": timing}
+
+
+def _wants_homing(plan: Plan, settings: dict[str, Any]) -> bool:
+    """``franka.gripper_homing: true`` homes the hand once before the first stage, unless
+    the plan starts with a part in it (homing closes and opens the fingers fully)."""
+    return bool(settings.get("gripper_homing", False)) and plan.scene.robot.held_object is None

@@ -5,15 +5,21 @@ record what was streamed; prints the run's summary as one JSON line at the end.
         [--stall-at T --stall-ms MS]   stall the client once, T s into the run (robot time)
         [--interrupt-at T]             raise KeyboardInterrupt T s into the run (Ctrl-C)
         [--tactile SOURCE --tactile-calibration FILE]   the GelSight process beside the loop
+        [--signal-at T --signal SIGTERM]   send a signal to itself T s into the run
+        [--control FILE --inject T:JSON]   a franka-sim shim request (push, reflex) at T
+        [--set KEY=JSON]               override a setting of the envelope's franka: block
 
 The streamed commands (after the backend's limits: the pose or the torques actually sent,
-with the robot time of the state they answer) go to DIR/stream.npz.
+with the robot time of the state they answer), and the robot's own record of the previous
+command in each state (``O_T_EE_c`` / ``tau_J_d``), stop included, go to DIR/stream.npz.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import signal
 import time
 from pathlib import Path
 
@@ -30,18 +36,26 @@ def main() -> int:
     ap.add_argument("--interrupt-at", type=float, default=None)
     ap.add_argument("--tactile", default=None)
     ap.add_argument("--tactile-calibration", type=Path, default=None)
+    ap.add_argument("--signal-at", type=float, default=None, help="send SIGNAL to itself at T")
+    ap.add_argument("--signal", default="SIGTERM")
+    ap.add_argument("--set", action="append", default=[], help="KEY=JSON: a franka setting")
+    ap.add_argument("--control", type=Path, default=None, help="franka-sim shim's request file")
+    ap.add_argument(
+        "--inject", action="append", default=[], help="T:JSON, a shim request at robot time T"
+    )
     a = ap.parse_args()
 
     from costream_compiler.plan import load_verified_plan
     from costream_runtime.franka.run import RobotOptions, run_plan_robot
 
     plan = load_verified_plan(a.plan)
-    t_s: list[float] = []
-    sent: list[np.ndarray] = []
-    state = {"stalled": False}
+    trace: list = []
+    state = {"stalled": False, "signalled": False}
+    injects = sorted((float(t), js) for t, js in (x.split(":", 1) for x in a.inject))
 
     def hook(backend):  # wrap apply: record what reached the robot, inject faults
         apply = backend.apply
+        backend.trace = trace
 
         def recording_apply(cmd):
             t = backend._t
@@ -50,14 +64,13 @@ def main() -> int:
                 time.sleep(a.stall_ms / 1000.0)
             if a.interrupt_at is not None and t >= a.interrupt_at:
                 raise KeyboardInterrupt
-            n = backend.commands
+            while injects and t >= injects[0][0]:
+                with open(a.control, "a") as f:
+                    f.write(injects.pop(0)[1] + "\n")
+            if a.signal_at is not None and not state["signalled"] and t >= a.signal_at:
+                state["signalled"] = True
+                os.kill(os.getpid(), getattr(signal, a.signal))
             apply(cmd)
-            if backend.commands > n:  # a command went out
-                t_s.append(t)
-                if backend.inner_loop == "position":
-                    sent.append(backend._pose_limiter.T.copy())
-                else:
-                    sent.append(backend._tau_limiter.last.copy())
 
         backend.apply = recording_apply
 
@@ -68,10 +81,17 @@ def main() -> int:
         out_dir=a.out,
         tactile=a.tactile,
         tactile_calibration=a.tactile_calibration,
+        settings_override={k: json.loads(v) for k, v in (kv.split("=", 1) for kv in a.set)},
     )
     summary = run_plan_robot(plan, opts, echo=print, backend_hook=hook)
     a.out.mkdir(parents=True, exist_ok=True)
-    np.savez(a.out / "stream.npz", t_s=np.asarray(t_s), cmd=np.asarray(sent))
+    np.savez(
+        a.out / "stream.npz",
+        t_s=np.asarray([x[0] for x in trace]),
+        robot=np.asarray([x[1] for x in trace]),
+        cmd=np.asarray([x[2] for x in trace]),
+        motion=np.asarray([x[3] for x in trace]),
+    )
     print(json.dumps(summary, default=str))
     return 0 if summary["task_success"] else 1
 

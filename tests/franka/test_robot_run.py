@@ -21,6 +21,7 @@ import os
 import numpy as np
 import pytest
 
+from costream_compiler.plan import load_verified_plan
 from costream_runtime.franka.limits import DELTA_T, MAX_TORQUE_RATE
 
 FULL = pytest.mark.skipif(
@@ -38,29 +39,50 @@ def _stream_limits() -> dict[str, float]:
     return env["franka"]["stream_limits"]
 
 
-def _check_pose_stream(t: np.ndarray, T: np.ndarray) -> None:
-    """Backward differences of the streamed poses, on ticks one cycle apart, within the
-    stream limits (themselves within libfranka's): what the robot's own check computes."""
-    lim = _stream_limits()
+def _libfranka_limits() -> dict[str, float]:
+    from costream_runtime.franka import limits
+
+    f = limits.FACTOR_CARTESIAN_ROTATION_POSE_INTERFACE
+    return {
+        "velocity_mps": limits.MAX_TRANSLATIONAL_VELOCITY,
+        "acceleration_mps2": limits.MAX_TRANSLATIONAL_ACCELERATION,
+        "jerk_mps3": limits.MAX_TRANSLATIONAL_JERK,
+        "angular_velocity_radps": f * limits.MAX_ROTATIONAL_VELOCITY,
+    }
+
+
+def _check_pose_stream(t: np.ndarray, T: np.ndarray, lim: dict[str, float]) -> None:
+    """Backward differences of a pose stream on states one cycle apart, within ``lim``;
+    the first acceleration (from rest at the motion's start) included."""
     p = T[:, :3, 3]
     one = np.isclose(np.diff(t), DELTA_T, atol=1e-6)
-    ok = one[2:] & one[1:-1] & one[:-2]  # four consecutive states one cycle apart
+    assert one.sum() > 0.5 * len(one), "most ticks should answer consecutive cycles"
     v = np.diff(p, axis=0) / DELTA_T
     a = np.diff(v, axis=0) / DELTA_T
     j = np.diff(a, axis=0) / DELTA_T
-    assert ok.sum() > 0.5 * len(ok), "most ticks should answer consecutive cycles"
+    ok_a = one[1:] & one[:-1]  # three consecutive states one cycle apart
+    ok_j = ok_a[1:] & one[:-2]  # four
     tol = 1.02  # the limiter's own rounding
-    # across lost cycles the robot extrapolated: the speed over the robot's own time
     dt = np.diff(t)
     assert (dt > 0).all()
     speed = np.linalg.norm(np.diff(p, axis=0), axis=1) / dt
     assert speed.max() <= lim["velocity_mps"] * tol, speed.max()
-    assert np.linalg.norm(a[1:][ok[: len(a) - 1]], axis=1).max() <= (lim["acceleration_mps2"] * tol)
-    assert np.linalg.norm(j[ok[: len(j)]], axis=1).max() <= lim["jerk_mps3"] * tol
+    assert np.linalg.norm(a[ok_a], axis=1).max() <= lim["acceleration_mps2"] * tol
+    assert np.linalg.norm(j[ok_j], axis=1).max() <= lim["jerk_mps3"] * tol
     R = T[:, :3, :3]
     dR = np.einsum("nij,nkj->nik", R[1:], R[:-1])
     ang = np.arccos(np.clip((np.trace(dR, axis1=1, axis2=2) - 1) / 2, -1, 1)) / dt
     assert ang.max() <= lim["angular_velocity_radps"] * tol
+
+
+def _check_pose_motion(t: np.ndarray, robot: np.ndarray, sent: np.ndarray) -> None:
+    """One motion's poses: the robot's own record of the command (``O_T_EE_c`` in each
+    state: what it differentiates, its extrapolations after lost cycles included) within
+    libfranka's limits, which is the robot's verdict (its float32 record's rounding is
+    ~100 m/s^3 of third difference, so the tighter stream limits cannot be judged on it);
+    the commands sent within the stream limits."""
+    _check_pose_stream(t, robot, _libfranka_limits())
+    _check_pose_stream(t, sent, _stream_limits())
 
 
 def _check_torque_stream(tau: np.ndarray) -> None:
@@ -70,7 +92,16 @@ def _check_torque_stream(tau: np.ndarray) -> None:
     assert rate <= MAX_TORQUE_RATE + 1e-6, rate
 
 
-def _check_run(s: dict, stages: int, loop: str, out) -> None:
+def _motions(stream) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """The robot's record of the command (``O_T_EE_c``, row-major here) and the commands
+    sent, split into the motions (an impedance switch, a recovery start a new one)."""
+    t, robot, sent = stream["t_s"], stream["robot"], stream["cmd"]
+    cuts = np.flatnonzero(np.diff(stream["motion"]) != 0) + 1
+    pieces = zip(np.split(t, cuts), np.split(robot, cuts), np.split(sent, cuts), strict=True)
+    return [piece for piece in pieces if len(piece[0]) > 10]
+
+
+def _check_run(s: dict, stages: int, loop: str, out, plan_path) -> None:
     assert s["robot_errors"] == [], s["robot_errors"]
     assert s["stages_done"] == stages == s["stages_total"], s["stdout"]
     assert s["task_success"] and s["returncode"] == 0
@@ -92,9 +123,24 @@ def _check_run(s: dict, stages: int, loop: str, out) -> None:
     assert summary["timing"]["period_p99_ms"] == tm["period_p99_ms"]
     stream = np.load(out / "stream.npz")
     if loop == "position":
-        _check_pose_stream(stream["t_s"], stream["cmd"])
+        for t, robot, sent in _motions(stream):
+            _check_pose_motion(t, robot, sent)
     else:
         _check_torque_stream(stream["cmd"])
+    # every stage ran at its own compiled impedance (the robot's, position loop)
+    plan = load_verified_plan(plan_path)
+    ran = {e["stage"]: e["cartesian_impedance"] for e in s["stage_impedance"]}
+    assert list(ran) == [st.name for st in plan.stages][:stages]
+    if loop == "position":
+        for st in plan.stages[:stages]:
+            k = st.controller.stiffness
+            K = ran[st.name]
+            assert sorted(K[:3]) == pytest.approx(sorted(k[:3])), (st.name, K, k)
+            assert sorted(K[3:]) == pytest.approx(sorted(k[3:])), (st.name, K, k)
+        switches = [e for e in s["stage_impedance"] if e.get("switched")]
+        assert switches, "the plan's stages differ in stiffness: the impedance must switch"
+        for e in switches:  # what a switch cost, logged
+            assert e["brake_ms"] >= 0 and e["set_impedance_ms"] > 0 and e["robot_time_ms"] > 0
 
 
 @pytest.mark.slow
@@ -104,7 +150,7 @@ def test_free_space_and_grasp_stages_run_with_each_inner_loop(
 ):
     log0 = len(franka_sim.log_text())
     s = franka_sim.drive(str(fr3_plans["short"]), "--loop", loop, "--out", str(tmp_path))
-    _check_run(s, 2, loop, tmp_path)
+    _check_run(s, 2, loop, tmp_path, fr3_plans["short"])
     assert "aborting the motion" not in franka_sim.log_text()[log0:]
 
 
@@ -113,7 +159,7 @@ def test_free_space_and_grasp_stages_run_with_each_inner_loop(
 @pytest.mark.parametrize("loop", ["position", "torque"])
 def test_the_whole_drill_plan_runs_with_each_inner_loop(franka_sim, fr3_plans, tmp_path, loop):
     s = franka_sim.drive(str(fr3_plans["full"]), "--loop", loop, "--out", str(tmp_path))
-    _check_run(s, 7, loop, tmp_path)
+    _check_run(s, 7, loop, tmp_path, fr3_plans["full"])
     releases = [g for g in s["gripper_calls"] if g["action"] == "move" and g["width_m"] > 0.07]
     assert releases and releases[-1]["ok"]
 
@@ -144,12 +190,45 @@ def test_a_stalled_client_trips_the_communication_reflex_and_stops_safely(
     assert "robot error: communication_constraints_violation" in s["stdout"]
 
 
+def _check_stopped(s: dict, out, cause: str, log_text: str) -> None:
+    assert s["interrupted"] and not s["task_success"] and s["returncode"] == 1
+    assert s["stop_cause"] == cause
+    assert s["robot_errors"] == []  # the motion was finished, not aborted by a reflex
+    assert "INTERRUPTED" in s["stdout"] and f"interrupted ({cause})" in s["stdout"]
+    assert "aborting the motion" not in log_text
+    # the logs of what ran, with the stop's cause
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["stop_cause"] == cause and summary["interrupted"]
+    events = json.loads((out / "events.json").read_text())
+    cut = [e for e in events if e["kind"] == "interrupted"]
+    assert cut and cut[0]["detail"] == cause
+    assert summary["stages"][-1]["outcome"] == "interrupted"
+    log = np.load(out / "log.npz")
+    assert len(log["t_s"]) > 100
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize(
-    "loop",
-    ["torque", pytest.param("position", marks=FULL)],  # position: ~15 s here
-)
-def test_ctrl_c_stops_the_motion_cleanly(franka_sim, fr3_plans, tmp_path, loop):
+def test_ctrl_c_stops_the_motion_cleanly(franka_sim, fr3_plans, tmp_path):
+    log0 = len(franka_sim.log_text())
+    s = franka_sim.drive(
+        str(fr3_plans["short"]),
+        "--loop",
+        "torque",
+        "--out",
+        str(tmp_path),
+        "--interrupt-at",
+        "0.5",
+    )
+    _check_stopped(s, tmp_path, "SIGINT", franka_sim.log_text()[log0:])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("loop", "sig"), [("position", "SIGTERM"), ("torque", "SIGHUP")])
+def test_sigterm_and_sighup_stop_like_ctrl_c_decelerating_without_reversal(
+    franka_sim, fr3_plans, tmp_path, loop, sig
+):
+    """At 2 s pre_grasp moves at its top speed (~0.2 m/s): the stop decelerates along the
+    motion (never back), within the limits, and writes the logs naming the signal."""
     log0 = len(franka_sim.log_text())
     s = franka_sim.drive(
         str(fr3_plans["short"]),
@@ -157,13 +236,26 @@ def test_ctrl_c_stops_the_motion_cleanly(franka_sim, fr3_plans, tmp_path, loop):
         loop,
         "--out",
         str(tmp_path),
-        "--interrupt-at",
-        "0.5",
+        "--signal-at",
+        "2.0",
+        "--signal",
+        sig,
     )
-    assert s["interrupted"] and not s["task_success"] and s["returncode"] == 1
-    assert s["robot_errors"] == []  # the motion was finished, not aborted by a reflex
-    assert "INTERRUPTED" in s["stdout"]
-    assert "aborting the motion" not in franka_sim.log_text()[log0:]
+    _check_stopped(s, tmp_path, sig, franka_sim.log_text()[log0:])
+    if loop != "position":
+        return
+    stream = np.load(tmp_path / "stream.npz")
+    t, T = stream["t_s"], stream["robot"]
+    _check_pose_motion(t, T, stream["cmd"])  # the braking too (one motion: no switch yet)
+    p = T[:, :3, 3]
+    i = int(np.searchsorted(t, 2.0))
+    v0 = (p[i] - p[i - 10]) / (t[i] - t[i - 10])
+    assert np.linalg.norm(v0) > 0.05, v0  # it was moving
+    u = v0 / np.linalg.norm(v0)
+    along = (p[i:] - p[i]) @ u
+    assert np.diff(along).min() > -1e-6, "the stop reversed"
+    assert along[-1] < 0.05  # it stopped within a few centimetres
+    assert np.linalg.norm(p[-1] - p[-2]) < 1e-6  # at rest when the motion ended
 
 
 def _cli(*args: str):

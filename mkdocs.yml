@@ -12,7 +12,8 @@ exclude_docs: |
 hooks:
   - docs/gen_ref.py
 validation:
-  omitted_files: warn
+  # a page not in the nav is reported, not fatal: other work adds pages to docs/ too
+  omitted_files: info
   absolute_links: warn
   unrecognized_links: warn
 theme:
@@ -71,6 +72,7 @@ nav:
       - Honest evaluation: evaluation.md
       - Results: results/index.md
       - Earlier measurements: results/history.md
+      - Task families: families.md
       - Benchmarks: benchmarks.md
   - Reference:
       - CLI: reference/cli.md

@@ -19,13 +19,9 @@ import re
 import sys
 from typing import Any
 
-#: pages the site's nav names that other work writes; until a checkout has one, the build
-#: shows a short placeholder instead of failing on a missing page
-PLACEHOLDERS = {
-    "trust.md": ("What is checked before a plan moves the arm", "runtime/trust.py"),
-    "draft.md": ("Drafting a task with an LLM", "costream prompt --help"),
-    "robot.md": ("Running on a Franka", "costream run --help"),
-}
+#: pages the site's nav names that other work writes (trust.md, robot.md, draft.md, ...):
+#: until a checkout has one, the build shows a short placeholder instead of failing
+#: (`mkdocs build --strict` refuses a nav entry without its file)
 
 
 def _cell(text: Any) -> str:
@@ -366,11 +362,19 @@ def generated_pages() -> dict[str, str]:
     return pages
 
 
-def placeholder(uri: str) -> str:
-    title, where = PLACEHOLDERS[uri]
-    return (
-        f"# {title}\n\nThis page is not written yet in this checkout; until it is, see `{where}`.\n"
-    )
+def _nav_pages(nav: Any, title: str = "") -> list[tuple[str, str]]:
+    """(title, path) of every page the nav names."""
+    if isinstance(nav, str):
+        return [] if "://" in nav else [(title, nav)]
+    if isinstance(nav, list):
+        return [tp for item in nav for tp in _nav_pages(item, title)]
+    if isinstance(nav, dict):
+        return [tp for t, item in nav.items() for tp in _nav_pages(item, t)]
+    return []
+
+
+def placeholder(title: str) -> str:
+    return f"# {title}\n\nThis page is not written yet in this checkout.\n"
 
 
 def on_files(files: Any, config: Any) -> Any:
@@ -378,7 +382,9 @@ def on_files(files: Any, config: Any) -> Any:
     from mkdocs.structure.files import File
 
     pages = generated_pages()
-    pages.update({u: placeholder(u) for u in PLACEHOLDERS if files.get_file_from_path(u) is None})
+    for title, uri in _nav_pages(config.get("nav") or []):
+        if uri not in pages and files.get_file_from_path(uri) is None:
+            pages[uri] = placeholder(title)
     for uri, text in pages.items():
         old = files.get_file_from_path(uri)
         if old is not None:

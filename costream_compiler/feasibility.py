@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from costream_compiler.errors import Diagnostic, SourceLocation
-from costream_compiler.schema.bounds import MAX_STAGE_PATH_M
+from costream_compiler.schema.bounds import MAX_SIZE_M, MAX_STAGE_PATH_M
 from costream_plan.se3 import SE3
 
 #: Cavity types the simulated world can cut, and into which geometry.
@@ -389,7 +389,29 @@ def _check_meshes(scene: Any, loc: Locate, task_dir: Path) -> list[Diagnostic]:
                     code="not-mesh",
                 )
             )
+            continue
+        span = _mesh_span_m(raw, path.suffix.lower(), obj.geometry.scale)
+        if not span <= MAX_SIZE_M:
+            out.append(
+                _diag(
+                    f"mesh '{rel}' spans {span:.4g} m at scale {obj.geometry.scale:g}, more than "
+                    f"the {MAX_SIZE_M:g} m a part may (the bounds table)",
+                    loc("objects", i, "geometry", "scale"),
+                )
+            )
     return out
+
+
+def _mesh_span_m(raw: bytes, suffix: str, scale: float) -> float:
+    """The largest extent of a mesh's finite vertices about its origin, scaled, m."""
+    from costream_compiler.mesh_inline import _obj_vertices, _stl_vertices
+
+    v = _stl_vertices(raw) if suffix == ".stl" else _obj_vertices(raw.decode("utf-8", "replace"))
+    v = v[np.all(np.isfinite(v), axis=1)]
+    if not len(v):
+        return 0.0
+    with np.errstate(over="ignore", invalid="ignore"):
+        return float(2 * np.max(np.abs(v)) * abs(scale))
 
 
 def _looks_like_mesh(raw: bytes, suffix: str) -> bool:
@@ -451,6 +473,8 @@ def _check_grasps(scene: Any, loc: Locate, cal: Any) -> list[Diagnostic]:
 
 #: How many of an object's stated pose sigmas a believed overlap may come from.
 POSE_SIGMAS = 3.0
+#: ... but two fixed objects overlap by at most this for their uncertainty, m.
+FIXED_OVERLAP_SLACK_M = 0.005
 
 
 def _pose_slack_m(o: Any, reach_m: float) -> float:
@@ -489,10 +513,12 @@ def _check_placement(scene: Any, loc: Locate) -> list[Diagnostic]:
         for j, b in objs[n + 1 :]:
             pen = penetration(a, b)
             slack = _pose_slack_m(a, _extent(a)) + _pose_slack_m(b, _extent(b))
+            if a.fixed and b.fixed:  # two fixtures cannot stand in each other, however unsure
+                slack = min(slack, FIXED_OVERLAP_SLACK_M)
             if pen is None or pen <= OVERLAP_TOL_M + slack:
                 continue
             if _in_cavity(a, b) or _in_cavity(b, a):
-                continue
+                continue  # a part in a holder (feasibility_platform checks it fits)
             out.append(
                 _diag(
                     f"object '{b.id}' overlaps object '{a.id}' by {pen * 1000:.1f} mm",
@@ -504,12 +530,15 @@ def _check_placement(scene: Any, loc: Locate) -> list[Diagnostic]:
 
 def scene_diagnostics(scene: Any, loc: Locate, cal: Any, task_dir: Path) -> list[Diagnostic]:
     """Every scene-level feasibility problem (``loc(*path)`` locates a scene field)."""
+    from costream_compiler.feasibility_platform import scene_platform_diagnostics
+
     return [
         *_check_robot(scene, loc, cal),
         *_check_cavities(scene, loc),
         *_check_meshes(scene, loc, task_dir),
         *_check_grasps(scene, loc, cal),
         *_check_placement(scene, loc),
+        *scene_platform_diagnostics(scene, loc, cal),
     ]
 
 
@@ -653,7 +682,9 @@ def stage_diagnostics(
 
     arm = Arm.from_calibration(cal)
     seeds = [np.asarray(q_start, float), np.asarray(cal.home_q, float)]
-    out: list[Diagnostic] = []
+    from costream_compiler.feasibility_platform import stage_platform_diagnostics
+
+    out: list[Diagnostic] = stage_platform_diagnostics(stages, packets, res, cal, locate)
     for k, (st, packet) in enumerate(zip(stages, packets, strict=True)):
         out += _check_peg(k, st, res, locate)
         out += _check_motion(k, st, packet, cal, locate)

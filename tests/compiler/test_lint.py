@@ -199,6 +199,7 @@ def _untrackable(t: dict, fail: bool, scene: dict) -> None:
     # one can be tracked.
     bit = next(o for o in scene["objects"] if o["id"] == "drill_bit")
     bit["geometry"] = {"type": "box", "size": [0.04, 0.04, 0.07]}
+    bit["pose"]["pos"][2] = 0.065  # on the holder: a 40 mm bar does not fit its 9.5 mm bore
     bit["surface"] = (
         {"relief": "smooth"} if fail else {"relief": "knurl", "amplitude_mm": 0.15, "period_mm": 1}
     )
@@ -213,6 +214,8 @@ def _wide_peg(t: dict, fail: bool, scene: dict) -> None:
     # a 12 mm bit for the 8.5 mm bore: the compiler's peg check (CS115); 8 mm fits
     bit = next(o for o in scene["objects"] if o["id"] == "drill_bit")
     bit["geometry"]["radius"] = 0.006 if fail else 0.004
+    holder = next(o for o in scene["objects"] if o["id"] == "bit_holder")
+    holder["affordances"][0]["diameter"] = 0.013  # the holder takes the 12 mm bit (CS114)
 
 
 def _tip_up(t: dict, fail: bool, scene: dict) -> None:

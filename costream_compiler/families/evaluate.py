@@ -11,6 +11,7 @@ counts as a failure too (the per-task ``table.md`` reports those beside its cell
 from __future__ import annotations
 
 import json
+import re
 import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -82,6 +83,19 @@ def generate_into(family: Path, seed: int, tasks: int, out: Path, resume: bool) 
     return compile_variants(root, manifest)
 
 
+def failure_key(rec: dict[str, Any]) -> str:
+    """``stage (why)``: the failed stage and the guard that stopped it (``no_progress``,
+    ``timeout``, ...) or ``judge`` when the run ended but the true world was not right."""
+    stage = str(rec.get("failed_stage"))
+    reason = str(rec.get("failure_reason") or "")
+    m = re.match(r"safe_stop: (\w+)", reason)
+    if m:
+        return f"{stage} ({m.group(1)})"
+    if "true contact force" in reason:
+        return f"{stage} (true force over the guard limit)"
+    return f"{stage} (judge)" if rec.get("stages_done") == rec.get("stages_total") else stage
+
+
 def _cell(recs: list[dict[str, Any]], refused_trials: int) -> dict[str, Any]:
     n = len(recs) + refused_trials
     k = sum(1 for r in recs if r.get("success") and not r.get("sim_unstable"))
@@ -89,7 +103,7 @@ def _cell(recs: list[dict[str, Any]], refused_trials: int) -> dict[str, Any]:
     failures: dict[str, int] = {}
     for r in recs:
         if not r.get("success") or r.get("sim_unstable"):
-            key = "diverged" if r.get("sim_unstable") else str(r.get("failed_stage"))
+            key = "diverged" if r.get("sim_unstable") else failure_key(r)
             failures[key] = failures.get(key, 0) + 1
     if refused_trials:
         failures["refused"] = refused_trials
@@ -172,7 +186,7 @@ def class_table_markdown(table: dict[str, Any]) -> str:
     for row, c in fails:
         if row[c]["failures"]:
             parts = ", ".join(f"{k} {v}" for k, v in row[c]["failures"].items())
-            lines.append(f"Failures ({c}, all variants), by stage: {parts}.")
+            lines.append(f"Failures ({c}, all variants), by stage (guard): {parts}.")
     if table["refused"]:
         lines += ["", "Refused by the compiler:", ""]
         lines += [f"- {t}: {why}" for t, why in table["refused"].items()]

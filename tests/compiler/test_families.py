@@ -170,3 +170,26 @@ def test_a_refused_variant_is_counted_as_refused_not_dropped(tmp_path):
     everything = table["rows"][0]
     assert everything["refused"] == 1
     assert everything["full"]["trials"] == 3 and everything["full"]["failures"] == {"refused": 3}
+
+
+def test_class_table_counts_a_diverged_trial_as_a_failure():
+    from costream_compiler.families.evaluate import FamilySet, class_table, class_table_markdown
+
+    manifest = {
+        "family": "insertion", "seed": 5, "seed_use": "debug", "tasks": 2,
+        "classes": ["axis"],
+        "variants": [{"task": "a", "labels": {"axis": "vertical"}},
+                     {"task": "b", "labels": {"axis": "horizontal"}}],
+    }  # fmt: skip
+    recs = [
+        {"task": "a", "condition": "full", "seed": 0, "success": True, "sim_unstable": False},
+        {"task": "a", "condition": "full", "seed": 1, "success": False, "sim_unstable": False,
+         "failed_stage": "insert", "failure_reason": "safe_stop: no_progress = 2.5"},
+        {"task": "b", "condition": "full", "seed": 0, "success": True, "sim_unstable": True},
+    ]  # fmt: skip
+    table = class_table(FamilySet(manifest), recs, ["full"], trials=2)
+    rows = {(r["class"], r["value"]): r["full"] for r in table["rows"]}
+    assert (rows[("all", "all")]["successes"], rows[("all", "all")]["trials"]) == (1, 3)
+    assert rows[("axis", "horizontal")]["failures"] == {"diverged": 1}
+    assert rows[("axis", "vertical")]["failures"] == {"insert (no_progress)": 1}
+    assert "0/1 [0.00, 0.79] (1 diverged)" in class_table_markdown(table)

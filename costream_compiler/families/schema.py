@@ -21,8 +21,6 @@ from costream_compiler.schema.common import StrictModel
 from costream_compiler.validation import validate_model
 from costream_compiler.yaml_loader import LoadedYaml, load_yaml_file
 
-#: Rated payload per platform, kg: Franka's datasheets (Panda / FER and FR3: 3 kg).
-PAYLOAD_KG: dict[str, float] = {"franka_panda": 3.0, "franka_fr3": 3.0}
 #: Panda's maximum reach from the base axis, m (Franka datasheet: 855 mm).
 REACH_M: dict[str, float] = {"franka_panda": 0.855, "franka_fr3": 0.855}
 #: The grasp frame sits this far below the part's top (the pads over its upper end), m.
@@ -177,12 +175,22 @@ Family = InsertionFamily | PlacementFamily | PressingFamily
 # ---- loading and the physical checks ------------------------------------------------------
 
 
-def gripper_opening_m(platform: str) -> float:
-    """The platform's gripper stroke (its calibration's ``hardware.gripper_max_width_m``)."""
+def _hardware(platform: str) -> dict:
     from costream_compiler.data import data_dir
 
     cal = yaml.safe_load((data_dir("profiles") / "platforms" / f"{platform}.yaml").read_text())
-    return float(cal["hardware"]["gripper_max_width_m"])
+    return cal["hardware"]
+
+
+def gripper_opening_m(platform: str) -> float:
+    """The platform's gripper stroke (its calibration's ``hardware.gripper_max_width_m``)."""
+    return float(_hardware(platform)["gripper_max_width_m"])
+
+
+def payload_kg(platform: str) -> float:
+    """The platform's rated payload (its calibration's ``hardware.payload_kg``; Franka's
+    datasheets: 3 kg for the Panda and the FR3)."""
+    return float(_hardware(platform)["payload_kg"])
 
 
 class _Checks:
@@ -229,7 +237,7 @@ def _check_common(c: _Checks, f: Family) -> None:
 
 def _check_insertion(c: _Checks, f: InsertionFamily) -> None:
     p, cav = f.part, f.cavity
-    payload = PAYLOAD_KG[f.platform]
+    payload = payload_kg(f.platform)
     c.at_least(("part", "mass_kg"), p.mass_kg, 1e-4, "a part has a mass")
     c.at_most(
         ("part", "mass_kg"),
@@ -327,7 +335,7 @@ def _check_insertion(c: _Checks, f: InsertionFamily) -> None:
 
 def _check_placement(c: _Checks, f: PlacementFamily) -> None:
     o = f.object
-    payload = PAYLOAD_KG[f.platform]
+    payload = payload_kg(f.platform)
     c.at_least(("object", "mass_kg"), o.mass_kg, 1e-4, "an object has a mass")
     c.at_most(
         ("object", "mass_kg"),

@@ -656,6 +656,9 @@ def report(
         typer.echo(f"wrote {f}")
 
 
+from costream_runtime.franka.cli import register_robot_check  # noqa: E402
+
+register_robot_check(app)  # costream robot-check HOST (runtime/franka/check.py)
 from costream_compiler import cli_spec_tools  # noqa: E402,F401  (registers lint, prompt)
 from costream_compiler.draft import cli as _draft_cli  # noqa: E402,F401  (registers draft)
 from costream_compiler.families import cli as _families_cli  # noqa: E402,F401  (family)

@@ -58,3 +58,38 @@ def run_on_robot(
         print(f"error: the robot refused: {name}: {e}{hint}", file=sys.stderr)
         return 1
     return 0 if summary["task_success"] else 1
+
+
+def register_robot_check(app: Any) -> None:
+    """Add ``costream robot-check HOST`` to the typer ``app`` (costream_compiler/cli.py)."""
+    import typer
+
+    @app.command(name="robot-check")
+    def robot_check_cmd(
+        host: str = typer.Argument(..., help="the robot's address, e.g. 172.16.0.2"),
+        duration: float = typer.Option(30.0, min=0.5, help="seconds to watch, s"),
+        realtime: str = typer.Option("ignore", help="enforce | ignore (no motion runs)"),
+        gripper: bool = typer.Option(True, help="read the Franka Hand's width too"),
+    ) -> None:
+        """First connection: print the wrench estimate (push the hand, check its sign), the
+        hand's width and the state period. Never moves the arm."""
+        if realtime not in ("enforce", "ignore"):
+            typer.echo(f"error: --realtime: unknown {realtime!r}; valid choices: enforce, ignore")
+            raise typer.Exit(2)
+        if not host.strip():
+            typer.echo("error: empty host; give the robot's address, e.g. 172.16.0.2", err=True)
+            raise typer.Exit(2)
+        try:
+            import pylibfranka  # noqa: F401
+        except ImportError:
+            typer.echo("error: robot-check needs pylibfranka: pip install 'costream[franka]'")
+            raise typer.Exit(2) from None
+        from costream_runtime.franka.check import robot_check
+
+        try:
+            robot_check(host, duration, realtime, gripper, echo=typer.echo)
+        except KeyboardInterrupt:
+            typer.echo("stopped (the arm was not moved)")
+        except Exception as e:  # no robot there
+            typer.echo(f"error: the robot refused: {type(e).__name__}: {e}", err=True)
+            raise typer.Exit(1) from None

@@ -12,7 +12,11 @@ as libfranka's real-time mode would on a robot PC.
         subprocess.run([*sim.prefix(), "costream", "run", "plan.json", "--robot",
                         "127.0.0.1", "--realtime", "ignore"])
 
-Used by the tests (``tests/franka``) and ``benchmarks/bench_robot_loop.py``.
+Used by the tests (``tests/franka``) and ``benchmarks/bench_robot_loop.py``. With
+``shim=True`` (the default) the server runs through :mod:`costream_runtime.franka.fsim_shim`,
+which adds what franka-sim lacks (an external push reported as libfranka reports it, an
+injected collision reflex) on request through :attr:`SimServer.control`; without a
+request it changes nothing.
 """
 
 from __future__ import annotations
@@ -59,6 +63,7 @@ class SimServer:
         object_width_m: float = DEFAULT_OBJECT_WIDTH_M,
         log: Path | None = None,
         extra_args: tuple[str, ...] = ("--enforce-comm-constraints", "--enforce-motion-limits"),
+        shim: bool = True,
     ) -> None:
         self.fsim_dir = Path(fsim_dir)
         self.netns = f"costream-fsim-{os.getpid()}-{int(time.monotonic() * 1e3) % 100000}"
@@ -66,6 +71,9 @@ class SimServer:
         self.log = log or Path(tempfile.mkstemp(prefix="franka-sim-", suffix=".log")[1])
         self.args = [*extra_args, "--gripper-object-width", str(object_width_m)]
         self.proc: subprocess.Popen | None = None
+        self.shim = shim
+        #: the shim's request file (JSON lines: {"push": [6]} / {"reflex": name})
+        self.control = Path(tempfile.mkstemp(prefix="franka-sim-control-", suffix=".jsonl")[1])
 
     def prefix(self, prio: int = 45) -> list[str]:
         """The command prefix that runs a client beside the server."""
@@ -96,7 +104,12 @@ class SimServer:
             cmd = ["ip", "netns", "exec", self.netns]
             if self.fifo:
                 cmd += ["chrt", "-f", "40"]
-            cmd += [str(server), *self.args]
+            if self.shim:
+                shim = Path(__file__).with_name("fsim_shim.py")
+                cmd += [str(self.fsim_dir / "bin" / "python"), str(shim), str(self.control), "--"]
+                cmd += self.args
+            else:
+                cmd += [str(server), *self.args]
             env = os.environ | {"FR3_MJCF": str(model)}
             with open(self.log, "w") as fh:
                 self.proc = subprocess.Popen(
@@ -111,6 +124,13 @@ class SimServer:
             self.__exit__()
             raise
         return self
+
+    def request(self, **msg: Any) -> None:
+        """Ask the shim for a push or a reflex now (see :mod:`fsim_shim`)."""
+        import json
+
+        with open(self.control, "a") as f:
+            f.write(json.dumps(msg) + "\n")
 
     def log_text(self) -> str:
         return self.log.read_text(errors="replace")

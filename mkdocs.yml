@@ -56,6 +56,7 @@ nav:
       - Task file reference: reference/task.md
       - Scene file reference: reference/scene.md
       - Template reference: reference/templates.md
+      - Examples: examples.md
       - Drafting with an LLM: draft.md
   - Running:
       - Commands: commands.md

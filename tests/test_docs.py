@@ -159,3 +159,24 @@ def test_every_spec_field_has_a_description() -> None:
             if not p.get("description")
         ]
         assert not missing, f"{name}: fields without a description: {missing}"
+
+
+def test_conventions_page_quotes_the_calibration() -> None:
+    """The numbers the conventions page states are the Panda calibration's."""
+    import yaml
+
+    page = (DOCS / "conventions.md").read_text()
+    cal = yaml.safe_load((REPO / "profiles" / "platforms" / "franka_panda.yaml").read_text())
+
+    def find(d, key):
+        if isinstance(d, dict):
+            for k, v in d.items():
+                if k == key:
+                    return v
+                if (r := find(v, key)) is not None:
+                    return r
+        return None
+
+    assert f"{find(cal, 'tcp_offset_m'):g} m from the flange" in page
+    assert f"hand opens to {find(cal, 'gripper_max_width_m') * 1000:g} mm" in page
+    assert f"the calibration's {find(cal, 'grasp_force_n'):g} N" in page

@@ -83,7 +83,10 @@ def main() -> int:
                 raise SystemExit(f"the {loop} run wrote no summary (exit {r.returncode})")
             s = json.loads((out / "summary.json").read_text())
             tm = s["timing"]
+            sw = [e for e in s.get("stage_impedance", []) if e.get("switched")]
             res[loop] = tm | {
+                "switches": len(sw),
+                "switch_ms": max((e["robot_time_ms"] for e in sw), default=0.0),
                 "ok": int(s["completed"]),
                 "stages": f"{s['stages_done']}/{s['stages_total']}",
                 "errors": s["robot_errors"],
@@ -97,8 +100,10 @@ def main() -> int:
                 f"out) median {tm['work_median_ms']:.3f} ms, p99 {tm['work_p99_ms']:.3f} ms, "
                 f"p99.9 {tm['work_p999_ms']:.3f} ms; command success rate mean "
                 f"{tm['command_success_rate_mean']:.4f}, min {tm['command_success_rate_min']:.3f}; "
-                f"lost-command ticks {tm['lost_cycle_ticks']}; robot errors "
-                f"{s['robot_errors'] or 'none'} ({wall:.0f} s wall)"
+                f"lost-command ticks {tm['lost_cycle_ticks']}; overruns {tm['overruns']} "
+                f"(longest {tm['missed_cycles_max_run']} missed cycles); impedance switches "
+                f"{len(sw)} (longest {res[loop]['switch_ms']:.0f} ms of robot time); robot "
+                f"errors {s['robot_errors'] or 'none'} ({wall:.0f} s wall)"
             )
     shutil.rmtree(tmp, ignore_errors=True)
     fields = []
@@ -113,6 +118,9 @@ def main() -> int:
             f"{k}_success_rate_mean={tm['command_success_rate_mean']:.4f}",
             f"{k}_success_rate_min={tm['command_success_rate_min']:.3f}",
             f"{k}_stages_ok={tm['ok']}",
+            f"{k}_robot_errors={len(tm['errors'])}",
+            f"{k}_missed_max_run={tm['missed_cycles_max_run']}",
+            f"{k}_impedance_switches={tm['switches']}",
         ]
     print("RESULT " + " ".join(fields))
     return 0

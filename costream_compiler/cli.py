@@ -152,6 +152,15 @@ def compile(
         Optional[Path],  # noqa: UP045
         typer.Option("--sign", help="Ed25519 private key: also write PLAN.sig (costream keygen)"),
     ] = None,
+    platform: Annotated[
+        Optional[str],  # noqa: UP045
+        typer.Option(
+            "--platform",
+            metavar="NAME",
+            help="compile for this platform instead of the task's `platform:` "
+            "(profiles/platforms/NAME.yaml, e.g. franka_fr3)",
+        ),
+    ] = None,
 ) -> None:
     """Validate, ground, resolve and freeze TASK into a plan.
 
@@ -174,7 +183,9 @@ def compile(
 
             check_output_path(signature_path(out), what="signature file")
         notes: list[str] = []  # what the compiler changed in the scene as written
-        plan = compile_loaded(load_task(task), notes)
+        from costream_compiler.cli_templates import with_platform
+
+        plan = compile_loaded(with_platform(load_task(task), platform), notes)
         sig_text = None
         if sign is not None:
             from costream_plan.signing import sign_plan
@@ -360,11 +371,18 @@ def run(
     seed: Annotated[
         int, typer.Option(min=0, max=2**32 - 1, help="seed for noise and perturbations")
     ] = 0,
-    out: Annotated[Optional[Path], typer.Option("--out", help="run folder")] = None,  # noqa: UP045
+    out: Annotated[
+        Optional[Path],  # noqa: UP045
+        typer.Option("--out", help="run folder (default: runs/NAME/ for the plan NAME.plan.json)"),
+    ] = None,
     viewer: Annotated[bool, typer.Option("--viewer", help="open the MuJoCo viewer")] = False,
     perturb: Annotated[
         str | None,
-        typer.Option(help="e.g. rotate:10deg@insert+0.5s"),
+        typer.Option(
+            metavar="rotate:DEGdeg@STAGE+Ts",
+            help="turn the held part in the grasp by DEG degrees, T seconds into stage STAGE "
+            "(sim), e.g. rotate:10deg@insert+0.5s",
+        ),
     ] = None,
     ablate: Annotated[
         str | None,
@@ -391,7 +409,9 @@ def run(
     video_fps: Annotated[float, typer.Option(help="video frames per simulated second")] = 25.0,
     robot: Annotated[
         Optional[str],  # noqa: UP045
-        typer.Option("--robot", help="run on the Franka at this address (costream[franka])"),
+        typer.Option(
+            "--robot", help="run on the Franka at this address (pip install costream\\[franka])"
+        ),
     ] = None,
     inner_loop: Annotated[
         Optional[str],  # noqa: UP045
@@ -451,6 +471,10 @@ def run(
         enforce_signature_policy(p, require_signature, str(plan))
     except CostreamError as e:
         _fail(e)
+    if out is None:  # runs/NAME/, so that `costream report runs/NAME` finds it
+        from costream_compiler.cli_templates import default_run_dir
+
+        out = default_run_dir(plan)
     if robot is not None:
         from costream_runtime.franka.cli import run_on_robot
 
@@ -659,7 +683,7 @@ def report(
 from costream_runtime.franka.cli import register_robot_check  # noqa: E402
 
 register_robot_check(app)  # costream robot-check HOST (runtime/franka/check.py)
-from costream_compiler import cli_spec_tools  # noqa: E402,F401  (registers lint, prompt)
+from costream_compiler import cli_spec_tools, cli_templates  # noqa: E402,F401  (lint, templates)
 from costream_compiler.draft import cli as _draft_cli  # noqa: E402,F401  (registers draft)
 from costream_compiler.families import cli as _families_cli  # noqa: E402,F401  (family)
 

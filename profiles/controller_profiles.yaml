@@ -13,25 +13,26 @@ guarded_approach:
   mode: impedance
   compliant_axes: [z]
   stiffness: {x: high, y: high, z: medium, rx: high, ry: high, rz: high}
+# Why medium and not low lateral / roll-pitch stiffness: a low lateral impedance wanders by
+# millimetres under the joint friction a real arm has (4-5 mm measured at 300 N/m in
+# randomised trials, more than a chamfer can take back); a low roll/pitch impedance, its
+# rotation error clipped, could not follow the tactile residual's 10 deg correction before
+# the tilted part reached the chamfer.
 compliant_insertion:
   description: >-
-    Position-based admittance for insertion: medium lateral, roll/pitch and progress
-    stiffness; the admittance loop on the lateral and roll/pitch axes moves the command as
-    the chamfer pushes the part sideways, so the part self-centres, and bounds the contact
-    force. (A low lateral impedance instead wanders by millimetres under the joint
-    friction a real arm has: 4-5 mm measured at 300 N/m in randomised trials, more than a
-    chamfer can take back; a low roll/pitch impedance, its rotation error clipped, could
-    not follow the tactile residual's 10 deg correction before the tilted part reached
-    the chamfer.)
+    Admittance for insertion: medium stiffness on every axis but yaw; the admittance loop
+    on the lateral and roll/pitch axes moves the command as the chamfer pushes the part
+    sideways, so the part self-centres, and bounds the contact force.
   mode: admittance
   compliant_axes: [x, y, rx, ry]
   stiffness: {x: medium, y: medium, z: medium, rx: medium, ry: medium, rz: high}
+# The normal axis is stiff so that the impedance can exert the high target within its
+# error clip: 2000 N/m x 10 mm = 20 N on the Panda (lint CS111 checks it per platform).
 high_force_press:
   description: >-
-    Latching presses (a board into a latching slot): the force_press with the high force
-    target. The normal axis stays stiff so that the impedance can exert the target within
-    its error clip (2000 N/m x 10 mm = 20 N; lint CS111); the admittance on it pushes the
-    command on until the part pushes back with the target.
+    Latching presses (a board into a latching slot): force_press with the high force
+    target. The normal axis stays stiff; the admittance on it pushes the command on until
+    the part pushes back with the target.
   mode: admittance
   compliant_axes: [z]
   stiffness: {x: high, y: high, z: high, rx: high, ry: high, rz: high}

@@ -53,6 +53,9 @@ tr.recovery td,tr.reground td{background:#fff4e0} tr.success td{background:#edf7
 .frames figure{margin:0} .frames img{width:100%;display:block;border:1px solid #ccc}
 .frames figcaption{font-size:12px;color:#444} video{width:100%;background:#000}
 code{background:#f4f4f4;padding:0 3px}
+pre.judge{font-size:13px;line-height:1.45;background:#fafafa;border:1px solid #eee;padding:6px}
+pre.judge .pass{color:#2e7d32} pre.judge .fail{color:#c62828;font-weight:600}
+p.failure{font-size:15px;background:#fdecea;padding:6px 8px;border-left:4px solid #c62828}
 """
 
 #: writes the laid-out plots into #render-check (read by the Chromium test)
@@ -334,6 +337,17 @@ def media_section(run: dict[str, Any]) -> str:
     return "\n".join(out)
 
 
+def _judge_block(lines: list[str]) -> str:
+    """The world judge's lines (runtime/outcome_text.py), a passed item green, a failed
+    one red."""
+    out = []
+    for ln in lines:
+        cls = "fail" if ln.endswith("✗") else "pass" if ln.endswith("✓") else ""
+        text = html.escape(ln)
+        out.append(f"<span class='{cls}'>{text}</span>" if cls else text)
+    return "<pre class='judge'>" + "\n".join(out) + "</pre>"
+
+
 def build_html(run: dict[str, Any]) -> str:
     """The report page of a loaded run folder (:func:`load_run_folder`)."""
     e = html.escape
@@ -343,28 +357,30 @@ def build_html(run: dict[str, Any]) -> str:
     t_end = float(log["t_s"][-1]) if len(log["t_s"]) else 0.0
     ok = summary.get("task_success")
     verdict = ("SUCCESS", "ok") if ok else ("FAILED", "bad") if ok is False else ("?", "muted")
-    title = f"costream run {run['dir'].name}"
+    from costream_runtime.outcome_text import failure_line, forces_text, world_lines
+
+    # the task's instruction is the title (a run folder written before it was recorded:
+    # the folder's name)
+    title = summary.get("instruction") or f"costream run {run['dir'].name}"
     head = [
         f"<h1>{e(title)} <span class='verdict {verdict[1]}'>{verdict[0]}</span></h1>",
         "<p class='muted'>"
         + e(
-            f"plan {str(summary.get('plan_sha256', '?'))[:12]}, seed {summary.get('seed')}, "
+            f"run {run['dir'].name}, plan {str(summary.get('plan_sha256', '?'))[:12]}, "
+            f"seed {summary.get('seed')}, "
             f"{summary.get('stages_done', '?')}/{summary.get('stages_total', '?')} stages, "
-            f"{summary.get('duration_s', t_end):.2f} s simulated, peak force "
-            f"{summary.get('peak_force_n', float('nan')):.1f} N"
+            f"{summary.get('duration_s', t_end):.2f} s simulated, {forces_text(summary)}"
             + (f", ablate {summary['ablate']}" if summary.get("ablate") else "")
             + (f", perturb {summary['perturb']}" if summary.get("perturb") else "")
         )
         + "</p>",
     ]
     world = summary.get("world") or {}
-    if summary.get("failure_reason"):
-        head.append(
-            f"<p>Failed at <b>{e(str(summary.get('failed_stage')))}</b>: "
-            f"{e(str(summary['failure_reason']))}</p>"
-        )
-    for r in world.get("reasons", []):
-        head.append(f"<p>world: {e(str(r))}</p>")
+    fail = failure_line(summary) if ok is False else None
+    if fail:  # the failing stage and value first
+        head.append(f"<p class='failure'>{e(fail[0].upper() + fail[1:])}</p>")
+    if world:
+        head.append(_judge_block(world_lines(world)))
     body = [*head, "<h2>Timeline</h2>", sp.timeline(stages, events, t_end)]
     body += ["<h2>Force</h2>", *force_plots(run, stages, spans, evs)]
     body += ["<h2>Pose error</h2>", *pose_plots(run, spans, evs)]
@@ -434,7 +450,11 @@ def build_html(run: dict[str, Any]) -> str:
     checks = world.get("checks") or []
     if checks:
         body.append("<h2>World judge</h2>")
-        body.append("<pre>" + e(json.dumps(checks, indent=1)) + "</pre>")
+        body.append(
+            "<details><summary>the checks as recorded (summary.json)</summary><pre>"
+            + e(json.dumps(checks, indent=1))
+            + "</pre></details>"
+        )
     body += ["<h2>Key frames and video</h2>", media_section(run)]
     body.append('<pre id="render-check" hidden></pre>')
     return (

@@ -446,6 +446,7 @@ def run_plan_sim(
     sim_s = float(backend.read().t_s)
     summary = {
         "plan_sha256": plan.plan_sha256,
+        "instruction": plan.instruction,  # the report's title
         "seed": opts.seed,
         "ablate": opts.ablate,
         "perturb": opts.perturb,
@@ -488,17 +489,13 @@ def run_plan_sim(
         rec.write(
             Path(opts.out_dir), [e.as_dict() for e in result.events], summary | {"timing": timing}
         )
-    # the summary line is printed even with --quiet
-    ok = "SUCCESS" if summary["task_success"] else "FAILED"
-    echo(
-        f"{ok}: {summary['stages_done']}/{summary['stages_total']} stages, "
-        f"{summary['duration_s']:.2f} s simulated, peak force {summary['peak_force_n']:.1f} N"
-        f", real-time factor {timing['real_time_factor']:.1f}x ({ex.tick_used} tick)"
-    )
-    for c in world["checks"]:
-        echo("  world check: " + ", ".join(f"{k}={v}" for k, v in c.items() if k != "reasons"))
-    for r in world["reasons"]:
-        echo(f"  world: {r}")
+    # the verdict is printed even with --quiet: the failure (stage and value) first, then
+    # each world check item with its tolerance (runtime/outcome_text.py)
+    from costream_runtime.outcome_text import outcome_lines
+
+    rtf = f"; real-time factor {timing['real_time_factor']:.1f}x ({ex.tick_used} tick)"
+    for line in outcome_lines(summary, rtf):
+        echo(line)
     if summary["sim_unstable"]:
         echo("  warning: the simulation went unstable (MuJoCo reset it); this run is not evidence")
     if opts.perturbation is not None:

@@ -433,15 +433,43 @@ def _button_check(plan: Plan, st: Stage, record: WorldRecord) -> dict:
         "final_travel_m": round(final, 6),
         "peak_contact_force_n": round(peaks.get(at, 0.0), 3),
         "force_limit_n": stages[at].bounds.force_n,
+        # for the reader (runtime/outcome_text.py): each stage's peak against its own limit
+        "contact_force_by_stage": [
+            {"stage": stages[i].name, "peak_n": round(f, 3), "limit_n": stages[i].bounds.force_n}
+            for i, f in sorted(peaks.items())
+        ],
+        "travel_fraction": BUTTON_TRAVEL_FRACTION,
+        "released_fraction": BUTTON_RELEASED_FRACTION,
     }
+    why = [
+        f"{stages[i].name}: contact force on {ref} {peaks[i]:.1f} N > "
+        f"{stages[i].bounds.force_n:g} N"
+        for i in over
+    ]
+    if not released:
+        why.append(
+            f"{st.name}: {ref} not released ({final * 1e3:.2f} mm in at the end, "
+            f"> {BUTTON_RELEASED_FRACTION * full * 1e3:.2f} mm)"
+        )
     if ref in record.switch_at_m:
         # a switch: what counts is that it was switched on, once, and let go
         n = record.switch_count[ref]
         out |= {"switch_at_m": record.switch_at_m[ref], "switched": n, "on": n % 2 == 1}
         out["ok"] = bool(n == 1 and released and not over)
+        if n != 1:
+            state = "on" if n % 2 == 1 else "off"
+            why.insert(0, f"{st.name}: switch switched {n} times ({state})")
+        out["reasons"] = why
         return out
     ok = travel >= BUTTON_TRAVEL_FRACTION * full and released
+    if travel < BUTTON_TRAVEL_FRACTION * full:
+        why.insert(
+            0,
+            f"{st.name}: {ref} pressed {travel * 1e3:.2f} mm of {full * 1e3:.2f} mm "
+            f"(needs {BUTTON_TRAVEL_FRACTION:.0%})",
+        )
     out["ok"] = bool(ok and not over)
+    out["reasons"] = why
     return out
 
 
@@ -484,6 +512,7 @@ def _latch_check(plan: Plan, st: Stage, record: WorldRecord, released: bool) -> 
         "latches_shut": sum(shut),
         "depth_m": round(depth, 6),
         "slot_depth_m": want,
+        "depth_tolerance_m": tol.depth_m,
         "let_go": let_go,
         "reasons": [f"{st.name}: {r}" for r in reasons],
         "ok": not reasons,
@@ -624,6 +653,13 @@ def _placement_check(plan: Plan, st: Stage, record: WorldRecord, released: bool)
         "target": st.target,
         "planned_depth_m": want,
         "in_place": m | {"ok": not reasons},
+        # what it was judged against (for the reader, runtime/outcome_text.py)
+        "tolerance": {
+            "depth_m": tol.depth_m,
+            "lateral_m": tol.lateral_m,
+            "tilt_deg": tol.tilt_deg,
+            "yaw_deg": None if symmetry is None else tol.yaw_deg,
+        },
     }
     reasons = [f"{st.name} in place: {r}" for r in reasons]
     if released:
@@ -686,11 +722,11 @@ def judge(
             checks.append(c)
             if not c["ok"]:
                 failed_stage = failed_stage or st.name
-                if "switched" in c and c["switched"] != 1:
-                    state = "on" if c["on"] else "off"
-                    reasons.append(f"{st.name}: switch switched {c['switched']} times ({state})")
-                else:
-                    reasons.append(f"{st.name}: button not pressed and released within limits")
+                # what failed, stage by stage (the contact force of the stage over its own
+                # limit, the travel, the release) rather than one line for all of them
+                reasons += c["reasons"] or [
+                    f"{st.name}: button not pressed and released within limits"
+                ]
             continue
         opened_later = any(
             s.gripper.command == "open" and s.index in ran for s in stages[st.index + 1 :]

@@ -17,6 +17,7 @@ would have shown.
 
 from __future__ import annotations
 
+import re
 import shutil
 import sys
 import threading
@@ -153,9 +154,7 @@ class EvalProgress:
         with self._lock:
             self._count(rec)
             if self.log:
-                verdict = (
-                    "success" if rec.get("success") else f"failed at {rec.get('failed_stage')}"
-                )
+                verdict = "success" if rec.get("success") else failure_text(rec)
                 line = f"[{self.done}/{self.total}] {rec['task']} {rec['condition']} seed "
                 self.stream.write(
                     (_CLEAR if self.live else "") + line + f"{rec['seed']}: {verdict}\n"
@@ -179,6 +178,25 @@ class EvalProgress:
         assert self.refresh_s is not None
         while not self._stop.wait(self.refresh_s):
             self._draw()
+
+
+def failure_text(rec: dict[str, Any]) -> str:
+    """``failed at retreat: excess_force guard 10.03 N`` of a trial record: the stage and
+    the reason (a guard's value or the world judge's first reason), not the stage only."""
+    stage, why = rec.get("failed_stage"), rec.get("failure_reason")
+    if why and stage and str(why).startswith(f"{stage}: "):
+        why = str(why)[len(stage) + 2 :]
+    if why:
+        m = re.match(r"^(safe_stop|failure): (\w+) = (\S+)$", str(why))
+        if m:
+            unit = {"excess_force": " N", "excess_torque": " Nm", "no_progress": " s"}.get(
+                m.group(2), ""
+            )
+            why = f"{m.group(2)} guard {m.group(3)}{unit}" + (
+                " (safe stop)" if m.group(1) == "safe_stop" else ""
+            )
+    at = f" at {stage}" if stage else ""
+    return f"failed{at}: {why}" if why else f"failed{at}"
 
 
 def is_terminal(stream: IO[str]) -> bool:

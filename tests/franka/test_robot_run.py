@@ -6,28 +6,21 @@ motion, as the FCI does, after 20 lost cycles or when a commanded signal breaks 
 joint/Cartesian velocity, acceleration, jerk or torque-rate limits — so "no reflex" below
 is the simulator's verdict, and the streamed commands are also checked here.
 
-The default run drives the drill plan's first two stages (pre_grasp in free space; the
-grasp: a guarded descent, then the hand's grasp) with each inner loop; the whole drill
-plan (7 stages, ~19 s of robot time; ~30 s of wall time here with the torque loop, ~70 s
-with the position loop, whose Cartesian checks slow franka-sim to ~0.3x real time) runs
-with ``COSTREAM_FRANKA_FULL=1``.
+The runs drive the drill plan's first two stages (pre_grasp in free space; the grasp: a
+guarded descent, then the hand's grasp) with each inner loop, and the whole drill plan (7
+stages, ~19 s of robot time; ~30 s of wall time here with the torque loop, ~70 s with the
+position loop, whose Cartesian checks slow franka-sim to ~0.3x real time).
 """
 
 from __future__ import annotations
 
 import json
-import os
 
 import numpy as np
 import pytest
 
 from costream_compiler.plan import load_verified_plan
 from costream_runtime.franka.limits import DELTA_T, MAX_TORQUE_RATE
-
-FULL = pytest.mark.skipif(
-    not os.environ.get("COSTREAM_FRANKA_FULL"),
-    reason="the whole drill plan on franka-sim (~70-140 s): set COSTREAM_FRANKA_FULL=1",
-)
 
 
 def _stream_limits() -> dict[str, float]:
@@ -154,7 +147,6 @@ def test_free_space_and_grasp_stages_run_with_each_inner_loop(
     assert "aborting the motion" not in franka_sim.log_text()[log0:]
 
 
-@FULL
 @pytest.mark.slow
 @pytest.mark.parametrize("loop", ["position", "torque"])
 def test_the_whole_drill_plan_runs_with_each_inner_loop(franka_sim, fr3_plans, tmp_path, loop):

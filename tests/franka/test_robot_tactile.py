@@ -5,7 +5,6 @@ process (a synthesised recording) beside the 1 kHz loop, compared with a run wit
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import numpy as np
@@ -129,12 +128,6 @@ def _timing(s: dict) -> dict:
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(
-    not os.environ.get("COSTREAM_FRANKA_FULL"),
-    reason="compares loop periods of two franka-sim runs (a timing comparison, not a gate: "
-    "a loaded non-real-time machine trips the communication reflex in either run); set "
-    "COSTREAM_FRANKA_FULL=1",
-)
 def test_the_tactile_process_runs_beside_the_loop_without_disturbing_it(
     franka_sim, insert_plan, recording, tmp_path
 ):

@@ -153,7 +153,8 @@ def test_cli_compiles_and_runs_the_press_to_world_judged_success(cli_press: dict
     ran = cli_press["ran"]
     assert ran.exit_code == 0, ran.output
     assert "SUCCESS: 3/3 stages" in ran.output
-    assert "world check: stage=press, target=panel.button" in ran.output
+    assert "press: button panel.button" in ran.output  # the world check, as lines
+    assert "pressed " in ran.output and "true contact force on the cap" in ran.output
     summary = cli_press["summary"]
     assert summary["task_success"] and summary["completed"]
     (check,) = summary["world"]["checks"]

@@ -9,6 +9,7 @@ with another seed (different sensor noise), and a world whose bore is smaller th
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 from typing import Any
 
@@ -74,6 +75,9 @@ def test_cli_run_succeeds_and_writes_a_run_folder(cli_run: dict[str, Any], plan:
     for st in pd["stages"]:
         assert f"stage {st['name']} ({st['kind']})" in res.output  # progress per stage
     assert "SUCCESS: 7/7 stages" in res.output
+    # the world check as lines a person reads (issue #33), forces labelled
+    assert re.search(r"\n +depth \d+\.\d\d mm of 20\.00 \(±0\.80\) ✓\n", res.output), res.output
+    assert " N estimated (wrench estimate), " in res.output and " N true (simulator)" in res.output
     run_dir: Path = cli_run["dir"]
     for f in ("log.npz", "events.json", "summary.json"):
         assert (run_dir / f).is_file()
@@ -193,6 +197,9 @@ def test_small_bore_ends_in_a_safe_stop(failing_run: dict[str, Any]) -> None:
     res = failing_run["result"]
     assert res.exit_code == 1, res.output
     assert "FAILED" in res.output
+    # the failing stage and the guard's value first (issue #33)
+    assert re.search(r"^FAILED at insert: (no_progress|excess_force) guard: ", res.output, re.M)
+    assert re.search(r"depth [\d.]+ mm of 20\.00 \(±0\.80\) ✗", res.output), res.output
     _, events, summary = _load_run(failing_run["dir"])
     assert summary["task_success"] is False and summary["completed"] is False
     assert [s["outcome"] for s in summary["stages"]] == ["done"] * 4 + ["safe_stop"]

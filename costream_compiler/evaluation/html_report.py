@@ -76,7 +76,11 @@ def read_records(out: Path) -> list[dict[str, Any]]:
     return [r for _, r in sorted(read_done(out / "trials.jsonl").items())]
 
 
-def build_eval_html(out: Path, table: dict[str, Any], records: list[dict[str, Any]]) -> str:
+def build_eval_html(
+    out: Path, table: dict[str, Any], records: list[dict[str, Any]], extra: str = ""
+) -> str:
+    """The page; ``extra``: HTML put before the per-task table (``eval --family``'s table
+    by class, :func:`costream_compiler.families.evaluate.class_table_html`)."""
     e = html.escape
     conds = table["conditions"]
     body = [f"<h1>costream eval {e(out.name)}</h1>"]
@@ -89,6 +93,7 @@ def build_eval_html(out: Path, table: dict[str, Any], records: list[dict[str, An
         )
         + "</p>"
     )
+    body.append(extra)
     head = "<tr><th>task</th>" + "".join(f"<th>{e(c)}</th>" for c in conds) + "</tr>"
     rows = []
     for r in table["rows"]:
@@ -146,14 +151,14 @@ def build_eval_html(out: Path, table: dict[str, Any], records: list[dict[str, An
     )
 
 
-def write_eval_html(out: Path, table: dict[str, Any] | None = None) -> Path:
+def write_eval_html(out: Path, table: dict[str, Any] | None = None, extra: str = "") -> Path:
     """Write ``OUT/report.html`` from the table (default: ``OUT/table.json``) and the
-    trials in ``OUT/trials.jsonl``."""
+    trials in ``OUT/trials.jsonl`` (``extra``: as for :func:`build_eval_html`)."""
     from costream_plan.safe_io import write_text_atomic
 
     out = Path(out)
     if table is None:
         table = json.loads((out / "table.json").read_text())
     path = out / "report.html"
-    write_text_atomic(path, build_eval_html(out, table, read_records(out)))
+    write_text_atomic(path, build_eval_html(out, table, read_records(out), extra))
     return path

@@ -119,12 +119,13 @@ def eval_family(
 
         wanted = {(t.key) for t in spec.work()}
         records = [r for k, r in sorted(read_done(out / "trials.jsonl").items()) if k in wanted]
-        if opts["html"]:
-            from costream_compiler.evaluation.html_report import write_eval_html
-
-            typer.echo(f"wrote {write_eval_html(out)}", err=quiet)
     table = class_table(fs, records, conds, opts["trials"])
     md = write_class_table(out, table)
+    if opts["html"] and spec is not None:
+        from costream_compiler.evaluation.html_report import write_eval_html
+        from costream_compiler.families.evaluate import class_table_html
+
+        typer.echo(f"wrote {write_eval_html(out, extra=class_table_html(table))}", err=quiet)
     if quiet:
         typer.echo(json.dumps(table, indent=2))
     else:

@@ -10,6 +10,7 @@ counts as a failure too (the per-task ``table.md`` reports those beside its cell
 
 from __future__ import annotations
 
+import html
 import json
 import re
 import shutil
@@ -191,6 +192,36 @@ def class_table_markdown(table: dict[str, Any]) -> str:
         lines += ["", "Refused by the compiler:", ""]
         lines += [f"- {t}: {why}" for t, why in table["refused"].items()]
     return "\n".join(lines) + "\n"
+
+
+def class_table_html(table: dict[str, Any]) -> str:
+    """The table by class as an HTML section (for ``OUT/report.html``)."""
+    e = html.escape
+    conds = table["conditions"]
+    head = "".join(f"<th>{e(h)}</th>" for h in ["class", "value", "variants", "refused", *conds])
+    rows = []
+    for row in table["rows"]:
+        cells = [row["class"], row["value"], row["variants"], row["refused"]]
+        tds = "".join(f"<td>{e(str(v))}</td>" for v in cells)
+        for c in conds:
+            x = row[c]
+            lo, hi = x["wilson95"]
+            fails = ", ".join(f"{k}: {v}" for k, v in x["failures"].items())
+            tds += (
+                f"<td><b>{x['successes']}/{x['trials']}</b> [{lo:.2f}, {hi:.2f}]"
+                + (f"<br><span class='muted'>{e(fails)}</span>" if fails else "")
+                + "</td>"
+            )
+        rows.append(f"<tr>{tds}</tr>")
+    refused = "".join(f"<li>{e(t)}: {e(why)}</li>" for t, why in table["refused"].items())
+    return (
+        f"<h2>By class: family {e(table['family'])}, seed {table['seed']} "
+        f"({e(table['seed_use'])})</h2>"
+        "<p class='muted'>a refused variant's trials count as failures, and so does a trial "
+        "whose simulation diverged</p>"
+        f"<table><thead><tr>{head}</tr></thead><tbody>{''.join(rows)}</tbody></table>"
+        + (f"<h3>Refused by the compiler</h3><ul>{refused}</ul>" if refused else "")
+    )
 
 
 def write_class_table(out: Path, table: dict[str, Any]) -> str:

@@ -173,7 +173,12 @@ def test_a_refused_variant_is_counted_as_refused_not_dropped(tmp_path):
 
 
 def test_class_table_counts_a_diverged_trial_as_a_failure():
-    from costream_compiler.families.evaluate import FamilySet, class_table, class_table_markdown
+    from costream_compiler.families.evaluate import (
+        FamilySet,
+        class_table,
+        class_table_html,
+        class_table_markdown,
+    )
 
     manifest = {
         "family": "insertion", "seed": 5, "seed_use": "debug", "tasks": 2,
@@ -193,3 +198,5 @@ def test_class_table_counts_a_diverged_trial_as_a_failure():
     assert rows[("axis", "horizontal")]["failures"] == {"diverged": 1}
     assert rows[("axis", "vertical")]["failures"] == {"insert (no_progress)": 1}
     assert "0/1 [0.00, 0.79] (1 diverged)" in class_table_markdown(table)
+    page = class_table_html(table)  # the section `eval --family --html` puts in report.html
+    assert "By class: family insertion, seed 5 (debug)" in page and "diverged: 1" in page

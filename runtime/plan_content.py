@@ -63,7 +63,10 @@ INTO_RELATIONS = ("insert_into", "place_in", "place_on", "press_on")
 #: grounding's and the samples' rounding), and on the target of a planned contact (a
 #: guarded descent's overshoot, a press into a surface, a place's contact depth).
 FREE_TOL_M = 0.002
-CONTACT_TOL_M = 0.012
+CONTACT_TOL_M = 0.015
+#: The closed fingertips reach this far past the TCP along its z (docs/conventions.md): they,
+#: not the TCP, meet the table first.
+FINGERTIP_M = 0.009
 #: How far outside the held part's extent its tool frame may lie, m; the TCP may lie a pad's
 #: half width (9 mm, the Franka Hand's 18 mm pads) farther: a flat part is pinched by the
 #: pads' lower edge, the TCP above it.
@@ -86,17 +89,17 @@ def _pushes(s: Stage) -> bool:
 def plans_contact(s: Stage) -> bool:
     """Is the stage's motion meant to end pressed on its target (a guarded descent's
     overshoot, an insertion, a press, a wipe)?"""
-    return s.motion.template in CONTACT_TEMPLATES or s.relation in INTO_RELATIONS or _pushes(s)
+    return (
+        s.motion.template in CONTACT_TEMPLATES
+        or s.relation in INTO_RELATIONS
+        or s.gripper.command == "close"  # a grasp closes on its target (a pinch at a surface)
+        or _pushes(s)
+    )
 
 
 def is_contact_stage(s: Stage) -> bool:
     """Does the stage approach or touch the world (and so need an excess-force guard)?"""
-    return (
-        s.kind in CONTACT_KINDS
-        or s.relation in CONTACT_RELATIONS
-        or s.gripper.command == "close"
-        or plans_contact(s)
-    )
+    return s.kind in CONTACT_KINDS or s.relation in CONTACT_RELATIONS or plans_contact(s)
 
 
 # --- solids -------------------------------------------------------------------------------
@@ -193,13 +196,18 @@ def solid_depth(obj: Any, p_W: np.ndarray, regions: list | None = None) -> float
 
 
 def commanded_points(s: Stage) -> list[tuple[str, np.ndarray]]:
-    """(what, points (n, 3) in the world) a stage commands: its anchor's origin, the TCP at
-    each motion sample and, with a tool frame on a held part, that frame at each sample."""
+    """(what, points (n, 3) in the world) a stage commands: its anchor's origin, the TCP and
+    the closed fingertips at each motion sample and, with a tool frame on a held part, that
+    frame at each sample."""
     T_W_I = s.anchor.to_se3()
     pos = np.asarray(s.motion.pos, float)
     quat = np.asarray(s.motion.quat_wxyz, float)
     tcp = (T_W_I.rotation @ pos.T).T + T_W_I.translation
-    out = [("anchor", T_W_I.translation[None, :]), ("TCP", tcp)]
+    tips = []
+    for p, q in zip(pos, quat, strict=True):
+        T = T_W_I @ SE3.from_pos_quat(p, q)
+        tips.append(T.translation + FINGERTIP_M * T.rotation[:, 2])
+    out = [("anchor", T_W_I.translation[None, :]), ("TCP", tcp), ("fingertips", np.asarray(tips))]
     if s.tool != "tcp":
         T_tcp_tool = s.T_tool_tcp.to_se3().inverse()
         tools = []
@@ -225,16 +233,18 @@ def _where(s: Stage, plan: Plan, p: str, out: list[str]) -> None:
         tol = CONTACT_TOL_M if target_obj is not None else FREE_TOL_M
         if pts[low, 2] < -tol:
             out.append(
-                f"{p}: the commanded {what} goes {-pts[low, 2] * 1000:.1f} mm below the table "
-                f"top{_at(what, low, n)} (at most {tol * 1000:g} mm)"
+                f"{p}: the commanded {what}: {-pts[low, 2] * 1000:.1f} mm below the "
+                f"table top{_at(what, low, n)} (at most {tol * 1000:g} mm)"
             )
+        if what == "fingertips":
+            continue  # they meet the table; inside fixtures the TCP and the tool frame speak
         for o, regions in fixed:
             tol = CONTACT_TOL_M if o.id == target_obj else FREE_TOL_M
             depths = np.array([solid_depth(o, x, regions) for x in pts])
             k = int(np.argmax(depths))
             if depths[k] > tol:
                 out.append(
-                    f"{p}: the commanded {what} goes {depths[k] * 1000:.1f} mm into the solid "
+                    f"{p}: the commanded {what}: {depths[k] * 1000:.1f} mm into the solid "
                     f"of fixed object '{o.id}'{_at(what, k, n)}, outside the cavity it goes "
                     "into (at most "
                     f"{tol * 1000:g} mm{' on a planned contact' if o.id == target_obj else ''})"

@@ -337,6 +337,7 @@ class FrankaBackend:
     def read(self) -> RobotState:
         if self.ctrl is None and not self.stopped:
             self._start()
+        in_motion = self.ctrl is not None  # (a fault in this read still ends a gap)
         if self.ctrl is not None:
             try:
                 st, _ = self.ctrl.readOnce()
@@ -351,7 +352,7 @@ class FrankaBackend:
         if self._t0 is None:
             self._t0 = t
         self._t = t - self._t0
-        self.timer.state_in(time.perf_counter_ns(), self._t, self.ctrl is not None)
+        self.timer.state_in(time.perf_counter_ns(), self._t, in_motion)
         if self.ctrl is not None and self.commands % self._sr_every == 0:
             self.success_rates.append(float(st.control_command_success_rate))
         self._state = robot_state_of(st, self._t, self.hand)

@@ -52,7 +52,7 @@ class LoopTimer:
                 self.missed_total += missed
                 if missed > self.missed_max_run:
                     self.missed_max_run, self.missed_max_run_at_s = missed, t_robot_s
-        self._t_last_ns = now_ns if in_motion else 0
+        self._t_last_ns = now_ns if in_motion else 0  # (after a fault: no more periods)
         self._t_state_ns = now_ns
 
     def command_out(self, now_ns: int) -> None:

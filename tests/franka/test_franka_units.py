@@ -148,3 +148,54 @@ def test_error_flags_are_named():
     from costream_runtime.franka.backend import errors_of
 
     assert errors_of(plf.Errors()) == []
+
+
+def test_a_stop_from_0_2_mps_decelerates_along_its_path_without_reversal():
+    """Ctrl-C / a signal at 0.2 m/s: the brake does not hold the pose captured at the stop
+    (the arm would overshoot and drive back) but ramps the speed to zero along the motion,
+    within the stream limits."""
+    T0 = np.eye(4)
+    lim = CartesianRateLimiter(T0, LIMITS)
+    out = []
+    for k in range(1500):  # a ramp to 0.2 m/s along x+y, then cruising
+        T = T0.copy()
+        t = k * DELTA_T
+        s = 0.5 * 0.5 * t * t if t < 0.4 else 0.04 + 0.2 * (t - 0.4)
+        T[:2, 3] = s / math.sqrt(2.0)
+        out.append(lim(T).copy())
+    assert np.linalg.norm(lim.v[:3]) == pytest.approx(0.2, rel=1e-3)
+    T_brake = lim.start_brake()
+    n = 0
+    while not lim.at_rest and n < 5000:
+        out.append(lim.brake_step().copy())
+        n += 1
+    assert lim.at_rest and n * DELTA_T < T_brake + 0.05
+    p = np.array(out)[:, :3, 3]
+    u = np.array([1.0, 1.0, 0.0]) / math.sqrt(2.0)
+    along = (p[1499:] - p[1499]) @ u
+    assert np.diff(along).min() > -1e-9  # never back
+    assert 0.0 < along[-1] < 0.2**2 / (2 * 0.5 * 1.0) + 0.01  # within the braking distance
+    v = np.diff(p, axis=0) / DELTA_T
+    a = np.diff(v, axis=0) / DELTA_T
+    j = np.diff(a, axis=0) / DELTA_T
+    assert np.linalg.norm(a, axis=1).max() <= 1.0 + 1e-6
+    assert np.linalg.norm(j, axis=1).max() <= 100.0 + 1e-3
+
+
+def test_the_loop_timer_counts_missed_cycles_by_the_wall_clock():
+    from costream_runtime.franka.timing import LoopTimer
+
+    tm = LoopTimer()
+    t = 0
+    for k in range(100):
+        t += 1_000_000 if k != 50 else 15_000_000  # one 15 ms gap: 14 cycles missed
+        tm.state_in(t, k * 1e-3, True)
+        tm.command_out(t + 100_000)
+    st = tm.stats()
+    assert st["overruns"] == 1 and st["missed_cycles_max_run"] == 14
+    assert st["work_median_ms"] == pytest.approx(0.1)
+    assert "14 cycles in a row" in tm.warning()
+    quiet = LoopTimer()
+    for k in range(10):
+        quiet.state_in(k * 1_000_000, 0.0, True)
+    assert quiet.warning() is None and quiet.stats()["overruns"] == 0

@@ -180,6 +180,7 @@ def test_a_stalled_client_trips_the_communication_reflex_and_stops_safely(
     assert stop and stop[0]["guard"] == "robot_error"
     assert "communication_constraints_violation" in stop[0]["detail"]
     assert "robot error: communication_constraints_violation" in s["stdout"]
+    assert s["timing"]["missed_cycles_max_run"] >= 100  # by the wall clock: 150 ms
 
 
 def _check_stopped(s: dict, out, cause: str, log_text: str) -> None:
@@ -210,8 +211,18 @@ def test_ctrl_c_stops_the_motion_cleanly(franka_sim, fr3_plans, tmp_path):
         str(tmp_path),
         "--interrupt-at",
         "0.5",
+        "--stall-at",
+        "0.3",
+        "--stall-ms",
+        "12",
     )
     _check_stopped(s, tmp_path, "SIGINT", franka_sim.log_text()[log0:])
+    # the 12 ms stall before it: ~11 cycles unanswered by the wall clock, which franka-sim
+    # (counting by cycle) does not judge but a real arm would; counted and warned about
+    tm = s["timing"]
+    assert 10 <= tm["missed_cycles_max_run"] <= 16, tm
+    assert tm["overruns"] >= 1
+    assert "warning: the loop went" in s["stdout"] and "cycles in a row" in s["stdout"]
 
 
 @pytest.mark.slow

@@ -25,6 +25,9 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    # plain click help, no Rich: `costream --help` starts in about half the time (Rich's
+    # renderer is most of it) and no markup eats "[franka]" in a help text
+    rich_markup_mode=None,
     cls=CleanGroup,
 )
 
@@ -92,6 +95,7 @@ def _main_options(
 def _fail(err: Exception, fmt: str = "text") -> None:
     """Print a CostreamError the way the user asked and exit with its code."""
     from costream_compiler.errors import CostreamError, InputError
+    from costream_plan.text import safe_message  # long values cut, controls escaped (#35)
 
     code = getattr(err, "exit_code", 2) if isinstance(err, CostreamError) else 2
     if fmt == "json":
@@ -112,9 +116,10 @@ def _fail(err: Exception, fmt: str = "text") -> None:
         typer.echo(json.dumps(out, indent=2))
     elif isinstance(err, InputError):  # each with its source line, caret and suggestion
         for d in err.diagnostics:
-            typer.echo(f"error: {d.render_full()}", err=True)
+            typer.echo(safe_message(f"error: {d.render_full()}"), err=True)
     else:
-        typer.echo(f"error: {err}" if "\n" not in str(err) else f"error:\n{err}", err=True)
+        text = f"error: {err}" if "\n" not in str(err) else f"error:\n{err}"
+        typer.echo(safe_message(text), err=True)
     raise typer.Exit(code)
 
 
@@ -410,7 +415,7 @@ def run(
     robot: Annotated[
         Optional[str],  # noqa: UP045
         typer.Option(
-            "--robot", help="run on the Franka at this address (pip install costream\\[franka])"
+            "--robot", help="run on the Franka at this address (pip install costream[franka])"
         ),
     ] = None,
     inner_loop: Annotated[
@@ -568,7 +573,7 @@ def eval_tasks(
             "--ray",
             metavar="auto|HOST:PORT",
             help="run the trials as Ray tasks: 'auto' starts a local Ray instance, HOST:PORT "
-            "joins a running cluster's head (pip install costream\\[ray])",
+            "joins a running cluster's head (pip install costream[ray])",
         ),
     ] = None,
     as_html: Annotated[

@@ -143,7 +143,9 @@ def prompt(
     from costream_compiler.errors import CostreamError
     from costream_compiler.prompt import render_prompt
     from costream_plan.safe_io import SafeIOError, check_output_path, write_text_atomic
+    from costream_plan.text import escape_controls
 
+    instruction = escape_controls(instruction)  # no raw terminal escapes in the prompt (#35)
     try:
         if output is not None:
             check_output_path(output, what="prompt file")

@@ -470,8 +470,11 @@ class FrankaBackend:
         change while a motion runs (libfranka), so when it differs the running motion brakes
         to rest and ends, the impedance is set, and a new motion starts from the robot's
         commanded pose; the switch's cost is logged in :attr:`stage_impedance`."""
-        if self.inner_loop != "position":
-            self.stage_impedance.append({"stage": name, "cartesian_impedance": None})
+        if self.inner_loop != "position":  # the compiled tick's own impedance, the plan's
+            k = [round(float(x), 2) for x in stiffness]
+            self.stage_impedance.append(
+                {"stage": name, "cartesian_impedance": None, "tick_stiffness": k}
+            )
             return
         R_EE_F = self.R_W_EE.T @ (np.eye(3) if R_W_F is None else R_W_F)
         K = impedance_in_ee(stiffness, R_EE_F)

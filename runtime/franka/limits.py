@@ -181,6 +181,14 @@ class CartesianRateLimiter:
         self.T[:] = T_last
         self.v[:] = v_last
         self.a[:] = a_last
+        # never take over more than the stream's own limits (a record read across a gap
+        # can imply more): limitRate cannot bring a velocity beyond its limit back in one
+        # step, and would pass it on
+        for sl, (v_max, a_max, _) in ((slice(0, 3), self.lim_t), (slice(3, 6), self.lim_r)):
+            for x, lim in ((self.v, v_max), (self.a, a_max)):
+                n = math.sqrt(float(x[sl] @ x[sl]))
+                if n > lim:
+                    x[sl] *= lim / n
 
     def __call__(self, T_cmd: np.ndarray) -> np.ndarray:
         """The limited pose for this tick (also kept as the next tick's last command)."""

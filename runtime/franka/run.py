@@ -220,7 +220,9 @@ def run_plan_robot(
     ``perception`` serves ``reground`` (without one it backs off and retries in place)."""
     from costream_runtime.executor import Executor
     from costream_runtime.franka.backend import FrankaBackend, FrankaModel
-    from costream_runtime.franka.stopping import interrupted_stage, stop_on_signals
+    from costream_runtime.franka.stopping import interrupted_stage, safe_echo, stop_on_signals
+
+    echo = safe_echo(echo)  # a hung-up terminal (SIGHUP) must not cut the stop short
     from costream_runtime.recorder import Recorder
     from costream_runtime.robot_model import RobotModel
 
@@ -322,6 +324,7 @@ def run_plan_robot(
             signals.cause = cause
             echo(f"interrupted ({cause}): stopping the motion")
         finally:
+            signals.stopping = True  # a signal from here on is noted, never raised
             gc.enable()
             gc.unfreeze()
             backend.close()  # brakes the motion to rest, ends the hand's process

@@ -13,7 +13,7 @@ from __future__ import annotations
 import contextlib
 import signal
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import Any
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
@@ -31,12 +31,16 @@ class StopSignals:
     def __init__(self) -> None:
         self.cause: str | None = None
         self.later: list[str] = []
+        #: the run is stopping already (braking, writing its logs): note, do not raise
+        self.stopping = False
 
     def handler(self, signum: int, _frame: Any) -> None:
         name = signal.Signals(signum).name
         if self.cause is None:
             self.cause = name
-            raise RunInterrupted(name)
+            if not self.stopping:
+                raise RunInterrupted(name)
+            return
         self.later.append(name)
 
 
@@ -55,6 +59,16 @@ def stop_on_signals() -> Iterator[StopSignals]:
     finally:
         for s, h in old.items():
             signal.signal(s, h)
+
+
+def safe_echo(echo: Callable[[str], None]) -> Callable[[str], None]:
+    """``echo`` that survives a terminal gone away (SIGHUP: writes fail with EIO/EPIPE)."""
+
+    def say(msg: str) -> None:
+        with contextlib.suppress(OSError, ValueError):
+            echo(msg)
+
+    return say
 
 
 def interrupted_stage(ex: Any, t_now_s: float, cause: str) -> Any:

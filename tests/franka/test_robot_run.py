@@ -44,11 +44,16 @@ def _libfranka_limits() -> dict[str, float]:
     }
 
 
-def _check_pose_stream(t: np.ndarray, T: np.ndarray, lim: dict[str, float]) -> None:
-    """Backward differences of a pose stream on states one cycle apart, within ``lim``;
-    the first acceleration (from rest at the motion's start) included."""
+def _check_pose_stream(
+    t: np.ndarray, T: np.ndarray, lim: dict[str, float], took: np.ndarray | None = None
+) -> None:
+    """Backward differences of a pose stream on states one cycle apart (and, with
+    ``took``, where the robot took the previous command as sent), within ``lim``; the
+    first acceleration (from rest at the motion's start) included."""
     p = T[:, :3, 3]
     one = np.isclose(np.diff(t), DELTA_T, atol=1e-6)
+    if took is not None:
+        one &= took
     assert one.sum() > 0.5 * len(one), "most ticks should answer consecutive cycles"
     v = np.diff(p, axis=0) / DELTA_T
     a = np.diff(v, axis=0) / DELTA_T
@@ -59,12 +64,16 @@ def _check_pose_stream(t: np.ndarray, T: np.ndarray, lim: dict[str, float]) -> N
     dt = np.diff(t)
     assert (dt > 0).all()
     speed = np.linalg.norm(np.diff(p, axis=0), axis=1) / dt
+    if took is not None:
+        speed = speed[took]
     assert speed.max() <= lim["velocity_mps"] * tol, speed.max()
     assert np.linalg.norm(a[ok_a], axis=1).max() <= lim["acceleration_mps2"] * tol
     assert np.linalg.norm(j[ok_j], axis=1).max() <= lim["jerk_mps3"] * tol
     R = T[:, :3, :3]
     dR = np.einsum("nij,nkj->nik", R[1:], R[:-1])
     ang = np.arccos(np.clip((np.trace(dR, axis1=1, axis2=2) - 1) / 2, -1, 1)) / dt
+    if took is not None:
+        ang = ang[took]
     assert ang.max() <= lim["angular_velocity_radps"] * tol
 
 
@@ -73,9 +82,14 @@ def _check_pose_motion(t: np.ndarray, robot: np.ndarray, sent: np.ndarray) -> No
     state: what it differentiates, its extrapolations after lost cycles included) within
     libfranka's limits, which is the robot's verdict (its float32 record's rounding is
     ~100 m/s^3 of third difference, so the tighter stream limits cannot be judged on it);
-    the commands sent within the stream limits."""
+    the commands sent within the stream limits where they continued the robot's record."""
     _check_pose_stream(t, robot, _libfranka_limits())
-    _check_pose_stream(t, sent, _stream_limits())
+    # the commands sent, on the robot's clock: command k is the one the robot holds in
+    # state k + 1 (where it took it as sent; after a lost cycle the client follows the
+    # robot's extrapolation, which its own copy never held)
+    took = np.abs(robot[1:] - sent[:-1]).max(axis=(1, 2)) < 1e-5
+    assert took.mean() > 0.8
+    _check_pose_stream(t[1:], sent[:-1], _stream_limits(), took[:-1])
 
 
 def _check_torque_stream(tau: np.ndarray) -> None:
@@ -124,6 +138,11 @@ def _check_run(s: dict, stages: int, loop: str, out, plan_path) -> None:
     plan = load_verified_plan(plan_path)
     ran = {e["stage"]: e["cartesian_impedance"] for e in s["stage_impedance"]}
     assert list(ran) == [st.name for st in plan.stages][:stages]
+    if loop == "torque":  # the tick's own impedance: the plan's, stage by stage
+        for st in plan.stages[:stages]:
+            assert s["stage_impedance"][plan.stages.index(st)]["tick_stiffness"] == (
+                pytest.approx(list(st.controller.stiffness))
+            )
     if loop == "position":
         for st in plan.stages[:stages]:
             k = st.controller.stiffness

@@ -57,6 +57,7 @@ nav:
       - Scene file reference: reference/scene.md
       - Template reference: reference/templates.md
       - Examples: examples.md
+      - Linting task files: lint.md
       - Drafting with an LLM: draft.md
   - Running:
       - Commands: commands.md

@@ -64,7 +64,7 @@ nav:
       - What a run shows: run-output.md
       - Trying the behaviors: behaviors.md
       - Running on a Franka: robot.md
-      - What is checked before a run: trust.md
+      - Trusting a plan: trust.md
   - How it works:
       - The plan: plan.md
       - The control tick: control-tick.md

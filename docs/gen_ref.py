@@ -229,7 +229,8 @@ def templates_page() -> str:
     lines = [
         "# Template reference",
         "",
-        "Generated from the `{# ... #}` header of each `templates/<name>.yaml.j2`. A task "
+        "Generated from the `{# ... #}` header of each `templates/<name>.yaml.j2` "
+        "(`costream templates NAME` prints the same). A task "
         "names one or more templates instead of writing its stages "
         "(`template: {name: peg_insertion, params: {...}}`, or a list of them); "
         "`costream compile` checks the parameters against these headers and expands the "

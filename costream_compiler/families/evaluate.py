@@ -57,31 +57,41 @@ def compile_variants(root: Path, manifest: dict[str, Any]) -> FamilySet:
 
 
 def generate_into(family: Path, seed: int, tasks: int, out: Path, resume: bool) -> FamilySet:
-    """Draw the set into ``out/tasks`` (with ``resume``: reuse it when it holds exactly the
-    files this family and seed draw, else refuse) and compile it."""
+    """Draw the set into ``out/tasks`` and compile it. With ``resume`` the set there must be
+    one this family and seed drew (each variant folder in it the same files; a larger or
+    smaller ``tasks`` keeps the variants both have, as their trials in ``trials.jsonl``);
+    without, a drawn set there is replaced."""
     spec, variants = draw_variants(family, seed, tasks)
     root = out / TASKS_DIR
     if root.exists():
-        same = (root / MANIFEST).is_file() and all(
-            (root / f"{spec.family}_{i:04d}" / name).is_file()
-            and (root / f"{spec.family}_{i:04d}" / name).read_text() == text
-            for i, v in enumerate(variants)
-            for name, text in v.files.items()
-        )
-        if resume and not same:
+        if not (root / MANIFEST).is_file():
+            raise ValueError(f"{root}: exists and is not a drawn set; choose a new --out")
+        if resume and not _same_draw(root, spec.family, seed, variants):
             raise ValueError(
-                f"--resume: {root} holds another drawn set than {family} with seed {seed} and "
-                f"{tasks} tasks; pass the same --family/--seed/--tasks or a new --out"
+                f"--resume: {root} holds a set drawn otherwise than from {family} with seed "
+                f"{seed}; pass the same --family and --seed, or a new --out"
             )
-        if not resume:
-            if not (root / MANIFEST).is_file():
-                raise ValueError(f"{root}: exists and is not a drawn set; choose a new --out")
-            shutil.rmtree(root)
+        shutil.rmtree(root)
     out.mkdir(parents=True, exist_ok=True)
-    if not root.exists():
-        write_set(family, spec, seed, variants, root)
+    write_set(family, spec, seed, variants, root)
     manifest = json.loads((root / MANIFEST).read_text())
     return compile_variants(root, manifest)
+
+
+def _same_draw(root: Path, family: str, seed: int, variants: list[Any]) -> bool:
+    """Does the set in ``root`` hold what ``family`` with ``seed`` draws, variant by variant?"""
+    old = json.loads((root / MANIFEST).read_text())
+    if old.get("family") != family or old.get("seed") != seed:
+        return False
+    for entry in old.get("variants", []):
+        i = int(entry["index"])
+        if i >= len(variants):
+            continue
+        folder = root / entry["task"]
+        for name, text in variants[i].files.items():
+            if not (folder / name).is_file() or (folder / name).read_text() != text:
+                return False
+    return True
 
 
 def failure_key(rec: dict[str, Any]) -> str:

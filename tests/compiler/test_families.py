@@ -200,3 +200,20 @@ def test_class_table_counts_a_diverged_trial_as_a_failure():
     assert "0/1 [0.00, 0.79] (1 diverged)" in class_table_markdown(table)
     page = class_table_html(table)  # the section `eval --family --html` puts in report.html
     assert "By class: family insertion, seed 5 (debug)" in page and "diverged: 1" in page
+
+
+def test_eval_family_resume_keeps_a_set_this_seed_drew_and_refuses_another(tmp_path):
+    from costream_compiler.families.evaluate import generate_into
+
+    fam = FAMILIES / "pressing.yaml"  # its variants compile fastest
+    first = generate_into(fam, 4, 1, tmp_path, resume=False)
+    grown = generate_into(fam, 4, 2, tmp_path, resume=True)  # the same variant 0, one more
+    assert [v["task"] for v in grown.manifest["variants"]] == ["pressing_0000", "pressing_0001"]
+    assert grown.manifest["variants"][0] == first.manifest["variants"][0]
+    with pytest.raises(ValueError, match="drawn otherwise"):
+        generate_into(fam, 5, 2, tmp_path, resume=True)
+    scene = tmp_path / "tasks" / "pressing_0001" / "scene.yaml"
+    scene.write_text(scene.read_text().replace("stiffness:", "stiffness: 1"))
+    with pytest.raises(ValueError, match="drawn otherwise"):
+        generate_into(fam, 4, 2, tmp_path, resume=True)
+    assert generate_into(fam, 5, 1, tmp_path, resume=False).manifest["seed"] == 5

@@ -38,6 +38,11 @@ def main() -> int:
     ap.add_argument("--tactile-calibration", type=Path, default=None)
     ap.add_argument("--signal-at", type=float, default=None, help="send SIGNAL to itself at T")
     ap.add_argument("--signal", default="SIGTERM")
+    ap.add_argument(
+        "--signal-group",
+        action="store_true",
+        help="send it to the whole process group (as a terminal's Ctrl-C): the hand's too",
+    )
     ap.add_argument("--set", action="append", default=[], help="KEY=JSON: a franka setting")
     ap.add_argument("--control", type=Path, default=None, help="franka-sim shim's request file")
     ap.add_argument(
@@ -49,6 +54,8 @@ def main() -> int:
     from costream_runtime.franka.run import RobotOptions, run_plan_robot
 
     plan = load_verified_plan(a.plan)
+    if a.signal_group:
+        os.setpgrp()  # a group of its own (with the hand's process), as a shell job has
     trace: list = []
     state = {"stalled": False, "signalled": False}
     injects = sorted((float(t), js) for t, js in (x.split(":", 1) for x in a.inject))
@@ -69,7 +76,11 @@ def main() -> int:
                     f.write(injects.pop(0)[1] + "\n")
             if a.signal_at is not None and not state["signalled"] and t >= a.signal_at:
                 state["signalled"] = True
-                os.kill(os.getpid(), getattr(signal, a.signal))
+                sig = getattr(signal, a.signal)
+                if a.signal_group:
+                    os.killpg(0, sig)
+                else:
+                    os.kill(os.getpid(), sig)
             apply(cmd)
 
         backend.apply = recording_apply

@@ -66,7 +66,11 @@ class FrankaSim:
         r = self.run([sys.executable, str(DRIVER), *args], timeout=timeout)
         lines = [ln for ln in r.stdout.splitlines() if ln.startswith("{")]
         assert lines, f"driver failed ({r.returncode}):\n{r.stdout}\n{r.stderr}"
-        return json.loads(lines[-1]) | {"returncode": r.returncode, "stdout": r.stdout}
+        return json.loads(lines[-1]) | {
+            "returncode": r.returncode,
+            "stdout": r.stdout,
+            "stderr": r.stderr,
+        }
 
     def log_text(self) -> str:
         return self.server.log_text()

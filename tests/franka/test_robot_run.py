@@ -228,14 +228,19 @@ def test_ctrl_c_stops_the_motion_cleanly(franka_sim, fr3_plans, tmp_path):
         "torque",
         "--out",
         str(tmp_path),
-        "--interrupt-at",
+        "--signal-at",
         "0.5",
+        "--signal",
+        "SIGINT",
+        "--signal-group",  # as a terminal's Ctrl-C: the hand's process gets it too
         "--stall-at",
         "0.3",
         "--stall-ms",
         "12",
     )
     _check_stopped(s, tmp_path, "SIGINT", franka_sim.log_text()[log0:])
+    assert "Traceback" not in s["stderr"], s["stderr"]  # the hand's process ignored it
+    assert all(g["ok"] for g in s["gripper_calls"]), s["gripper_calls"]
     # the 12 ms stall before it: ~11 cycles unanswered by the wall clock, which franka-sim
     # (counting by cycle) does not judge but a real arm would; counted and warned about
     tm = s["timing"]

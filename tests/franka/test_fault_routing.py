@@ -1,10 +1,11 @@
 """How the executor routes a robot-side error (what FrankaBackend reports as ``fault``).
 
-franka-sim never reports a contact reflex (its external-torque estimate is zero), so the
-routing is checked on the MuJoCo backend with the robot's error injected at a chosen
-tick: a contact reflex is the stage's ``excess_force`` failure (the grasp's rule backs off
-and retries, and the robot is re-armed with ``automaticErrorRecovery``); any other error
-is a safe stop naming it.
+The executor's side of the routing, checked on the MuJoCo backend with the robot's error
+injected at a chosen tick: a contact reflex is the stage's ``excess_force`` failure (the
+grasp's rule backs off and retries, and the robot is re-armed with
+``automaticErrorRecovery``); any other error is a safe stop naming it. The same paths on
+the real ``FrankaBackend``, with the reflex injected through franka-sim's shim (franka-sim
+itself never raises one), are ``test_robot_faults.py``.
 """
 
 from __future__ import annotations

@@ -11,6 +11,7 @@ description: >-
   across the reachable table, holder or table pick-up, calibrated, template or estimated
   fixture poses.
 platform: franka_panda
+template: peg_insertion   # the public stage template the tasks are written with
 part:
   shape: {cylinder: 1, square_box: 1, rect_box: 1, plug: 1}
   width_m: [0.006, 0.012]        # cylinder diameter; box: the side between the fingers

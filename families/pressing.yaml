@@ -1,19 +1,20 @@
-# The pressing family (issue #29): a spring-loaded push button on a panel, pressed with the
+# The pressing family (issue #29): a spring-loaded push button in a housing, pressed with the
 # closed hand to a bounded force (the press_button template). Quantities as in
 # insertion.yaml: a number, a uniform range [lo, hi], or weighted bands.
 family: pressing
 description: >-
-  Caps 20-35 mm across, 3-6 mm of travel, 400-1000 N/m springs, on flat panels or panels
-  tilted up to 30 deg towards the robot, across the reachable table, the panel's pose
+  Caps 20-35 mm across, 3-6 mm of travel, 400-1000 N/m springs, in flat housings or housings
+  tilted up to 30 deg towards the robot, across the reachable table, the housing's pose
   calibrated, from a template or estimated.
 platform: franka_panda
+template: press_button   # the public stage template the tasks are written with
 button:
   diameter_m: [0.02, 0.035]
   travel_m: [0.003, 0.006]
   stiffness_npm: [400, 1000]
-  stands_out_m: 0.008            # the cap's face above the panel at rest
+  stands_out_m: 0.008            # the cap's face above the housing at rest
   press_depth_m: 0.003           # the nominal press ends this far past the cap's rest face
-panel:
+housing:
   axis: {vertical: 1, tilted: 1}
   tilt_deg: [10, 30]
 fixture:

@@ -1,6 +1,6 @@
-"""One drawn variant of the insertion family: an ordinary ``task.yaml`` (the public
-``peg_insertion`` template) and ``scene.yaml``, as a user would write them, and its class
-labels.
+"""One drawn variant of the insertion family: an ordinary ``task.yaml`` (the family's
+``template``: the public ``peg_insertion``) and ``scene.yaml``, as a user would write them,
+and its class labels.
 
 Conventions (as the examples state them): the cavity's frame sits at the mouth with z into
 the cavity; the part's tip frame at its leading end with z out of the tip; the grasp frame
@@ -230,7 +230,7 @@ def generate(f: InsertionFamily, rng: np.random.Generator, header: str) -> Varia
         f"platform: {f.platform}\n"
         "scene: scene.yaml\n"
         "template:\n"
-        "  name: peg_insertion\n"
+        f"  name: {f.template}\n"
         "  params:\n"
         "    object: part\n"
         "    grasp: part.shank\n"

@@ -1,5 +1,6 @@
 """One drawn variant of the placement family: an object standing on the table, picked from
-above and set down on a plate or a tray (the public ``pick_place`` template).
+above and set down on a round or square support (the family's ``template``: the public
+``pick_place``).
 
 Conventions as in examples/cup_to_plate: the grasp is the TCP in the object frame, TCP z
 down the object's axis, 15 mm below its top; the foot frame at the centre of its bottom
@@ -45,7 +46,7 @@ def generate(f: PlacementFamily, rng: np.random.Generator, header: str) -> Varia
 
     T_W_T = SE3.from_translation([x, y, tt / 2]) @ rot_z(yaw)
     top = SE3.from_translation([0.0, 0.0, tt / 2]) @ FLIP_X
-    if target == "plate":
+    if target == "round":
         tgeom = f"{{type: cylinder, radius: {num(tw / 2)}, height: {num(tt)}}}"
         tdims = f"diameter: {num(tw)}"
     else:
@@ -63,7 +64,7 @@ def generate(f: PlacementFamily, rng: np.random.Generator, header: str) -> Varia
         "# The table top is z = 0; the robot base sits at the world origin.\n"
         "objects:\n"
         "  - id: target\n"
-        f"    class: {target}\n"
+        "    class: support\n"
         "    fixed: true\n"
         f"    pose: {pose(T_W_T)}\n"
         f"    geometry: {tgeom}\n"
@@ -89,11 +90,11 @@ def generate(f: PlacementFamily, rng: np.random.Generator, header: str) -> Varia
     )
     task = (
         f"{header}"
-        f"instruction: Put the item on the {target}.\n"
+        "instruction: Put the item on the target.\n"
         f"platform: {f.platform}\n"
         "scene: scene.yaml\n"
         "template:\n"
-        "  name: pick_place\n"
+        f"  name: {f.template}\n"
         "  params: {object: item, grasp: item.body, target: target.top, tool: item.foot}\n"
     )
     labels = {"shape": shape, "target": target, "geometry_source": kind}

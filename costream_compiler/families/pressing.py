@@ -1,8 +1,9 @@
-"""One drawn variant of the pressing family: a spring-loaded push button on a panel, pressed
-with the closed hand to a bounded force (the public ``press_button`` template).
+"""One drawn variant of the pressing family: a spring-loaded push button in a housing,
+pressed with the closed hand to a bounded force (the family's ``template``: the public
+``press_button``).
 
 Conventions as in examples/press_button: the button's frame is the cap's face at rest, z
-pointing into the panel (the press axis); the panel stands flat or turned ``tilt_deg``
+pointing into the housing (the press axis); the housing stands flat or turned ``tilt_deg``
 towards the robot base, on its lowest edge.
 """
 
@@ -26,7 +27,7 @@ from costream_compiler.families.yaml_text import (
 )
 from costream_plan.se3 import SE3
 
-PANEL = [0.12, 0.12, 0.05]
+HOUSING = [0.12, 0.12, 0.05]
 
 
 def spring_bin(force_n: float) -> str:
@@ -42,40 +43,40 @@ def generate(f: PressingFamily, rng: np.random.Generator, header: str) -> Varian
     stiffness = round(draw(rng, b.stiffness_npm), 1)
     out = round(draw(rng, b.stands_out_m), 4)
     press = round(draw(rng, b.press_depth_m), 4)
-    axis = choice(rng, f.panel.axis)
-    tilt = round(draw(rng, f.panel.tilt_deg), 2) if axis == "tilted" else 0.0
+    axis = choice(rng, f.housing.axis)
+    tilt = round(draw(rng, f.housing.tilt_deg), 2) if axis == "tilted" else 0.0
     x, y = round(draw(rng, f.fixture.x_m), 4), round(draw(rng, f.fixture.y_m), 4)
     yaw = round(facing_base_deg(x, y) + draw(rng, f.fixture.yaw_deg), 2)
     kind = choice(rng, f.geometry_source.kind)
     sig = draw_sigma(rng, f.geometry_source.sigma[kind])
     T_rot = rot_z(yaw) @ rot_y(-tilt)
-    T_W_P = SE3.from_translation([x, y, lowest_centre_height(T_rot, PANEL)]) @ T_rot
-    cap = SE3.from_translation([0.0, 0.0, PANEL[2] / 2 + out]) @ FLIP_X
+    T_W_H = SE3.from_translation([x, y, lowest_centre_height(T_rot, HOUSING)]) @ T_rot
+    cap = SE3.from_translation([0.0, 0.0, HOUSING[2] / 2 + out]) @ FLIP_X
     scene = (
         f"{header}"
         "# The table top is z = 0; the robot base sits at the world origin.\n"
         "objects:\n"
-        "  - id: panel\n"
+        "  - id: housing\n"
         "    class: fixture\n"
         "    fixed: true\n"
-        f"    pose: {pose(T_W_P)}\n"
-        f"    geometry: {{type: box, size: {vec(PANEL)}}}\n"
+        f"    pose: {pose(T_W_H)}\n"
+        f"    geometry: {{type: box, size: {vec(HOUSING)}}}\n"
         "    mass: 2.0\n"
         f"    geometry_source: {source_text(kind, sig)}\n"
         "    affordances:\n"
-        "      # The cap's face at rest, z pointing into the panel (the press axis).\n"
+        "      # The cap's face at rest, z pointing into the housing (the press axis).\n"
         f"      - {{id: button, type: button, diameter: {num(diameter)}, travel: {num(travel)},\n"
         f"         stiffness: {num(stiffness, 1)}, pose: {pose(cap)}}}\n"
         + ROBOT_HOME.format(width="0.0").replace("robot:", "robot:  # the hand starts closed")
     )
     task = (
         f"{header}"
-        "instruction: Press the push button on the panel.\n"
+        "instruction: Press the push button.\n"
         f"platform: {f.platform}\n"
         "scene: scene.yaml\n"
         "template:\n"
-        "  name: press_button\n"
-        f"  params: {{target: panel.button, press_depth_m: {num(press)}}}\n"
+        f"  name: {f.template}\n"
+        f"  params: {{target: housing.button, press_depth_m: {num(press)}}}\n"
     )
     labels = {"axis": axis, "geometry_source": kind, "spring": spring_bin(stiffness * travel)}
     values = {
@@ -85,7 +86,7 @@ def generate(f: PressingFamily, rng: np.random.Generator, header: str) -> Varian
         "stands_out_m": out,
         "press_depth_m": press,
         "tilt_deg": tilt,
-        "panel_xy_m": [x, y],
-        "panel_sigma": list(sig),
+        "housing_xy_m": [x, y],
+        "housing_sigma": list(sig),
     }
     return Variant({"task.yaml": task, "scene.yaml": scene}, labels, values)

@@ -17,7 +17,7 @@ from pydantic import Field
 
 from costream_compiler.errors import Diagnostic, InputError
 from costream_compiler.families.quantities import Quantity, bounds, choices_of
-from costream_compiler.schema.common import StrictModel
+from costream_compiler.schema.common import Identifier, StrictModel
 from costream_compiler.validation import validate_model
 from costream_compiler.yaml_loader import LoadedYaml, load_yaml_file
 
@@ -106,6 +106,7 @@ class InsertionFamily(StrictModel):
     family: Literal["insertion"]
     description: str = ""
     platform: Platform = "franka_panda"
+    template: Identifier = Field(description="the public stage template the tasks are written with")
     part: InsertionPart
     cavity: Cavity
     fixture: Placement
@@ -128,8 +129,8 @@ class PlacementObject(StrictModel):
 
 
 class PlacementTarget(StrictModel):
-    shape: choices_of("plate", "tray")
-    width_m: Quantity = Field(description="plate: diameter; tray: side")
+    shape: choices_of("round", "square")
+    width_m: Quantity = Field(description="round: diameter; square: side")
     thickness_m: Quantity = 0.012
 
 
@@ -137,6 +138,7 @@ class PlacementFamily(StrictModel):
     family: Literal["placement"]
     description: str = ""
     platform: Platform = "franka_panda"
+    template: Identifier = Field(description="the public stage template the tasks are written with")
     object: PlacementObject
     target: PlacementTarget
     fixture: Placement
@@ -150,11 +152,11 @@ class Button(StrictModel):
     diameter_m: Quantity
     travel_m: Quantity
     stiffness_npm: Quantity
-    stands_out_m: Quantity = Field(0.008, description="the cap's face above the panel at rest")
+    stands_out_m: Quantity = Field(0.008, description="the cap's face above the housing at rest")
     press_depth_m: Quantity = 0.003
 
 
-class Panel(StrictModel):
+class Housing(StrictModel):
     axis: choices_of("vertical", "tilted")
     tilt_deg: Quantity = 20.0
 
@@ -163,8 +165,9 @@ class PressingFamily(StrictModel):
     family: Literal["pressing"]
     description: str = ""
     platform: Platform = "franka_panda"
+    template: Identifier = Field(description="the public stage template the tasks are written with")
     button: Button
-    panel: Panel
+    housing: Housing
     fixture: Placement
     geometry_source: GeometrySourceDraw
 
@@ -212,7 +215,44 @@ class _Checks:
             self.refuse(path, f"maximum {bounds(q)[1]:g} is above {hi:g}: {why}")  # type: ignore[arg-type]
 
 
+#: the template parameters each family's generator writes (its template must take them all,
+#: and need no other)
+WRITES: dict[str, tuple[str, ...]] = {
+    "insertion": ("object", "grasp", "tool", "target", "depth_m", "residual_bounds"),
+    "placement": ("object", "grasp", "target", "tool"),
+    "pressing": ("target", "press_depth_m"),
+}
+
+
+def _check_template(c: _Checks, f: Family) -> None:
+    from costream_compiler.templates import available_templates, template_info
+
+    names = available_templates()
+    if f.template not in names:
+        c.diags.append(
+            Diagnostic(
+                f"unknown template {f.template!r}",
+                c.loaded.location(("template",)),
+                choices=names,
+                code="family",
+                given=f.template,
+            )
+        )
+        return
+    params = template_info(f.template).params
+    writes = WRITES[f.family]
+    missing = [p for p in writes if p not in params]
+    needs = [n for n, p in params.items() if p.required and n not in writes]
+    if missing or needs:
+        what = f"takes no {', '.join(missing)}" if missing else f"needs {', '.join(needs)}"
+        c.refuse(
+            ("template",),
+            f"template {f.template!r} {what}; the {f.family} generator writes {', '.join(writes)}",
+        )
+
+
 def _check_common(c: _Checks, f: Family) -> None:
+    _check_template(c, f)
     reach = REACH_M[f.platform]
     xs, ys = bounds(f.fixture.x_m), bounds(f.fixture.y_m)
     far = math.hypot(max(abs(xs[0]), abs(xs[1])), max(abs(ys[0]), abs(ys[1])))
@@ -377,10 +417,12 @@ def _check_pressing(c: _Checks, f: PressingFamily) -> None:
         "the fingertips reach 9 mm past the TCP: the cap would stop under the palm",
     )
     c.at_least(("button", "stiffness_npm"), b.stiffness_npm, 1.0, "a spring stiffer than 1 N/m")
-    c.at_least(("button", "stands_out_m"), b.stands_out_m, 0.002, "the cap stands out of the panel")
+    c.at_least(
+        ("button", "stands_out_m"), b.stands_out_m, 0.002, "the cap stands out of its housing"
+    )
     c.at_least(("button", "press_depth_m"), b.press_depth_m, 0.0, "a press past the cap's face")
-    c.at_least(("panel", "tilt_deg"), f.panel.tilt_deg, 0.0, "a tilt from the vertical")
-    c.at_most(("panel", "tilt_deg"), f.panel.tilt_deg, 45.0, "a panel tilted past 45 deg")
+    c.at_least(("housing", "tilt_deg"), f.housing.tilt_deg, 0.0, "a tilt from the vertical")
+    c.at_most(("housing", "tilt_deg"), f.housing.tilt_deg, 45.0, "a housing tilted past 45 deg")
 
 
 def load_family(path: Path) -> Family:

@@ -122,8 +122,7 @@ def test_a_small_set_spans_the_classes_and_every_folder_lints_and_compiles(tmp_p
     assert seen["geometry_source"] == {"calibrated_fixture", "template", "estimated"}
     assert "sharp" in seen["chamfer"] and len(seen["chamfer"]) >= 2
     assert len(seen["clearance"]) >= 2
-    res = runner.invoke(app, ["lint", str(out)])
-    assert res.exit_code == 0, res.output
+    compiled = []
     for v in manifest["variants"]:
         task = out / v["path"]
         text = task.read_text() + (task.parent / "scene.yaml").read_text()
@@ -133,9 +132,13 @@ def test_a_small_set_spans_the_classes_and_every_folder_lints_and_compiles(tmp_p
         try:
             plan = _nominal(str(task))
         except CostreamError as e:  # refused: the compiler says why, located
-            assert str(e).strip()
+            assert re.search(r"task\.yaml:\d+:\d+: .+", str(e)), str(e)
             continue
         assert [s.name for s in plan.stages][-3:] == ["insert", "release", "retreat"]
+        compiled.append(str(task))
+    assert len(compiled) >= 8, "most of a drawn set compiles"
+    res = runner.invoke(app, ["lint", *compiled])  # as clean as a hand-written task
+    assert res.exit_code == 0, res.output
 
 
 def test_eval_family_end_to_end_one_task_one_trial(tmp_path):
@@ -217,3 +220,15 @@ def test_eval_family_resume_keeps_a_set_this_seed_drew_and_refuses_another(tmp_p
     with pytest.raises(ValueError, match="drawn otherwise"):
         generate_into(fam, 4, 2, tmp_path, resume=True)
     assert generate_into(fam, 5, 1, tmp_path, resume=False).manifest["seed"] == 5
+
+
+def test_a_template_that_does_not_take_what_the_generator_writes_is_refused(tmp_path):
+    text = INSERTION.replace("template: peg_insertion", "template: pick_place")
+    fam = _family(tmp_path, text)
+    res = runner.invoke(app, ["family", "generate", str(fam), "-o", str(tmp_path / "o")])
+    assert res.exit_code == 2
+    line = _line_of(text, "template: pick_place")
+    assert f"{fam}:{line}:11: template: template 'pick_place' takes no depth_m" in res.output
+    fam = _family(tmp_path, INSERTION.replace("template: peg_insertion", "template: peg_insert"))
+    res = runner.invoke(app, ["family", "generate", str(fam), "-o", str(tmp_path / "o")])
+    assert "unknown template 'peg_insert'" in res.output and "peg_insertion" in res.output

@@ -186,7 +186,7 @@ def load_task_yaml(path: Path, text: str, task_yaml: LoadedYaml) -> LoadedTask:
                 return task_yaml.location((*_w, *sub), at_key=at_key)
 
             expanded, template_sources = expand_template(
-                call, scene, task_yaml.location(where), locate_param
+                call, scene, task_yaml.location(where), locate_param, platform=tf.platform
             )
             sources.update(template_sources)
             part = validate_model(_StageList, expanded, ()).root

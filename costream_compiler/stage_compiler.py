@@ -265,6 +265,42 @@ def _ground(
     return r.T_W_I, report
 
 
+def _contact_spiral(
+    stage: StageBase, T_I_tool_start: SE3, res: FrameResolver, cal: Calibration, locate
+) -> dict[str, Any]:  # type: ignore[no-untyped-def]
+    """The contact spiral's geometry from the cavity (insertion_strategy.py): its radius
+    the lateral uncertainty, its pitch below twice the capture range, on the face pressed
+    by less than the no_progress guard's advance (so the stall timer does not run while
+    the part slides on the face under the force target)."""
+    from costream_compiler.insertion_strategy import insertion_geometry
+
+    tool = stage.frames.tool
+    target = getattr(stage, "target", None) or stage.frames.task_frame or ""
+    part = res.objects.get(tool.partition(".")[0])
+    host = res.objects.get(target.partition(".")[0])
+    aff = _affordance(target, res)
+    g = None
+    if part is not None and host is not None and aff is not None and "." in tool:
+        g = insertion_geometry(part, res.part_in_object(tool), host, aff, cal)
+    if g is None:
+        raise InputError(
+            Diagnostic(
+                f"stage '{stage.name}': a contact_spiral needs a cavity target (bore, slot or "
+                "socket with its size) and a held part whose cross-section is known",
+                locate("execution", "params", "search"),
+                code="motion",
+            )
+        )
+    radius, pitch = g.spiral(cal)
+    press = min(float(cal.search["contact_press_m"]), 0.5 * cal.no_progress_min_advance_m)
+    return {
+        "search_radius_m": radius,
+        "search_pitch_m": pitch,
+        "contact_m": -float(T_I_tool_start.translation[2]) + press,
+        "spiral_speed_mps": float(cal.search["contact_spiral_speed_mps"]),
+    }
+
+
 def _limits(stage: StageBase, cal: Calibration, slowdown: float = 1.0):  # type: ignore[no-untyped-def]
     from costream_compiler.motion.timing import MotionLimits
 
@@ -323,14 +359,21 @@ def _motion(
         depth = p.depth_m or 0.0
         goal = SE3.from_translation([0.0, 0.0, depth])
         s = cal.search
+        kw: dict[str, Any] = {
+            "search_radius_m": s["spiral_radius_m"],
+            "search_pitch_m": s["spiral_pitch_m"],
+            "wiggle_amplitude_rad": s["wiggle_amplitude_rad"],
+        }
+        if p.search == "contact_spiral":
+            kw |= _contact_spiral(stage, T_I_tool_start, res, cal, locate)
+            # onto the face at the calibration's gentlest contact speed
+            kw["contact_speed_mps"] = min((cal.contact_speed_mps or {"": 0.01}).values())
         m = mt.insertion(
             T_I_tool_start,
             depth - float(T_I_tool_start.translation[2]) + cal.insertion_overtravel_m,
             lim,
             search=p.search,
-            search_radius_m=s["spiral_radius_m"],
-            search_pitch_m=s["spiral_pitch_m"],
-            wiggle_amplitude_rad=s["wiggle_amplitude_rad"],
+            **kw,
         )
     elif name == "press_and_hold":
         # the press starts where the part meets what it presses (depth_m into the target:

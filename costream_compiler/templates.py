@@ -66,7 +66,7 @@ _CHOICES: dict[str, tuple[str, ...]] = {
     "guard_profile": get_args(GuardProfileId),
     "speed": get_args(SpeedLevel),
     "residual_bounds": ("none", "tight", "medium", "loose"),
-    "search": ("none", "spiral", "wiggle"),
+    "search": ("auto", "none", "spiral", "wiggle", "contact_spiral"),
     "recovery_action": get_args(RecoveryAction),
 }
 _HEADER = re.compile(r"\A\s*\{#(.*?)#\}", re.DOTALL)
@@ -317,8 +317,15 @@ def _environment():  # type: ignore[no-untyped-def]
     )
 
 
-def _scene_helpers(scene: Scene) -> dict[str, Any]:
+def _scene_helpers(scene: Scene, platform: str | None = None) -> dict[str, Any]:
     objects = {o.id: o for o in scene.objects}
+
+    def insertion_search(tool: str, target: str) -> str:
+        """The search an insertion of ``tool`` into ``target`` needs, from the cavity's
+        capture range and the anchor's uncertainty (insertion_strategy.py)."""
+        from costream_compiler.insertion_strategy import choose_search
+
+        return "none" if platform is None else choose_search(tool, target, scene, platform)
 
     def grounding_of(ref: str) -> str:
         """The geometry source kind of the object a reference belongs to."""
@@ -328,10 +335,17 @@ def _scene_helpers(scene: Scene) -> dict[str, Any]:
     def object_of(ref: str) -> str:
         return ref.partition(".")[0]
 
-    return {"grounding_of": grounding_of, "object_of": object_of, "object_ids": sorted(objects)}
+    return {
+        "grounding_of": grounding_of,
+        "object_of": object_of,
+        "object_ids": sorted(objects),
+        "insertion_search": insertion_search,
+    }
 
 
-def render_template(name: str, values: dict[str, Any], scene: Scene) -> list[tuple[str, int]]:
+def render_template(
+    name: str, values: dict[str, Any], scene: Scene, platform: str | None = None
+) -> list[tuple[str, int]]:
     """Render a template; each output line with the template line it came from."""
     from jinja2 import TemplateError
 
@@ -339,7 +353,7 @@ def render_template(name: str, values: dict[str, Any], scene: Scene) -> list[tup
         text = (
             _environment()
             .get_template(f"{name}{TEMPLATE_SUFFIX}")
-            .render(**values, **_scene_helpers(scene))
+            .render(**values, **_scene_helpers(scene, platform))
         )
     except TemplateError as e:
         raise InputError(
@@ -369,24 +383,33 @@ def _remap(diag: Diagnostic, line_map: list[int]) -> Diagnostic:
     return diag
 
 
-def params_on_line(name: str, line: int) -> list[str]:
+def params_on_line(name: str, line: int) -> tuple[str, ...]:
     """The parameters of template ``name`` that its source line ``line`` uses (in a
     ``{{ ... }}`` or ``{% ... %}``), in the order written: which of the user's values put
     there what an error on that line is about."""
     info = template_info(name)
-    lines = info.path.read_text(encoding="utf-8").split("\n")
+    return _params_on_line(info.path, tuple(info.params), line)
+
+
+@lru_cache(maxsize=4096)
+def _params_on_line(path: Path, params: tuple[str, ...], line: int) -> tuple[str, ...]:
+    lines = path.read_text(encoding="utf-8").split("\n")
     if not 1 <= line <= len(lines):
-        return []
+        return ()
     out: list[str] = []
     for expr in re.findall(r"\{\{(.*?)\}\}|\{%(.*?)%\}", lines[line - 1]):
         for word in re.findall(r"[A-Za-z_][A-Za-z0-9_]*", " ".join(expr)):
-            if word in info.params and word not in out:
+            if word in params and word not in out:
                 out.append(word)
-    return out
+    return tuple(out)
 
 
 def expand_template(
-    call: TemplateCall, scene: Scene, where: SourceLocation, locate: ParamLocator | None = None
+    call: TemplateCall,
+    scene: Scene,
+    where: SourceLocation,
+    locate: ParamLocator | None = None,
+    platform: str | None = None,
 ) -> tuple[LoadedYaml, dict[str, str]]:
     """Expand ``call`` into a list of stage mappings with template-line positions.
 
@@ -396,7 +419,7 @@ def expand_template(
     """
     values = resolve_params(call, scene, where, locate)
     info = template_info(call.name)
-    lines = render_template(call.name, values, scene)
+    lines = render_template(call.name, values, scene, platform)
     line_map = [n for _, n in lines]
     display = f"{info.source_name} (expanded from {where})"
     try:

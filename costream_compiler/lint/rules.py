@@ -291,10 +291,11 @@ RULES: dict[str, Rule] = {
             "CS116",
             "unreachable-pose",
             "error",
-            "a stage needs a TCP pose the arm cannot reach within its joint limits",
+            "a stage needs a TCP pose or path the arm cannot take within its joint limits",
             "The compiler follows each compiled stage's motion with the platform's inverse "
             "kinematics (from the robot's start configuration, stage after stage) and refuses "
-            "a TCP pose no configuration within the joint limits reaches. Often the target "
+            "a TCP pose no configuration within the joint limits reaches, or a path that "
+            "crosses the joint limits or the joint speeds the calibration allows. Often the target "
             "is farther than it looks, or the tool frame's z does not point along the "
             "progress direction (into the bore, onto the button), so the arm would have to "
             "turn the part over.",
@@ -364,6 +365,7 @@ _GUARDS_FOR: dict[str, tuple[str, ...]] = {
     "high_force_press": ("high_force_locking",),
     "force_press": ("rigid_insertion", "high_force_locking"),
     "surface_wiping": ("surface_wiping",),
+    "search_press": ("rigid_insertion", "high_force_locking"),
 }
 #: Controller profile -> guard profiles it may run under (the CS102 table).
 GUARDS_FOR = _GUARDS_FOR

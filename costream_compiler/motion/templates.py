@@ -15,7 +15,10 @@ Templates (the :data:`TemplateName` vocabulary; :func:`build` dispatches by name
   compliant controller keeps pressing until a contact guard fires.
 * ``insertion`` — +z by ``depth_m`` with an optional search superimposed: an Archimedean
   spiral ``r = pitch · φ / 2π`` in the x-y plane out to ``search_radius_m`` (then back to
-  the axis), or a roll/pitch wiggle ``(rx, ry) = A (sin 2πnσ, sin 4πnσ)`` about the TCP.
+  the axis), or a roll/pitch wiggle ``(rx, ry) = A (sin 2πnσ, sin 4πnσ)`` about the TCP,
+  or a ``contact_spiral``: down onto the face around the mouth, the spiral at that height
+  (the part slides on the face under the stage's force target until it drops into the
+  mouth), then down to the depth on the axis.
 * ``press_and_hold`` — approach ``T_goal``, press ``press_depth_m`` beyond it along +z, hold.
 * ``lift`` — straight by ``height_m`` along ``axis_W_in_I`` (world up expressed in I).
 * ``transfer`` — up to a clearance height, across to above the goal, down to ``T_goal``.
@@ -57,7 +60,7 @@ TemplateName = Literal[
     "release_retreat",
     "hold",
 ]
-SearchPattern = Literal["none", "spiral", "wiggle"]
+SearchPattern = Literal["none", "spiral", "wiggle", "contact_spiral"]
 CoveragePattern = Literal["zigzag", "spiral"]
 
 _Z = np.array([0.0, 0.0, 1.0])
@@ -160,6 +163,9 @@ def insertion(
     wiggle_cycles: int = 4,
     max_speed_mps: float = 0.02,
     return_to_axis: bool = True,
+    contact_m: float | None = None,
+    spiral_speed_mps: float = 0.005,
+    contact_speed_mps: float = 0.01,
 ) -> Motion:
     """Progress ``depth_m`` along +z with an optional search superimposed.
 
@@ -171,6 +177,14 @@ def insertion(
       laterally to ``(0, 0, d)`` so the motion ends on the axis.
     * ``wiggle``: ``p = (0, 0, d σ)``, ``R = exp([A sin 2πnσ, A sin 4πnσ, 0]) R_start``
       (rotation about the I axes through the TCP; zero at both ends).
+
+    * ``contact_spiral`` (a cavity whose capture range — chamfer and play — is smaller than
+      the anchor's lateral uncertainty): ``(0, 0, c)`` first, ``c = contact_m`` (the face
+      plus a press depth), then the spiral at ``z = c`` (``r = pitch φ / 2π`` out to
+      ``search_radius_m`` with ``φ ∝ √σ`` so the speed stays even, at most
+      ``spiral_speed_mps``), then to ``(0, 0, d)``. The stage's
+      force loop on the progress axis keeps the part on the face while it slides; the pitch
+      is below twice the capture range so the spiral passes within it of every point.
 
     ``max_speed_mps`` caps the linear speed (insertion is a contact motion).
     """
@@ -200,6 +214,36 @@ def insertion(
                 min_jerk_segment(piece.pose(piece.duration_s), T_end, lim, label="center")
             )
         return Motion.from_pieces(pieces)
+    if search == "contact_spiral":
+        R = _positive(search_radius_m, "search_radius_m")
+        pitch = _positive(search_pitch_m, "search_pitch_m")
+        if contact_m is None or not 0.0 <= contact_m <= depth:
+            raise ValueError(
+                f"contact_spiral needs contact_m within [0, depth_m], got {contact_m!r}"
+            )
+        T_face = _shifted(T_start, contact_m * _Z)
+        # onto the face no faster than a contact may be met: the force loop runs ahead of
+        # the nominal in free space, so the part meets the face before the nominal does
+        down = min_jerk_segment(
+            T_start, T_face, limits.with_speed(min(lim.v_max_mps, contact_speed_mps)),
+            label="to_face",
+        )  # fmt: skip
+        phi_max = 2.0 * math.pi * R / pitch
+        p_face = np.asarray(T_face.translation, dtype=float)
+
+        def on_face(sig: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            # φ ∝ √σ: the arc length π r² / pitch grows linearly in σ (an even speed)
+            sig = np.asarray(sig, dtype=float)
+            phi = phi_max * np.sqrt(np.clip(sig, 0.0, 1.0))
+            r = pitch * phi / (2.0 * math.pi)
+            off = np.stack([r * np.cos(phi), r * np.sin(phi), np.zeros_like(sig)], axis=1)
+            return p_face + off, np.tile(q0, (len(sig), 1))
+
+        v_spiral = min(_positive(spiral_speed_mps, "spiral_speed_mps"), lim.v_max_mps)
+        spiral_piece = timed_path(on_face, limits.with_speed(v_spiral), label="face_spiral")
+        T_spiral_end = spiral_piece.pose(spiral_piece.duration_s)
+        end = min_jerk_segment(T_spiral_end, T_end, lim, label="insert")
+        return Motion.from_pieces([down, spiral_piece, end])
     if search == "wiggle":
         A = _nonneg(wiggle_amplitude_rad, "wiggle_amplitude_rad")
         n = int(wiggle_cycles)

@@ -77,6 +77,7 @@ ControllerProfileId = Literal[
     "high_force_press",
     "force_press",
     "surface_wiping",
+    "search_press",
 ]
 GuardProfileId = Literal[
     "delicate_placement", "rigid_insertion", "high_force_locking", "surface_wiping"

@@ -147,6 +147,14 @@ search:
   spiral_radius_m: 0.0015
   spiral_pitch_m: 0.0005
   wiggle_amplitude_rad: 0.03
+  # contact_spiral: as on the Panda (profiles/platforms/franka_panda.yaml), not yet
+  # measured on an FR3
+  tracking_allowance_m: 0.0005
+  in_hand_allowance_m: 0.0003
+  contact_spiral_max_radius_m: 0.004
+  contact_spiral_min_pitch_m: 0.0001
+  contact_spiral_speed_mps: 0.008
+  contact_press_m: 0.0002
 
 gripper:
   open_width_m: 0.08

@@ -140,6 +140,18 @@ search:
   spiral_radius_m: 0.0015
   spiral_pitch_m: 0.0005
   wiggle_amplitude_rad: 0.03
+  # contact_spiral (costream_compiler/insertion_strategy.py): a cavity whose chamfer + play
+  # is below the lateral uncertainty u = hypot(3 sigma_cavity, in_hand) + tracking is
+  # searched on its face. The allowances are measured in randomised trials (a 10 mm square
+  # peg over a sharp socket, 2026-12-25): the tip 0.3-0.6 mm off its command laterally at
+  # the mouth (joint friction under the compliant insertion), 0.2 mm of in-hand offset
+  # left after the grasp's tactile estimate.
+  tracking_allowance_m: 0.0005
+  in_hand_allowance_m: 0.0003
+  contact_spiral_max_radius_m: 0.004
+  contact_spiral_min_pitch_m: 0.0001
+  contact_spiral_speed_mps: 0.008
+  contact_press_m: 0.0002
 
 gripper:
   open_width_m: 0.08

@@ -30,11 +30,11 @@ app.add_typer(family_app, name="family")
 @family_app.command()
 def generate(
     description: Annotated[Path, typer.Argument(help="family description (families/*.yaml)")],
-    seed: Annotated[int, typer.Option(min=0, help=SEED_HELP)] = 0,
-    tasks: Annotated[int, typer.Option(min=1, help="variants to draw")] = 12,
     out: Annotated[
         Path, typer.Option("-o", "--out", help="new (or empty) folder for the task folders")
-    ] = Path("families_out"),
+    ],
+    seed: Annotated[int, typer.Option(min=0, help=SEED_HELP)] = 0,
+    tasks: Annotated[int, typer.Option(min=1, help="variants to draw")] = 12,
 ) -> None:
     """Draw TASKS variants: OUT/<family>_<i>/{task,scene}.yaml and OUT/family.json.
 

@@ -276,9 +276,11 @@ class FrankaBackend:
         echo(f"moving to the plan's start configuration ({dmax:.3f} rad, {T:.1f} s)")
         ctrl = self.robot.start_joint_position_control(plf.ControllerMode.JointImpedance)
         t = 0.0
+        pending = [False]  # a state read and not yet answered
         try:
             while True:
                 _st, dur = ctrl.readOnce()
+                pending[0] = True
                 t += dur.to_sec()
                 s = min(t / T, 1.0)
                 b = s * s * s * (10.0 - 15.0 * s + 6.0 * s * s)
@@ -288,32 +290,36 @@ class FrankaBackend:
                     ctrl.writeOnce(cmd)
                     break
                 ctrl.writeOnce(cmd)
+                pending[0] = False
         except BaseException:  # Ctrl-C / a signal mid-move: slow down along the quintic
-            self._stop_joint_motion(ctrl, q0, d, T, t)
+            self._stop_joint_motion(ctrl, q0, d, T, t, pending[0])
             raise
         self._lf_state = self.robot.read_once()
         return T
 
-    def _stop_joint_motion(self, ctrl: Any, q0: np.ndarray, d: np.ndarray, T: float, t: float):
-        """End the move to the start early: the path's parameter decelerates to rest (its
-        speed falls linearly over 0.5 s, or less when slow), then ``motion_finished``."""
+    def _stop_joint_motion(
+        self, ctrl: Any, q0: np.ndarray, d: np.ndarray, T: float, t: float, pending: bool
+    ) -> None:
+        """End the move to the start early: the quintic's time runs on ever slower (its
+        rate falls linearly from 1 to 0 over ``t_stop``), so the joints slow down along the
+        path, velocity continuous, then ``motion_finished``."""
         plf = self.plf
+        t_stop = 0.5
         with contextlib.suppress(Exception):
             s = min(t / T, 1.0)
-            ds = 30.0 * s * s * (1.0 - s) ** 2 / T  # db/dt of the quintic
-            t_stop = 0.5
             for k in range(1, int(t_stop / DELTA_T) + 2):
-                ctrl.readOnce()
+                if not pending:
+                    ctrl.readOnce()
+                pending = False
                 r = max(1.0 - k * DELTA_T / t_stop, 0.0)
-                s = min(s + ds * r * DELTA_T, 1.0)
-                cmd = plf.JointPositions(
-                    (q0 + s * s * s * (10.0 - 15.0 * s + 6.0 * s * s) * d).tolist()
-                )
-                if r == 0.0:
+                s = min(s + r * DELTA_T / T, 1.0)
+                b = s * s * s * (10.0 - 15.0 * s + 6.0 * s * s)
+                cmd = plf.JointPositions((q0 + b * d).tolist())
+                if r == 0.0 or s >= 1.0:
                     cmd.motion_finished = True
-                ctrl.writeOnce(cmd)
-                if r == 0.0:
+                    ctrl.writeOnce(cmd)
                     break
+                ctrl.writeOnce(cmd)
 
     # ---- the 1 kHz loop ------------------------------------------------------------------
     def _start(self) -> None:

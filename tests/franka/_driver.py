@@ -8,6 +8,7 @@ record what was streamed; prints the run's summary as one JSON line at the end.
         [--signal-at T --signal SIGTERM]   send a signal to itself T s into the run
         [--control FILE --inject T:JSON]   a franka-sim shim request (push, reflex) at T
         [--set KEY=JSON]               override a setting of the envelope's franka: block
+        [--away-rad X --signal-after S]  start X rad off the plan's start; signal S s later
 
 The streamed commands (after the backend's limits: the pose or the torques actually sent,
 with the robot time of the state they answer), and the robot's own record of the previous
@@ -44,6 +45,10 @@ def main() -> int:
         help="send it to the whole process group (as a terminal's Ctrl-C): the hand's too",
     )
     ap.add_argument("--set", action="append", default=[], help="KEY=JSON: a franka setting")
+    ap.add_argument("--away-rad", type=float, default=0.0, help="first move joint 1 off start")
+    ap.add_argument(
+        "--signal-after", type=float, default=None, help="send --signal S s after that move"
+    )
     ap.add_argument("--control", type=Path, default=None, help="franka-sim shim's request file")
     ap.add_argument(
         "--inject", action="append", default=[], help="T:JSON, a shim request at robot time T"
@@ -63,6 +68,15 @@ def main() -> int:
     def hook(backend):  # wrap apply: record what reached the robot, inject faults
         apply = backend.apply
         backend.trace = trace
+        if a.away_rad:  # off the plan's start, so that the run moves there first
+            q = np.asarray(plan.scene.robot.q, dtype=float)
+            q[0] += a.away_rad
+            backend.move_to(q, echo=lambda _m: None)
+        if a.signal_after is not None:
+            import threading
+
+            pid, sig = os.getpid(), getattr(signal, a.signal)
+            threading.Timer(a.signal_after, lambda: os.kill(pid, sig)).start()
 
         def recording_apply(cmd):
             t = backend._t

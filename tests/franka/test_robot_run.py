@@ -285,6 +285,33 @@ def test_sigterm_and_sighup_stop_like_ctrl_c_decelerating_without_reversal(
     assert np.linalg.norm(p[-1] - p[-2]) < 1e-6  # at rest when the motion ended
 
 
+@pytest.mark.slow
+def test_a_signal_during_the_move_to_the_start_ends_that_motion_cleanly(
+    franka_sim, fr3_plans, tmp_path
+):
+    log0 = len(franka_sim.log_text())
+    s = franka_sim.drive(
+        str(fr3_plans["short"]),
+        "--loop",
+        "torque",
+        "--out",
+        str(tmp_path),
+        "--away-rad",
+        "0.4",
+        "--signal-after",
+        "0.5",
+        "--signal",
+        "SIGTERM",
+    )
+    assert "moving to the plan's start configuration" in s["stdout"]
+    assert s["interrupted"] and s["stop_cause"] == "SIGTERM" and s["returncode"] == 1
+    assert s["robot_errors"] == [] and s["stages"] == []
+    assert "aborting the motion" not in franka_sim.log_text()[log0:]
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["stop_cause"] == "SIGTERM"
+    assert json.loads((tmp_path / "events.json").read_text()) == []
+
+
 def _cli(*args: str):
     from typer.testing import CliRunner
 

@@ -1,6 +1,9 @@
 # The documentation site: `make docs` builds it into site/ (CI: mkdocs build --strict).
 # The reference pages (task, scene, templates, CLI, lint rules) are generated at build time
 # by the hook docs/gen_ref.py from the schemas, template headers, typer app and rule registry.
+# Why mkdocs-material rather than Sphinx: the pages are Markdown, as the README's sections
+# were (moved as they stood), GitHub renders the same files, a hook adds generated pages
+# without a plugin, and --strict fails the build on any broken link or nav entry.
 site_name: CoStream
 site_description: A declarative task compiler and compliant runtime for contact-rich robot manipulation
 docs_dir: docs

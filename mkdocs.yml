@@ -3,7 +3,7 @@
 # by the hook docs/gen_ref.py from the schemas, template headers, typer app and rule registry.
 # Why mkdocs-material rather than Sphinx: the pages are Markdown, as the README's sections
 # were (moved as they stood), GitHub renders the same files, a hook adds generated pages
-# without a plugin, and --strict fails the build on any broken link or nav entry.
+# without a plugin, and --strict fails the build on a broken link or a warning.
 site_name: CoStream
 site_description: A declarative task compiler and compliant runtime for contact-rich robot manipulation
 docs_dir: docs

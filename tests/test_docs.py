@@ -144,6 +144,8 @@ def test_readme_shows_the_tutorial_files_and_stays_short() -> None:
     assert blocks == [scene, task]
     for cmd in ("make demo", "make test"):
         assert f"\n{cmd}    #" in readme
+    for target in re.findall(r"\]\(([^)#]+)\)", readme):  # the README's links into docs/
+        assert target.startswith("http") or (REPO / target).exists(), target
 
 
 def test_every_spec_field_has_a_description() -> None:

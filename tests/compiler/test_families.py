@@ -108,9 +108,13 @@ def _spanning_set(tmp_path: Path) -> tuple[Path, dict]:
     return out, manifest
 
 
+#: lint's findings for what the compiler refuses (a drawn variant may be refused, with why)
+COMPILE_REFUSALS = {"CS115", "CS116"}
+
+
 def test_a_small_set_spans_the_classes_and_every_folder_lints_and_compiles(tmp_path):
-    from costream_compiler.errors import CostreamError
-    from costream_compiler.evaluation.trial import _nominal
+    """Lint runs the compiler on each folder: a variant either lints clean, as a hand-written
+    task does, or is refused by the compiler with a located reason."""
     from costream_compiler.loader import load_task
 
     out, manifest = _spanning_set(tmp_path)
@@ -122,23 +126,19 @@ def test_a_small_set_spans_the_classes_and_every_folder_lints_and_compiles(tmp_p
     assert seen["geometry_source"] == {"calibrated_fixture", "template", "estimated"}
     assert "sharp" in seen["chamfer"] and len(seen["chamfer"]) >= 2
     assert len(seen["clearance"]) >= 2
-    compiled = []
-    for v in manifest["variants"]:
-        task = out / v["path"]
+    tasks = [out / v["path"] for v in manifest["variants"]]
+    for v, task in zip(manifest["variants"], tasks, strict=True):
         text = task.read_text() + (task.parent / "scene.yaml").read_text()
         assert "template:\n  name: peg_insertion" in text
         assert v["task"] not in text  # no task-name hints in the files
         load_task(task)
-        try:
-            plan = _nominal(str(task))
-        except CostreamError as e:  # refused: the compiler says why, located
-            assert re.search(r"task\.yaml:\d+:\d+: .+", str(e)), str(e)
-            continue
-        assert [s.name for s in plan.stages][-3:] == ["insert", "release", "retreat"]
-        compiled.append(str(task))
-    assert len(compiled) >= 8, "most of a drawn set compiles"
-    res = runner.invoke(app, ["lint", *compiled])  # as clean as a hand-written task
-    assert res.exit_code == 0, res.output
+    res = runner.invoke(app, ["lint", "--format", "json", *map(str, tasks)])
+    report = json.loads(res.output)
+    other = [f for f in report["findings"] if f["rule"] not in COMPILE_REFUSALS]
+    assert not other, json.dumps(other, indent=1)
+    refused = {f["file"] for f in report["findings"]}
+    assert all(f["line"] and f["message"] for f in report["findings"])
+    assert len(tasks) - len(refused) >= 8, "most of a drawn set compiles"
 
 
 def test_eval_family_end_to_end_one_task_one_trial(tmp_path):

@@ -2,7 +2,8 @@
 does (seating, grounding, motion, feasibility, reachability), and each located refusal
 becomes a finding, so a file that lints clean compiles.
 
-* ``CS116`` the arm cannot reach a stage's TCP pose (the compiler's IK follow-through);
+* ``CS116`` the arm cannot take a stage's poses: a TCP pose out of reach (the compiler's IK
+  follow-through), or a path over the joint limits or joint speeds (its joint-path check);
 * ``CS114`` a scene the compiler refuses (already reported by the scene check);
 * ``CS115`` every other refusal (a peg wider than its bore, a motion too long, ...).
 
@@ -21,11 +22,14 @@ from costream_compiler.errors import Diagnostic, InputError
 from costream_compiler.lint.rules import RULES, Finding, LintContext, _check
 
 _SCENE_CODES = {"infeasible", "unbuildable", "not-mesh"}
+#: the arm cannot take the stage's poses: out of reach, or over its joint limits or joint
+#: speeds along the stage's path (costream_compiler/joint_path.py)
+_ARM_CODES = {"unreachable", "joint-path"}
 
 
 def rule_for(d: Diagnostic, ctx: LintContext) -> str:
     """The lint rule a compiler diagnostic is reported under."""
-    if d.code == "unreachable":
+    if d.code in _ARM_CODES:
         return "CS116"
     loc = d.location
     in_scene = (

@@ -83,9 +83,9 @@ _TASK_KEYS = ("instruction", "stages", "template")
 
 
 def _peek(p: Path) -> tuple[str, str | None]:
-    """What a YAML file found in a folder is: ``("task", None)``, ``("scene", REF)`` is
-    never returned here; ``("task", scene)`` when it reads as a task naming scene file
-    ``scene``; ``("other", why)`` else. Unparsable files count as tasks (lint says why)."""
+    """What a YAML file found in a folder is: ``("task", SCENE)`` when it reads as a task
+    (SCENE: the scene file it names, or None), else ``("other", why it is not checked)``.
+    A file that cannot be read or parsed counts as a task: lint then says what is wrong."""
     from costream_compiler.yaml_loader import load_yaml_text
 
     text = _read_or_none(p)
@@ -118,15 +118,13 @@ def discover_all(paths: Iterable[Path]) -> tuple[list[Path], list[tuple[str, str
             rel = f.relative_to(p).parts[:-1]
             if any(d.startswith(".") or d in _SKIP_DIRS for d in rel) or not f.is_file():
                 continue
-            kind, extra = ("task", None) if is_task_file(f) else _peek(f)
-            if is_task_file(f):
-                extra = _peek(f)[1]
-            if kind == "task":
+            kind, info = _peek(f)
+            if kind == "task" or is_task_file(f):  # by name: checked whatever it holds
                 out.append(f)
-                if extra:
-                    scenes.add((f.parent / extra).resolve())
+                if kind == "task" and info:
+                    scenes.add((f.parent / info).resolve())
             else:
-                others.append((f, extra or ""))
+                others.append((f, info or ""))
     seen: set[Path] = set()
     tasks = [f for f in out if not (f in seen or seen.add(f))]  # type: ignore[func-returns-value]
     skipped = [(str(f), why) for f, why in others if f.resolve() not in scenes]

@@ -85,8 +85,10 @@ def test_a_bare_video_option_gets_an_empty_value() -> None:
 def test_video_arguments_are_refused_before_the_run(tmp_path: Path, short_plan: Any) -> None:
     write_plan(short_plan, tmp_path / "plan.json")
     base = ["run", str(tmp_path / "plan.json"), "--sim"]
-    res = runner.invoke(app, [*base, "--video", ""])  # bare, and no run folder
-    assert res.exit_code == 2 and "give --out DIR" in res.output
+    # bare, and no --out: the run folder is runs/NAME/ (issue #33), so the bare form is
+    # accepted; the bad fps is what stops it, before the run
+    res = runner.invoke(app, [*base, "--video", "", "--video-fps", "0"])
+    assert res.exit_code == 2 and "give --out DIR" not in res.output and "--video-fps" in res.output
     res = runner.invoke(app, [*base, "--video", str(tmp_path / "v.avi")])
     assert res.exit_code == 2 and "must end in .mp4" in res.output
     res = runner.invoke(app, [*base, "--video", str(tmp_path / "v.mp4"), "--video-fps", "0"])

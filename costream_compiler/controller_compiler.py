@@ -47,7 +47,12 @@ def damping(K: list[float], cal: Calibration) -> list[float]:
     ]
 
 
-def compile_controller(stage: StageBase, profile: ControllerProfile, cal: Calibration) -> dict:
+def compile_controller(
+    stage: StageBase,
+    profile: ControllerProfile,
+    cal: Calibration,
+    posture_q: tuple[float, ...] | None = None,
+) -> dict:
     K = _stiffness(profile, cal)
     D = damping(K, cal)
     compliant = set(profile.compliant_axes)
@@ -89,7 +94,7 @@ def compile_controller(stage: StageBase, profile: ControllerProfile, cal: Calibr
             "rotation_rad": cal.error_clip.rotation_rad,
         },
         "nullspace_stiffness": cal.nullspace_stiffness_nmprad,
-        "nullspace_posture_q": list(cal.home_q),
+        "nullspace_posture_q": list(cal.home_q if posture_q is None else posture_q),
         "integral": {
             "rate_per_s": float(cal.tracking_integral["rate_per_s"]),
             "max_force_n": float(cal.tracking_integral["max_force_n"]),

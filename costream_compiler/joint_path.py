@@ -25,6 +25,7 @@ refused beyond that, or when a joint would leave its limits, with a located mess
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -167,7 +168,8 @@ def follow_task(
             T_end = T_end or SE3.from_dict(packets[k - 1]["goal_tcp_W"])
             shift = T_end @ poses[0].inverse()
             poses = [shift @ T for T in poses]
-        r = follow(arm, q, poses, SAMPLE_DT_S, q_home, dq_max)
+        posture = np.asarray(packet["controller"].get("nullspace_posture_q", q_home), float)
+        r = follow(arm, q, poses, SAMPLE_DT_S, posture, dq_max)
         out.append(r)
         q, T_end = r.q_end, poses[-1]
     return out
@@ -227,6 +229,7 @@ def make_followable(
     from costream_compiler.errors import CostreamError, Diagnostic, InputError
 
     adjust: dict[int, StageAdjust] = {}
+    postured: set[int] = set()
     paths = follow_task(packets, cal, q_start)
     for _ in range(2 * len(packets)):
         bad = _first_bad(paths, cal)
@@ -235,10 +238,13 @@ def make_followable(
         best = (_score(paths, cal), adjust, packets, paths)
         # 1. another turn of a free axis, on the failing stage or the ones leading to it
         for j in range(bad, -1, -1):
-            if j in adjust and adjust[j].yaw_rad:
+            if adjust.get(j, StageAdjust()).yaw_rad:
                 continue  # turned already
             for deg in _turns(packets[j]):
-                trial = {**adjust, j: StageAdjust(np.radians(deg), 1.0)}
+                trial = {
+                    **adjust,
+                    j: dataclasses.replace(adjust.get(j, StageAdjust()), yaw_rad=np.radians(deg)),
+                }
                 try:
                     cand = compile_with(trial)
                 except CostreamError:
@@ -247,8 +253,42 @@ def make_followable(
                 cpaths = paths[:j] + follow_task(cand, cal, q_start, j, q_j)
                 if _score(cpaths, cal) > best[0]:
                     best = (_score(cpaths, cal), trial, cand, cpaths)
+        if best[1] is adjust and bad not in postured:
+            # 2. another arm configuration: the redundancy pulled, from this stage on,
+            # toward a configuration that reaches the stage's goal within the limits
+            postured.add(bad)
+            q_in = _q_before(paths, bad, q_start)
+            for q_goal in goal_configurations(packets[bad], cal, q_in):
+                trial = {
+                    **adjust,
+                    **{
+                        j: dataclasses.replace(
+                            adjust.get(j, StageAdjust()), posture_q=tuple(map(float, q_goal))
+                        )
+                        for j in range(bad, len(packets))
+                    },
+                }
+                try:
+                    cand = compile_with(trial)
+                except CostreamError:
+                    continue
+                cpaths = paths[:bad] + follow_task(cand, cal, q_start, bad, q_in)
+                if _score(cpaths, cal) > best[0]:
+                    best = (_score(cpaths, cal), trial, cand, cpaths)
+            if best[1] is not adjust:
+                adjust, packets, paths = best[1], best[2], best[3]
+                notes.append(
+                    f"stage '{stage_names[bad]}' on: the arm's redundancy pulled toward "
+                    "another configuration that reaches its goal, so that it follows the "
+                    "task within its joint limits and speeds (joint_path.py)"
+                )
+                continue
         if best[1] is not adjust:
-            turned = {k: a for k, a in best[1].items() if adjust.get(k) != a}
+            turned = {
+                k: a
+                for k, a in best[1].items()
+                if adjust.get(k, StageAdjust()).yaw_rad != a.yaw_rad
+            }
             adjust, packets, paths = best[1], best[2], best[3]
             for k, a in turned.items():
                 notes.append(
@@ -263,7 +303,10 @@ def make_followable(
         if r.min_limit_margin_rad >= cal.joint_limit_margin_rad:  # type: ignore[attr-defined]
             slow = adjust.get(bad, StageAdjust()).slowdown * r.peak_ratio / limit * 1.1
             if slow <= MAX_SLOWDOWN:
-                trial = {**adjust, bad: StageAdjust(adjust.get(bad, StageAdjust()).yaw_rad, slow)}
+                trial = {
+                    **adjust,
+                    bad: dataclasses.replace(adjust.get(bad, StageAdjust()), slowdown=slow),
+                }
                 cand = compile_with(trial)
                 cpaths = paths[:bad] + follow_task(
                     cand, cal, q_start, bad, _q_before(paths, bad, q_start)
@@ -310,3 +353,30 @@ def make_followable(
 
 def _q_before(paths: list[StageJointPath], j: int, q_start: np.ndarray) -> np.ndarray:
     return paths[j - 1].q_end if j > 0 else np.asarray(q_start, float)
+
+
+#: IK restarts tried for another configuration at a stage's goal
+GOAL_SEEDS = 24
+
+
+def goal_configurations(
+    packet: dict, cal: object, q_in: np.ndarray, n: int = 4
+) -> list[np.ndarray]:
+    """Up to ``n`` distinct configurations within the joint limits (less the calibration's
+    margin) that put the TCP at the stage's goal, the nearest to ``q_in`` first."""
+    from costream_compiler.reachability import Arm, _iterate
+
+    arm = Arm.from_calibration(cal)
+    goal = SE3.from_dict(packet["goal_tcp_W"])
+    rng = np.random.default_rng(0)  # deterministic: the same task, the same candidates
+    seeds = np.array(
+        [q_in, np.asarray(cal.home_q, float)]  # type: ignore[attr-defined]
+        + [rng.uniform(arm.q_min, arm.q_max) for _ in range(GOAL_SEEDS)]
+    )
+    found: list[np.ndarray] = []
+    for q0 in seeds:
+        r = _iterate(arm, goal, q0[None, :], 150)
+        if r.ok and all(np.abs(r.q - f).max() > 0.3 for f in found):
+            found.append(r.q)
+    found.sort(key=lambda q: float(np.abs(q - q_in).max()))
+    return found[:n]

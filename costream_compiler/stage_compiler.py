@@ -77,6 +77,9 @@ class StageAdjust:
 
     yaw_rad: float = 0.0
     slowdown: float = 1.0
+    #: the controller's nullspace posture (the configuration the arm's redundancy is
+    #: pulled toward during the stage); None: the calibration's home_q
+    posture_q: tuple[float, ...] | None = None
 
 
 def _rz(theta: float) -> np.ndarray:
@@ -577,7 +580,7 @@ def compile_stage(
             "peak_angular_speed_radps": round(float(motion_tcp.peak_angular_speed_radps), 6),
             **motion_tcp.to_json(),
         },
-        "controller": (controller := cc.compile_controller(stage, ctrl, cal)),
+        "controller": (controller := cc.compile_controller(stage, ctrl, cal, adjust.posture_q)),
         "bounds": bounds,
         "guards": cc.compile_guards(
             stage,

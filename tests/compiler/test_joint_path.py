@@ -130,3 +130,28 @@ def test_horizontal_bore_runs_in_the_world(horizontal_bore: Path) -> None:
     s = run_plan_sim(plan, RunOptions(seed=3, verbose=False), echo=lambda _m: None)
     assert s["stages_done"] == s["stages_total"], s["failure_reason"]
     assert s["world"]["ok"], s["world"]["reasons"]
+
+
+def test_another_arm_configuration_is_chosen_where_no_turn_suffices(tmp_path: Path) -> None:
+    """A drawn horizontal socket (family seed 1, variant 7: a square box into the side of a
+    block): no turn of the approach alone keeps the arm within its limits; the redundancy
+    pulled toward another configuration at the approach's goal does, and the plan carries
+    that posture in its controller packets from the approach on."""
+    import subprocess
+    import sys
+
+    out = tmp_path / "fam"
+    subprocess.run(
+        [sys.executable, "-m", "costream_compiler", "family", "generate",
+         str(REPO / "families/insertion.yaml"), "--seed", "1", "--tasks", "8", "-o", str(out)],
+        check=True, capture_output=True,
+    )  # fmt: skip
+    notes: list[str] = []
+    plan = compile_loaded(load_task(out / "insertion_0007/task.yaml"), notes)
+    assert any("redundancy pulled" in n for n in notes), notes
+    stages, cal, paths = _paths(plan)
+    k = next(i for i, s in enumerate(stages) if s["name"] == "approach")
+    assert stages[k]["controller"]["nullspace_posture_q"] != list(cal.home_q)
+    for st, r in zip(stages, paths, strict=True):
+        assert r.peak_ratio <= cal.safety_margin, (st["name"], r)
+        assert r.min_limit_margin_rad >= cal.joint_limit_margin_rad, (st["name"], r)

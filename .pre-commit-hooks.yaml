@@ -6,7 +6,7 @@
 #         - id: costream-lint
 - id: costream-lint
   name: costream lint
-  description: Schema, semantic and compile checks of CoStream task specs (rules CS000-CS118; costream lint --list-rules).
+  description: Schema, semantic and compile checks of CoStream task specs (rules CS000-CS119; costream lint --list-rules).
   entry: costream lint
   language: python
   files: (^|/)(task|[^/]+\.task)\.ya?ml$

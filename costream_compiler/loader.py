@@ -96,10 +96,24 @@ class TemplateSite:
             if n in self.call.params
         ]
         if given:
-            at = task_yaml.location((*self.where, "params", given[0]))
-            label = format_yaml_path((*self.where, "params", given[0]))
+            # of the parameters on that line, the one whose value the field holds
+            value = self._value((index - self.start, *path))
+            name = next((n for n in given if self.call.params[n] == value), given[0])
+            at = task_yaml.location((*self.where, "params", name))
+            label = format_yaml_path((*self.where, "params", name))
             return replace(at, yaml_path=f"{label} ({stage} in {tline})")
         return replace(task_yaml.location(self.where), yaml_path=f"{stage} in {tline}")
+
+    def _value(self, path: tuple[str | int, ...]) -> object:
+        """The expansion's value at ``path`` (None where there is none)."""
+        cur: object = self.expansion.data
+        for part in path:
+            in_map = isinstance(cur, dict) and part in cur
+            in_list = isinstance(cur, list) and isinstance(part, int) and 0 <= part < len(cur)
+            if not (in_map or in_list):
+                return None
+            cur = cur[part]  # type: ignore[index]
+        return cur
 
 
 def _sha(text: str) -> str:

@@ -8,7 +8,8 @@ own: the runner turns load failures into them. ``CS101`` also receives the loade
 unknown-reference and frame-cycle errors.
 
 ``CS115``/``CS116`` come from compiling the task (:mod:`costream_compiler.lint.compiled`);
-``CS117``/``CS118`` are in :mod:`costream_compiler.lint.force_rules`.
+``CS117``/``CS118`` are in :mod:`costream_compiler.lint.force_rules`, ``CS119`` in
+:mod:`costream_compiler.lint.pose_rules`.
 
 Controller/guard compatibility (``CS102``), one row per controller profile:
 
@@ -324,12 +325,25 @@ RULES: dict[str, Rule] = {
             "that change (a retreat under delicate_placement's 10 N after a 10 N press). "
             "Give the following stage a guard profile whose limit clears the applied force.",
         ),
+        Rule(
+            "CS119",
+            "tool-against-progress",
+            "warning",
+            "with the tool frame on its target, the hand would point up",
+            "A stage that moves a held part's tool frame onto a target lines the tool frame's "
+            "z up with the target's z (into the bore, onto the button); held by its grasp, "
+            "the part then puts the hand where the grasp says. When the hand's z would point "
+            "up (more than 60 deg above the horizontal), the arm would have to turn the part "
+            "over: the compiler refuses the stage as unreachable (CS116). Almost always the "
+            "tool frame's z points into the part instead of out of its leading end "
+            "(convention: a tip frame's z points out of the tip, the way the part moves).",
+        ),
     ]
 }
 
 #: Rules whose checks follow the task from stage to stage (the gripper, the part in the
 #: hand, the compile): not run on a task salvaged from schema errors by dropping stages.
-WHOLE_TASK_RULES = {"CS101", "CS107", "CS108", "CS112", "CS115", "CS116", "CS118"}
+WHOLE_TASK_RULES = {"CS101", "CS107", "CS108", "CS112", "CS115", "CS116", "CS118", "CS119"}
 
 _LOOKALIKE = str.maketrans({"O": "0", "I": "1", "L": "1"})
 
@@ -770,4 +784,4 @@ def check_scene_feasibility(ctx: LintContext) -> Iterator[Finding]:
 
 
 # the checks of other modules register themselves with @_check on import
-from costream_compiler.lint import force_rules, compiled  # noqa: E402,F401,I001
+from costream_compiler.lint import force_rules, pose_rules, compiled  # noqa: E402,F401,I001

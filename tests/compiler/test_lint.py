@@ -226,6 +226,13 @@ def _tip_up(t: dict, fail: bool, scene: dict) -> None:
     tip["pose"]["quat_wxyz"] = [1, 0, 0, 0] if fail else [0, 1, 0, 0]
 
 
+def _far_target(t: dict, fail: bool, scene: dict) -> None:
+    # the fixture 0.9 m out: within the arm's stretched length (no CS101), beyond what its
+    # joints reach with the bit upright (the compiler's IK, CS116)
+    fixture = next(o for o in scene["objects"] if o["id"] == "fixture")
+    fixture["pose"]["pos"][0] = 0.9 if fail else 0.5
+
+
 def _force_unowned(t: dict, fail: bool) -> None:
     _press_under_delicate(t, False)
     own = _stage(t, "insert")["composition"]["ownership"]
@@ -262,9 +269,10 @@ CASES: list[tuple[str, str, Callable[..., None], bool]] = [
     ("CS113", "fine-relief", _fine_relief, True),
     ("CS114", "overlap", _objects_overlap, True),
     ("CS115", "wide-peg", _wide_peg, True),
-    ("CS116", "tip-up", _tip_up, True),
+    ("CS116", "far-target", _far_target, True),
     ("CS117", "force-unowned", _force_unowned, False),
     ("CS118", "limit-below-press", _limit_below_press, False),
+    ("CS119", "tip-up", _tip_up, True),
 ]
 
 
@@ -506,7 +514,7 @@ def test_lint_clean_means_compiles(tmp_path: Path) -> None:
     from costream_compiler.compiler import compile_task
     from costream_compiler.errors import InputError
 
-    for label, mutate in (("wide", _wide_peg), ("tip-up", _tip_up)):
+    for label, mutate in (("wide", _wide_peg), ("far", _far_target), ("tip-up", _tip_up)):
         for fail in (True, False):
             task, scene = _drill(), _load(DRILL / "scene.yaml")
             mutate(task, fail, scene)
@@ -550,11 +558,15 @@ def test_templated_compile_error_names_the_users_file_and_param(tmp_path: Path) 
     _tip_up({}, True, scene)  # the tip frame pointing up: unreachable insertion
     path = _write(tmp_path, _load(src / "task.yaml"), scene)
     res = lint_paths([path])
-    assert res.findings and {f.rule for f in res.findings} == {"CS116"}
-    f = res.findings[0]
+    # the compiler's refusal, and the rule that says why (the tip frame's z points up)
+    assert {f.rule for f in res.findings} == {"CS116", "CS119"}
+    f = next(f for f in res.findings if f.rule == "CS116")
     assert f.file == str(path)
     assert f.path.startswith("template.params.target (stages[3].target in templates/")
     assert path.read_text().splitlines()[f.line - 1].strip() == "target: fixture.bore"
+    why = next(f for f in res.findings if f.rule == "CS119")
+    assert why.path.startswith("template.params.tool (stages[3].frames.tool in templates/")
+    assert path.read_text().splitlines()[why.line - 1].strip() == "tool: drill_bit.tip"
     r = runner.invoke(app, ["compile", str(path), "-o", str(tmp_path / "p.json")])
     assert r.exit_code == 2
     assert f"{path}:{f.line}:" in r.output and "template.params.target" in r.output

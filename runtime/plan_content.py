@@ -26,6 +26,12 @@ without the compiler, is checked here, one line per offending field:
   after an opening without a grasp (a ``close``) in between;
 * **the guards**: every stage that approaches or touches carries an ``excess_force``
   guard; stage kinds and relations are the compiler's vocabulary;
+* **the grounding**: the grounding problem's targets are objects of the scene, and the
+  anchor satisfies its ``frame_align`` and ``point_align`` terms (:data:`FRAME_TOL_M`,
+  :data:`FRAME_TOL_RAD`: the compiler solves them exactly), so an anchor moved without its
+  problem, or a problem a ``reground`` would solve elsewhere, is refused;
+* **continuity**: each stage starts where the one before ends (within
+  :data:`CONTACT_TOL_M`: a guarded descent's overshoot is not where the next stage starts);
 * **the scene**: geometry the world builder can make from the plan alone
   (:mod:`costream_runtime.scene_checks`).
 
@@ -342,15 +348,61 @@ def _guards(s: Stage, p: str, out: list[str]) -> None:
         )
 
 
+def _grounding(s: Stage, plan: Plan, p: str, out: list[str]) -> None:
+    objs = {o.id: o for o in plan.scene.objects}
+    T_W_I = s.anchor.to_se3()
+    for i, t in enumerate(s.grounding.problem):
+        tp = f"{p}.grounding.problem[{i}]"
+        oid = t.target.object
+        if oid is not None and oid not in objs:
+            out.append(f"{tp}.target.object = {short(oid)}: no such object in the scene")
+            continue
+        T_W_T = t.target.T_obj_target.to_se3()
+        T_W_T = objs[oid].pose.to_se3() @ T_W_T if oid is not None else T_W_T
+        if t.type == "frame_align":
+            d = T_W_T.inverse() @ T_W_I
+            dp, da = float(np.linalg.norm(d.translation)), float(np.linalg.norm(d.log()[3:]))
+        elif t.type == "point_align":
+            dp = float(
+                np.linalg.norm(T_W_I @ np.asarray(t.point_I) - T_W_T @ np.asarray(t.point_target))
+            )
+            da = 0.0
+        else:
+            continue
+        if dp > FRAME_TOL_M or da > FRAME_TOL_RAD:
+            out.append(
+                f"{p}.anchor: {dp * 1000:.1f} mm / {np.degrees(da):.1f} deg from where its "
+                f"grounding term problem[{i}] ({t.type} on {short(oid)}) puts it"
+            )
+
+
+def _continuity(plan: Plan, out: list[str]) -> None:
+    prev = None
+    for k, s in enumerate(plan.stages):
+        T_W_I = s.anchor.to_se3()
+        first = T_W_I @ np.asarray(s.motion.pos[0], float)
+        if prev is not None:
+            jump = float(np.linalg.norm(first - prev))
+            if jump > CONTACT_TOL_M:
+                out.append(
+                    f"stages[{k}].motion: starts {jump * 1000:.1f} mm from where stages[{k - 1}] "
+                    f"ends (at most {CONTACT_TOL_M * 1000:g} mm: a stage starts where the last "
+                    "one left the hand)"
+                )
+        prev = T_W_I @ np.asarray(s.motion.pos[-1], float)
+
+
 def content_problems(plan: Plan) -> list[str]:
     """Every problem of the plan's content (see the module docstring), one line each."""
     out = scene_problems(plan)
     if out:
         return out  # the geometry below needs a buildable scene
     _hand(plan, out)
+    _continuity(plan, out)
     for k, s in enumerate(plan.stages):
         p = f"stages[{k}]"
         _guards(s, p, out)
+        _grounding(s, plan, p, out)
         _tool(s, plan, p, out)
         _where(s, plan, p, out)
     return out

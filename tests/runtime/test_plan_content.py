@@ -130,6 +130,14 @@ CASES: dict[str, tuple[Edit, str]] = {
     "hand opens during the lift": (_open_during_lift, "opens the hand while the stage holds"),
     "hand opened, part still held later": (_open_before_insert, "no stage has closed it since"),
     "unknown stage kind": (_rename_kind("lift", "teleport", "lift"), "valid choices"),
+    "insert anchor 5 mm off its grounding": (
+        _move_anchor("insert", dx=0.005),
+        "from where its grounding term problem[0] (frame_align on fixture) puts it",
+    ),
+    "lift anchor moved: the hand would jump": (
+        _move_anchor("lift", dz=0.05),
+        "starts 50.0 mm from where stages[1] ends",
+    ),
     "geometry teapot": (_geometry("fixture", type="teapot"), "not a geometry the world builder"),
     "size 1e9": (_geometry("fixture", type="box", size=[1e9, 0.1, 0.05]), "is outside"),
     "diameter 'wide'": (_affordance("fixture", "diameter", "wide"), "expected a finite number"),

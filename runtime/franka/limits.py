@@ -199,38 +199,67 @@ class CartesianRateLimiter:
         return self._integrate(self._desired_twist(T_cmd))
 
     def _lowpass(self, T_cmd: np.ndarray) -> np.ndarray:
-        """``cartesianLowpassFilter(T_cmd, T_last)`` with ``T_last`` the last command."""
-        g = self.filter_gain
+        """``cartesianLowpassFilter(T_cmd, y_last)``: ``y_last`` is the previous filtered
+        request (the first request passes as it is, as libfranka's first command does).
+        libfranka filters against the robot's last command, which is the same pose
+        whenever limitRate passed the previous one unchanged and no cycle was lost; where
+        it is not, this filter stays the request's own, so that a re-based command (after
+        a lost cycle) does not enter the request (against franka-sim, filtering against
+        the re-based command raised motion-generator reflexes after lost cycles in 1 of
+        6-8 runs of the position loop, none without)."""
+        if self.filtered is None:
+            self.filtered = np.array(T_cmd, dtype=float)
+            return self.filtered
+        g, y = self.filter_gain, self.filtered
         T = np.eye(4)
-        T[:3, 3] = self.T[:3, 3] + g * (T_cmd[:3, 3] - self.T[:3, 3])
-        T[:3, :3] = _rodrigues(g * _rotation_log(T_cmd[:3, :3] @ self.T[:3, :3].T)) @ self.T[:3, :3]
+        T[:3, 3] = y[:3, 3] + g * (T_cmd[:3, 3] - y[:3, 3])
+        T[:3, :3] = _rodrigues(g * _rotation_log(T_cmd[:3, :3] @ y[:3, :3].T)) @ y[:3, :3]
         self.filtered = T
         return T
 
     # ---- braking (a stop: Ctrl-C, a signal, the end of a motion) ---------------------------
-    def start_brake(self, margin: float = 0.8) -> float:
-        """Begin a stop along the current commanded velocity: the twist falls as ``v0 (1 +
-        cos(pi t / T)) / 2`` (never reversing), ``T`` long enough for ``margin`` of the
-        acceleration and jerk limits. Returns ``T`` (s)."""
+    def start_brake(self, margin: float = 0.9) -> float:
+        """Begin a stop along the current commanded velocity: its magnitude falls on a
+        jerk-limited S-curve (jerk ramp, constant deceleration, jerk ramp) at ``margin`` of
+        the acceleration and jerk limits, to zero, never reversing. The group (translation,
+        rotation) that needs longest sets the time profile; both scale by it. Returns the
+        stop's duration (s)."""
         self._v0 = self.v.copy()
-        T = 2 * DELTA_T
+        best = (2 * DELTA_T, 0.0, 0.0, 0.0)  # (T, t1, t2, a / V)
         for sl, (_, a_max, j_max) in ((slice(0, 3), self.lim_t), (slice(3, 6), self.lim_r)):
-            vn = math.sqrt(float(self._v0[sl] @ self._v0[sl]))
-            T = max(
-                T,
-                math.pi * vn / (2.0 * margin * a_max),
-                math.pi * math.sqrt(vn / (2.0 * margin * j_max)),
-            )
-        self._brake_T, self._brake_t = T, 0.0
+            V = math.sqrt(float(self._v0[sl] @ self._v0[sl]))
+            if V < 1e-9:
+                continue
+            a, jm = margin * a_max, margin * j_max
+            if a * a / jm <= V:
+                t1, t2 = a / jm, V / a - a / jm
+            else:
+                a = math.sqrt(V * jm)
+                t1, t2 = a / jm, 0.0
+            if 2 * t1 + t2 > best[0]:
+                best = (2 * t1 + t2, t1, t2, a / V)
+        self._brake = best
+        self._brake_t = 0.0
         self.target = None
-        return T
+        return best[0]
+
+    def _brake_scale(self, t: float) -> float:
+        """The S-curve's speed as a fraction of the starting speed at time ``t``."""
+        T, t1, t2, a = self._brake  # a: the deceleration as a fraction of V per second
+        if t >= T or t1 <= 0.0:
+            return 0.0
+        j = a / t1
+        if t < t1:
+            return 1.0 - 0.5 * j * t * t
+        if t < t1 + t2:
+            return 1.0 - 0.5 * a * t1 - a * (t - t1)
+        tau = t - t1 - t2
+        return max(0.5 * a * t1 - a * tau + 0.5 * j * tau * tau, 0.0)
 
     def brake_step(self) -> np.ndarray:
         """The next pose of the stop begun by :meth:`start_brake` (rate-limited)."""
         self._brake_t += DELTA_T
-        s = min(self._brake_t / self._brake_T, 1.0)
-        dx = self._v0 * (0.5 * (1.0 + math.cos(math.pi * s)))
-        return self._integrate(dx)
+        return self._integrate(self._v0 * self._brake_scale(self._brake_t))
 
     @property
     def at_rest(self) -> bool:

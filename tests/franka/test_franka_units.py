@@ -174,7 +174,8 @@ def test_a_stop_from_0_2_mps_decelerates_along_its_path_without_reversal():
     u = np.array([1.0, 1.0, 0.0]) / math.sqrt(2.0)
     along = (p[1499:] - p[1499]) @ u
     assert np.diff(along).min() > -1e-9  # never back
-    assert 0.0 < along[-1] < 0.2**2 / (2 * 0.5 * 1.0) + 0.01  # within the braking distance
+    # the braking distance: 20 mm at 1 m/s^2 at best; the S-curve at 90 %: 23 mm
+    assert 0.02 < along[-1] < 0.024
     v = np.diff(p, axis=0) / DELTA_T
     a = np.diff(v, axis=0) / DELTA_T
     j = np.diff(a, axis=0) / DELTA_T

@@ -49,9 +49,10 @@ def test_bad_filter_input_is_refused_as_libfranka_does():
         cartesian_lowpass_filter(1e-3, np.full((4, 4), np.nan), np.eye(4), 100.0)
 
 
-def test_the_pose_limiter_filters_each_request_against_the_last_command():
-    """What the limiter tracks is libfranka's filtered request: cartesianLowpassFilter of
-    the requested pose against the last command sent, at 100 Hz."""
+def test_the_pose_limiter_filters_each_request_as_libfranka_does():
+    """The limiter tracks libfranka's filtered request: cartesianLowpassFilter at 100 Hz
+    of each requested pose against the previous filtered one (the first passes as it is,
+    as libfranka's first command)."""
     from costream_runtime.franka.limits import CartesianRateLimiter, _rodrigues
 
     lim = CartesianRateLimiter(np.eye(4), cutoff_frequency=DEFAULT_CUTOFF_FREQUENCY)
@@ -59,14 +60,14 @@ def test_the_pose_limiter_filters_each_request_against_the_last_command():
     for k in range(300):
         T = np.eye(4)
         T[:3, 3] = [0.05 * np.sin(k / 50.0), 0.0, 0.02 * k / 300.0]
-        T[:3, :3] = _rodrigues(
-            np.array([0.0, 0.0, 0.2 * np.sin(k / 40.0)]) + rng.normal(size=3) * 1e-4
-        )
-        last = lim.T.copy()
+        w = np.array([0.0, 0.0, 0.2 * np.sin(k / 40.0)]) + rng.normal(size=3) * 1e-4
+        T[:3, :3] = _rodrigues(w)
+        prev = None if lim.filtered is None else lim.filtered.copy()
         lim(T)
-        assert np.abs(lim.filtered - cartesian_lowpass_filter(1e-3, T, last, 100.0)).max() < 1e-12
+        ref = T if prev is None else cartesian_lowpass_filter(1e-3, T, prev, 100.0)
+        assert np.abs(lim.filtered - ref).max() < 1e-12
     off = CartesianRateLimiter(np.eye(4))  # kMaxCutoffFrequency: no filter
-    assert off.filter_gain == 1.0
+    assert off.filter_gain == 1.0 and off.filtered is None
 
 
 def test_the_torque_limiter_filters_against_the_robots_last_torque():

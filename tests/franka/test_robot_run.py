@@ -203,7 +203,7 @@ def test_a_stalled_client_trips_the_communication_reflex_and_stops_safely(
 
 
 def _check_stopped(s: dict, out, cause: str, log_text: str) -> None:
-    assert s["interrupted"] and not s["task_success"] and s["returncode"] == 1
+    assert s["interrupted"] and not s["task_success"] and s["returncode"] == 1, s["stdout"]
     assert s["stop_cause"] == cause
     assert s["robot_errors"] == []  # the motion was finished, not aborted by a reflex
     assert "INTERRUPTED" in s["stdout"] and f"interrupted ({cause})" in s["stdout"]
@@ -281,7 +281,9 @@ def test_sigterm_and_sighup_stop_like_ctrl_c_decelerating_without_reversal(
     u = v0 / np.linalg.norm(v0)
     along = (p[i:] - p[i]) @ u
     assert np.diff(along).min() > -1e-6, "the stop reversed"
-    assert along[-1] < 0.05  # it stopped within a few centimetres
+    # within the braking distance: 20 mm at the stream's 1 m/s^2, plus the S-curve's jerk
+    # phases at 90 % of the limits
+    assert along[-1] < 0.026, along[-1]
     assert np.linalg.norm(p[-1] - p[-2]) < 1e-6  # at rest when the motion ended
 
 

@@ -204,9 +204,10 @@ class CartesianRateLimiter:
         libfranka filters against the robot's last command, which is the same pose
         whenever limitRate passed the previous one unchanged and no cycle was lost; where
         it is not, this filter stays the request's own, so that a re-based command (after
-        a lost cycle) does not enter the request (against franka-sim, filtering against
-        the re-based command raised motion-generator reflexes after lost cycles in 1 of
-        6-8 runs of the position loop, none without)."""
+        a lost cycle) does not enter the request (against franka-sim, the two variants
+        that filtered against the re-based command raised motion-generator reflexes after
+        lost cycles in 2 of 14 runs of the position loop; this one in 1 of 16, and 0 of 16
+        with the filter off: docs/robot.md)."""
         if self.filtered is None:
             self.filtered = np.array(T_cmd, dtype=float)
             return self.filtered

@@ -14,7 +14,8 @@ each problem located in the task or scene file (exit 2):
 * an object inside the robot's base (:data:`BASE_KEEP_OUT`: the Panda's link 0 and
   shoulder, a cylinder about the world z axis);
 * a part in a holder's cavity that is wider than the cavity (an 8 mm bit in a 7.2 mm
-  socket), and a slot or socket as wide as its board both ways (nothing left of it);
+  socket), a slot or socket larger than the face it is cut into, or as large as it both
+  ways (nothing left of the board);
 * a spring button the press stage cannot push to its switch point within its force
   limit, or whose travel is longer than its housing is deep.
 """
@@ -135,7 +136,16 @@ def _cavity_sizes(o: Any, loc: Any, i: int) -> list[Diagnostic]:
         R = a.pose.to_se3().rotation
         face = np.abs(R.T) @ size  # the box's extent in the cavity frame
         c = a.chamfer or 0.0
-        if a.width + 2 * c >= face[0] - 1e-9 and a.length + 2 * c >= face[1] - 1e-9:
+        wide, long = a.width + 2 * c, a.length + 2 * c
+        if wide > face[0] + 1e-6 or long > face[1] + 1e-6:
+            out.append(
+                _diag(
+                    f"{a.type} '{a.id}' ({wide:g} m x {long:g} m with its chamfer) is larger than "
+                    f"the face of '{o.id}' it is cut into ({face[0]:g} m x {face[1]:g} m)",
+                    loc("objects", i, "affordances", j),
+                )
+            )
+        elif wide >= face[0] - 1e-9 and long >= face[1] - 1e-9:
             out.append(
                 _diag(
                     f"{a.type} '{a.id}' ({a.width:g} m x {a.length:g} m) is as large as the face "

@@ -43,6 +43,18 @@ DRILL_CASES = {
          ("pose_sigma_m: 0.0005, pose_sigma_deg: 0.2", "pose_sigma_m: 0.1, pose_sigma_deg: 45")],
         ["overlaps object"],
     ),
+    "socket larger than its board": (
+        [
+            (
+                "diameter: 0.0095, depth: 0.02, chamfer: 0.001}",
+                "diameter: 0.0095, depth: 0.02, chamfer: 0.001}\n"
+                "      - {id: tray, type: socket, pose: {pos: [0.0, 0.025, -0.015], "
+                "quat_wxyz: [1, 0, 0, 0]},\n"
+                "         width: 0.08, length: 0.008, depth: 0.002}",
+            )
+        ],
+        ["is larger than the face of 'bit_holder'"],
+    ),
     "socket as large as its board": (
         [("diameter: 0.0095, depth: 0.02, chamfer: 0.001}",
           "diameter: 0.0095, depth: 0.02, chamfer: 0.001}\n"

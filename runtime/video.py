@@ -279,7 +279,9 @@ class VideoRecorder:
             "render_wall_s": round(self.render_s, 3),
         }
         if self.opts.run_dir is not None:
-            (self.opts.run_dir / "video.json").write_text(json.dumps(info, indent=1) + "\n")
+            from costream_plan.safe_io import write_in_folder  # no link followed (#35)
+
+            write_in_folder(self.opts.run_dir, "video.json", json.dumps(info, indent=1) + "\n")
         return info
 
     def abort(self) -> None:

@@ -71,6 +71,7 @@ nav:
   - How it works:
       - The plan: plan.md
       - The control tick: control-tick.md
+      - Insertions and the arm's path: insertion.md
       - Layout: layout.md
       - Python API: reference/api.md
   - Evaluation:

@@ -163,6 +163,7 @@ def compile_guards(
     force_target: list[float] | None = None,
     held_width_m: float | None = None,
     floor_m: float | None = None,
+    touch_window_m: float | None = None,
 ) -> dict:
     """Guards with numeric thresholds. ``depth_m``: progress needed for ``depth_reached``;
     ``force_target``: the controller's force target (6,), whose progress-axis (z) value is
@@ -181,6 +182,9 @@ def compile_guards(
         elif s == "depth_reached":
             g["depth_m"] = depth_m
             g["tolerance_m"] = _depth_tolerance_m(cal, depth_m, floor_m)
+            if touch_window_m is not None:  # the depth counts from the face, touched first
+                g["touch_window_m"] = round(float(touch_window_m), 6)
+                g["touch_force_n"] = cal.contact_force_threshold_n
         elif s == "object_in_gripper":
             g["min_width_m"] = _holding_min_width_m(cal, held_width_m)
         elif s == "released":

@@ -11,8 +11,10 @@ exceeds the *lateral uncertainty* of the part's tip over the mouth,
     u = √((3 σ_cavity)² + a_hand²) + a_track,
 
 with ``σ_cavity`` the cavity object's stated pose sigma (its geometry source), ``a_hand``
-the calibration's allowance for the part's in-hand offset left after the grasp's tactile
-estimate, and ``a_track`` its allowance for the arm's lateral tracking error at the mouth
+the larger of the calibration's allowance for the part's in-hand offset left after the
+grasp's tactile estimate and the part's own pose sigma (where the tactile registration does
+not converge the part sits in the hand where perception put it), and ``a_track`` the
+calibration's allowance for the arm's lateral tracking error at the mouth
 (both measured, see the platform file). Where ``u > capture`` (a sharp-edged square socket
 with 0.2 mm of play under a 0.2 mm-sigma fixture; a sharp 6.3 mm bore for a 6 mm pin),
 the part lands on the face beside the mouth and stalls, so the insertion searches: the
@@ -82,8 +84,11 @@ def insertion_geometry(
     chamfer = float(getattr(aff, "chamfer", None) or 0.0)
     sigma = float(host.geometry_source.pose_sigma_m or 0.0)
     s = cal.search
-    u = float(np.hypot(3.0 * sigma, float(s["in_hand_allowance_m"])))
-    u += float(s["tracking_allowance_m"])
+    # in the hand: what the grasp's tactile estimate leaves, or — where that registration
+    # does not converge (seen on a smooth square peg) — where perception put the part:
+    # one sigma of its own pose
+    hand = max(float(s["in_hand_allowance_m"]), float(part.geometry_source.pose_sigma_m or 0.0))
+    u = float(np.hypot(3.0 * sigma, hand)) + float(s["tracking_allowance_m"])
     return InsertionGeometry(chamfer + play, u, play, chamfer)
 
 

@@ -268,13 +268,8 @@ def _ground(
     return r.T_W_I, report
 
 
-def _contact_spiral(
-    stage: StageBase, T_I_tool_start: SE3, res: FrameResolver, cal: Calibration, locate
-) -> dict[str, Any]:  # type: ignore[no-untyped-def]
-    """The contact spiral's geometry from the cavity (insertion_strategy.py): its radius
-    the lateral uncertainty, its pitch below twice the capture range, on the face pressed
-    by less than the no_progress guard's advance (so the stall timer does not run while
-    the part slides on the face under the force target)."""
+def _contact_spiral_geometry(stage: StageBase, res: FrameResolver, cal: Calibration) -> Any:
+    """The insertion geometry (insertion_strategy.py) of a stage's held tool and cavity."""
     from costream_compiler.insertion_strategy import insertion_geometry
 
     tool = stage.frames.tool
@@ -282,9 +277,19 @@ def _contact_spiral(
     part = res.objects.get(tool.partition(".")[0])
     host = res.objects.get(target.partition(".")[0])
     aff = _affordance(target, res)
-    g = None
-    if part is not None and host is not None and aff is not None and "." in tool:
-        g = insertion_geometry(part, res.part_in_object(tool), host, aff, cal)
+    if part is None or host is None or aff is None or "." not in tool:
+        return None
+    return insertion_geometry(part, res.part_in_object(tool), host, aff, cal)
+
+
+def _contact_spiral(
+    stage: StageBase, T_I_tool_start: SE3, res: FrameResolver, cal: Calibration, locate
+) -> dict[str, Any]:  # type: ignore[no-untyped-def]
+    """The contact spiral's geometry from the cavity (insertion_strategy.py): its radius
+    the lateral uncertainty, its pitch below twice the capture range, on the face pressed
+    by less than the no_progress guard's advance (so the stall timer does not run while
+    the part slides on the face under the force target)."""
+    g = _contact_spiral_geometry(stage, res, cal)
     if g is None:
         raise InputError(
             Diagnostic(
@@ -525,7 +530,14 @@ def compile_stage(
     try:
         v_contact = (cal.contact_speed_mps or {}).get(guard.force_limit)
         motion_tool, goal_tool = _motion(
-            stage, T_I_tool_start, T_W_I, cal, res, locate, task_dir, v_contact,
+            stage,
+            T_I_tool_start,
+            T_W_I,
+            cal,
+            res,
+            locate,
+            task_dir,
+            v_contact,
             adjust.slowdown,
         )
     except ValueError as e:  # a template refused its geometry (e.g. descent off its axis)
@@ -554,6 +566,14 @@ def compile_stage(
 
     # ---- packet (controller compiler) ------------------------------------------------
     duration = float(motion_tcp.duration_s)
+    # a contact spiral puts the part on the face first: that touch measures the mouth
+    # (contact localisation), within the lateral uncertainty's reach of the plane
+    touch_window_m = None
+    if (
+        stage.execution.template == "insertion"
+        and stage.execution.params.search == "contact_spiral"
+    ):
+        touch_window_m = float(_contact_spiral_geometry(stage, res, cal).uncertainty_m)
     bounds = cc.compile_bounds(stage, guard, cal, duration)
     depth = stage.execution.params.depth_m
     packet: dict[str, Any] = {
@@ -590,6 +610,7 @@ def compile_stage(
             controller["force_target"],
             _held_width_m(res, ctx.held or held_after),
             _floor_depth_m(getattr(stage, "target", None), res),
+            touch_window_m,
         ),
         "recovery": cc.compile_recovery(
             stage,

@@ -360,6 +360,12 @@ class DepthReached(Packet):
     type: Literal["depth_reached"]
     depth_m: Finite
     tolerance_m: NonNeg
+    #: contact localisation: the depth counts from where the part first touched the face,
+    #: when that touch came within this of the mouth plane (a search that puts the part on
+    #: the face first); None: from the anchor's mouth
+    touch_window_m: NonNeg | None = None
+    #: the force along the progress axis that is a touch
+    touch_force_n: Positive | None = None
 
 
 class ObjectInGripper(Packet):

@@ -147,6 +147,7 @@ def test_explain_and_profiles_commands(drill_dir):
         "high_force_press",
         "force_press",
         "surface_wiping",
+        "search_press",
     }
     assert set(data["guard_profiles"]) == {
         "delicate_placement",

@@ -394,3 +394,31 @@ def test_a_suppressed_guard_is_held_off_until_released() -> None:
     assert sup.evaluate(slipped, 1.001).action == "continue"
     sup.suppressed.clear()
     assert sup.evaluate(slipped, 1.002).action in ("recover", "safe_stop")
+
+
+def test_depth_counts_from_the_face_touched_first() -> None:
+    """Contact localisation: with a touch window, the first touch near the mouth plane (the
+    part put on the face by a search) is the mouth, and the depth counts from it — a part
+    that met the face 0.9 mm above where its estimate put the mouth stops 0.9 mm sooner;
+    a touch outside the window (a wall deep in the bore) is not the face."""
+    g = success_guard(
+        {
+            "type": "depth_reached", "depth_m": 0.02, "tolerance_m": 0.0001,
+            "touch_window_m": 0.0015, "touch_force_n": 3.0,
+        }
+    )  # fmt: skip
+    s = GuardState()
+    assert not guards.depth_reached(obs(progress_m=-0.0009, F_ext_F=_F(fz=-1.0)), g, s)[0]
+    assert "mouth_m" not in s.extra  # no touch yet: 1 N is not one
+    fired, depth = guards.depth_reached(obs(progress_m=-0.0009, F_ext_F=_F(fz=-4.0)), g, s)
+    assert not fired and depth == pytest.approx(0.0)
+    assert s.extra["mouth_m"] == pytest.approx(-0.0009)
+    assert not guards.depth_reached(obs(progress_m=0.0188), g, s)[0]
+    fired, depth = guards.depth_reached(obs(progress_m=0.0191), g, s)
+    assert fired and depth == pytest.approx(0.0200)
+    # a first touch far from the plane is not the face: the depth counts from the anchor
+    s2 = GuardState()
+    guards.depth_reached(obs(progress_m=0.008, F_ext_F=_F(fz=-5.0)), g, s2)
+    assert "mouth_m" not in s2.extra
+    assert not guards.depth_reached(obs(progress_m=0.0195), g, s2)[0]
+    assert guards.depth_reached(obs(progress_m=0.01995), g, s2)[0]

@@ -54,7 +54,8 @@ def test_usage_lines_name_arguments_in_capitals() -> None:
 
     assert usage("compile") == "Usage: costream compile [OPTIONS] TASK"
     assert usage("lint") == "Usage: costream lint [OPTIONS] [PATHS]..."
-    assert usage("eval") == "Usage: costream eval [OPTIONS] PATHS..."
+    # optional: --family draws the tasks instead
+    assert usage("eval") == "Usage: costream eval [OPTIONS] [PATHS]..."
     assert usage("schema") == "Usage: costream schema [OPTIONS] [NAME]"
 
 

@@ -49,7 +49,9 @@ def test_sharp_socket_gets_a_contact_spiral_from_its_geometry(tmp_path: Path) ->
     plan = compile_loaded(lt)
     st = _insert(plan)
     assert st.motion.template == "insertion"
-    assert st.composition.owned.force == ("z",)  # the force loop keeps it on the face
+    # the force loop keeps it on the face and lets it tip; the lateral axes stay stiff
+    assert st.composition.owned.force == ("z", "rx", "ry")
+    assert st.composition.owned.residual == ("rx", "ry")
     assert st.controller.mode == "admittance"
     # the spiral: out to the uncertainty at a pitch below twice the capture range, at the
     # face's height (a constant z while it turns)

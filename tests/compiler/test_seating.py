@@ -68,7 +68,9 @@ def test_a_square_peg_in_a_square_socket_turns_only_by_its_play() -> None:
 SQUARE_PEG = REPO / "examples" / "square_peg_insertion" / "task.yaml"
 
 
-@pytest.mark.parametrize("turn_deg", [9.0, -38.0])
+# turns the 12 mm holder admits for the 10 mm peg (up to about +-11 deg); a peg seen turned
+# further cannot stand in it, and the compiler refuses that scene (feasibility_platform.py)
+@pytest.mark.parametrize("turn_deg", [9.0, -8.0])
 def test_a_square_peg_perceived_turned_is_brought_square_to_the_hole(turn_deg) -> None:
     """The approach leaves the turn about the hole's axis free (written for round parts);
     for a square hole the compiled approach still lands the peg on a quarter turn of the

@@ -573,7 +573,11 @@ def compile_stage(
         stage.execution.template == "insertion"
         and stage.execution.params.search == "contact_spiral"
     ):
-        touch_window_m = float(_contact_spiral_geometry(stage, res, cal).uncertainty_m)
+        g = _contact_spiral_geometry(stage, res, cal)
+        # only a sharp mouth: with a chamfer the first touch is on the chamfer, below the
+        # face, and would be taken for the mouth (a part ended 0.9 mm too deep)
+        if g is not None and g.chamfer_m == 0.0:
+            touch_window_m = float(g.uncertainty_m)
     bounds = cc.compile_bounds(stage, guard, cal, duration)
     depth = stage.execution.params.depth_m
     packet: dict[str, Any] = {

@@ -235,6 +235,12 @@ def make_followable(
         bad = _first_bad(paths, cal)
         if bad is None:
             return packets
+        if paths[bad].min_limit_margin_rad >= cal.joint_limit_margin_rad:  # type: ignore[attr-defined]
+            # only the speed is over: a slower stage is the least change
+            slowed = _slower(bad, adjust, paths, compile_with, cal, q_start, notes, stage_names)
+            if slowed is not None:
+                adjust, packets, paths = slowed
+                continue
         best = (_score(paths, cal), adjust, packets, paths)
         # 1. another turn of a free axis, on the failing stage or the ones leading to it
         for j in range(bad, -1, -1):
@@ -297,28 +303,11 @@ def make_followable(
                     "speeds (joint_path.py)"
                 )
             continue
-        # 2. slower, where only the speed is over (a joint limit does not move with time)
-        r = paths[bad]
-        limit = float(cal.safety_margin)  # type: ignore[attr-defined]
-        if r.min_limit_margin_rad >= cal.joint_limit_margin_rad:  # type: ignore[attr-defined]
-            slow = adjust.get(bad, StageAdjust()).slowdown * r.peak_ratio / limit * 1.1
-            if slow <= MAX_SLOWDOWN:
-                trial = {
-                    **adjust,
-                    bad: dataclasses.replace(adjust.get(bad, StageAdjust()), slowdown=slow),
-                }
-                cand = compile_with(trial)
-                cpaths = paths[:bad] + follow_task(
-                    cand, cal, q_start, bad, _q_before(paths, bad, q_start)
-                )
-                if _ok(cpaths[bad], cal):
-                    notes.append(
-                        f"stage '{stage_names[bad]}' timed {slow:.2f}x slower: at its speed "
-                        f"joint {r.joint + 1} would need {r.peak_ratio:.2f}x its limit "
-                        "(joint_path.py)"
-                    )
-                    adjust, packets, paths = trial, cand, cpaths
-                    continue
+        # 4. slower, where only the speed is over (a joint limit does not move with time)
+        slowed = _slower(bad, adjust, paths, compile_with, cal, q_start, notes, stage_names)
+        if slowed is not None:
+            adjust, packets, paths = slowed
+            continue
         break
     bad = _first_bad(paths, cal)
     if bad is None:
@@ -380,3 +369,34 @@ def goal_configurations(
             found.append(r.q)
     found.sort(key=lambda q: float(np.abs(q - q_in).max()))
     return found[:n]
+
+
+def _slower(
+    bad: int,
+    adjust: dict[int, StageAdjust],
+    paths: list[StageJointPath],
+    compile_with: Callable[[dict[int, StageAdjust]], list[dict]],
+    cal: object,
+    q_start: np.ndarray,
+    notes: list[str],
+    stage_names: list[str],
+) -> tuple[dict[int, StageAdjust], list[dict], list[StageJointPath]] | None:
+    """Stage ``bad`` timed slower by what its peak joint speed needs (up to
+    :data:`MAX_SLOWDOWN`), when only its speed is over; None when that does not do."""
+    r = paths[bad]
+    if r.min_limit_margin_rad < cal.joint_limit_margin_rad:  # type: ignore[attr-defined]
+        return None
+    was = adjust.get(bad, StageAdjust())
+    slow = was.slowdown * r.peak_ratio / float(cal.safety_margin) * 1.1  # type: ignore[attr-defined]
+    if slow > MAX_SLOWDOWN:
+        return None
+    trial = {**adjust, bad: dataclasses.replace(was, slowdown=slow)}
+    cand = compile_with(trial)
+    cpaths = paths[:bad] + follow_task(cand, cal, q_start, bad, _q_before(paths, bad, q_start))
+    if not _ok(cpaths[bad], cal):
+        return None
+    notes.append(
+        f"stage '{stage_names[bad]}' timed {slow:.2f}x slower: at its speed joint "
+        f"{r.joint + 1} would need {r.peak_ratio:.2f}x its limit (joint_path.py)"
+    )
+    return trial, cand, cpaths

@@ -155,3 +155,30 @@ def test_another_arm_configuration_is_chosen_where_no_turn_suffices(tmp_path: Pa
     for st, r in zip(stages, paths, strict=True):
         assert r.peak_ratio <= cal.safety_margin, (st["name"], r)
         assert r.min_limit_margin_rad >= cal.joint_limit_margin_rad, (st["name"], r)
+
+
+def test_a_stage_only_too_fast_is_timed_slower(tmp_path: Path) -> None:
+    """The drill example's first stage as if timed 5x faster (its samples' times divided
+    by 5: joint 2 at ~1.25x its speed limit, within its range): the check asks the compiler
+    for that stage slower by what the speed needs, and the compiled stage then keeps to
+    the calibration's share of the joint speeds."""
+    from costream_compiler.compiler import _compile_stages
+
+    d = tmp_path / "drill"
+    shutil.copytree(REPO / "examples/drill_insertion", d)
+    lt = load_task(d / "task.yaml")
+    cal = load_calibration("franka_panda")
+    packets = _compile_stages(lt, cal)
+    fast = copy.deepcopy(packets)
+    fast[0]["motion"]["t"] = [t / 5.0 for t in fast[0]["motion"]["t"]]
+    q0 = np.asarray(lt.task.scene.robot.q, float)
+    r0 = follow_task(fast, cal, q0)[0]
+    assert r0.peak_ratio > cal.safety_margin and r0.min_limit_margin_rad > 0.1
+    notes: list[str] = []
+    out = make_followable(
+        fast, lambda adjust: _compile_stages(lt, cal, adjust), cal, q0, notes,
+        lt.stage_location, [p["name"] for p in fast],
+    )  # fmt: skip
+    assert any("'pre_grasp' timed" in n and "slower" in n for n in notes), notes
+    assert out[0]["motion"]["duration_s"] > packets[0]["motion"]["duration_s"]
+    assert follow_task(out, cal, q0)[0].peak_ratio <= cal.safety_margin

@@ -56,11 +56,9 @@ surface_wiping:
   force_target: {z: medium}
 search_press:
   description: >-
-    Press the part onto a face with a light normal force while a search pattern moves it
-    across the face: stiff lateral tracking, so that the face's friction does not swallow
-    the pattern, an admittance on roll/pitch so that the part can tip into the mouth it
-    finds and follow the tactile residual, and an admittance on the normal axis whose
-    force target keeps it on the face and pushes it in where the cavity is.
+    A search on a face: stiff lateral tracking so that friction does not swallow the
+    pattern, admittance on roll/pitch so the part can tip into the mouth it finds, and a
+    light force target on the normal axis that keeps it on the face and pushes it in.
   mode: admittance
   compliant_axes: [z, rx, ry]
   stiffness: {x: high, y: high, z: medium, rx: medium, ry: medium, rz: high}

@@ -54,14 +54,9 @@ franka:
   # examples: 3000, 3000, 3000, 2500, 2500, 2000, 2000 Nm/rad)
   joint_impedance_nmprad: [3000.0, 3000.0, 3000.0, 2500.0, 2500.0, 2000.0, 2000.0]
   # libfranka's command low-pass filter (Robot::control's cutoff_frequency; its default
-  # kDefaultCutoffFrequency is 100 Hz), which readOnce/writeOnce do not apply: the runtime
-  # can filter both inner loops' commands with it before the rate limit (runtime/franka/
-  # lowpass.py, checked against libfranka's own code to 1e-12); 1000 or more turns it off.
-  # Off by default for now: against franka-sim the position loop ended in a
-  # cartesian_motion_generator reflex after a lost cycle in 4 of 36 runs with the 100 Hz
-  # filter and 0 of 26 without it (2026-12-25, a loaded host; suggestive, not significant).
-  # Set 100.0 for libfranka's behaviour once that is understood on an arm.
-  cutoff_frequency_hz: 1000.0
+  # kDefaultCutoffFrequency), which readOnce/writeOnce do not apply: the runtime filters
+  # both inner loops' commands with it before the rate limit; 1000 or more turns it off
+  cutoff_frequency_hz: 100.0
   # Gripper::homing once before the first stage (not when the plan starts holding a part):
   # after the hand was changed, or when Desk reports its width wrong
   gripper_homing: false

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from costream_compiler.stage_compiler import StageAdjust
-from costream_plan.se3 import SE3
+from costream_plan.se3 import SE3, so3_log
 from costream_plan.trajectory import SampledTrajectory
 
 #: time between the samples at which the path is followed, s
@@ -62,19 +62,6 @@ class StageJointPath:
     q_end: np.ndarray
 
 
-def _rot_log(R: np.ndarray) -> np.ndarray:
-    cos = np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)
-    th = float(np.arccos(cos))
-    v = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    if th < 1e-9:
-        return 0.5 * v
-    if th > np.pi - 1e-4:
-        from costream_plan.se3 import so3_log
-
-        return so3_log(R)
-    return th / (2.0 * np.sin(th)) * v
-
-
 def follow(
     arm: object,
     q0: np.ndarray,
@@ -95,7 +82,7 @@ def follow(
         q_prev = q.copy()
         for it in range(TRACK_ITERATIONS):
             p, R, J = _batch_fk_jacobian(arm, q[None, :])  # type: ignore[arg-type]
-            e = np.concatenate([T.translation - p[0], _rot_log(T.rotation @ R[0].T)])
+            e = np.concatenate([T.translation - p[0], so3_log(T.rotation @ R[0].T)])
             if np.linalg.norm(e[:3]) < TRACK_TOL_M and np.linalg.norm(e[3:]) < TRACK_TOL_RAD:
                 break
             Jk = J[0]
@@ -152,9 +139,13 @@ def follow_task(
     from costream_compiler.reachability import Arm
 
     hw = cal.hardware  # type: ignore[attr-defined]
-    arm = Arm.from_calibration(cal)
-    arm = type(arm)(**{**arm.__dict__, "q_min": np.asarray(hw.joint_position_min_rad, float),
-                       "q_max": np.asarray(hw.joint_position_max_rad, float)})  # fmt: skip
+    # the hardware limits themselves (not the calibration's margin): the path may not
+    # cross them, and how close it comes is what _ok judges against the margin
+    arm = dataclasses.replace(
+        Arm.from_calibration(cal),
+        q_min=np.asarray(hw.joint_position_min_rad, float),
+        q_max=np.asarray(hw.joint_position_max_rad, float),
+    )
     q_home = np.asarray(cal.home_q, float)  # type: ignore[attr-defined]
     dq_max = np.asarray(hw.joint_velocity_limit_radps, float)
     q = np.asarray(q_start if q_first is None else q_first, float)

@@ -82,18 +82,17 @@ def contact_made(o: Observation, g: Any, s: GuardState) -> tuple[bool, float]:
 
 def depth_reached(o: Observation, g: Any, s: GuardState) -> tuple[bool, float]:
     # a part that left the hand cannot be pushed to depth, whatever the arm's progress says
-    mouth = 0.0
-    window = getattr(g, "touch_window_m", None)
-    if window is not None:
+    mouth = s.extra.get("mouth_m", 0.0)
+    if (
+        g.touch_window_m is not None
+        and "mouth_m" not in s.extra
+        and abs(o.progress_m) <= g.touch_window_m
+        and abs(float(o.F_ext_F[2])) >= g.touch_force_n
+    ):
         # contact localisation: the first touch near the mouth plane is the face; the depth
         # counts from there (the mouth's height and the part's place along its axis in the
         # hand, both measured by the touch)
-        mouth = s.extra.get("mouth_m")
-        if mouth is None:
-            if abs(o.progress_m) <= window and abs(float(o.F_ext_F[2])) >= g.touch_force_n:
-                s.extra["mouth_m"] = mouth = o.progress_m
-            else:
-                mouth = 0.0
+        s.extra["mouth_m"] = mouth = o.progress_m
     depth = o.progress_m - mouth
     return o.part_in_hand and depth >= g.depth_m - g.tolerance_m, depth
 
